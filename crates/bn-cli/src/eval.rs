@@ -1,0 +1,151 @@
+//! `bn-cli eval`: run a scenario for several methods and print the table.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use bn_sim::eval::{EvalReport, evaluate};
+use bn_sim::{Method, Scenario};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::output::PendingFile;
+use crate::table;
+
+/// Arguments of `bn-cli eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A preset (constant-velocity, circle, nonholonomic, fast-constant-velocity,
+    /// fast-circle, fast-nonholonomic) or a scenario file (.toml or .json).
+    pub scenario: String,
+    /// Number of trials (for a sweep: the number of swept values). Default: the preset's.
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Steps per trial (dt = 0.02 s each). Default: the preset's.
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Seed of every random stream. Default: the scenario's (0 for presets).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Comma-separated methods: deghat, sui, sui-plain, oracle.
+    #[arg(long, default_value = "deghat,sui")]
+    pub methods: String,
+    /// Worker threads (0 = one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Write the full report (scenario, per-trial results, summary) as JSON.
+    #[arg(long, value_name = "PATH")]
+    pub json: Option<PathBuf>,
+    /// Write per-trial, per-method results as CSV.
+    #[arg(long, value_name = "PATH")]
+    pub csv: Option<PathBuf>,
+}
+
+/// Loads the scenario named on the command line and applies the overrides.
+pub fn load_scenario(args: &EvalArgs) -> Result<Scenario> {
+    let name = args.scenario.as_str();
+    let path = Path::new(name);
+    let looks_like_file = path.extension().is_some() || name.contains(std::path::MAIN_SEPARATOR);
+    let mut scenario = if looks_like_file {
+        Scenario::from_file(path)?
+    } else {
+        Scenario::preset(name)?
+    };
+    if let Some(trials) = args.trials {
+        scenario.trials = trials;
+    }
+    if let Some(steps) = args.steps {
+        scenario.steps = steps;
+        // Keep the preset's last-N window valid for short runs.
+        scenario.metric.last_steps = scenario.metric.last_steps.min(steps.max(1));
+    }
+    if let Some(seed) = args.seed {
+        scenario.seed = seed;
+    }
+    scenario
+        .validate()
+        .context("after applying the command-line overrides")?;
+    Ok(scenario)
+}
+
+/// Runs `bn-cli eval`.
+pub fn run(args: &EvalArgs) -> Result<()> {
+    let scenario = load_scenario(args)?;
+    let methods = Method::parse_list(&args.methods)?;
+    // Open the outputs before the run, so a bad path fails in a second, not
+    // after an hour; they are only created at their final path on success.
+    let json = args.json.as_deref().map(PendingFile::new).transpose()?;
+    let csv = args.csv.as_deref().map(PendingFile::new).transpose()?;
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("cannot start the worker threads")?;
+    let progress =
+        ProgressBar::with_draw_target(Some(scenario.trials as u64), ProgressDrawTarget::stderr());
+    progress.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg} [{bar:40}] {pos}/{len} trials, {elapsed} elapsed, eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    progress.set_message(scenario.name.clone());
+    let started = Instant::now();
+    let report = pool.install(|| evaluate(&scenario, &methods, &|| progress.inc(1)))?;
+    progress.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+
+    print!("{}", table::render(&report));
+    let trial_steps = (scenario.trials * scenario.steps * methods.len()) as f64;
+    eprintln!(
+        "{} trial-steps in {elapsed:.2} s ({:.1} M trial-steps/s on {} threads)",
+        trial_steps,
+        trial_steps / elapsed.max(1e-9) / 1e6,
+        pool.current_num_threads()
+    );
+
+    if let Some(file) = json {
+        let text = serde_json::to_string_pretty(&report)?;
+        file.commit(text.as_bytes())?;
+    }
+    if let Some(file) = csv {
+        file.commit(csv_of(&report)?.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Per-trial, per-method rows.
+pub fn csv_of(report: &EvalReport) -> Result<String> {
+    use core::fmt::Write;
+    let mut out = String::from(
+        "trial,sweep_value,method,control_whole,control_last,estimation_whole,estimation_last,lost,lost_at_step,mean_target_speed\n",
+    );
+    for trial in &report.trials {
+        if trial.results.len() != report.methods.len() {
+            bail!(
+                "trial {} has {} results for {} methods",
+                trial.index,
+                trial.results.len(),
+                report.methods.len()
+            );
+        }
+        for (method, r) in report.methods.iter().zip(&trial.results) {
+            writeln!(
+                out,
+                "{},{},{},{},{},{},{},{},{},{}",
+                trial.index,
+                trial.sweep_value.map(|v| v.to_string()).unwrap_or_default(),
+                method,
+                r.control.whole,
+                r.control.last,
+                r.estimation.whole,
+                r.estimation.last,
+                r.lost,
+                r.lost_at_step.map(|k| k.to_string()).unwrap_or_default(),
+                r.mean_target_speed,
+            )?;
+        }
+    }
+    Ok(out)
+}

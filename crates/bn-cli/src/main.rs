@@ -1,0 +1,61 @@
+//! `bn-cli`: the command-line front end of bearing-nav.
+//!
+//! ```text
+//! bn-cli eval nonholonomic --trials 1000          # the paper's Table I
+//! bn-cli eval constant-velocity --json cv.json    # a sweep, saved
+//! bn-cli eval my-scenario.toml --methods deghat,sui,oracle
+//! bn-cli scenario circle > circle.toml            # a preset as a file to edit
+//! ```
+
+mod eval;
+mod output;
+mod table;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Bearing-only tracking and circumnavigation: evaluate estimators and
+/// controllers on the paper's scenarios.
+#[derive(Debug, Parser)]
+#[command(name = "bn-cli", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Evaluate methods on a scenario and print a table like the paper's Table I.
+    Eval(eval::EvalArgs),
+    /// Print a preset scenario as TOML, to start a scenario file from.
+    Scenario {
+        /// Preset name (constant-velocity, circle, nonholonomic, fast-constant-velocity,
+        /// fast-circle, fast-nonholonomic).
+        name: String,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Eval(args) => eval::run(&args),
+        Command::Scenario { name } => print_scenario(&name),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn print_scenario(name: &str) -> anyhow::Result<()> {
+    let scenario = bn_sim::Scenario::preset(name)?;
+    let body = toml::to_string_pretty(&scenario)?;
+    print!(
+        "# The `{name}` preset with every field spelled out.\n# Load it with `bn-cli eval FILE.toml`; delete what you keep as is.\nbase = \"{name}\"\n{body}"
+    );
+    Ok(())
+}

@@ -1,0 +1,59 @@
+//! Output files that appear whole or not at all.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use tempfile::NamedTempFile;
+
+/// A file that is created as a temporary beside its final path when the
+/// command starts (so an unwritable path fails at once) and renamed into
+/// place only by [`commit`](Self::commit). If the command fails first,
+/// the temporary is removed and nothing appears at the path.
+pub struct PendingFile {
+    path: PathBuf,
+    temp: NamedTempFile,
+}
+
+impl PendingFile {
+    /// Checks that `path` can be written and reserves a temporary beside it.
+    pub fn new(path: &Path) -> Result<Self> {
+        if path.is_dir() {
+            bail!("output path `{}` is a directory", path.display());
+        }
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        if !dir.is_dir() {
+            bail!(
+                "cannot write `{}`: directory `{}` does not exist",
+                path.display(),
+                dir.display()
+            );
+        }
+        let temp = tempfile::Builder::new()
+            .prefix(".bn-cli-")
+            .suffix(".partial")
+            .tempfile_in(dir)
+            .with_context(|| format!("cannot write `{}`", path.display()))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            temp,
+        })
+    }
+
+    /// Writes `bytes` and moves the file to its final path.
+    pub fn commit(mut self, bytes: &[u8]) -> Result<()> {
+        let shown = self.path.display().to_string();
+        self.temp
+            .write_all(bytes)
+            .and_then(|()| self.temp.flush())
+            .with_context(|| format!("cannot write `{shown}`"))?;
+        self.temp
+            .persist(&self.path)
+            .map_err(|e| e.error)
+            .with_context(|| format!("cannot write `{shown}`"))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,93 @@
+//! The text tables `bn-cli eval` prints, shaped like the paper's Table I.
+
+use core::fmt::Write;
+
+use bn_sim::eval::EvalReport;
+use bn_sim::metrics::Stats;
+use bn_sim::scenario::Average;
+
+fn pm(s: &Stats) -> String {
+    if s.count == 0 {
+        "-".into()
+    } else {
+        format!("{:.3} ± {:.3}", s.mean, s.std)
+    }
+}
+
+/// Renders the header, the per-sweep-value rows (for sweeps) and the
+/// per-method summary.
+pub fn render(report: &EvalReport) -> String {
+    let mut out = String::new();
+    let s = &report.scenario;
+    let average = match report.average {
+        Average::Whole => "whole-trial mean".to_string(),
+        Average::Last => format!("mean over the last {} steps", s.metric.last_steps),
+    };
+    let _ = writeln!(
+        out,
+        "{}: {} trials × {} steps (dt {} s), seed {}, per-trial metric: {average}",
+        s.name, s.trials, s.steps, s.dt, s.seed
+    );
+    let _ = writeln!(
+        out,
+        "gains k_t = {}, k_r = {}, d* = {} m; errors in m\n",
+        s.control.k_t, s.control.k_r, s.control.d_star
+    );
+
+    if let Some(label) = &report.sweep_label {
+        let _ = write!(out, "{label:>20}");
+        for m in &report.methods {
+            let _ = write!(out, " | {:>22}", format!("{} ctrl / est", m.name()));
+        }
+        out.push('\n');
+        for t in &report.trials {
+            let _ = write!(out, "{:>20.3}", t.sweep_value.unwrap_or(f64::NAN));
+            for r in &t.results {
+                let cell = format!(
+                    "{:.3} / {:.3}{}",
+                    r.control.get(report.average),
+                    r.estimation.get(report.average),
+                    if r.lost { " LOST" } else { "" }
+                );
+                let _ = write!(out, " | {cell:>22}");
+            }
+            out.push('\n');
+        }
+        out.push('\n');
+    }
+
+    let _ = writeln!(
+        out,
+        "{:<20} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}",
+        "Method",
+        "Control error",
+        "Estimation error",
+        "Lost",
+        "Control (common)",
+        "Estimation (common)"
+    );
+    let _ = writeln!(out, "{}", "-".repeat(20 + 17 + 20 + 12 + 17 + 20 + 15));
+    for m in &report.summary {
+        let lost = format!("{:.1}% ({})", 100.0 * m.lost_fraction, m.lost);
+        let _ = writeln!(
+            out,
+            "{:<20} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}",
+            m.method.label(),
+            pm(&m.control),
+            pm(&m.estimation),
+            lost,
+            pm(&m.control_common),
+            pm(&m.estimation_common),
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\n\"common\": the {} of {} trials that no method lost (lost: range > {} m for {} consecutive steps after step {}).",
+        report.common_trials,
+        s.trials,
+        s.track_loss.max_range,
+        s.track_loss.consecutive_steps,
+        s.track_loss.after_step
+    );
+    out
+}

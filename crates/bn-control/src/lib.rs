@@ -1,0 +1,48 @@
+//! # bn-control
+//!
+//! Circumnavigation controllers: each turns the bearing `φ(k)` and an
+//! [`Estimate`] into the agent's velocity command `u(k)`. Controllers see only
+//! bearings and estimates, never the simulator's truth.
+//!
+//! | controller | law | used by |
+//! |---|---|---|
+//! | [`TorokController`] | `k_t φ̄ + k_r(‖d̂‖ − d*) φ + v̂_T`, tangential only while `k < l` | the LSTM method (paper eq. 2) |
+//! | [`DeghatController`] | `k_r(‖d̂‖ − d*) φ + k_t φ̄` | Deghat 2014 |
+//! | [`SuiController`] | Sui-T-PI (default) or the plain P variant | Sui 2024 |
+//!
+//! `no_std`, `f32`, no allocation and no panics in [`Controller::control`].
+//!
+//! ```
+//! use bn_control::{Controller, ControlInput, DeghatController, Gains};
+//! use bn_estimators::{Estimate, math::Vec2};
+//!
+//! let mut ctrl = DeghatController::new(Gains::PAPER).unwrap();
+//! let u = ctrl.control(&ControlInput {
+//!     step: 0,
+//!     bearing: Vec2::new(-1.0, 0.0),
+//!     estimate: Estimate {
+//!         relative_position: Vec2::new(-10.0, 0.0),
+//!         target_velocity: Vec2::zeros(),
+//!     },
+//! });
+//! assert_eq!(u, Vec2::new(0.0, 60.0)); // on the orbit: tangential only
+//! ```
+#![no_std]
+#![forbid(unsafe_code)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod controller;
+pub mod deghat;
+pub mod error;
+pub mod gains;
+pub mod sui;
+pub mod torok;
+
+pub use controller::{ControlInput, Controller};
+pub use deghat::DeghatController;
+pub use error::ControlError;
+pub use gains::Gains;
+pub use sui::{SuiController, SuiVariant};
+pub use torok::TorokController;

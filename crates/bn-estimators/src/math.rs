@@ -1,0 +1,61 @@
+//! Scalar and vector aliases plus the small pieces of plane geometry that
+//! every estimator and controller shares.
+
+/// The scalar type of every estimator: `f32`, what a Cortex-M4F computes in
+/// hardware.
+pub type Real = f32;
+
+/// A 2-vector in the world (or a rotated) frame.
+pub type Vec2 = nalgebra::Vector2<Real>;
+
+/// Rotates `v` clockwise by π/2: `[v_y, -v_x]`.
+///
+/// For the bearing `φ` this is the paper's `φ̄`; with `u = k_t φ̄` the agent
+/// circles the target counter-clockwise.
+///
+/// ```
+/// use bn_estimators::math::{perp_clockwise, Vec2};
+/// assert_eq!(perp_clockwise(&Vec2::new(-1.0, 0.0)), Vec2::new(0.0, 1.0));
+/// ```
+#[inline]
+pub fn perp_clockwise(v: &Vec2) -> Vec2 {
+    Vec2::new(v.y, -v.x)
+}
+
+/// Applies the projector `Q(φ) = I − φ φᵀ` to `x` without forming the matrix.
+///
+/// `Q(φ) x` is the part of `x` across the line of sight `φ` (a unit vector).
+#[inline]
+pub fn project_across(bearing: &Vec2, x: &Vec2) -> Vec2 {
+    x - bearing * bearing.dot(x)
+}
+
+/// True when both components are finite (neither NaN nor infinite).
+#[inline]
+pub fn is_finite(v: &Vec2) -> bool {
+    v.x.is_finite() && v.y.is_finite()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projector_kills_the_line_of_sight() {
+        let phi = Vec2::new(0.6, 0.8);
+        let q = project_across(&phi, &(phi * 3.0));
+        assert!(q.norm() < 1e-6);
+        let across = perp_clockwise(&phi);
+        let q = project_across(&phi, &across);
+        assert!((q - across).norm() < 1e-6);
+    }
+
+    #[test]
+    fn clockwise_perpendicular_is_orthogonal_and_clockwise() {
+        let phi = Vec2::new(0.6, 0.8);
+        let bar = perp_clockwise(&phi);
+        assert!(phi.dot(&bar).abs() < 1e-7);
+        // z-component of phi x bar is negative for a clockwise turn.
+        assert!(phi.x * bar.y - phi.y * bar.x < 0.0);
+    }
+}

@@ -1,0 +1,126 @@
+//! Sui & Deghat (2024): the "unbiased" position and velocity observer for a
+//! target with unknown constant velocity.
+
+use crate::error::{EstimatorError, check_dt, check_gain};
+use crate::estimator::Estimator;
+use crate::math::{Vec2, is_finite, project_across};
+use crate::observation::{Estimate, Observation};
+
+/// Sui's observer (spec §2), stepped by explicit Euler:
+///
+/// ```text
+/// p̂_T' = k_p Q(φ)(p_A − p̂_T) + v̂_T
+/// v̂_T' = k_v Q(φ)(p_A − p̂_T)
+/// ```
+///
+/// For a constant target velocity and a persistently exciting bearing, both
+/// errors go to zero. The paper's setting is `k_p = 12`, `k_v = 6`,
+/// `v̂_T(0) = 0`.
+///
+/// [`update`](Estimator::update) returns the prior position `p̂(k)` and the
+/// posterior velocity `v̂(k+1)`, which is what the Sui-T-PI controller of the
+/// code lineage uses (spec §6).
+///
+/// ```
+/// use bn_estimators::{Sui, Estimator, Observation, math::Vec2};
+/// let mut est = Sui::new(12.0, 6.0, 0.02, Vec2::new(5.0, 0.0))?;
+/// let obs = Observation {
+///     bearing: Vec2::new(0.0, 1.0),
+///     agent_velocity: Vec2::zeros(),
+///     agent_position: Vec2::new(0.0, 0.0),
+/// };
+/// let e = est.update(&obs);
+/// assert!(e.target_velocity.x < 0.0); // pulled towards the line of sight
+/// # Ok::<(), bn_estimators::EstimatorError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sui {
+    position_gain: f32,
+    velocity_gain: f32,
+    dt: f32,
+    initial_position: Vec2,
+    position: Vec2,
+    velocity: Vec2,
+}
+
+impl Sui {
+    /// Builds the observer with gains `k_p`, `k_v`, time step `dt` and initial
+    /// position estimate `p̂_T(0)` (`v̂_T(0) = 0`).
+    pub fn new(
+        position_gain: f32,
+        velocity_gain: f32,
+        dt: f32,
+        initial_position: Vec2,
+    ) -> Result<Self, EstimatorError> {
+        if !is_finite(&initial_position) {
+            return Err(EstimatorError::NonFiniteInitialState("target position"));
+        }
+        Ok(Self {
+            position_gain: check_gain("sui position gain", position_gain)?,
+            velocity_gain: check_gain("sui velocity gain", velocity_gain)?,
+            dt: check_dt(dt)?,
+            initial_position,
+            position: initial_position,
+            velocity: Vec2::zeros(),
+        })
+    }
+
+    /// The current target position estimate `p̂_T`.
+    pub fn position(&self) -> Vec2 {
+        self.position
+    }
+
+    /// The current target velocity estimate `v̂_T`.
+    pub fn velocity(&self) -> Vec2 {
+        self.velocity
+    }
+}
+
+impl Estimator for Sui {
+    #[inline]
+    fn update(&mut self, obs: &Observation) -> Estimate {
+        let prior = self.position;
+        let correction = if is_finite(&obs.bearing) {
+            project_across(&obs.bearing, &(obs.agent_position - prior))
+        } else {
+            Vec2::zeros()
+        };
+        self.position = prior + (correction * self.position_gain + self.velocity) * self.dt;
+        self.velocity += correction * (self.velocity_gain * self.dt);
+        Estimate {
+            relative_position: prior - obs.agent_position,
+            target_velocity: self.velocity,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.position = self.initial_position;
+        self.velocity = Vec2::zeros();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rejects_bad_configuration() {
+        assert!(Sui::new(12.0, f32::INFINITY, 0.02, Vec2::zeros()).is_err());
+        assert!(Sui::new(0.0, 6.0, 0.02, Vec2::zeros()).is_err());
+        assert!(Sui::new(12.0, 6.0, f32::NAN, Vec2::zeros()).is_err());
+    }
+
+    #[test]
+    fn missing_bearing_predicts_with_the_velocity() {
+        let mut est = Sui::new(12.0, 6.0, 0.5, Vec2::zeros()).unwrap();
+        est.velocity = Vec2::new(2.0, 0.0);
+        let obs = Observation {
+            bearing: Vec2::new(f32::NAN, 0.0),
+            agent_velocity: Vec2::zeros(),
+            agent_position: Vec2::new(15.0, 3.0),
+        };
+        est.update(&obs);
+        assert_eq!(est.position(), Vec2::new(1.0, 0.0));
+        assert_eq!(est.velocity(), Vec2::new(2.0, 0.0));
+    }
+}

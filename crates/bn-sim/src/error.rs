@@ -1,0 +1,66 @@
+//! The simulator's error type.
+
+use bn_control::ControlError;
+use bn_estimators::EstimatorError;
+
+/// Everything that can go wrong when a scenario is loaded, checked or run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A scenario name that is not one of the presets.
+    #[error("unknown scenario `{name}`; expected one of: {known}")]
+    UnknownScenario {
+        /// The name given.
+        name: String,
+        /// The preset names, comma separated.
+        known: String,
+    },
+    /// A method name that is not known.
+    #[error("unknown method `{name}`; expected one of: {known}")]
+    UnknownMethod {
+        /// The name given.
+        name: String,
+        /// The method names, comma separated.
+        known: String,
+    },
+    /// A scenario field is out of range.
+    #[error("invalid scenario: `{field}` {problem}")]
+    InvalidScenario {
+        /// The dotted path of the field.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// A scenario file could not be read.
+    #[error("cannot read scenario file `{path}`: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A scenario file is not valid TOML or JSON, or has unknown fields.
+    #[error("cannot parse scenario file `{path}`: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message, with the line and column where known.
+        message: String,
+    },
+    /// An estimator rejected its configuration.
+    #[error("estimator configuration: {0}")]
+    Estimator(#[from] EstimatorError),
+    /// A controller rejected its configuration.
+    #[error("controller configuration: {0}")]
+    Control(#[from] ControlError),
+    /// No methods were asked for.
+    #[error("no methods to evaluate")]
+    NoMethods,
+}
+
+/// Shorthand for an out-of-range scenario field.
+pub(crate) fn invalid(field: impl Into<String>, problem: impl Into<String>) -> SimError {
+    SimError::InvalidScenario {
+        field: field.into(),
+        problem: problem.into(),
+    }
+}

@@ -1,0 +1,146 @@
+//! The methods a scenario can evaluate: each is an estimator paired with the
+//! controller it was published with.
+
+use core::fmt;
+use core::str::FromStr;
+
+use bn_control::{DeghatController, Gains, SuiController, SuiVariant, TorokController};
+use bn_estimators::{Deghat, Oracle, Sui};
+use serde::{Deserialize, Serialize};
+
+use crate::episode::{StepRecorder, run_episode};
+use crate::error::SimError;
+use crate::metrics::TrialSummary;
+use crate::scenario::Scenario;
+
+/// An estimator + controller pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Deghat 2014 estimator with Deghat's controller (spec §1).
+    Deghat,
+    /// Sui 2024 estimator with the Sui-T-PI controller of the code lineage (spec §2).
+    Sui,
+    /// Sui 2024 estimator with the plain proportional controller (sensitivity check).
+    SuiPlain,
+    /// Ground truth through the LSTM method's controller, held at `p̂_T(0)`
+    /// for the first `warmup_steps` steps like the LSTM: the floor of the
+    /// paper's method.
+    Oracle,
+}
+
+impl Method {
+    /// Every method, in table order.
+    pub const ALL: [Self; 4] = [Self::Deghat, Self::Sui, Self::SuiPlain, Self::Oracle];
+
+    /// The name used on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Deghat => "deghat",
+            Self::Sui => "sui",
+            Self::SuiPlain => "sui-plain",
+            Self::Oracle => "oracle",
+        }
+    }
+
+    /// A label for tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Deghat => "Deghat 2014",
+            Self::Sui => "Sui 2024 (T-PI)",
+            Self::SuiPlain => "Sui 2024 (plain P)",
+            Self::Oracle => "Oracle + LSTM ctrl",
+        }
+    }
+
+    /// Parses a comma-separated list such as `deghat,sui`.
+    pub fn parse_list(list: &str) -> Result<Vec<Self>, SimError> {
+        let mut methods = Vec::new();
+        for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let m: Self = name.parse()?;
+            if !methods.contains(&m) {
+                methods.push(m);
+            }
+        }
+        if methods.is_empty() {
+            return Err(SimError::NoMethods);
+        }
+        Ok(methods)
+    }
+
+    /// Runs trial `index` of `scenario` with this method, feeding every step
+    /// to `recorder`.
+    pub fn run_trial<R: StepRecorder>(
+        self,
+        scenario: &Scenario,
+        index: usize,
+        recorder: &mut R,
+    ) -> Result<TrialSummary, SimError> {
+        let dt = scenario.dt as f32;
+        let [ex, ey] = scenario.initial.estimate_position;
+        let p_hat0 = bn_estimators::math::Vec2::new(ex as f32, ey as f32);
+        let c = &scenario.control;
+        let gains = Gains {
+            k_t: c.k_t as f32,
+            k_r: c.k_r as f32,
+            d_star: c.d_star as f32,
+        };
+        let sui = &scenario.sui;
+        let summary = match self {
+            Self::Deghat => run_episode(
+                scenario,
+                index,
+                &mut Deghat::new(scenario.deghat.gain as f32, dt, p_hat0)?,
+                &mut DeghatController::new(gains)?,
+                recorder,
+            ),
+            Self::Sui | Self::SuiPlain => {
+                let variant = if self == Self::Sui {
+                    SuiVariant::TangentialPi
+                } else {
+                    SuiVariant::PlainP
+                };
+                run_episode(
+                    scenario,
+                    index,
+                    &mut Sui::new(
+                        sui.position_gain as f32,
+                        sui.velocity_gain as f32,
+                        dt,
+                        p_hat0,
+                    )?,
+                    &mut SuiController::new(gains, variant, dt, sui.integral_rate as f32)?,
+                    recorder,
+                )
+            }
+            Self::Oracle => run_episode(
+                scenario,
+                index,
+                &mut Oracle::new(scenario.warmup_steps, p_hat0)?,
+                &mut TorokController::new(gains, scenario.warmup_steps)?,
+                recorder,
+            ),
+        };
+        Ok(summary)
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = SimError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s))
+            .ok_or_else(|| SimError::UnknownMethod {
+                name: s.into(),
+                known: Self::ALL.map(Self::name).join(", "),
+            })
+    }
+}

@@ -1,0 +1,128 @@
+//! Counter-based random streams: every trial's randomness depends only on
+//! `(seed, trial index, stream)`, so any thread count, any chunking of the
+//! trial range and any order of execution give bit-identical results.
+
+/// Which consumer a stream feeds. Separate streams keep, for example, the
+/// target's trajectory identical whether or not input noise is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Stream {
+    /// Target parameters and their re-draws.
+    Target = 1,
+    /// Sensor (input) noise.
+    SensorNoise = 2,
+    /// Initial conditions (agent start, estimate start).
+    Initial = 3,
+    /// Ground-truth/estimate mixing during training data collection.
+    Mixing = 4,
+}
+
+const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// The SplitMix64 finaliser: a bijective 64-bit mixer.
+#[inline]
+const fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A counter-based generator: output `n` is `mix64(key + (n+1)·γ)` (SplitMix64
+/// with a key derived from `(seed, trial, stream)`).
+///
+/// ```
+/// use bn_sim::rng::{CounterRng, Stream};
+/// let mut a = CounterRng::new(7, 3, Stream::Target);
+/// let mut b = CounterRng::new(7, 3, Stream::Target);
+/// assert_eq!(a.next_u64(), b.next_u64());
+/// assert_ne!(a.next_u64(), CounterRng::new(7, 4, Stream::Target).next_u64());
+/// ```
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CounterRng {
+    key: u64,
+    counter: u64,
+    spare_normal: Option<u64>,
+}
+
+impl CounterRng {
+    /// The stream for `(seed, trial, stream)`.
+    pub fn new(seed: u64, trial: u64, stream: Stream) -> Self {
+        let key = mix64(mix64(mix64(seed ^ 0xA076_1D64_78BD_642F) ^ trial) ^ (stream as u64));
+        Self {
+            key,
+            counter: 0,
+            spare_normal: None,
+        }
+    }
+
+    /// The next 64 random bits.
+    #[inline]
+    pub fn next_u64(&mut self) -> u64 {
+        self.counter = self.counter.wrapping_add(1);
+        mix64(self.key.wrapping_add(self.counter.wrapping_mul(GOLDEN)))
+    }
+
+    /// A uniform draw in `[0, 1)` with 53 random bits.
+    #[inline]
+    pub fn uniform01(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// A uniform draw in `[low, high)`.
+    #[inline]
+    pub fn uniform(&mut self, low: f64, high: f64) -> f64 {
+        low + (high - low) * self.uniform01()
+    }
+
+    /// A standard normal draw (Box–Muller; the second value of each pair is
+    /// kept for the next call).
+    pub fn standard_normal(&mut self) -> f64 {
+        if let Some(bits) = self.spare_normal.take() {
+            return f64::from_bits(bits);
+        }
+        // u1 in (0, 1] so that ln(u1) is finite.
+        let u1 = 1.0 - self.uniform01();
+        let u2 = self.uniform01();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = (core::f64::consts::TAU * u2).sin_cos();
+        self.spare_normal = Some((r * s).to_bits());
+        r * c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uniform_moments() {
+        let mut rng = CounterRng::new(1, 0, Stream::Target);
+        let n = 200_000;
+        let xs: Vec<f64> = (0..n).map(|_| rng.uniform01()).collect();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        assert!((mean - 0.5).abs() < 0.005, "mean {mean}");
+        assert!((var - 1.0 / 12.0).abs() < 0.002, "var {var}");
+        assert!(xs.iter().all(|x| (0.0..1.0).contains(x)));
+    }
+
+    #[test]
+    fn normal_moments() {
+        let mut rng = CounterRng::new(2, 5, Stream::SensorNoise);
+        let n = 200_000;
+        let xs: Vec<f64> = (0..n).map(|_| rng.standard_normal()).collect();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        assert!(mean.abs() < 0.01, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.02, "var {var}");
+    }
+
+    #[test]
+    fn streams_are_distinct() {
+        let a = CounterRng::new(0, 0, Stream::Target).next_u64();
+        let b = CounterRng::new(0, 0, Stream::SensorNoise).next_u64();
+        let c = CounterRng::new(0, 1, Stream::Target).next_u64();
+        let d = CounterRng::new(1, 0, Stream::Target).next_u64();
+        assert!(a != b && a != c && a != d && c != d);
+    }
+}

@@ -1,0 +1,534 @@
+//! Scenarios: everything that defines an experiment, as a serde struct whose
+//! defaults are the paper's protocol.
+//!
+//! A scenario file (TOML or JSON) is layered over a preset: it names a
+//! `base` preset (default `nonholonomic`) and overrides any field. Unknown
+//! fields are errors.
+//!
+//! ```toml
+//! base = "circle"
+//! trials = 5
+//! [target]
+//! omega = { linspace = [0.1, 0.5] }
+//! ```
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{SimError, invalid};
+use crate::param::Param;
+use crate::target::{CircleSpec, ConstantVelocitySpec, NonholonomicSpec, TargetSpec};
+
+/// The preset names accepted by [`Scenario::preset`].
+pub const PRESETS: &[&str] = &[
+    "constant-velocity",
+    "circle",
+    "nonholonomic",
+    "fast-constant-velocity",
+    "fast-circle",
+    "fast-nonholonomic",
+];
+
+/// One experiment: target model, trial count and length, initial state,
+/// gains, metrics and seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// A short name, shown in tables and reports.
+    pub name: String,
+    /// The seed of every random stream; trial `i` depends only on `(seed, i)`.
+    pub seed: u64,
+    /// Number of trials (the number of swept values for a sweep).
+    pub trials: usize,
+    /// Steps per trial (`dt` each).
+    pub steps: usize,
+    /// Control period (s).
+    pub dt: f64,
+    /// Target model and parameters.
+    pub target: TargetSpec,
+    /// Initial positions.
+    pub initial: InitialState,
+    /// Circumnavigation gains shared by every method.
+    pub control: ControlParams,
+    /// Window length `l` of the LSTM method: its controller is tangential
+    /// only while `k < l`, and its estimate is held at `p̂_T(0)` until then.
+    pub warmup_steps: u32,
+    /// Deghat's estimator.
+    pub deghat: DeghatParams,
+    /// Sui's estimator and controller.
+    pub sui: SuiParams,
+    /// Input noise on the estimators' observations.
+    pub noise: NoiseParams,
+    /// Which per-trial average the tables report.
+    pub metric: MetricSpec,
+    /// Loss-of-track test (spec §5).
+    pub track_loss: TrackLossSpec,
+}
+
+/// Initial positions of target, agent and target estimate (m).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InitialState {
+    /// `p_T(0)`.
+    pub target_position: [f64; 2],
+    /// `p_A(0)`.
+    pub agent_position: [f64; 2],
+    /// `p̂_T(0)`.
+    pub estimate_position: [f64; 2],
+}
+
+impl Default for InitialState {
+    fn default() -> Self {
+        Self {
+            target_position: [0.0, 0.0],
+            agent_position: [15.0, 0.0],
+            estimate_position: [5.0, 0.0],
+        }
+    }
+}
+
+/// Tangential gain, radial gain and orbit radius.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControlParams {
+    /// Tangential gain `k_t` (m/s).
+    pub k_t: f64,
+    /// Radial gain `k_r` (1/s).
+    pub k_r: f64,
+    /// Desired orbit radius `d*` (m).
+    pub d_star: f64,
+}
+
+impl Default for ControlParams {
+    fn default() -> Self {
+        Self {
+            k_t: 60.0,
+            k_r: 10.0,
+            d_star: 10.0,
+        }
+    }
+}
+
+/// Deghat's estimator gain.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeghatParams {
+    /// Position gain (the paper: 12).
+    pub gain: f64,
+}
+
+impl Default for DeghatParams {
+    fn default() -> Self {
+        Self { gain: 12.0 }
+    }
+}
+
+/// Sui's estimator gains and the integral of its Sui-T-PI controller.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SuiParams {
+    /// Position gain `k_p` (the paper: 12).
+    pub position_gain: f64,
+    /// Velocity gain `k_v` (the paper: 6).
+    pub velocity_gain: f64,
+    /// The integral adds `dt · integral_rate · ê` per step (code lineage: 50).
+    pub integral_rate: f64,
+}
+
+impl Default for SuiParams {
+    fn default() -> Self {
+        Self {
+            position_gain: 12.0,
+            velocity_gain: 6.0,
+            integral_rate: 50.0,
+        }
+    }
+}
+
+/// I.i.d. Gaussian noise added to each component of the estimators'
+/// observation `O = [φ, v_A]` (spec §4d). The controller's `φ` stays clean
+/// and `φ` is not renormalised.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct NoiseParams {
+    /// Standard deviation σ (0 = no noise).
+    pub input_std: f64,
+}
+
+/// Which per-trial average the tables report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Average {
+    /// Mean over all steps (Table I, II, histograms, fast target).
+    #[default]
+    Whole,
+    /// Mean over the last `last_steps` steps (the sweeps).
+    Last,
+}
+
+/// Per-trial averaging.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MetricSpec {
+    /// The average the tables report; both are always computed.
+    pub average: Average,
+    /// Length of the "last N steps" window (the paper: 250 = 5 s).
+    pub last_steps: usize,
+}
+
+impl Default for MetricSpec {
+    fn default() -> Self {
+        Self {
+            average: Average::Whole,
+            last_steps: 250,
+        }
+    }
+}
+
+/// A trial is lost when the true range exceeds `max_range` for
+/// `consecutive_steps` consecutive steps after step `after_step`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackLossSpec {
+    /// Range (m) beyond which a step counts as lost.
+    pub max_range: f64,
+    /// Consecutive such steps that make the trial lost.
+    pub consecutive_steps: u32,
+    /// Only steps `k > after_step` count.
+    pub after_step: u32,
+}
+
+impl Default for TrackLossSpec {
+    fn default() -> Self {
+        Self {
+            max_range: 40.0,
+            consecutive_steps: 30,
+            after_step: 100,
+        }
+    }
+}
+
+impl Default for Scenario {
+    /// The paper's nonholonomic protocol (Table I).
+    fn default() -> Self {
+        Self {
+            name: "nonholonomic".into(),
+            seed: 0,
+            trials: 1000,
+            steps: 1000,
+            dt: 0.02,
+            target: TargetSpec::Nonholonomic(NonholonomicSpec::default()),
+            initial: InitialState::default(),
+            control: ControlParams::default(),
+            warmup_steps: 60,
+            deghat: DeghatParams::default(),
+            sui: SuiParams::default(),
+            noise: NoiseParams::default(),
+            metric: MetricSpec::default(),
+            track_loss: TrackLossSpec::default(),
+        }
+    }
+}
+
+impl Scenario {
+    /// One of the paper's protocols by name (see [`PRESETS`]):
+    ///
+    /// | preset | target | trials × steps | metric |
+    /// |---|---|---|---|
+    /// | `constant-velocity` | v = linspace(1, 15) | 15 × 1000 | last 250 steps |
+    /// | `circle` | r = 20, ω = linspace(0.05, 0.4) | 15 × 750 | last 250 steps |
+    /// | `nonholonomic` | v0 ~ U[0, 20], θ0 = ω0 = 0 | 1000 × 1000 | whole trial |
+    /// | `fast-constant-velocity` | v = linspace(1, 24), k_t = 25, k_r = 4 | 15 × 500 | whole trial |
+    /// | `fast-circle` | ω = linspace(0.1, 1.2), k_t = 25, k_r = 4 | 15 × 500 | whole trial |
+    /// | `fast-nonholonomic` | a = 0, v = linspace(1, 24), k_t = 25, k_r = 4 | 15 × 500 | whole trial |
+    pub fn preset(name: &str) -> Result<Self, SimError> {
+        let base = Self::default();
+        let sweep_metric = MetricSpec {
+            average: Average::Last,
+            last_steps: 250,
+        };
+        let fast = ControlParams {
+            k_t: 25.0,
+            k_r: 4.0,
+            d_star: 10.0,
+        };
+        let scenario = match name {
+            "nonholonomic" => base,
+            "constant-velocity" => Self {
+                name: name.into(),
+                trials: 15,
+                steps: 1000,
+                target: TargetSpec::ConstantVelocity(ConstantVelocitySpec::default()),
+                metric: sweep_metric,
+                ..base
+            },
+            "circle" => Self {
+                name: name.into(),
+                trials: 15,
+                steps: 750,
+                target: TargetSpec::Circle(CircleSpec::default()),
+                metric: sweep_metric,
+                ..base
+            },
+            "fast-constant-velocity" => Self {
+                name: name.into(),
+                trials: 15,
+                steps: 500,
+                control: fast,
+                target: TargetSpec::ConstantVelocity(ConstantVelocitySpec {
+                    speed: Param::linspace(1.0, 24.0),
+                    ..ConstantVelocitySpec::default()
+                }),
+                ..base
+            },
+            "fast-circle" => Self {
+                name: name.into(),
+                trials: 15,
+                steps: 500,
+                control: fast,
+                target: TargetSpec::Circle(CircleSpec {
+                    omega: Param::linspace(0.1, 1.2),
+                    ..CircleSpec::default()
+                }),
+                ..base
+            },
+            "fast-nonholonomic" => Self {
+                name: name.into(),
+                trials: 15,
+                steps: 500,
+                control: fast,
+                target: TargetSpec::Nonholonomic(NonholonomicSpec {
+                    initial_speed: Param::linspace(1.0, 24.0),
+                    speed_limits: [0.0, 24.0],
+                    accel: [0.0, 0.0],
+                    ..NonholonomicSpec::default()
+                }),
+                ..base
+            },
+            _ => {
+                return Err(SimError::UnknownScenario {
+                    name: name.into(),
+                    known: PRESETS.join(", "),
+                });
+            }
+        };
+        Ok(scenario)
+    }
+
+    /// Loads a TOML (`.toml`) or JSON (any other extension) scenario file,
+    /// layered over its `base` preset, and validates it.
+    pub fn from_file(path: &Path) -> Result<Self, SimError> {
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+            path: shown.clone(),
+            source,
+        })?;
+        let is_toml = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+        let value: serde_json::Value = if is_toml {
+            toml::from_str(&text).map_err(|e| SimError::Parse {
+                path: shown.clone(),
+                message: e.to_string(),
+            })?
+        } else {
+            serde_json::from_str(&text).map_err(|e| SimError::Parse {
+                path: shown.clone(),
+                message: e.to_string(),
+            })?
+        };
+        Self::from_value(value).map_err(|e| match e {
+            SimError::Parse { message, .. } => SimError::Parse {
+                path: shown,
+                message,
+            },
+            other => other,
+        })
+    }
+
+    /// Builds a scenario from a parsed document (`base` preset plus
+    /// overrides) and validates it.
+    pub fn from_value(value: serde_json::Value) -> Result<Self, SimError> {
+        let parse_error = |message: String| SimError::Parse {
+            path: "<value>".into(),
+            message,
+        };
+        let serde_json::Value::Object(mut overrides) = value else {
+            return Err(parse_error("a scenario must be a table/object".into()));
+        };
+        let base_name = match overrides.remove("base") {
+            None => "nonholonomic".to_string(),
+            Some(serde_json::Value::String(s)) => s,
+            Some(other) => {
+                return Err(parse_error(format!("`base` must be a string, got {other}")));
+            }
+        };
+        let base = Self::preset(&base_name)?;
+        let mut merged = serde_json::to_value(&base).map_err(|e| parse_error(e.to_string()))?;
+        merge(&mut merged, serde_json::Value::Object(overrides));
+        let scenario: Self = serde_path_to_error::deserialize(merged).map_err(|e| {
+            let path = e.path().to_string();
+            parse_error(format!("at `{path}`: {}", e.into_inner()))
+        })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Checks every field's range. [`Scenario::from_file`] calls it; call it
+    /// yourself after changing fields in code.
+    pub fn validate(&self) -> Result<(), SimError> {
+        const MAX_TRIALS: usize = 100_000_000;
+        const MAX_STEPS: usize = 100_000_000;
+        if self.trials == 0 || self.trials > MAX_TRIALS {
+            return Err(invalid(
+                "trials",
+                format!("must be in 1..={MAX_TRIALS}, got {}", self.trials),
+            ));
+        }
+        if self.steps == 0 || self.steps > MAX_STEPS {
+            return Err(invalid(
+                "steps",
+                format!("must be in 1..={MAX_STEPS}, got {}", self.steps),
+            ));
+        }
+        positive("dt", self.dt)?;
+        positive("control.k_t", self.control.k_t)?;
+        positive("control.k_r", self.control.k_r)?;
+        positive("control.d_star", self.control.d_star)?;
+        positive("deghat.gain", self.deghat.gain)?;
+        positive("sui.position_gain", self.sui.position_gain)?;
+        positive("sui.velocity_gain", self.sui.velocity_gain)?;
+        positive("sui.integral_rate", self.sui.integral_rate)?;
+        if !(self.noise.input_std.is_finite() && self.noise.input_std >= 0.0) {
+            return Err(invalid("noise.input_std", "must be finite and >= 0"));
+        }
+        if self.metric.last_steps == 0 || self.metric.last_steps > self.steps {
+            return Err(invalid(
+                "metric.last_steps",
+                format!(
+                    "must be in 1..=steps ({}), got {}",
+                    self.steps, self.metric.last_steps
+                ),
+            ));
+        }
+        positive("track_loss.max_range", self.track_loss.max_range)?;
+        if self.track_loss.consecutive_steps == 0 {
+            return Err(invalid("track_loss.consecutive_steps", "must be >= 1"));
+        }
+        for (field, p) in [
+            ("initial.target_position", self.initial.target_position),
+            ("initial.agent_position", self.initial.agent_position),
+            ("initial.estimate_position", self.initial.estimate_position),
+        ] {
+            if p.iter().any(|v| !v.is_finite() || v.abs() > 1e7) {
+                return Err(invalid(field, "must be finite (and within 1e7 m)"));
+            }
+        }
+        if self.initial.target_position == self.initial.agent_position {
+            return Err(invalid(
+                "initial.agent_position",
+                "must differ from initial.target_position (the bearing is undefined)",
+            ));
+        }
+        self.target.validate()
+    }
+
+    /// The label of the swept parameter, if the scenario is a sweep.
+    pub fn sweep_label(&self) -> Option<&'static str> {
+        self.target.sweep(0, self.trials).map(|(label, _)| label)
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), SimError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("must be finite and > 0, got {v}")))
+    }
+}
+
+/// Deep-merges `over` into `base`. A `target` table naming another `model`
+/// replaces the base's target wholesale (its fields would not fit), and a
+/// [`Param`] written as a table (`{ uniform = [..] }`) is a value, replaced
+/// whole.
+fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
+    use serde_json::Value;
+    let is_param = |v: &Value| {
+        matches!(v, Value::Object(m) if m.len() == 1
+            && m.keys().all(|k| matches!(k.as_str(), "uniform" | "uniform_abs" | "linspace")))
+    };
+    match (base, over) {
+        (b, o) if is_param(b) || is_param(&o) => *b = o,
+        (Value::Object(b), Value::Object(o)) => {
+            for (key, value) in o {
+                let replace = key == "target"
+                    && value.get("model").is_some()
+                    && value.get("model") != b.get("target").and_then(|t| t.get("model"));
+                match b.get_mut(&key) {
+                    Some(slot) if !replace => merge(slot, value),
+                    _ => {
+                        b.insert(key, value);
+                    }
+                }
+            }
+        }
+        (slot, value) => *slot = value,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_is_valid_and_round_trips() {
+        for name in PRESETS {
+            let s = Scenario::preset(name).unwrap();
+            s.validate().unwrap();
+            let json = serde_json::to_value(&s).unwrap();
+            assert_eq!(Scenario::from_value(json).unwrap(), s, "{name}");
+            let text = toml::to_string(&s).unwrap();
+            let back: Scenario = toml::from_str(&text).unwrap();
+            assert_eq!(back, s, "{name} via TOML");
+        }
+    }
+
+    #[test]
+    fn overrides_layer_on_the_base() {
+        let v: serde_json::Value =
+            toml::from_str("base = \"circle\"\ntrials = 3\n[target]\nradius = 25.0").unwrap();
+        let s = Scenario::from_value(v).unwrap();
+        assert_eq!(s.trials, 3);
+        assert_eq!(s.steps, 750);
+        let TargetSpec::Circle(c) = &s.target else {
+            panic!("not a circle")
+        };
+        assert_eq!(c.radius, Param::Fixed(25.0));
+    }
+
+    #[test]
+    fn switching_model_replaces_the_target() {
+        let v: serde_json::Value = toml::from_str("[target]\nmodel = \"circle\"").unwrap();
+        let s = Scenario::from_value(v).unwrap();
+        assert_eq!(s.target, TargetSpec::Circle(CircleSpec::default()));
+    }
+
+    #[test]
+    fn bad_documents_name_the_problem() {
+        let bad = |text: &str| {
+            let v: serde_json::Value = toml::from_str(text).unwrap();
+            Scenario::from_value(v).unwrap_err().to_string()
+        };
+        assert!(bad("trialz = 3").contains("trialz"));
+        assert!(bad("trials = 0").contains("trials"));
+        assert!(bad("dt = -0.1").contains("dt"));
+        assert!(bad("[target]\nspeed_limits = [5.0, 1.0]").contains("speed_limits"));
+        assert!(
+            bad("[target]\ninitial_speed = { uniform = [0.0, 50.0] }").contains("initial_speed")
+        );
+        assert!(bad("base = \"nope\"").contains("unknown scenario"));
+        assert!(bad("[target]\nmodel = \"spiral\"").contains("target"));
+        assert!(bad("[metric]\nlast_steps = 5000").contains("last_steps"));
+    }
+}

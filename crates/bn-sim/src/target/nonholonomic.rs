@@ -1,0 +1,208 @@
+use serde::{Deserialize, Serialize};
+
+use crate::error::{SimError, invalid};
+use crate::math::Vec2;
+use crate::param::Param;
+use crate::rng::CounterRng;
+
+/// Parameters of the double-integrator nonholonomic target (spec §4c):
+///
+/// ```text
+/// v' = a,  ω' = α,  x' = v cos θ,  y' = v sin θ,  θ' = ω
+/// ```
+///
+/// stepped by explicit Euler at the scenario's `dt`. Every `resample_every`
+/// steps (step 0 included) `a ~ U[accel]` and `α ~ U[angular_accel]` are
+/// redrawn and `ω` is reset to 0; `v` and `ω` are clipped to their bounds
+/// after each step.
+///
+/// Defaults are the paper's limits with the spec's recommended initial state
+/// `v0 ~ U[0, 20]`, `θ0 = 0`, `ω0 = 0`. The fast-target variant fixes the
+/// speed (`accel = [0, 0]`) and sweeps `initial_speed`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NonholonomicSpec {
+    /// Initial speed `v0` (m/s).
+    pub initial_speed: Param,
+    /// Initial heading `θ0` (rad).
+    pub initial_heading: Param,
+    /// Initial yaw rate `ω0` (rad/s).
+    pub initial_yaw_rate: Param,
+    /// `[min, max]` speed (m/s).
+    pub speed_limits: [f64; 2],
+    /// Largest `|ω|` (rad/s).
+    pub max_yaw_rate: f64,
+    /// `[min, max]` of the linear acceleration `a` (m/s²).
+    pub accel: [f64; 2],
+    /// `[min, max]` of the angular acceleration `α` (rad/s²).
+    pub angular_accel: [f64; 2],
+    /// Steps between re-draws of `a` and `α`.
+    pub resample_every: u32,
+    /// Reset `ω` to 0 at each re-draw (the paper's choice).
+    pub reset_yaw_rate: bool,
+}
+
+impl Default for NonholonomicSpec {
+    fn default() -> Self {
+        use core::f64::consts::FRAC_PI_2;
+        Self {
+            initial_speed: Param::uniform(0.0, 20.0),
+            initial_heading: Param::Fixed(0.0),
+            initial_yaw_rate: Param::Fixed(0.0),
+            speed_limits: [0.0, 20.0],
+            max_yaw_rate: FRAC_PI_2,
+            accel: [-5.0, 5.0],
+            angular_accel: [-FRAC_PI_2, FRAC_PI_2],
+            resample_every: 75,
+            reset_yaw_rate: true,
+        }
+    }
+}
+
+fn check_range(field: &str, [lo, hi]: [f64; 2]) -> Result<(), SimError> {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Err(invalid(field, "must be finite"));
+    }
+    if lo > hi {
+        return Err(invalid(field, format!("has min {lo} above max {hi}")));
+    }
+    Ok(())
+}
+
+impl NonholonomicSpec {
+    pub(crate) fn validate(&self) -> Result<(), SimError> {
+        check_range("target.speed_limits", self.speed_limits)?;
+        if self.speed_limits[0] < 0.0 {
+            return Err(invalid("target.speed_limits", "min must be >= 0"));
+        }
+        if !(self.max_yaw_rate.is_finite() && self.max_yaw_rate >= 0.0) {
+            return Err(invalid("target.max_yaw_rate", "must be finite and >= 0"));
+        }
+        check_range("target.accel", self.accel)?;
+        check_range("target.angular_accel", self.angular_accel)?;
+        if self.resample_every == 0 {
+            return Err(invalid("target.resample_every", "must be >= 1"));
+        }
+        let [vmin, vmax] = self.speed_limits;
+        self.initial_speed
+            .check_within("target.initial_speed", vmin, vmax)?;
+        self.initial_heading
+            .check_within("target.initial_heading", -1e3, 1e3)?;
+        self.initial_yaw_rate.check_within(
+            "target.initial_yaw_rate",
+            -self.max_yaw_rate,
+            self.max_yaw_rate,
+        )
+    }
+
+    pub(crate) fn build(
+        &self,
+        index: usize,
+        trials: usize,
+        start: Vec2,
+        dt: f64,
+        mut rng: CounterRng,
+    ) -> Nonholonomic {
+        let speed = self.initial_speed.value(index, trials, &mut rng);
+        let heading = self.initial_heading.value(index, trials, &mut rng);
+        let yaw_rate = self.initial_yaw_rate.value(index, trials, &mut rng);
+        Nonholonomic {
+            position: start,
+            heading,
+            speed,
+            yaw_rate,
+            accel: 0.0,
+            angular_accel: 0.0,
+            step: 0,
+            dt,
+            spec: NonholonomicLimits {
+                speed_limits: self.speed_limits,
+                max_yaw_rate: self.max_yaw_rate,
+                accel: self.accel,
+                angular_accel: self.angular_accel,
+                resample_every: self.resample_every,
+                reset_yaw_rate: self.reset_yaw_rate,
+            },
+            rng,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct NonholonomicLimits {
+    speed_limits: [f64; 2],
+    max_yaw_rate: f64,
+    accel: [f64; 2],
+    angular_accel: [f64; 2],
+    resample_every: u32,
+    reset_yaw_rate: bool,
+}
+
+/// The nonholonomic target's state for one trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Nonholonomic {
+    position: Vec2,
+    heading: f64,
+    speed: f64,
+    yaw_rate: f64,
+    accel: f64,
+    angular_accel: f64,
+    step: u32,
+    dt: f64,
+    spec: NonholonomicLimits,
+    rng: CounterRng,
+}
+
+impl Nonholonomic {
+    /// Position at the current step.
+    #[inline]
+    pub fn position(&self) -> Vec2 {
+        self.position
+    }
+
+    /// Velocity `v [cos θ, sin θ]` at the current step.
+    #[inline]
+    pub fn velocity(&self) -> Vec2 {
+        let (s, c) = self.heading.sin_cos();
+        Vec2::new(c, s) * self.speed
+    }
+
+    /// Current speed `v` (m/s).
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// Current yaw rate `ω` (rad/s).
+    pub fn yaw_rate(&self) -> f64 {
+        self.yaw_rate
+    }
+
+    /// Current inputs `(a, α)`.
+    pub fn inputs(&self) -> (f64, f64) {
+        (self.accel, self.angular_accel)
+    }
+
+    /// Moves to the next step: re-draws the inputs when due, then one
+    /// explicit Euler step of the whole state, then clips `v` and `ω`.
+    #[inline]
+    pub fn advance(&mut self) {
+        let spec = &self.spec;
+        if self.step.is_multiple_of(spec.resample_every) {
+            self.accel = self.rng.uniform(spec.accel[0], spec.accel[1]);
+            self.angular_accel = self
+                .rng
+                .uniform(spec.angular_accel[0], spec.angular_accel[1]);
+            if spec.reset_yaw_rate {
+                self.yaw_rate = 0.0;
+            }
+        }
+        let dt = self.dt;
+        self.position += self.velocity() * dt;
+        self.heading += self.yaw_rate * dt;
+        self.speed =
+            (self.speed + self.accel * dt).clamp(spec.speed_limits[0], spec.speed_limits[1]);
+        self.yaw_rate =
+            (self.yaw_rate + self.angular_accel * dt).clamp(-spec.max_yaw_rate, spec.max_yaw_rate);
+        self.step = self.step.wrapping_add(1);
+    }
+}

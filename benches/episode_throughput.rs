@@ -1,1 +1,50 @@
-fn main() {}
+//! Closed-loop throughput in trial-steps per second: target, sensor,
+//! estimator, controller, agent and metrics, for whole episodes.
+//!
+//! `cargo bench --bench episode_throughput`
+//!
+//! The `parallel` cases run trials on every core through
+//! [`evaluate`](bearing_nav::sim::eval::evaluate) (the `bn-cli eval` path);
+//! the `one-thread` cases run on a single-thread pool, for per-core figures.
+
+use bearing_nav::sim::eval::evaluate;
+use bearing_nav::sim::{Method, Scenario};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    let mut scenario = Scenario::preset("nonholonomic").expect("preset exists");
+    scenario.trials = 256;
+    scenario.steps = 1000;
+    let trial_steps = (scenario.trials * scenario.steps) as u64;
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let all = rayon::ThreadPoolBuilder::new()
+        .build()
+        .expect("thread pool");
+    let threads = all.current_num_threads();
+
+    let mut group = c.benchmark_group("episode_throughput");
+    group.throughput(Throughput::Elements(trial_steps));
+    group.sample_size(20);
+    for method in [Method::Deghat, Method::Sui, Method::Oracle] {
+        for (label, pool) in [
+            ("one-thread".to_string(), &one),
+            (format!("parallel-{threads}"), &all),
+        ] {
+            group.bench_with_input(BenchmarkId::new(method.name(), &label), &method, |b, &m| {
+                b.iter(|| {
+                    pool.install(|| {
+                        black_box(evaluate(&scenario, &[m], &|| {}).expect("valid scenario"))
+                    })
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -109,6 +109,7 @@ impl NonholonomicSpec {
         Nonholonomic {
             position: start,
             heading,
+            direction: unit(heading),
             speed,
             yaw_rate,
             accel: 0.0,
@@ -138,11 +139,19 @@ struct NonholonomicLimits {
     reset_yaw_rate: bool,
 }
 
+#[inline]
+fn unit(angle: f64) -> Vec2 {
+    let (s, c) = angle.sin_cos();
+    Vec2::new(c, s)
+}
+
 /// The nonholonomic target's state for one trial.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Nonholonomic {
     position: Vec2,
     heading: f64,
+    /// `[cos θ, sin θ]`, kept in step with `heading`.
+    direction: Vec2,
     speed: f64,
     yaw_rate: f64,
     accel: f64,
@@ -163,8 +172,7 @@ impl Nonholonomic {
     /// Velocity `v [cos θ, sin θ]` at the current step.
     #[inline]
     pub fn velocity(&self) -> Vec2 {
-        let (s, c) = self.heading.sin_cos();
-        Vec2::new(c, s) * self.speed
+        self.direction * self.speed
     }
 
     /// Current speed `v` (m/s).
@@ -199,6 +207,7 @@ impl Nonholonomic {
         let dt = self.dt;
         self.position += self.velocity() * dt;
         self.heading += self.yaw_rate * dt;
+        self.direction = unit(self.heading);
         self.speed =
             (self.speed + self.accel * dt).clamp(spec.speed_limits[0], spec.speed_limits[1]);
         self.yaw_rate =

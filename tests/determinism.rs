@@ -1,0 +1,52 @@
+//! Same seed, same bits: for any thread count and any chunking of trials.
+
+use bearing_nav::sim::eval::{evaluate, run_trial};
+use bearing_nav::sim::{Method, Scenario};
+
+fn scenario() -> Scenario {
+    let mut s = Scenario::preset("nonholonomic").unwrap();
+    s.trials = 24;
+    s.steps = 400;
+    s.noise.input_std = 0.1;
+    s
+}
+
+fn report_json(threads: usize, s: &Scenario) -> String {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let report = pool.install(|| evaluate(s, &Method::ALL, &|| {})).unwrap();
+    serde_json::to_string(&report).unwrap()
+}
+
+#[test]
+fn one_and_two_threads_give_identical_reports() {
+    let s = scenario();
+    assert_eq!(report_json(1, &s), report_json(2, &s));
+}
+
+#[test]
+fn a_trial_does_not_depend_on_the_others() {
+    let s = scenario();
+    let full = evaluate(&s, &Method::ALL, &|| {}).unwrap();
+    for index in [0, 7, 23] {
+        assert_eq!(
+            run_trial(&s, &Method::ALL, index).unwrap(),
+            full.trials[index]
+        );
+    }
+    // A different trial count leaves the first trials unchanged (no sweep).
+    let mut longer = s.clone();
+    longer.trials = 40;
+    let more = evaluate(&longer, &Method::ALL, &|| {}).unwrap();
+    assert_eq!(&more.trials[..24], &full.trials[..]);
+}
+
+#[test]
+fn seeds_change_the_results() {
+    let s = scenario();
+    let mut other = s.clone();
+    other.seed = 1;
+    assert_ne!(report_json(2, &s), report_json(2, &other));
+}

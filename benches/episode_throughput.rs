@@ -9,8 +9,8 @@
 
 use bearing_nav::sim::eval::evaluate;
 use bearing_nav::sim::{Method, Scenario};
+use core::hint::black_box;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     let mut scenario = Scenario::preset("nonholonomic").expect("preset exists");

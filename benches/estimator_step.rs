@@ -7,8 +7,8 @@ use bearing_nav::control::{
 };
 use bearing_nav::estimators::math::Vec2;
 use bearing_nav::estimators::{Deghat, Estimator, Observation, Sui};
+use core::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
-use std::hint::black_box;
 
 /// A slowly rotating bearing, as seen while circling.
 fn observations() -> Vec<Observation> {

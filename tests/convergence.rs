@@ -1,5 +1,7 @@
 //! Convergence of the classical observers in closed loop (spec §1, §2).
 
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
 use bearing_nav::sim::episode::StepRecord;
 use bearing_nav::sim::eval::evaluate;
 use bearing_nav::sim::param::Param;

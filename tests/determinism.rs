@@ -1,5 +1,7 @@
 //! Same seed, same bits: for any thread count and any chunking of trials.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
 use bearing_nav::sim::eval::{evaluate, run_trial};
 use bearing_nav::sim::{Method, Scenario};
 

@@ -1,5 +1,7 @@
 //! Geometry and target-model properties (spec §0, §4).
 
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
 use bearing_nav::sim::episode::{StepRecord, trial_target};
 use bearing_nav::sim::math::Vec2;
 use bearing_nav::sim::param::Param;

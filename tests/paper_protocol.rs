@@ -4,6 +4,8 @@
 //! with the tolerances of the project's acceptance criteria; they take well
 //! under a second with the workspace's optimised dev profile.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
 use bearing_nav::sim::eval::evaluate;
 use bearing_nav::sim::{Method, Scenario};
 

@@ -45,9 +45,10 @@ pub struct EvalArgs {
 pub fn load_scenario(args: &EvalArgs) -> Result<Scenario> {
     let name = args.scenario.as_str();
     let path = Path::new(name);
-    let looks_like_file = path.extension().is_some() || name.contains(std::path::MAIN_SEPARATOR);
+    let looks_like_file =
+        path.extension().is_some() || name.contains(std::path::MAIN_SEPARATOR) || path.is_file();
     let mut scenario = if looks_like_file {
-        Scenario::from_file(path)?
+        Scenario::parse_file(path)?
     } else {
         Scenario::preset(name)?
     };
@@ -56,8 +57,6 @@ pub fn load_scenario(args: &EvalArgs) -> Result<Scenario> {
     }
     if let Some(steps) = args.steps {
         scenario.steps = steps;
-        // Keep the preset's last-N window valid for short runs.
-        scenario.metric.last_steps = scenario.metric.last_steps.min(steps.max(1));
     }
     if let Some(seed) = args.seed {
         scenario.seed = seed;
@@ -74,6 +73,11 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let methods = Method::parse_list(&args.methods)?;
     // Open the outputs before the run, so a bad path fails in a second, not
     // after an hour; they are only created at their final path on success.
+    if let (Some(j), Some(c)) = (&args.json, &args.csv) {
+        if j == c {
+            bail!("--json and --csv name the same file `{}`", j.display());
+        }
+    }
     let json = args.json.as_deref().map(PendingFile::new).transpose()?;
     let csv = args.csv.as_deref().map(PendingFile::new).transpose()?;
 

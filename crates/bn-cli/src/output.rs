@@ -50,6 +50,15 @@ impl PendingFile {
             .write_all(bytes)
             .and_then(|()| self.temp.flush())
             .with_context(|| format!("cannot write `{shown}`"))?;
+        // Temporaries are created owner-only; results are ordinary files.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = self
+                .temp
+                .as_file()
+                .set_permissions(std::fs::Permissions::from_mode(0o644));
+        }
         self.temp
             .persist(&self.path)
             .map_err(|e| e.error)

@@ -21,7 +21,10 @@ pub fn render(report: &EvalReport) -> String {
     let s = &report.scenario;
     let average = match report.average {
         Average::Whole => "whole-trial mean".to_string(),
-        Average::Last => format!("mean over the last {} steps", s.metric.last_steps),
+        Average::Last => format!(
+            "mean over the last {} steps",
+            s.metric.last_steps.min(s.steps)
+        ),
     };
     let _ = writeln!(
         out,

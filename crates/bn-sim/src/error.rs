@@ -31,7 +31,7 @@ pub enum SimError {
         problem: String,
     },
     /// A scenario file could not be read.
-    #[error("cannot read scenario file `{path}`: {source}")]
+    #[error("cannot read scenario file `{path}`")]
     Io {
         /// The file.
         path: String,
@@ -47,10 +47,10 @@ pub enum SimError {
         message: String,
     },
     /// An estimator rejected its configuration.
-    #[error("estimator configuration: {0}")]
+    #[error(transparent)]
     Estimator(#[from] EstimatorError),
     /// A controller rejected its configuration.
-    #[error("controller configuration: {0}")]
+    #[error(transparent)]
     Control(#[from] ControlError),
     /// No methods were asked for.
     #[error("no methods to evaluate")]

@@ -173,7 +173,8 @@ pub enum Average {
 pub struct MetricSpec {
     /// The average the tables report; both are always computed.
     pub average: Average,
-    /// Length of the "last N steps" window (the paper: 250 = 5 s).
+    /// Length of the "last N steps" window (the paper: 250 = 5 s). A trial
+    /// shorter than this averages all its steps.
     pub last_steps: usize,
 }
 
@@ -319,6 +320,15 @@ impl Scenario {
     /// Loads a TOML (`.toml`) or JSON (any other extension) scenario file,
     /// layered over its `base` preset, and validates it.
     pub fn from_file(path: &Path) -> Result<Self, SimError> {
+        let scenario = Self::parse_file(path)?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Like [`from_file`](Self::from_file) but without the range checks, for
+    /// callers that override fields first; call [`validate`](Self::validate)
+    /// afterwards.
+    pub fn parse_file(path: &Path) -> Result<Self, SimError> {
         let shown = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
             path: shown.clone(),
@@ -338,7 +348,7 @@ impl Scenario {
                 message: e.to_string(),
             })?
         };
-        Self::from_value(value).map_err(|e| match e {
+        Self::parse_value(value).map_err(|e| match e {
             SimError::Parse { message, .. } => SimError::Parse {
                 path: shown,
                 message,
@@ -350,6 +360,13 @@ impl Scenario {
     /// Builds a scenario from a parsed document (`base` preset plus
     /// overrides) and validates it.
     pub fn from_value(value: serde_json::Value) -> Result<Self, SimError> {
+        let scenario = Self::parse_value(value)?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Like [`from_value`](Self::from_value) without the range checks.
+    pub fn parse_value(value: serde_json::Value) -> Result<Self, SimError> {
         let parse_error = |message: String| SimError::Parse {
             path: "<value>".into(),
             message,
@@ -371,7 +388,6 @@ impl Scenario {
             let path = e.path().to_string();
             parse_error(format!("at `{path}`: {}", e.into_inner()))
         })?;
-        scenario.validate()?;
         Ok(scenario)
     }
 
@@ -403,14 +419,8 @@ impl Scenario {
         if !(self.noise.input_std.is_finite() && self.noise.input_std >= 0.0) {
             return Err(invalid("noise.input_std", "must be finite and >= 0"));
         }
-        if self.metric.last_steps == 0 || self.metric.last_steps > self.steps {
-            return Err(invalid(
-                "metric.last_steps",
-                format!(
-                    "must be in 1..=steps ({}), got {}",
-                    self.steps, self.metric.last_steps
-                ),
-            ));
+        if self.metric.last_steps == 0 {
+            return Err(invalid("metric.last_steps", "must be >= 1"));
         }
         positive("track_loss.max_range", self.track_loss.max_range)?;
         if self.track_loss.consecutive_steps == 0 {
@@ -529,6 +539,6 @@ mod tests {
         );
         assert!(bad("base = \"nope\"").contains("unknown scenario"));
         assert!(bad("[target]\nmodel = \"spiral\"").contains("target"));
-        assert!(bad("[metric]\nlast_steps = 5000").contains("last_steps"));
+        assert!(bad("[metric]\nlast_steps = 0").contains("last_steps"));
     }
 }

@@ -1,0 +1,570 @@
+//! End-to-end tests of the `bn-cli` binary: eval tables and files, sweeps, determinism, bad input.
+
+use std::ffi::OsStr;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+use tempfile::TempDir;
+
+/// Runs `bn-cli` with `args` in the current directory.
+fn bn_cli<I, S>(args: I) -> Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<OsStr>,
+{
+    Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+        .args(args)
+        .output()
+        .expect("cannot run the bn-cli binary")
+}
+
+/// Runs `bn-cli` with `args` in directory `dir`.
+fn bn_cli_in<I, S>(dir: &Path, args: I) -> Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<OsStr>,
+{
+    Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("cannot run the bn-cli binary")
+}
+
+fn stdout_of(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn stderr_of(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Panics with both streams unless the command succeeded.
+fn assert_success(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what}: expected success, got {:?}\n--- stdout\n{}\n--- stderr\n{}",
+        out.status,
+        stdout_of(out),
+        stderr_of(out)
+    );
+}
+
+/// Panics unless the command failed with a non-zero code and its stderr
+/// contains every one of `needles`.
+fn assert_failure(out: &Output, needles: &[&str], what: &str) {
+    let stderr = stderr_of(out);
+    assert!(
+        !out.status.success() && out.status.code().is_some_and(|c| c != 0),
+        "{what}: expected a non-zero exit code, got {:?}\n--- stdout\n{}\n--- stderr\n{stderr}",
+        out.status,
+        stdout_of(out)
+    );
+    for needle in needles {
+        assert!(
+            stderr.contains(needle),
+            "{what}: stderr does not mention `{needle}`:\n{stderr}"
+        );
+    }
+}
+
+/// Names of the `.bn-cli-*.partial` temporaries left in `dir`.
+fn partial_files(dir: &Path) -> Vec<String> {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    entries
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|name| name.starts_with(".bn-cli-") && name.ends_with(".partial"))
+        .collect()
+}
+
+/// Panics if any of `paths` exists or `dir` holds a partial temporary.
+fn assert_no_outputs(dir: &Path, paths: &[&Path], what: &str) {
+    for path in paths {
+        assert!(
+            !path.exists(),
+            "{what}: `{}` was left behind",
+            path.display()
+        );
+    }
+    let partial = partial_files(dir);
+    assert!(partial.is_empty(), "{what}: stray temporaries {partial:?}");
+}
+
+/// Writes `text` to `dir/name` and returns the path.
+fn write_file(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    fs::write(&path, text).expect("cannot write a fixture file");
+    path
+}
+
+fn read_json(path: &Path) -> Value {
+    let text = fs::read_to_string(path).expect("cannot read the JSON report");
+    serde_json::from_str(&text).expect("the JSON report does not parse")
+}
+
+/// Lines of a sweep table: those whose first cell is a number.
+fn sweep_rows(stdout: &str) -> Vec<f64> {
+    stdout
+        .lines()
+        .filter(|line| line.contains(" | "))
+        .filter_map(|line| line.split('|').next()?.trim().parse::<f64>().ok())
+        .collect()
+}
+
+#[test]
+fn short_eval_prints_the_table_and_writes_json_and_csv() {
+    let dir = TempDir::new().unwrap();
+    let json = dir.path().join("out.json");
+    let csv = dir.path().join("out.csv");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        OsStr::new("nonholonomic"),
+        OsStr::new("--trials"),
+        OsStr::new("8"),
+        OsStr::new("--steps"),
+        OsStr::new("400"),
+        OsStr::new("--methods"),
+        OsStr::new("deghat,sui,oracle"),
+        OsStr::new("--json"),
+        json.as_os_str(),
+        OsStr::new("--csv"),
+        csv.as_os_str(),
+    ]);
+    assert_success(&out, "short eval");
+
+    // The table.
+    let stdout = stdout_of(&out);
+    for header in ["Method", "Control error", "Estimation error", "Lost"] {
+        assert!(stdout.contains(header), "no `{header}` in:\n{stdout}");
+    }
+    assert!(stdout.contains("8 trials"), "{stdout}");
+    assert!(stdout.contains("400 steps"), "{stdout}");
+    for label in ["Deghat 2014", "Sui 2024 (T-PI)", "Oracle + LSTM ctrl"] {
+        let rows = stdout.lines().filter(|l| l.starts_with(label)).count();
+        assert_eq!(rows, 1, "{label}: {rows} rows in:\n{stdout}");
+    }
+    assert!(
+        !stdout.contains("Sui 2024 (plain P)"),
+        "a method that was not asked for is in the table:\n{stdout}"
+    );
+
+    // The JSON report.
+    let report = read_json(&json);
+    assert_eq!(report["format_version"], 1);
+    assert_eq!(report["scenario"]["trials"], 8);
+    assert_eq!(report["scenario"]["steps"], 400);
+    assert_eq!(
+        report["methods"],
+        serde_json::json!(["deghat", "sui", "oracle"])
+    );
+    assert_eq!(report["average"], "whole");
+    assert!(report["sweep_label"].is_null());
+    let trials = report["trials"].as_array().expect("trials is an array");
+    assert_eq!(trials.len(), 8);
+    for (i, trial) in trials.iter().enumerate() {
+        assert_eq!(trial["index"], i);
+        assert!(trial["sweep_value"].is_null());
+        let results = trial["results"].as_array().expect("results is an array");
+        assert_eq!(results.len(), 3, "trial {i}");
+        for r in results {
+            assert!(r["control"]["whole"].as_f64().is_some_and(f64::is_finite));
+            assert!(
+                r["estimation"]["whole"]
+                    .as_f64()
+                    .is_some_and(f64::is_finite)
+            );
+            assert!(r["lost"].is_boolean());
+        }
+    }
+    let summary = report["summary"].as_array().expect("summary is an array");
+    assert_eq!(summary.len(), 3);
+    for (s, name) in summary.iter().zip(["deghat", "sui", "oracle"]) {
+        assert_eq!(s["method"], name);
+        for stat in ["control", "estimation"] {
+            let mean = s[stat]["mean"].as_f64();
+            assert!(
+                mean.is_some_and(f64::is_finite),
+                "{name} {stat} mean is {:?}",
+                s[stat]["mean"]
+            );
+            assert_eq!(s[stat]["count"], 8, "{name} {stat}");
+        }
+    }
+    assert!(report["common_trials"].as_u64().is_some_and(|c| c <= 8));
+
+    // The CSV.
+    let text = fs::read_to_string(&csv).expect("cannot read the CSV");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 1 + 8 * 3, "{text}");
+    let header: Vec<&str> = lines[0].split(',').collect();
+    assert_eq!(header[0], "trial");
+    assert_eq!(header[2], "method");
+    for (k, line) in lines[1..].iter().enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(fields.len(), header.len(), "row {k}: {line}");
+        assert_eq!(fields[0], (k / 3).to_string(), "row {k}: {line}");
+        assert_eq!(
+            fields[2],
+            ["deghat", "sui", "oracle"][k % 3],
+            "row {k}: {line}"
+        );
+        assert!(
+            fields[3].parse::<f64>().is_ok_and(f64::is_finite),
+            "row {k}: {line}"
+        );
+    }
+
+    assert!(partial_files(dir.path()).is_empty());
+}
+
+#[test]
+fn sweep_prints_one_row_per_swept_value() {
+    let dir = TempDir::new().unwrap();
+    let json = dir.path().join("cv.json");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        OsStr::new("constant-velocity"),
+        OsStr::new("--steps"),
+        OsStr::new("300"),
+        OsStr::new("--json"),
+        json.as_os_str(),
+    ]);
+    assert_success(&out, "sweep");
+    let stdout = stdout_of(&out);
+    let rows = sweep_rows(&stdout);
+    let expected: Vec<f64> = (1..=15).map(f64::from).collect();
+    assert_eq!(rows, expected, "sweep rows of:\n{stdout}");
+    // A column per (default) method in the sweep table, and the summary.
+    assert!(stdout.contains("deghat ctrl / est"), "{stdout}");
+    assert!(stdout.contains("sui ctrl / est"), "{stdout}");
+    assert!(stdout.contains("Control error"), "{stdout}");
+
+    let report = read_json(&json);
+    assert!(report["sweep_label"].is_string());
+    assert_eq!(report["average"], "last");
+    let values: Vec<f64> = report["trials"]
+        .as_array()
+        .expect("trials is an array")
+        .iter()
+        .map(|t| t["sweep_value"].as_f64().expect("a sweep value"))
+        .collect();
+    assert_eq!(values.len(), 15);
+    for (v, e) in values.iter().zip(&expected) {
+        assert!((v - e).abs() < 1e-9, "sweep values {values:?}");
+    }
+}
+
+/// Runs the determinism scenario with `extra` arguments, writing `path`.
+fn determinism_run(path: &Path, extra: &[&str]) -> Vec<u8> {
+    let mut args: Vec<&OsStr> = [
+        "eval",
+        "nonholonomic",
+        "--trials",
+        "20",
+        "--steps",
+        "300",
+        "--methods",
+        "deghat,sui,sui-plain,oracle",
+    ]
+    .iter()
+    .map(OsStr::new)
+    .collect();
+    args.extend(extra.iter().map(OsStr::new));
+    args.push(OsStr::new("--json"));
+    args.push(path.as_os_str());
+    let out = bn_cli(&args);
+    assert_success(&out, &format!("determinism run {extra:?}"));
+    fs::read(path).expect("cannot read the JSON report")
+}
+
+#[test]
+fn report_does_not_depend_on_threads_but_on_seed() {
+    let dir = TempDir::new().unwrap();
+    let one = determinism_run(&dir.path().join("t1.json"), &["--threads", "1"]);
+    let two = determinism_run(&dir.path().join("t2.json"), &["--threads", "2"]);
+    assert!(!one.is_empty());
+    assert!(
+        one == two,
+        "--threads 1 and --threads 2 gave different JSON"
+    );
+
+    let seeded = determinism_run(
+        &dir.path().join("s7.json"),
+        &["--threads", "2", "--seed", "7"],
+    );
+    assert!(one != seeded, "--seed 7 gave the same JSON as seed 0");
+    let report: Value = serde_json::from_slice(&seeded).expect("the JSON report does not parse");
+    assert_eq!(report["scenario"]["seed"], 7);
+    let report: Value = serde_json::from_slice(&one).expect("the JSON report does not parse");
+    assert_eq!(report["scenario"]["seed"], 0);
+}
+
+/// Runs `eval` with `args` plus `--json`/`--csv` in a fresh temporary
+/// directory and checks it fails naming every one of `needles`, leaving
+/// no output behind.
+fn assert_rejected(args: &[&str], needles: &[&str]) {
+    let dir = TempDir::new().expect("cannot create a temporary directory");
+    let json = dir.path().join("out.json");
+    let csv = dir.path().join("out.csv");
+    let mut all: Vec<&OsStr> = args.iter().map(OsStr::new).collect();
+    all.extend([
+        OsStr::new("--json"),
+        json.as_os_str(),
+        OsStr::new("--csv"),
+        csv.as_os_str(),
+    ]);
+    let out = bn_cli(&all);
+    let what = format!("{args:?}");
+    assert_failure(&out, needles, &what);
+    assert_no_outputs(dir.path(), &[&json, &csv], &what);
+}
+
+/// Writes `text` as `name` in a fresh temporary directory, runs
+/// `eval <file> --steps 300 --json <dir>/out.json --csv <dir>/out.csv`, and
+/// checks that it fails naming every one of `needles` (`{path}` stands for
+/// the file's path) and leaves no output behind.
+fn assert_file_rejected(name: &str, text: &str, needles: &[&str]) {
+    let dir = TempDir::new().expect("cannot create a temporary directory");
+    let file = write_file(dir.path(), name, text);
+    let json = dir.path().join("out.json");
+    let csv = dir.path().join("out.csv");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        file.as_os_str(),
+        OsStr::new("--steps"),
+        OsStr::new("300"),
+        OsStr::new("--json"),
+        json.as_os_str(),
+        OsStr::new("--csv"),
+        csv.as_os_str(),
+    ]);
+    let shown = file.display().to_string();
+    let needles: Vec<String> = needles
+        .iter()
+        .map(|n| n.replace("{path}", &shown))
+        .collect();
+    let needles: Vec<&str> = needles.iter().map(String::as_str).collect();
+    let what = format!("{name}: {text:?}");
+    assert_failure(&out, &needles, &what);
+    assert_no_outputs(dir.path(), &[&json, &csv], &what);
+}
+
+#[test]
+fn unknown_scenario_is_rejected() {
+    assert_rejected(&["eval", "spiral"], &["unknown scenario", "spiral"]);
+}
+
+#[test]
+fn zero_trials_are_rejected() {
+    assert_rejected(&["eval", "nonholonomic", "--trials", "0"], &["trials"]);
+    assert_rejected(&["eval", "circle", "--steps", "0"], &["steps"]);
+}
+
+#[test]
+fn unknown_method_is_rejected() {
+    assert_rejected(
+        &[
+            "eval",
+            "nonholonomic",
+            "--trials",
+            "2",
+            "--steps",
+            "50",
+            "--methods",
+            "deghat,kalman",
+        ],
+        &["unknown method", "kalman"],
+    );
+    assert_rejected(
+        &[
+            "eval",
+            "nonholonomic",
+            "--trials",
+            "2",
+            "--steps",
+            "50",
+            "--methods",
+            ",",
+        ],
+        &["no methods"],
+    );
+}
+
+#[test]
+fn malformed_toml_is_rejected_naming_the_file() {
+    assert_file_rejected(
+        "broken-syntax.toml",
+        "trials = = 3\n[target\n",
+        &["broken-syntax.toml", "{path}"],
+    );
+}
+
+#[test]
+fn malformed_json_is_rejected_naming_the_file() {
+    assert_file_rejected(
+        "broken-syntax.json",
+        "{ \"trials\": 3, ",
+        &["broken-syntax.json", "{path}"],
+    );
+}
+
+#[test]
+fn unknown_field_is_rejected() {
+    assert_file_rejected("typo.toml", "trialz = 3\n", &["trialz"]);
+    assert_file_rejected("nested-typo.toml", "[control]\nk_tt = 3.0\n", &["k_tt"]);
+}
+
+#[test]
+fn out_of_range_fields_are_rejected() {
+    assert_file_rejected(
+        "limits.toml",
+        "[target]\nspeed_limits = [5.0, 1.0]\n",
+        &["speed_limits"],
+    );
+    assert_file_rejected("dt.toml", "dt = -1.0\n", &["`dt`"]);
+    assert_file_rejected(
+        "gain.toml",
+        "base = \"circle\"\n[control]\nk_r = 0.0\n",
+        &["control.k_r"],
+    );
+}
+
+#[test]
+fn missing_scenario_file_is_rejected_naming_the_path() {
+    let dir = TempDir::new().unwrap();
+    let json = dir.path().join("out.json");
+    let out = bn_cli_in(
+        dir.path(),
+        [
+            OsStr::new("eval"),
+            OsStr::new("does/not/exist.toml"),
+            OsStr::new("--steps"),
+            OsStr::new("300"),
+            OsStr::new("--json"),
+            OsStr::new("out.json"),
+        ],
+    );
+    assert_failure(&out, &["does/not/exist.toml"], "missing scenario file");
+    assert_no_outputs(dir.path(), &[&json], "missing scenario file");
+}
+
+#[test]
+fn unwritable_output_paths_are_rejected() {
+    let dir = TempDir::new().unwrap();
+    let csv = dir.path().join("out.csv");
+    let common = [
+        "eval",
+        "nonholonomic",
+        "--trials",
+        "2",
+        "--steps",
+        "50",
+        "--methods",
+        "deghat",
+    ];
+
+    // A directory that does not exist.
+    let mut args: Vec<&OsStr> = common.iter().map(OsStr::new).collect();
+    args.extend([
+        OsStr::new("--json"),
+        OsStr::new("/nonexistent-dir/x.json"),
+        OsStr::new("--csv"),
+        csv.as_os_str(),
+    ]);
+    let out = bn_cli(&args);
+    assert_failure(
+        &out,
+        &["/nonexistent-dir/x.json"],
+        "--json in a missing directory",
+    );
+    assert!(!Path::new("/nonexistent-dir/x.json").exists());
+    assert_no_outputs(dir.path(), &[&csv], "--json in a missing directory");
+
+    // A path that is a directory.
+    let sub = dir.path().join("a-directory");
+    fs::create_dir(&sub).unwrap();
+    let mut args: Vec<&OsStr> = common.iter().map(OsStr::new).collect();
+    args.extend([
+        OsStr::new("--json"),
+        sub.as_os_str(),
+        OsStr::new("--csv"),
+        csv.as_os_str(),
+    ]);
+    let out = bn_cli(&args);
+    assert_failure(
+        &out,
+        &[&sub.display().to_string()],
+        "--json naming a directory",
+    );
+    assert!(sub.is_dir());
+    assert_no_outputs(dir.path(), &[&csv], "--json naming a directory");
+    assert!(partial_files(&sub).is_empty());
+
+    // A good --json with a bad --csv leaves no JSON either.
+    let json = dir.path().join("out.json");
+    let mut args: Vec<&OsStr> = common.iter().map(OsStr::new).collect();
+    args.extend([
+        OsStr::new("--json"),
+        json.as_os_str(),
+        OsStr::new("--csv"),
+        OsStr::new("/nonexistent-dir/x.csv"),
+    ]);
+    let out = bn_cli(&args);
+    assert_failure(
+        &out,
+        &["/nonexistent-dir/x.csv"],
+        "--csv in a missing directory",
+    );
+    assert_no_outputs(dir.path(), &[&json, &csv], "--csv in a missing directory");
+}
+
+#[test]
+fn printed_scenario_round_trips_through_eval() {
+    let out = bn_cli(["scenario", "circle"]);
+    assert_success(&out, "scenario circle");
+    let text = stdout_of(&out);
+    assert!(text.contains("base = \"circle\""), "{text}");
+
+    let dir = TempDir::new().unwrap();
+    let file = write_file(dir.path(), "circle.toml", &text);
+    let from_file = dir.path().join("from-file.json");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        file.as_os_str(),
+        OsStr::new("--steps"),
+        OsStr::new("300"),
+        OsStr::new("--trials"),
+        OsStr::new("4"),
+        OsStr::new("--json"),
+        from_file.as_os_str(),
+    ]);
+    assert_success(&out, "eval of the printed circle scenario");
+    assert_eq!(sweep_rows(&stdout_of(&out)).len(), 4);
+
+    // The file is the preset: the reports are identical.
+    let from_preset = dir.path().join("from-preset.json");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        OsStr::new("circle"),
+        OsStr::new("--steps"),
+        OsStr::new("300"),
+        OsStr::new("--trials"),
+        OsStr::new("4"),
+        OsStr::new("--json"),
+        from_preset.as_os_str(),
+    ]);
+    assert_success(&out, "eval circle");
+    assert_eq!(read_json(&from_file), read_json(&from_preset));
+}
+
+#[test]
+fn unknown_preset_is_rejected_by_scenario() {
+    let out = bn_cli(["scenario", "spiral"]);
+    assert_failure(&out, &["unknown scenario", "spiral"], "scenario spiral");
+    assert!(out.stdout.is_empty());
+}

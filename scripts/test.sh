@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Runs every test of bearing-nav on a fresh machine: formatting, lints, the
+# cargo tests (unit, integration, doc), and the no_std build of the
+# embeddable crates for a Cortex-M4F. It installs what it needs itself.
+#
+#   ./scripts/test.sh
+#
+# CI (.ci/run) calls exactly this script.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "toolchain"
+if ! command -v cargo >/dev/null 2>&1; then
+  echo "cargo not found: install Rust 1.95 or newer (https://rustup.rs)" >&2
+  exit 1
+fi
+cargo --version
+if command -v rustup >/dev/null 2>&1; then
+  rustup component list --installed | grep -q '^rustfmt' || rustup component add rustfmt
+  rustup component list --installed | grep -q '^clippy' || rustup component add clippy
+  rustup target list --installed | grep -q '^thumbv7em-none-eabihf$' || rustup target add thumbv7em-none-eabihf
+fi
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "cargo clippy (all targets, warnings are errors)"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
+step "cargo test (workspace)"
+cargo test --workspace --locked
+
+step "no_std build for thumbv7em-none-eabihf (no alloc, then alloc)"
+cargo build --locked -p bn-estimators -p bn-control --no-default-features --target thumbv7em-none-eabihf
+cargo build --locked -p bn-estimators --no-default-features --features alloc --target thumbv7em-none-eabihf
+
+step "all tests passed"

@@ -73,10 +73,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let methods = Method::parse_list(&args.methods)?;
     // Open the outputs before the run, so a bad path fails in a second, not
     // after an hour; they are only created at their final path on success.
-    if let (Some(j), Some(c)) = (&args.json, &args.csv) {
-        if j == c {
-            bail!("--json and --csv name the same file `{}`", j.display());
-        }
+    if let (Some(j), Some(c)) = (&args.json, &args.csv)
+        && j == c
+    {
+        bail!("--json and --csv name the same file `{}`", j.display());
     }
     let json = args.json.as_deref().map(PendingFile::new).transpose()?;
     let csv = args.csv.as_deref().map(PendingFile::new).transpose()?;

@@ -1,10 +1,15 @@
 //! Errors raised when an estimator is configured.
+//!
+//! `bn-estimators` depends on nalgebra and libm alone (it goes onto
+//! vehicles), so `Display` and `Error` are implemented by hand here rather
+//! than derived with thiserror.
+
+use core::fmt;
 
 /// A bad estimator configuration. The per-step update never fails.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum EstimatorError {
     /// A gain is negative, zero where it must be positive, or not finite.
-    #[error("estimator gain `{name}` must be finite and positive, got {value}")]
     BadGain {
         /// The gain's name.
         name: &'static str,
@@ -12,12 +17,29 @@ pub enum EstimatorError {
         value: f32,
     },
     /// The time step is zero, negative or not finite.
-    #[error("time step dt must be finite and positive, got {0}")]
     BadTimeStep(f32),
     /// An initial state component is NaN or infinite.
-    #[error("initial `{0}` must be finite")]
     NonFiniteInitialState(&'static str),
 }
+
+impl fmt::Display for EstimatorError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::BadGain { name, value } => {
+                write!(
+                    f,
+                    "estimator gain `{name}` must be finite and positive, got {value}"
+                )
+            }
+            Self::BadTimeStep(dt) => {
+                write!(f, "time step dt must be finite and positive, got {dt}")
+            }
+            Self::NonFiniteInitialState(what) => write!(f, "initial `{what}` must be finite"),
+        }
+    }
+}
+
+impl core::error::Error for EstimatorError {}
 
 /// Checks that a gain is finite and strictly positive.
 pub(crate) fn check_gain(name: &'static str, value: f32) -> Result<f32, EstimatorError> {

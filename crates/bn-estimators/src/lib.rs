@@ -18,6 +18,7 @@
 //! | [`Deghat`] | `p̂_T` | Deghat, Shames, Anderson, Yu, IEEE TAC 2014 |
 //! | [`Sui`] | `p̂_T`, `v̂_T` | Sui & Deghat 2024 ("unbiased" estimator) |
 //! | [`Oracle`] | truth | ground truth handed in by a simulator, for floors |
+//! | [`WindowedLstm`] | last `l` observations | Torok, Deghat, Song (the paper's LSTM) |
 //!
 //! ```
 //! use bn_estimators::{Deghat, Estimator, Observation, math::Vec2};
@@ -42,6 +43,7 @@ extern crate std;
 pub mod deghat;
 pub mod error;
 pub mod estimator;
+pub mod lstm;
 pub mod math;
 pub mod observation;
 pub mod oracle;
@@ -50,6 +52,7 @@ pub mod sui;
 pub use deghat::Deghat;
 pub use error::EstimatorError;
 pub use estimator::Estimator;
+pub use lstm::{LstmModel, WindowedLstm};
 pub use observation::{Estimate, Observation};
 pub use oracle::Oracle;
 pub use sui::Sui;

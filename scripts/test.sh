@@ -36,4 +36,10 @@ step "no_std build for thumbv7em-none-eabihf (no alloc, then alloc)"
 cargo build --locked -p bn-estimators -p bn-control --no-default-features --target thumbv7em-none-eabihf
 cargo build --locked -p bn-estimators --no-default-features --features alloc --target thumbv7em-none-eabihf
 
+step "firmware: fmt and clippy (thumbv7em-none-eabihf)"
+(cd examples/firmware && cargo fmt -- --check && cargo clippy --release --locked --all-targets -- -D warnings)
+
+step "firmware on a Cortex-M4F under QEMU (mps2-an386) vs the host"
+./examples/firmware/run.sh
+
 step "all tests passed"

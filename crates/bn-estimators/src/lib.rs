@@ -33,7 +33,7 @@
 //! assert_eq!(e.relative_position, Vec2::new(-10.0, 0.0));
 //! ```
 #![no_std]
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
 #[cfg(feature = "alloc")]
 extern crate alloc;

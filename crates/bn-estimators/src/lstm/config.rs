@@ -125,7 +125,7 @@ pub struct ModelConfig {
 impl ModelConfig {
     /// Checks sizes, frame and normalisation.
     pub fn validate(&self) -> Result<(), WeightsError> {
-        if self.hidden_size == 0 || self.hidden_size > 65_536 {
+        if self.hidden_size == 0 || self.hidden_size > super::model::MAX_HIDDEN {
             return Err(WeightsError::BadMetadata { key: "hidden_size" });
         }
         if self.horizon == 0 || self.horizon > 100_000 {

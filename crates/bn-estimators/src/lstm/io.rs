@@ -55,22 +55,39 @@ impl LoadedModel {
         let file = SafeTensors::parse(bytes)?;
         let config = ModelConfig::from_safetensors(&file)?;
         let h = config.hidden_size;
+        // Check every entry (presence, dtype, shape, byte length) before
+        // allocating anything, so a lying header cannot make us reserve memory.
+        for (name, dims, rank) in layout(h) {
+            let t = file.tensor(name)?;
+            if t.dtype != "F32" {
+                return Err(WeightsError::WrongDtype { tensor: name });
+            }
+            let dims = &dims[..rank];
+            if t.dims() != dims {
+                // A consistent [4H', H'] recurrent weight means the metadata
+                // names the wrong hidden size.
+                let looks_like_other_h =
+                    name == names::WEIGHT_HH && t.rank == 2 && t.shape[0] == 4 * t.shape[1];
+                if looks_like_other_h {
+                    return Err(WeightsError::Mismatch { key: "hidden_size" });
+                }
+            }
+            if t.dims() == dims && t.bytes.len() != 4 * dims.iter().product::<usize>() {
+                return Err(WeightsError::BadTensorEntry { tensor: name });
+            }
+        }
         let mut tensors: [Vec<f32>; 6] = Default::default();
         for ((name, dims, rank), out) in layout(h).into_iter().zip(tensors.iter_mut()) {
             let dims = &dims[..rank];
-            // Report a hidden-size mismatch as such, not as a bare shape error.
-            if let Ok(t) = file.tensor(name)
-                && t.rank == rank
-                && t.dims() != dims
-                && name == names::WEIGHT_HH
-            {
-                return Err(WeightsError::Mismatch { key: "hidden_size" });
+            let t = file.tensor(name)?;
+            if t.dims() == dims {
+                *out = vec![0.0; dims.iter().product()];
             }
-            *out = vec![0.0; dims.iter().product()];
+            // Reports the shape error, if any, naming the tensor.
             file.read_f32_into(name, dims, out)?;
         }
         let [w_ih, w_hh, b_ih, b_hh, head_w, head_b] = tensors;
-        let model = LstmModel::from_parts(h, w_ih, w_hh, b_ih, b_hh, head_w, head_b)?;
+        let model = LstmModel::from_pytorch(h, w_ih, &w_hh, b_ih, b_hh, head_w, head_b)?;
         let training_config = match file.metadata("training_config")? {
             Some(raw) => unescape(raw).ok_or(WeightsError::BadMetadata {
                 key: "training_config",
@@ -118,7 +135,9 @@ impl LoadedModel {
         }
         header.push('}');
         let mut offset = 0usize;
-        let tensors = self.model.tensors();
+        let [w_ih, _, b_ih, b_hh, head_w, head_b] = self.model.tensors();
+        let w_hh = self.model.weight_hh_pytorch();
+        let tensors = [w_ih, &w_hh[..], b_ih, b_hh, head_w, head_b];
         for ((name, dims, rank), data) in layout(c.hidden_size).into_iter().zip(tensors) {
             let shape = if rank == 1 {
                 format!("[{}]", dims[0])

@@ -25,6 +25,7 @@ mod config;
 #[cfg(feature = "alloc")]
 mod io;
 mod json;
+mod kernel;
 mod model;
 mod safetensors;
 mod weights_error;

@@ -1,14 +1,17 @@
 //! The LSTM layer and linear head: PyTorch semantics, `f32`, no allocation.
 
-use nalgebra::{DMatrixView, DVectorView, DVectorViewMut};
+use nalgebra::{DMatrixView, DVectorView};
 
-use super::activation::{sigmoid_in_place, tanh, tanh_in_place};
+use super::kernel::{lstm_step, transpose_into};
 use super::weights_error::WeightsError;
 
 /// Inputs per time step: `[φ_x, φ_y, v_Ax, v_Ay]`.
 pub const INPUT_SIZE: usize = 4;
 /// Outputs: `[d_x, d_y, v_Tx, v_Ty]`.
 pub const OUTPUT_SIZE: usize = 4;
+/// Largest hidden size accepted (keeps every size computation far from
+/// overflow).
+pub const MAX_HIDDEN: usize = 65_536;
 
 /// PyTorch's tensor names for a one-layer `nn.LSTM` named `lstm` and an
 /// `nn.Linear` named `head`.
@@ -37,14 +40,17 @@ pub mod names {
 /// y = W_head h_T + b_head
 /// ```
 ///
-/// Weights are stored in PyTorch's row-major layout in any `W: AsRef<[f32]>`:
-/// `Vec<f32>` on a host, `&'static [f32]` (compiled-in arrays) on a
-/// microcontroller.
+/// Weights live in any `W: AsRef<[f32]>`: `Vec<f32>` on a host,
+/// `&'static [f32]` (compiled-in arrays) on a microcontroller. They are
+/// stored in PyTorch's row-major layout, except the recurrent weight, which
+/// is kept **transposed** (`W_hhᵀ`, `[H, 4H]`) so that the per-step product
+/// runs over contiguous columns. [`from_pytorch`](LstmModel::from_pytorch)
+/// and [`LoadedModel`](super::LoadedModel) transpose for you.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LstmModel<W> {
     hidden: usize,
     weight_ih: W,
-    weight_hh: W,
+    weight_hh_t: W,
     bias_ih: W,
     bias_hh: W,
     head_weight: W,
@@ -74,19 +80,59 @@ fn check(name: &'static str, data: &[f32], len: usize, dims: &[usize]) -> Result
     }
 }
 
+#[cfg(feature = "alloc")]
+impl LstmModel<alloc::vec::Vec<f32>> {
+    /// Builds an owned model from tensors all in PyTorch's layout
+    /// (`weight_hh` as `[4H, H]`), transposing the recurrent weight.
+    pub fn from_pytorch(
+        hidden: usize,
+        weight_ih: alloc::vec::Vec<f32>,
+        weight_hh: &[f32],
+        bias_ih: alloc::vec::Vec<f32>,
+        bias_hh: alloc::vec::Vec<f32>,
+        head_weight: alloc::vec::Vec<f32>,
+        head_bias: alloc::vec::Vec<f32>,
+    ) -> Result<Self, WeightsError> {
+        let g = 4 * hidden;
+        check(names::WEIGHT_HH, weight_hh, g * hidden, &[g, hidden])?;
+        let mut weight_hh_t = alloc::vec![0.0; g * hidden];
+        transpose_into(weight_hh, g, hidden, &mut weight_hh_t);
+        Self::from_parts(
+            hidden,
+            weight_ih,
+            weight_hh_t,
+            bias_ih,
+            bias_hh,
+            head_weight,
+            head_bias,
+        )
+    }
+}
+
 impl<W: AsRef<[f32]>> LstmModel<W> {
-    /// Builds a model of hidden size `hidden` from PyTorch-layout tensors,
-    /// checking every length and that every value is finite.
+    /// PyTorch's `lstm.weight_hh_l0` (`[4H, H]`), transposed back.
+    #[cfg(feature = "alloc")]
+    pub fn weight_hh_pytorch(&self) -> alloc::vec::Vec<f32> {
+        let h = self.hidden;
+        let mut out = alloc::vec![0.0; 4 * h * h];
+        transpose_into(self.weight_hh_t.as_ref(), h, 4 * h, &mut out);
+        out
+    }
+
+    /// Builds a model of hidden size `hidden` from its tensors, checking every
+    /// length and that every value is finite. All are in PyTorch's layout
+    /// except `weight_hh_t`, which is `W_hhᵀ`: `[H, 4H]` row-major, row `j`
+    /// holding column `j` of PyTorch's `lstm.weight_hh_l0`.
     pub fn from_parts(
         hidden: usize,
         weight_ih: W,
-        weight_hh: W,
+        weight_hh_t: W,
         bias_ih: W,
         bias_hh: W,
         head_weight: W,
         head_bias: W,
     ) -> Result<Self, WeightsError> {
-        if hidden == 0 {
+        if hidden == 0 || hidden > MAX_HIDDEN {
             return Err(WeightsError::BadMetadata { key: "hidden_size" });
         }
         let g = 4 * hidden;
@@ -98,9 +144,9 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
         )?;
         check(
             names::WEIGHT_HH,
-            weight_hh.as_ref(),
+            weight_hh_t.as_ref(),
             g * hidden,
-            &[g, hidden],
+            &[hidden, g],
         )?;
         check(names::BIAS_IH, bias_ih.as_ref(), g, &[g])?;
         check(names::BIAS_HH, bias_hh.as_ref(), g, &[g])?;
@@ -119,12 +165,25 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
         Ok(Self {
             hidden,
             weight_ih,
-            weight_hh,
+            weight_hh_t,
             bias_ih,
             bias_hh,
             head_weight,
             head_bias,
         })
+    }
+
+    /// A borrowing copy of this model (no copy of the weights, no checks).
+    pub fn view(&self) -> LstmModel<&[f32]> {
+        LstmModel {
+            hidden: self.hidden,
+            weight_ih: self.weight_ih.as_ref(),
+            weight_hh_t: self.weight_hh_t.as_ref(),
+            bias_ih: self.bias_ih.as_ref(),
+            bias_hh: self.bias_hh.as_ref(),
+            head_weight: self.head_weight.as_ref(),
+            head_bias: self.head_bias.as_ref(),
+        }
     }
 
     /// Hidden size `H`.
@@ -137,12 +196,14 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
         6 * self.hidden
     }
 
-    /// The tensors in PyTorch order and layout:
-    /// `(weight_ih, weight_hh, bias_ih, bias_hh, head_weight, head_bias)`.
+    /// The tensors as stored, in PyTorch order:
+    /// `(weight_ih, weight_hh_t, bias_ih, bias_hh, head_weight, head_bias)`,
+    /// the layout [`from_parts`](Self::from_parts) takes (`weight_hh_t` is
+    /// transposed).
     pub fn tensors(&self) -> [&[f32]; 6] {
         [
             self.weight_ih.as_ref(),
-            self.weight_hh.as_ref(),
+            self.weight_hh_t.as_ref(),
             self.bias_ih.as_ref(),
             self.bias_hh.as_ref(),
             self.head_weight.as_ref(),
@@ -185,31 +246,16 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
         h.fill(0.0);
         c.fill(0.0);
         let w_ih = self.weight_ih.as_ref();
+        let w_hh_t = self.weight_hh_t.as_ref();
         let b_ih = self.bias_ih.as_ref();
         let b_hh = self.bias_hh.as_ref();
-        // Column-major view of the row-major [4H, H] weight: column r is row r
-        // of W_hh, so `gemv_tr` computes W_hh h as 4H contiguous dot products.
-        let w_hh = DMatrixView::from_slice(self.weight_hh.as_ref(), h_len, g_len);
         for (t, x) in inputs.iter().enumerate() {
             for (r, gate) in gates.iter_mut().enumerate() {
                 let w = &w_ih[r * INPUT_SIZE..r * INPUT_SIZE + INPUT_SIZE];
                 *gate =
                     (b_ih[r] + b_hh[r]) + (w[0] * x[0] + w[1] * x[1] + w[2] * x[2] + w[3] * x[3]);
             }
-            if t > 0 {
-                let mut g = DVectorViewMut::from_slice(gates, g_len);
-                g.gemv_tr(1.0, &w_hh, &DVectorView::from_slice(h, h_len), 1.0);
-            }
-            let (ifg, o) = gates.split_at_mut(3 * h_len);
-            let (i_f, g) = ifg.split_at_mut(2 * h_len);
-            sigmoid_in_place(i_f);
-            tanh_in_place(g);
-            sigmoid_in_place(o);
-            let (i, f) = i_f.split_at(h_len);
-            for j in 0..h_len {
-                c[j] = f[j] * c[j] + i[j] * g[j];
-                h[j] = o[j] * tanh(c[j]);
-            }
+            lstm_step(gates, w_hh_t, h, c, t == 0);
         }
         let head = DMatrixView::from_slice(self.head_weight.as_ref(), h_len, OUTPUT_SIZE);
         let hv = DVectorView::from_slice(h, h_len);

@@ -81,7 +81,7 @@ impl<'a> SafeTensors<'a> {
     }
 
     /// The raw text of a metadata value (escapes not decoded), if present.
-    pub fn metadata(&self, key: &str) -> Result<Option<&'a str>, WeightsError> {
+    pub fn metadata(&self, key: &'static str) -> Result<Option<&'a str>, WeightsError> {
         let Some(meta) = json::get(self.header, "__metadata__").map_err(header_error)? else {
             return Ok(None);
         };
@@ -94,16 +94,16 @@ impl<'a> SafeTensors<'a> {
         match json::get(meta, key).map_err(header_error)? {
             None => Ok(None),
             Some(Value::String(s)) => Ok(Some(s)),
-            Some(_) => Err(WeightsError::BadMetadata {
-                key: "<non-string metadata value>",
-            }),
+            Some(_) => Err(WeightsError::BadMetadata { key }),
         }
     }
 
     /// Looks up tensor `name` (`'static` so that errors can name it).
     pub fn tensor(&self, name: &'static str) -> Result<TensorInfo<'a>, WeightsError> {
-        let Some(Value::Object(t)) = json::get(self.header, name).map_err(header_error)? else {
-            return Err(WeightsError::MissingTensor { tensor: name });
+        let t = match json::get(self.header, name).map_err(header_error)? {
+            None => return Err(WeightsError::MissingTensor { tensor: name }),
+            Some(Value::Object(t)) => t,
+            Some(_) => return Err(WeightsError::BadTensorEntry { tensor: name }),
         };
         let bad = WeightsError::BadTensorEntry { tensor: name };
         let Some(Value::String(dtype)) = json::get(t, "dtype").map_err(header_error)? else {

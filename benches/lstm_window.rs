@@ -1,0 +1,103 @@
+//! One LSTM window (l = 60) at H = 32, 64, 128, 512: the batch-1 path
+//! (`LstmModel::forward`, what a vehicle runs) and the batched path
+//! (`BatchedLstm::forward`, 1000 windows at once, on one thread and split
+//! over two).
+//!
+//! `cargo bench --bench lstm_window`
+//!
+//! Throughput is reported in **FLOPs** ("elem/s" reads as FLOP/s; multiply
+//! and add counted separately, activations not counted). Time per window is
+//! the iteration time divided by the batch.
+
+use bearing_nav::estimators::lstm::LstmModel;
+use bearing_nav::estimators::lstm::batch::{BatchWorkspace, BatchedLstm};
+use core::hint::black_box;
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use rayon::prelude::*;
+
+const HORIZON: usize = 60;
+const BATCH: usize = 1000;
+
+/// Deterministic pseudo-random values in [-scale, scale].
+fn values(n: usize, seed: u64, scale: f32) -> Vec<f32> {
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (0..n)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0) * scale
+        })
+        .collect()
+}
+
+fn model(h: usize) -> LstmModel<Vec<f32>> {
+    let k = 1.0 / (h as f32).sqrt();
+    LstmModel::from_parts(
+        h,
+        values(16 * h, 1, k),
+        values(4 * h * h, 2, k),
+        values(4 * h, 3, k),
+        values(4 * h, 4, k),
+        values(4 * h, 5, k),
+        values(4, 6, k),
+    )
+    .expect("consistent shapes")
+}
+
+fn windows(n: usize) -> Vec<[f32; 4]> {
+    values(4 * n * HORIZON, 7, 1.0)
+        .chunks_exact(4)
+        .map(|c| [c[0], c[1], c[2], c[3]])
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut group = c.benchmark_group("lstm_window");
+    group.sample_size(20);
+    let inputs = windows(BATCH);
+    for h in [32usize, 64, 128, 512] {
+        let m = model(h);
+        let flops = m.flops_per_window(HORIZON) as u64;
+        let mut scratch = vec![0.0; m.scratch_len()];
+        group.throughput(Throughput::Elements(flops));
+        group.bench_with_input(BenchmarkId::new("batch1", h), &h, |b, _| {
+            b.iter(|| black_box(m.forward(black_box(&inputs[..HORIZON]), &mut scratch)))
+        });
+
+        let batched = BatchedLstm::new(&m);
+        let mut out = vec![[0.0f32; 4]; BATCH];
+        let mut ws = BatchWorkspace::default();
+        group.throughput(Throughput::Elements(flops * BATCH as u64));
+        group.bench_with_input(BenchmarkId::new("batch1000-1thread", h), &h, |b, _| {
+            b.iter(|| batched.forward(black_box(&inputs), HORIZON, &mut out, &mut ws))
+        });
+        let mut halves: Vec<(Vec<[f32; 4]>, BatchWorkspace)> = (0..2)
+            .map(|_| (vec![[0.0f32; 4]; BATCH / 2], BatchWorkspace::default()))
+            .collect();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("thread pool");
+        group.bench_with_input(BenchmarkId::new("batch1000-2threads", h), &h, |b, _| {
+            b.iter(|| {
+                pool.install(|| {
+                    halves
+                        .par_iter_mut()
+                        .enumerate()
+                        .for_each(|(i, (out, ws))| {
+                            let part =
+                                &inputs[i * (BATCH / 2) * HORIZON..(i + 1) * (BATCH / 2) * HORIZON];
+                            let _ = batched.forward(part, HORIZON, out, ws);
+                        })
+                })
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

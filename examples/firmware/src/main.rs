@@ -1,0 +1,238 @@
+//! bearing-nav's estimators on a Cortex-M4F, under QEMU (`mps2-an386`).
+//!
+//! The paper's windowed LSTM (weights compiled in as `static` arrays by
+//! `build.rs`, working memory one stack array), Sui 2024 and Deghat 2014 run
+//! over a canned observation sequence. Each step prints one line over
+//! semihosting:
+//!
+//! ```text
+//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy
+//! ```
+//!
+//! with every float in full precision (`{:?}`), which `run.sh` compares with
+//! the host's `cargo run --release --example firmware_golden`. Lines that
+//! start with `#` are comments (FLOPs, cycle counts). No heap, no `alloc`.
+
+#![no_std]
+#![no_main]
+
+use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization};
+use bn_estimators::math::Vec2;
+use bn_estimators::{Deghat, Estimate, Estimator, Observation, Sui, WindowedLstm};
+use cortex_m::peripheral::DWT;
+use cortex_m_rt::{ExceptionFrame, entry, exception};
+use cortex_m_semihosting::{debug, hprintln};
+use panic_semihosting as _;
+
+/// The compiled-in model and observations (see `build.rs`).
+mod fixture {
+    use super::{Frame, ModelConfig, Normalization};
+    include!(concat!(env!("OUT_DIR"), "/model.rs"));
+}
+
+use fixture::{HIDDEN_SIZE, HORIZON};
+
+/// Peak stack use, from cortex-m-rt's `paint-stack` feature: at reset the
+/// whole stack region (`_stack_end` .. `_stack_start`, here all RAM above
+/// `.bss`) is filled with `STACK_PAINT_VALUE`; the deepest word no longer
+/// holding it marks how far the stack has grown.
+#[allow(unsafe_code)] // reading the linker-defined stack region
+mod stack {
+    use cortex_m_rt::STACK_PAINT_VALUE;
+
+    unsafe extern "C" {
+        static _stack_end: u32;
+        static _stack_start: u32;
+    }
+
+    /// Bytes of stack used so far (the high-water mark).
+    pub fn peak_bytes() -> usize {
+        let bottom = (&raw const _stack_end).cast::<u32>();
+        let top = (&raw const _stack_start) as usize;
+        let mut p = bottom;
+        while (p as usize) < top {
+            // SAFETY: `p` lies in `_stack_end .. _stack_start`, RAM that
+            // cortex-m-rt painted at reset and that stays mapped; a volatile
+            // read of a word there has no side effects.
+            if unsafe { p.read_volatile() } != STACK_PAINT_VALUE {
+                break;
+            }
+            // SAFETY: still within (or one past) the same region.
+            p = unsafe { p.add(1) };
+        }
+        top - p as usize
+    }
+}
+
+/// `f32` elements of working memory the windowed LSTM needs.
+const BUFFER_LEN: usize =
+    WindowedLstm::<&'static [f32], &'static mut [f32]>::buffer_len(HIDDEN_SIZE, HORIZON);
+
+/// Cycles spent in one estimator's updates.
+#[derive(Clone, Copy)]
+struct Cycles {
+    total: u64,
+    count: u32,
+    min: u32,
+    max: u32,
+}
+
+impl Cycles {
+    const fn new() -> Self {
+        Self {
+            total: 0,
+            count: 0,
+            min: u32::MAX,
+            max: 0,
+        }
+    }
+
+    fn add(&mut self, cycles: u32) {
+        self.total += u64::from(cycles);
+        self.count += 1;
+        self.min = self.min.min(cycles);
+        self.max = self.max.max(cycles);
+    }
+
+    fn print(&self, name: &str) {
+        if self.count > 0 {
+            hprintln!(
+                "# cycles {} updates={} mean={} min={} max={}",
+                name,
+                self.count,
+                self.total / u64::from(self.count),
+                self.min,
+                self.max
+            );
+        }
+    }
+}
+
+/// Runs `est` on `obs`, adding the cycles it took to `cycles`.
+fn timed<E: Estimator>(est: &mut E, obs: &Observation, cycles: &mut Cycles) -> Estimate {
+    let start = DWT::cycle_count();
+    let e = est.update(obs);
+    cycles.add(DWT::cycle_count().wrapping_sub(start));
+    e
+}
+
+fn fail(what: &str, error: &dyn core::fmt::Display) -> ! {
+    cortex_m_semihosting::heprintln!("error: {}: {}", what, error);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    // The cycle counter, where the core (or emulator) has one.
+    if let Some(mut cp) = cortex_m::Peripherals::take() {
+        cp.DCB.enable_trace();
+        cp.DWT.enable_cycle_counter();
+    }
+
+    let model = match LstmModel::from_parts(
+        HIDDEN_SIZE,
+        &fixture::WEIGHT_IH[..],
+        &fixture::WEIGHT_HH[..],
+        &fixture::BIAS_IH[..],
+        &fixture::BIAS_HH[..],
+        &fixture::HEAD_WEIGHT[..],
+        &fixture::HEAD_BIAS[..],
+    ) {
+        Ok(m) => m,
+        Err(e) => fail("model", &e),
+    };
+    let flops = model.flops_per_window(HORIZON);
+    let held = Vec2::new(fixture::HELD_POSITION[0], fixture::HELD_POSITION[1]);
+    let mut buffer = [0.0f32; BUFFER_LEN];
+    let mut lstm = match WindowedLstm::new(model, fixture::CONFIG, &mut buffer[..], held) {
+        Ok(e) => e,
+        Err(e) => fail("windowed lstm", &e),
+    };
+    let mut sui = match Sui::new(12.0, 6.0, 0.02, held) {
+        Ok(e) => e,
+        Err(e) => fail("sui", &e),
+    };
+    let mut deghat = match Deghat::new(12.0, 0.02, held) {
+        Ok(e) => e,
+        Err(e) => fail("deghat", &e),
+    };
+
+    hprintln!(
+        "# bn-firmware: LSTM H={} l={}, Sui, Deghat on {} observations",
+        HIDDEN_SIZE,
+        HORIZON,
+        fixture::OBSERVATIONS.len()
+    );
+    hprintln!("# lstm_flops_per_update {}", flops);
+    hprintln!(
+        "# step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy"
+    );
+    let (mut c_lstm, mut c_lstm_held) = (Cycles::new(), Cycles::new());
+    let (mut c_sui, mut c_deghat) = (Cycles::new(), Cycles::new());
+    let run_start = DWT::cycle_count();
+    for (step, o) in fixture::OBSERVATIONS.iter().enumerate() {
+        let obs = Observation {
+            bearing: Vec2::new(o[0], o[1]),
+            agent_velocity: Vec2::new(o[2], o[3]),
+            agent_position: Vec2::new(o[4], o[5]),
+        };
+        // Timed apart: the first l − 1 updates only fill the window.
+        let l = if step + 1 >= HORIZON {
+            timed(&mut lstm, &obs, &mut c_lstm)
+        } else {
+            timed(&mut lstm, &obs, &mut c_lstm_held)
+        };
+        let s = timed(&mut sui, &obs, &mut c_sui);
+        let d = timed(&mut deghat, &obs, &mut c_deghat);
+        hprintln!(
+            "{} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+            step,
+            l.relative_position.x,
+            l.relative_position.y,
+            l.target_velocity.x,
+            l.target_velocity.y,
+            s.relative_position.x,
+            s.relative_position.y,
+            s.target_velocity.x,
+            s.target_velocity.y,
+            d.relative_position.x,
+            d.relative_position.y
+        );
+    }
+    let run_cycles = DWT::cycle_count().wrapping_sub(run_start);
+
+    // QEMU does not model the DWT cycle counter (CYCCNT reads as 0): report
+    // timings only where the counter really advanced.
+    if run_cycles == 0 || c_lstm.total == 0 {
+        hprintln!("# cycles: DWT CYCCNT did not advance on this machine; timing skipped");
+    } else {
+        c_lstm.print("lstm");
+        c_lstm_held.print("lstm_filling");
+        c_sui.print("sui");
+        c_deghat.print("deghat");
+        hprintln!("# cycles whole_run_with_output={}", run_cycles);
+    }
+    hprintln!(
+        "# stack peak_bytes={} (lstm buffer {} bytes)",
+        stack::peak_bytes(),
+        BUFFER_LEN * core::mem::size_of::<f32>()
+    );
+    debug::exit(debug::EXIT_SUCCESS);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+/// A hard fault ends the run with a failure status instead of hanging QEMU.
+#[allow(unsafe_code)] // cortex-m-rt requires the handler to be an `unsafe fn`
+#[exception]
+unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
+    cortex_m_semihosting::heprintln!("hard fault: {:?}", frame);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}

@@ -823,8 +823,8 @@ fn from_parts_checks_lengths_and_values() {
     let h = loaded.model.hidden_size();
     assert!(from_parts(h, owned_tensors(&loaded.model)).is_ok());
 
-    // `from_parts` takes the recurrent weight transposed: [H, 4H].
-    let expected: [&[usize]; 6] = [&[64, 4], &[16, 64], &[64], &[64], &[4, 16], &[4]];
+    // `from_parts` takes both gate weights transposed: [4, 4H] and [H, 4H].
+    let expected: [&[usize]; 6] = [&[4, 64], &[16, 64], &[64], &[64], &[4, 16], &[4]];
     for (i, name) in TENSORS.into_iter().enumerate() {
         for delta in [-1isize, 1] {
             let mut t = owned_tensors(&loaded.model);
@@ -852,7 +852,7 @@ fn from_parts_checks_lengths_and_values() {
     let e = from_parts(0, owned_tensors(&loaded.model)).unwrap_err();
     assert_eq!(e, WeightsError::BadMetadata { key: "hidden_size" });
     let e = from_parts(17, owned_tensors(&loaded.model)).unwrap_err();
-    assert_eq!(e, wrong_shape(names::WEIGHT_IH, &[68, 4], &[256]));
+    assert_eq!(e, wrong_shape(names::WEIGHT_IH, &[4, 68], &[256]));
 }
 
 // ---------------------------------------------------------------- fuzz

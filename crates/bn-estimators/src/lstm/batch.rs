@@ -40,10 +40,10 @@ impl BatchedLstm {
     pub fn new<W: AsRef<[f32]>>(model: &LstmModel<W>) -> Self {
         let h = model.hidden_size();
         let g = 4 * h;
-        let [w_ih, w_hh_t, b_ih, b_hh, head_w, head_b] = model.tensors();
+        let [w_ih_t, w_hh_t, b_ih, b_hh, head_w, head_b] = model.tensors();
         let weights = DMatrix::from_fn(g, INPUT_SIZE + h, |r, c| {
             if c < INPUT_SIZE {
-                w_ih[r * INPUT_SIZE + c]
+                w_ih_t[c * g + r]
             } else {
                 w_hh_t[(c - INPUT_SIZE) * g + r]
             }

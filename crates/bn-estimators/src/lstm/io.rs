@@ -87,7 +87,7 @@ impl LoadedModel {
             file.read_f32_into(name, dims, out)?;
         }
         let [w_ih, w_hh, b_ih, b_hh, head_w, head_b] = tensors;
-        let model = LstmModel::from_pytorch(h, w_ih, &w_hh, b_ih, b_hh, head_w, head_b)?;
+        let model = LstmModel::from_pytorch(h, &w_ih, &w_hh, b_ih, b_hh, head_w, head_b)?;
         let training_config = match file.metadata("training_config")? {
             Some(raw) => unescape(raw).ok_or(WeightsError::BadMetadata {
                 key: "training_config",
@@ -135,9 +135,9 @@ impl LoadedModel {
         }
         header.push('}');
         let mut offset = 0usize;
-        let [w_ih, _, b_ih, b_hh, head_w, head_b] = self.model.tensors();
-        let w_hh = self.model.weight_hh_pytorch();
-        let tensors = [w_ih, &w_hh[..], b_ih, b_hh, head_w, head_b];
+        let [_, _, b_ih, b_hh, head_w, head_b] = self.model.tensors();
+        let (w_ih, w_hh) = self.model.gate_weights_pytorch();
+        let tensors = [&w_ih[..], &w_hh[..], b_ih, b_hh, head_w, head_b];
         for ((name, dims, rank), data) in layout(c.hidden_size).into_iter().zip(tensors) {
             let shape = if rank == 1 {
                 format!("[{}]", dims[0])

@@ -8,7 +8,8 @@
 
 use super::activation::{sigmoid_in_place, tanh, tanh_in_place};
 
-/// Gates accumulated in registers at a time.
+/// Gates accumulated in registers at a time with 16 vector registers
+/// (SSE2, AVX2): 64 gates.
 const BLOCK: usize = 64;
 
 /// How `a · b + c` is formed.
@@ -26,50 +27,118 @@ impl MulAdd for Separate {
     }
 }
 
-/// `gates += W_hhᵀᵀ h`: `gates[r] += Σ_j w_t[j · G + r] h[j]`, `G = gates.len()`.
+/// `gates = b_ih + b_hh + W_ih x + W_hh h` with both weights transposed
+/// (`w_ih_t`: `[4, G]`, `w_hh_t`: `[H, G]`, `G = gates.len()`). Each block of
+/// `BLOCK` gates is accumulated in registers over all `4 + H` columns.
+///
+/// With `reverse`, blocks and columns are visited in the opposite order.
+/// Alternating the order from one step to the next (a "snake" traversal)
+/// starts each step on the part of `W_hh` the previous step touched last,
+/// which is still in L1: a large win once `W_hh` outgrows L1 (H = 64 is
+/// 64 KiB). It changes only the order of the sums.
 #[inline(always)]
-fn matvec_t_add<M: MulAdd>(gates: &mut [f32], w_t: &[f32], h: &[f32]) {
+fn gates<M: MulAdd, const BLOCK: usize>(
+    gates: &mut [f32],
+    w: &Weights<'_>,
+    x: &[f32; 4],
+    h: &[f32],
+    first: bool,
+    reverse: bool,
+) {
+    let (w_ih_t, w_hh_t, bias) = (w.weight_ih_t, w.weight_hh_t, [w.bias_ih, w.bias_hh]);
     let g = gates.len();
+    let hidden = if first { 0 } else { h.len() };
     let (blocks, tail) = gates.as_chunks_mut::<BLOCK>();
-    for (b, block) in blocks.iter_mut().enumerate() {
-        let mut acc = *block;
-        let offset = b * BLOCK;
-        for (col, &hj) in w_t.chunks_exact(g).zip(h) {
+    let n_blocks = blocks.len();
+    let accumulate = |acc: &mut [f32; BLOCK], offset: usize| {
+        for (col, &z) in w_ih_t.chunks_exact(g).zip(x) {
             let Some(col) = col.get(offset..offset + BLOCK) else {
                 return;
             };
             for i in 0..BLOCK {
-                acc[i] = M::mul_add(col[i], hj, acc[i]);
+                acc[i] = M::mul_add(col[i], z, acc[i]);
             }
         }
-        *block = acc;
+        let columns = w_hh_t.chunks_exact(g).zip(&h[..hidden]);
+        let mut add = |col: &[f32], z: f32| {
+            if let Some(col) = col.get(offset..offset + BLOCK) {
+                for i in 0..BLOCK {
+                    acc[i] = M::mul_add(col[i], z, acc[i]);
+                }
+            }
+        };
+        if reverse {
+            columns.rev().for_each(|(col, &z)| add(col, z));
+        } else {
+            columns.for_each(|(col, &z)| add(col, z));
+        }
+    };
+    for k in 0..n_blocks {
+        let b = if reverse { n_blocks - 1 - k } else { k };
+        let offset = b * BLOCK;
+        let (Some(b0), Some(b1)) = (
+            bias[0].get(offset..offset + BLOCK),
+            bias[1].get(offset..offset + BLOCK),
+        ) else {
+            return;
+        };
+        let mut acc = [0.0f32; BLOCK];
+        for i in 0..BLOCK {
+            acc[i] = b0[i] + b1[i];
+        }
+        accumulate(&mut acc, offset);
+        blocks[b] = acc;
     }
-    let offset = blocks.len() * BLOCK;
-    for (col, &hj) in w_t.chunks_exact(g).zip(h) {
+    let offset = n_blocks * BLOCK;
+    for (k, acc) in tail.iter_mut().enumerate() {
+        *acc = bias[0][offset + k] + bias[1][offset + k];
+    }
+    let columns = w_ih_t
+        .chunks_exact(g)
+        .zip(x)
+        .chain(w_hh_t.chunks_exact(g).zip(&h[..hidden]));
+    for (col, &z) in columns {
         for (acc, w) in tail.iter_mut().zip(&col[offset..]) {
-            *acc = M::mul_add(*w, hj, *acc);
+            *acc = M::mul_add(*w, z, *acc);
         }
     }
 }
 
-/// One LSTM step after the input projection: `gates += W_hh h` (unless
-/// `first`, where `h = 0`), the nonlinearities, and the cell/hidden update.
+/// Runs a whole window from a zero state; `h` holds the last hidden state
+/// on return. `scratch` layout: gates `[4H]`, `h` `[H]`, `c` `[H]`.
 #[inline(always)]
-fn step<M: MulAdd>(gates: &mut [f32], w_hh_t: &[f32], h: &mut [f32], c: &mut [f32], first: bool) {
-    let hidden = h.len();
-    if !first {
-        matvec_t_add::<M>(gates, w_hh_t, h);
+fn window<M: MulAdd, const BLOCK: usize>(
+    inputs: &[[f32; 4]],
+    w: &Weights<'_>,
+    scratch: &mut [f32],
+) {
+    let hidden = w.hidden;
+    let (gate_buf, rest) = scratch.split_at_mut(4 * hidden);
+    let (h, c) = rest.split_at_mut(hidden);
+    h.fill(0.0);
+    c.fill(0.0);
+    for (t, x) in inputs.iter().enumerate() {
+        gates::<M, BLOCK>(gate_buf, w, x, h, t == 0, t % 2 == 1);
+        let (ifg, o) = gate_buf.split_at_mut(3 * hidden);
+        let (i_f, g) = ifg.split_at_mut(2 * hidden);
+        sigmoid_in_place(i_f);
+        tanh_in_place(g);
+        sigmoid_in_place(o);
+        let (i, f) = i_f.split_at(hidden);
+        for j in 0..hidden {
+            c[j] = f[j] * c[j] + i[j] * g[j];
+            h[j] = o[j] * tanh(c[j]);
+        }
     }
-    let (ifg, o) = gates.split_at_mut(3 * hidden);
-    let (i_f, g) = ifg.split_at_mut(2 * hidden);
-    sigmoid_in_place(i_f);
-    tanh_in_place(g);
-    sigmoid_in_place(o);
-    let (i, f) = i_f.split_at(hidden);
-    for j in 0..hidden {
-        c[j] = f[j] * c[j] + i[j] * g[j];
-        h[j] = o[j] * tanh(c[j]);
-    }
+}
+
+/// The tensors the kernel reads, all checked for length by the model.
+pub(crate) struct Weights<'a> {
+    pub(crate) hidden: usize,
+    pub(crate) weight_ih_t: &'a [f32],
+    pub(crate) weight_hh_t: &'a [f32],
+    pub(crate) bias_ih: &'a [f32],
+    pub(crate) bias_hh: &'a [f32],
 }
 
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
@@ -87,43 +156,42 @@ mod dispatch {
         }
     }
 
-    /// The same step compiled for AVX2 + FMA.
+    /// The window compiled for AVX2 + FMA.
     #[target_feature(enable = "avx2,fma")]
-    fn step_avx2(gates: &mut [f32], w_hh_t: &[f32], h: &mut [f32], c: &mut [f32], first: bool) {
-        super::step::<Fused>(gates, w_hh_t, h, c, first);
+    fn window_avx2(inputs: &[[f32; 4]], w: &super::Weights<'_>, scratch: &mut [f32]) {
+        super::window::<Fused, { super::BLOCK }>(inputs, w, scratch);
+    }
+
+    /// The window compiled for AVX-512: 32 vector registers hold 256 gates,
+    /// so for H ≤ 64 each step streams the weights once, in order.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn window_avx512(inputs: &[[f32; 4]], w: &super::Weights<'_>, scratch: &mut [f32]) {
+        super::window::<Fused, 256>(inputs, w, scratch);
     }
 
     #[inline]
-    pub(super) fn lstm_step(
-        gates: &mut [f32],
-        w_hh_t: &[f32],
-        h: &mut [f32],
-        c: &mut [f32],
-        first: bool,
-    ) {
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: `step_avx2` only needs AVX2 and FMA, which the CPU was
-            // just checked to support.
-            unsafe { step_avx2(gates, w_hh_t, h, c, first) }
+    pub(super) fn run_window(inputs: &[[f32; 4]], w: &super::Weights<'_>, scratch: &mut [f32]) {
+        let avx2 = std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+        if avx2 && 4 * w.hidden >= 256 && std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: `window_avx512` needs AVX-512F, AVX2 and FMA, which the
+            // CPU was just checked to support.
+            unsafe { window_avx512(inputs, w, scratch) }
+        } else if avx2 {
+            // SAFETY: `window_avx2` needs AVX2 and FMA, checked just above.
+            unsafe { window_avx2(inputs, w, scratch) }
         } else {
-            super::step::<Separate>(gates, w_hh_t, h, c, first);
+            super::window::<Separate, { super::BLOCK }>(inputs, w, scratch);
         }
     }
 }
 
-/// One LSTM step (see [`step`]) on the fastest instruction set available.
+/// Runs one window (see [`window`]) on the fastest instruction set available.
 #[inline]
-pub(crate) fn lstm_step(
-    gates: &mut [f32],
-    w_hh_t: &[f32],
-    h: &mut [f32],
-    c: &mut [f32],
-    first: bool,
-) {
+pub(crate) fn run_window(inputs: &[[f32; 4]], w: &Weights<'_>, scratch: &mut [f32]) {
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
-    dispatch::lstm_step(gates, w_hh_t, h, c, first);
+    dispatch::run_window(inputs, w, scratch);
     #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
-    step::<Separate>(gates, w_hh_t, h, c, first);
+    window::<Separate, BLOCK>(inputs, w, scratch);
 }
 
 /// Transposes the row-major `rows × cols` matrix `src` into `dst`
@@ -153,11 +221,35 @@ mod tests {
                 .collect();
             let mut w_t = vec![0.0; g * n];
             transpose_into(&w, g, n, &mut w_t);
-            let mut out: Vec<f32> = (0..g).map(|r| r as f32 * 0.01).collect();
-            matvec_t_add::<Separate>(&mut out, &w_t, &x);
+            // gates() takes 4 input columns and n hidden columns.
+            let mut w_in = vec![0.0; g * 4];
             for r in 0..g {
-                let want = r as f32 * 0.01 + (0..n).map(|j| w[r * n + j] * x[j]).sum::<f32>();
-                assert!((out[r] - want).abs() < 1e-4, "g {g} n {n} r {r}");
+                for k in 0..4 {
+                    w_in[k * g + r] = (r + k) as f32 * 0.001;
+                }
+            }
+            let x4 = [0.5, -0.25, 1.0, 2.0];
+            let b0: Vec<f32> = (0..g).map(|r| r as f32 * 0.01).collect();
+            let b1 = vec![0.5; g];
+            let mut out = vec![0.0; g];
+            for reverse in [false, true] {
+                let weights = Weights {
+                    hidden: n,
+                    weight_ih_t: &w_in,
+                    weight_hh_t: &w_t,
+                    bias_ih: &b0,
+                    bias_hh: &b1,
+                };
+                gates::<Separate, BLOCK>(&mut out, &weights, &x4, &x, false, reverse);
+                for r in 0..g {
+                    let input: f32 = (0..4).map(|k| (r + k) as f32 * 0.001 * x4[k]).sum();
+                    let want =
+                        b0[r] + b1[r] + input + (0..n).map(|j| w[r * n + j] * x[j]).sum::<f32>();
+                    assert!(
+                        (out[r] - want).abs() < 1e-4,
+                        "g {g} n {n} r {r} reverse {reverse}"
+                    );
+                }
             }
         }
     }

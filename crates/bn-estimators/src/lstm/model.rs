@@ -2,7 +2,7 @@
 
 use nalgebra::{DMatrixView, DVectorView};
 
-use super::kernel::{lstm_step, transpose_into};
+use super::kernel::{Weights, run_window, transpose_into};
 use super::weights_error::WeightsError;
 
 /// Inputs per time step: `[φ_x, φ_y, v_Ax, v_Ay]`.
@@ -41,15 +41,16 @@ pub mod names {
 /// ```
 ///
 /// Weights live in any `W: AsRef<[f32]>`: `Vec<f32>` on a host,
-/// `&'static [f32]` (compiled-in arrays) on a microcontroller. They are
-/// stored in PyTorch's row-major layout, except the recurrent weight, which
-/// is kept **transposed** (`W_hhᵀ`, `[H, 4H]`) so that the per-step product
-/// runs over contiguous columns. [`from_pytorch`](LstmModel::from_pytorch)
-/// and [`LoadedModel`](super::LoadedModel) transpose for you.
+/// `&'static [f32]` (compiled-in arrays) on a microcontroller. The biases
+/// and the head are stored in PyTorch's layout; the two gate weights are
+/// kept **transposed** (`W_ihᵀ`: `[4, 4H]`, `W_hhᵀ`: `[H, 4H]`) so that each
+/// step sums contiguous columns, which vectorises.
+/// [`from_pytorch`](LstmModel::from_pytorch) and
+/// [`LoadedModel`](super::LoadedModel) transpose for you.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LstmModel<W> {
     hidden: usize,
-    weight_ih: W,
+    weight_ih_t: W,
     weight_hh_t: W,
     bias_ih: W,
     bias_hh: W,
@@ -82,24 +83,36 @@ fn check(name: &'static str, data: &[f32], len: usize, dims: &[usize]) -> Result
 
 #[cfg(feature = "alloc")]
 impl LstmModel<alloc::vec::Vec<f32>> {
-    /// Builds an owned model from tensors all in PyTorch's layout
-    /// (`weight_hh` as `[4H, H]`), transposing the recurrent weight.
+    /// Builds an owned model from tensors in PyTorch's layout
+    /// (`weight_ih`: `[4H, 4]`, `weight_hh`: `[4H, H]`), transposing the two
+    /// gate weights.
     pub fn from_pytorch(
         hidden: usize,
-        weight_ih: alloc::vec::Vec<f32>,
+        weight_ih: &[f32],
         weight_hh: &[f32],
         bias_ih: alloc::vec::Vec<f32>,
         bias_hh: alloc::vec::Vec<f32>,
         head_weight: alloc::vec::Vec<f32>,
         head_bias: alloc::vec::Vec<f32>,
     ) -> Result<Self, WeightsError> {
+        if hidden == 0 || hidden > MAX_HIDDEN {
+            return Err(WeightsError::BadMetadata { key: "hidden_size" });
+        }
         let g = 4 * hidden;
+        check(
+            names::WEIGHT_IH,
+            weight_ih,
+            g * INPUT_SIZE,
+            &[g, INPUT_SIZE],
+        )?;
         check(names::WEIGHT_HH, weight_hh, g * hidden, &[g, hidden])?;
+        let mut weight_ih_t = alloc::vec![0.0; g * INPUT_SIZE];
+        transpose_into(weight_ih, g, INPUT_SIZE, &mut weight_ih_t);
         let mut weight_hh_t = alloc::vec![0.0; g * hidden];
         transpose_into(weight_hh, g, hidden, &mut weight_hh_t);
         Self::from_parts(
             hidden,
-            weight_ih,
+            weight_ih_t,
             weight_hh_t,
             bias_ih,
             bias_hh,
@@ -110,22 +123,19 @@ impl LstmModel<alloc::vec::Vec<f32>> {
 }
 
 impl<W: AsRef<[f32]>> LstmModel<W> {
-    /// PyTorch's `lstm.weight_hh_l0` (`[4H, H]`), transposed back.
-    #[cfg(feature = "alloc")]
-    pub fn weight_hh_pytorch(&self) -> alloc::vec::Vec<f32> {
-        let h = self.hidden;
-        let mut out = alloc::vec![0.0; 4 * h * h];
-        transpose_into(self.weight_hh_t.as_ref(), h, 4 * h, &mut out);
-        out
-    }
-
-    /// Builds a model of hidden size `hidden` from its tensors, checking every
-    /// length and that every value is finite. All are in PyTorch's layout
-    /// except `weight_hh_t`, which is `W_hhᵀ`: `[H, 4H]` row-major, row `j`
-    /// holding column `j` of PyTorch's `lstm.weight_hh_l0`.
+    /// Builds a model of hidden size `hidden` from its tensors as stored,
+    /// checking every length and that every value is finite:
+    ///
+    /// | tensor | layout |
+    /// |---|---|
+    /// | `weight_ih_t` | `[4, 4H]` row-major: PyTorch's `lstm.weight_ih_l0` transposed |
+    /// | `weight_hh_t` | `[H, 4H]` row-major: PyTorch's `lstm.weight_hh_l0` transposed |
+    /// | `bias_ih`, `bias_hh` | `[4H]` |
+    /// | `head_weight` | `[4, H]` (PyTorch's `head.weight`) |
+    /// | `head_bias` | `[4]` |
     pub fn from_parts(
         hidden: usize,
-        weight_ih: W,
+        weight_ih_t: W,
         weight_hh_t: W,
         bias_ih: W,
         bias_hh: W,
@@ -138,9 +148,9 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
         let g = 4 * hidden;
         check(
             names::WEIGHT_IH,
-            weight_ih.as_ref(),
+            weight_ih_t.as_ref(),
             g * INPUT_SIZE,
-            &[g, INPUT_SIZE],
+            &[INPUT_SIZE, g],
         )?;
         check(
             names::WEIGHT_HH,
@@ -164,7 +174,7 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
         )?;
         Ok(Self {
             hidden,
-            weight_ih,
+            weight_ih_t,
             weight_hh_t,
             bias_ih,
             bias_hh,
@@ -177,13 +187,25 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
     pub fn view(&self) -> LstmModel<&[f32]> {
         LstmModel {
             hidden: self.hidden,
-            weight_ih: self.weight_ih.as_ref(),
+            weight_ih_t: self.weight_ih_t.as_ref(),
             weight_hh_t: self.weight_hh_t.as_ref(),
             bias_ih: self.bias_ih.as_ref(),
             bias_hh: self.bias_hh.as_ref(),
             head_weight: self.head_weight.as_ref(),
             head_bias: self.head_bias.as_ref(),
         }
+    }
+
+    /// PyTorch's `(lstm.weight_ih_l0, lstm.weight_hh_l0)` (`[4H, 4]`,
+    /// `[4H, H]`), transposed back.
+    #[cfg(feature = "alloc")]
+    pub fn gate_weights_pytorch(&self) -> (alloc::vec::Vec<f32>, alloc::vec::Vec<f32>) {
+        let h = self.hidden;
+        let mut w_ih = alloc::vec![0.0; 4 * h * INPUT_SIZE];
+        transpose_into(self.weight_ih_t.as_ref(), INPUT_SIZE, 4 * h, &mut w_ih);
+        let mut w_hh = alloc::vec![0.0; 4 * h * h];
+        transpose_into(self.weight_hh_t.as_ref(), h, 4 * h, &mut w_hh);
+        (w_ih, w_hh)
     }
 
     /// Hidden size `H`.
@@ -196,13 +218,12 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
         6 * self.hidden
     }
 
-    /// The tensors as stored, in PyTorch order:
-    /// `(weight_ih, weight_hh_t, bias_ih, bias_hh, head_weight, head_bias)`,
-    /// the layout [`from_parts`](Self::from_parts) takes (`weight_hh_t` is
-    /// transposed).
+    /// The tensors as stored, in the order and layout
+    /// [`from_parts`](Self::from_parts) takes:
+    /// `(weight_ih_t, weight_hh_t, bias_ih, bias_hh, head_weight, head_bias)`.
     pub fn tensors(&self) -> [&[f32]; 6] {
         [
-            self.weight_ih.as_ref(),
+            self.weight_ih_t.as_ref(),
             self.weight_hh_t.as_ref(),
             self.bias_ih.as_ref(),
             self.bias_hh.as_ref(),
@@ -219,46 +240,39 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
     }
 
     /// Runs the window `inputs` (oldest first) from a zero state and returns
-    /// the head's output. `scratch` must hold at least
-    /// [`scratch_len`](Self::scratch_len) elements. Allocation-free.
+    /// the head's output. Allocation-free.
     ///
     /// ## Parameters
     /// - `inputs`: `[l][4]`, the (already normalised) inputs in time order.
-    /// - `scratch`: `≥ 6H` elements, overwritten.
+    /// - `scratch`: at least [`scratch_len`](Self::scratch_len) (`6H`)
+    ///   elements, overwritten.
     ///
     /// ## Returns
-    /// `[4]`: the raw (normalised) output `W_head h_l + b_head`.
+    /// `[4]`: the raw (normalised) output `W_head h_l + b_head`, or
+    /// [`WeightsError::BufferTooSmall`] if `scratch` is too short.
     pub fn forward(
         &self,
         inputs: &[[f32; INPUT_SIZE]],
         scratch: &mut [f32],
     ) -> Result<[f32; OUTPUT_SIZE], WeightsError> {
-        let h_len = self.hidden;
-        let g_len = 4 * h_len;
-        let Some(scratch) = scratch.get_mut(..6 * h_len) else {
+        let hidden = self.hidden;
+        let Some(scratch) = scratch.get_mut(..6 * hidden) else {
             return Err(WeightsError::BufferTooSmall {
-                needed: 6 * h_len,
+                needed: 6 * hidden,
                 got: scratch.len(),
             });
         };
-        let (gates, rest) = scratch.split_at_mut(g_len);
-        let (h, c) = rest.split_at_mut(h_len);
-        h.fill(0.0);
-        c.fill(0.0);
-        let w_ih = self.weight_ih.as_ref();
-        let w_hh_t = self.weight_hh_t.as_ref();
-        let b_ih = self.bias_ih.as_ref();
-        let b_hh = self.bias_hh.as_ref();
-        for (t, x) in inputs.iter().enumerate() {
-            for (r, gate) in gates.iter_mut().enumerate() {
-                let w = &w_ih[r * INPUT_SIZE..r * INPUT_SIZE + INPUT_SIZE];
-                *gate =
-                    (b_ih[r] + b_hh[r]) + (w[0] * x[0] + w[1] * x[1] + w[2] * x[2] + w[3] * x[3]);
-            }
-            lstm_step(gates, w_hh_t, h, c, t == 0);
-        }
-        let head = DMatrixView::from_slice(self.head_weight.as_ref(), h_len, OUTPUT_SIZE);
-        let hv = DVectorView::from_slice(h, h_len);
+        let weights = Weights {
+            hidden,
+            weight_ih_t: self.weight_ih_t.as_ref(),
+            weight_hh_t: self.weight_hh_t.as_ref(),
+            bias_ih: self.bias_ih.as_ref(),
+            bias_hh: self.bias_hh.as_ref(),
+        };
+        run_window(inputs, &weights, scratch);
+        let h = &scratch[4 * hidden..5 * hidden];
+        let head = DMatrixView::from_slice(self.head_weight.as_ref(), hidden, OUTPUT_SIZE);
+        let hv = DVectorView::from_slice(h, hidden);
         let mut out = [0.0f32; OUTPUT_SIZE];
         for (k, (o, b)) in out.iter_mut().zip(self.head_bias.as_ref()).enumerate() {
             *o = head.column(k).dot(&hv) + b;

@@ -8,7 +8,7 @@
 //! the `one-thread` cases run on a single-thread pool, for per-core figures.
 
 use bearing_nav::sim::eval::evaluate;
-use bearing_nav::sim::{Method, Scenario};
+use bearing_nav::sim::{Method, Models, Scenario};
 use core::hint::black_box;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 
@@ -37,7 +37,10 @@ fn bench(c: &mut Criterion) {
             group.bench_with_input(BenchmarkId::new(method.name(), &label), &method, |b, &m| {
                 b.iter(|| {
                     pool.install(|| {
-                        black_box(evaluate(&scenario, &[m], &|| {}).expect("valid scenario"))
+                        black_box(
+                            evaluate(&scenario, &[m], &Models::default(), &|| {})
+                                .expect("valid scenario"),
+                        )
                     })
                 })
             });

@@ -5,7 +5,7 @@
 
 use bearing_nav::sim::episode::StepRecord;
 use bearing_nav::sim::eval::evaluate;
-use bearing_nav::sim::{Method, Scenario, SimError};
+use bearing_nav::sim::{Method, Models, Scenario, SimError};
 
 fn main() -> Result<(), SimError> {
     // The paper's Table I protocol, shortened.
@@ -14,7 +14,7 @@ fn main() -> Result<(), SimError> {
     scenario.validate()?;
 
     let methods = [Method::Deghat, Method::Sui, Method::Oracle];
-    let report = evaluate(&scenario, &methods, &|| {})?;
+    let report = evaluate(&scenario, &methods, &Models::default(), &|| {})?;
     println!("{} trials of {} steps", scenario.trials, scenario.steps);
     for m in &report.summary {
         println!(
@@ -30,7 +30,7 @@ fn main() -> Result<(), SimError> {
 
     // One trial, every step: positions, estimate and errors.
     let mut trace: Vec<StepRecord> = Vec::new();
-    Method::Sui.run_trial(&scenario, 0, &mut trace)?;
+    Method::Sui.run_trial(&scenario, &Models::default(), 0, &mut trace)?;
     println!(
         "\nstep  target (m)          agent (m)           estimate (m)        ctrl err  est err"
     );

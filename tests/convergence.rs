@@ -6,7 +6,7 @@ use bearing_nav::sim::episode::StepRecord;
 use bearing_nav::sim::eval::evaluate;
 use bearing_nav::sim::param::Param;
 use bearing_nav::sim::target::{ConstantVelocitySpec, TargetSpec};
-use bearing_nav::sim::{Method, Scenario};
+use bearing_nav::sim::{Method, Models, Scenario};
 
 fn constant_velocity(speed: f64, heading: f64, steps: usize) -> Scenario {
     let mut s = Scenario::preset("constant-velocity").unwrap();
@@ -21,7 +21,9 @@ fn constant_velocity(speed: f64, heading: f64, steps: usize) -> Scenario {
 
 fn estimation_errors(method: Method, s: &Scenario) -> Vec<f64> {
     let mut trace: Vec<StepRecord> = Vec::new();
-    method.run_trial(s, 0, &mut trace).unwrap();
+    method
+        .run_trial(s, &Models::default(), 0, &mut trace)
+        .unwrap();
     trace.iter().map(|r| r.errors.estimation).collect()
 }
 
@@ -55,7 +57,13 @@ fn sui_converges_for_constant_velocity_targets() {
 #[test]
 fn sweep_shows_sui_exact_and_deghat_growing_with_speed() {
     let s = Scenario::preset("constant-velocity").unwrap();
-    let report = evaluate(&s, &[Method::Deghat, Method::Sui], &|| {}).unwrap();
+    let report = evaluate(
+        &s,
+        &[Method::Deghat, Method::Sui],
+        &Models::default(),
+        &|| {},
+    )
+    .unwrap();
     let deghat: Vec<f64> = report
         .trials
         .iter()
@@ -83,7 +91,9 @@ fn oracle_floor_carries_the_euler_offset() {
     // about 0.35 m outside the orbit: the explicit-Euler offset of spec §2.
     let s = constant_velocity(3.0, 0.0, 1000);
     let mut trace: Vec<StepRecord> = Vec::new();
-    Method::Oracle.run_trial(&s, 0, &mut trace).unwrap();
+    Method::Oracle
+        .run_trial(&s, &Models::default(), 0, &mut trace)
+        .unwrap();
     let tail = trace[750..].iter().map(|r| r.errors.control).sum::<f64>() / 250.0;
     assert!((tail - 0.35).abs() < 0.02, "{tail}");
     assert!(trace[750..].iter().all(|r| r.errors.estimation < 1e-4));

@@ -3,7 +3,17 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap
 
 use bearing_nav::sim::eval::{evaluate, run_trial};
-use bearing_nav::sim::{Method, Scenario};
+use bearing_nav::sim::{Method, Models, Scenario};
+
+/// The random-weight H = 16, l = 30 parity fixture: any weights do for
+/// determinism.
+fn models() -> Models {
+    Models::with_lstm_file(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("crates/bn-estimators/tests/data/lstm_h16_l30.safetensors"),
+    )
+    .unwrap()
+}
 
 fn scenario() -> Scenario {
     let mut s = Scenario::preset("nonholonomic").unwrap();
@@ -18,7 +28,9 @@ fn report_json(threads: usize, s: &Scenario) -> String {
         .num_threads(threads)
         .build()
         .unwrap();
-    let report = pool.install(|| evaluate(s, &Method::ALL, &|| {})).unwrap();
+    let report = pool
+        .install(|| evaluate(s, &Method::ALL, &models(), &|| {}))
+        .unwrap();
     serde_json::to_string(&report).unwrap()
 }
 
@@ -31,17 +43,18 @@ fn one_and_two_threads_give_identical_reports() {
 #[test]
 fn a_trial_does_not_depend_on_the_others() {
     let s = scenario();
-    let full = evaluate(&s, &Method::ALL, &|| {}).unwrap();
+    let models = models();
+    let full = evaluate(&s, &Method::ALL, &models, &|| {}).unwrap();
     for index in [0, 7, 23] {
         assert_eq!(
-            run_trial(&s, &Method::ALL, index).unwrap(),
+            run_trial(&s, &Method::ALL, &models, index).unwrap(),
             full.trials[index]
         );
     }
     // A different trial count leaves the first trials unchanged (no sweep).
     let mut longer = s.clone();
     longer.trials = 40;
-    let more = evaluate(&longer, &Method::ALL, &|| {}).unwrap();
+    let more = evaluate(&longer, &Method::ALL, &models, &|| {}).unwrap();
     assert_eq!(&more.trials[..24], &full.trials[..]);
 }
 

@@ -8,7 +8,7 @@ use bearing_nav::sim::param::Param;
 use bearing_nav::sim::rng::{CounterRng, Stream};
 use bearing_nav::sim::sensor::{bearing, perp_clockwise};
 use bearing_nav::sim::target::{CircleSpec, NonholonomicSpec, Target, TargetSpec};
-use bearing_nav::sim::{Method, Scenario};
+use bearing_nav::sim::{Method, Models, Scenario};
 
 #[test]
 fn circle_speed_is_r_omega_and_positions_lie_on_the_circle() {
@@ -113,7 +113,9 @@ fn agent_first_moves_in_plus_y_and_circles_counter_clockwise() {
         cv.speed = Param::Fixed(0.0);
     }
     let mut trace: Vec<StepRecord> = Vec::new();
-    Method::Deghat.run_trial(&s, 0, &mut trace).unwrap();
+    Method::Deghat
+        .run_trial(&s, &Models::default(), 0, &mut trace)
+        .unwrap();
     let first = &trace[0];
     assert!(
         first.command.y > 59.0 && first.command.x.abs() < 1e-3,

@@ -7,13 +7,19 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap
 
 use bearing_nav::sim::eval::evaluate;
-use bearing_nav::sim::{Method, Scenario};
+use bearing_nav::sim::{Method, Models, Scenario};
 
 #[test]
 fn table_one_baselines() {
     let s = Scenario::preset("nonholonomic").unwrap();
     assert_eq!((s.trials, s.steps), (1000, 1000));
-    let report = evaluate(&s, &[Method::Deghat, Method::Sui, Method::Oracle], &|| {}).unwrap();
+    let report = evaluate(
+        &s,
+        &[Method::Deghat, Method::Sui, Method::Oracle],
+        &Models::default(),
+        &|| {},
+    )
+    .unwrap();
     let [deghat, sui, oracle] = &report.summary[..] else {
         panic!("three methods")
     };

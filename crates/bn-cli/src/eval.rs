@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use bn_sim::eval::{EvalReport, evaluate};
-use bn_sim::{Method, Scenario};
+use bn_sim::{Method, Models, Scenario};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -27,9 +27,12 @@ pub struct EvalArgs {
     /// Seed of every random stream. Default: the scenario's (0 for presets).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Comma-separated methods: deghat, sui, sui-plain, oracle.
+    /// Comma-separated methods: lstm, deghat, sui, sui-plain, oracle.
     #[arg(long, default_value = "deghat,sui")]
     pub methods: String,
+    /// LSTM weights (the project's safetensors format), for method `lstm`.
+    #[arg(long, value_name = "PATH")]
+    pub weights: Option<PathBuf>,
     /// Worker threads (0 = one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -71,6 +74,13 @@ pub fn load_scenario(args: &EvalArgs) -> Result<Scenario> {
 pub fn run(args: &EvalArgs) -> Result<()> {
     let scenario = load_scenario(args)?;
     let methods = Method::parse_list(&args.methods)?;
+    let models = match &args.weights {
+        Some(path) => Models::with_lstm_file(path)?,
+        None => Models::default(),
+    };
+    if methods.iter().any(|m| m.needs_lstm()) && models.lstm.is_none() {
+        bail!("method `lstm` needs LSTM weights: pass --weights PATH");
+    }
     // Open the outputs before the run, so a bad path fails in a second, not
     // after an hour; they are only created at their final path on success.
     if let (Some(j), Some(c)) = (&args.json, &args.csv)
@@ -96,7 +106,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     );
     progress.set_message(scenario.name.clone());
     let started = Instant::now();
-    let report = pool.install(|| evaluate(&scenario, &methods, &|| progress.inc(1)))?;
+    let report = pool.install(|| evaluate(&scenario, &methods, &models, &|| progress.inc(1)))?;
     progress.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
 

@@ -568,3 +568,91 @@ fn unknown_preset_is_rejected_by_scenario() {
     assert_failure(&out, &["unknown scenario", "spiral"], "scenario spiral");
     assert!(out.stdout.is_empty());
 }
+
+/// The random-weight H = 16 parity fixture (trained for the paper's gains).
+fn fixture_weights() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../bn-estimators/tests/data/lstm_h16_l30.safetensors")
+}
+
+#[test]
+fn lstm_method_runs_with_weights() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let json = dir.path().join("lstm.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+        .args([
+            "eval",
+            "nonholonomic",
+            "--trials",
+            "3",
+            "--steps",
+            "120",
+            "--methods",
+            "lstm,oracle",
+        ])
+        .arg("--weights")
+        .arg(fixture_weights())
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("LSTM (Torok et al.)"), "{stdout}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    assert_eq!(report["methods"][0], "lstm");
+    assert_eq!(report["trials"].as_array().expect("trials").len(), 3);
+}
+
+#[test]
+fn lstm_without_or_with_bad_weights_is_rejected() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let json = dir.path().join("out.json");
+    let bad = dir.path().join("bad.safetensors");
+    std::fs::write(&bad, b"definitely not safetensors").expect("write");
+    let run = |extra: &[&std::ffi::OsStr]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+            .args(["eval", "circle", "--steps", "100", "--methods", "lstm"])
+            .args(extra)
+            .arg("--json")
+            .arg(&json)
+            .output()
+            .expect("runs")
+    };
+    let cases: [(Vec<&std::ffi::OsStr>, &str); 4] = [
+        (vec![], "--weights"),
+        (
+            vec!["--weights".as_ref(), bad.as_os_str()],
+            "not a safetensors file",
+        ),
+        (
+            vec!["--weights".as_ref(), "no/such/file.safetensors".as_ref()],
+            "no/such/file.safetensors",
+        ),
+        // Trained for k_t = 60, the fast preset uses k_t = 25.
+        (vec![], "k_t"),
+    ];
+    for (i, (extra, needle)) in cases.iter().enumerate() {
+        let out = if i == 3 {
+            std::process::Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+                .args(["eval", "fast-circle", "--steps", "100", "--methods", "lstm"])
+                .arg("--weights")
+                .arg(fixture_weights())
+                .arg("--json")
+                .arg(&json)
+                .output()
+                .expect("runs")
+        } else {
+            run(extra)
+        };
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "case {i} succeeded");
+        assert!(stderr.contains(needle), "case {i}: {stderr}");
+        assert!(!json.exists(), "case {i} left an output file");
+    }
+}

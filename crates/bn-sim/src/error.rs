@@ -2,6 +2,7 @@
 
 use bn_control::ControlError;
 use bn_estimators::EstimatorError;
+use bn_estimators::lstm::WeightsError;
 
 /// Everything that can go wrong when a scenario is loaded, checked or run.
 #[derive(Debug, thiserror::Error)]
@@ -55,6 +56,48 @@ pub enum SimError {
     /// No methods were asked for.
     #[error("no methods to evaluate")]
     NoMethods,
+    /// A method needs LSTM weights and none were given.
+    #[error("method `lstm` needs LSTM weights (bn-cli: --weights PATH)")]
+    MissingWeights,
+    /// A weights file could not be read.
+    #[error("cannot read weights file `{path}`")]
+    WeightsIo {
+        /// The file.
+        path: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A weights file is malformed or inconsistent.
+    #[error("invalid weights file `{path}`")]
+    WeightsFile {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        source: Box<WeightsError>,
+    },
+    /// The weights were trained for other gains or another period than the
+    /// scenario uses.
+    #[error(
+        "the LSTM weights were trained for {field} = {model}, but the scenario uses {field} = {scenario}; \
+         use weights trained for this setting"
+    )]
+    ModelMismatch {
+        /// The setting (`k_t`, `k_r`, `d_star`, `dt`).
+        field: &'static str,
+        /// The model's value.
+        model: f64,
+        /// The scenario's value.
+        scenario: f64,
+    },
+    /// The LSTM weights or buffers were rejected at run time.
+    #[error(transparent)]
+    Weights(Box<WeightsError>),
+}
+
+impl From<WeightsError> for SimError {
+    fn from(e: WeightsError) -> Self {
+        Self::Weights(Box::new(e))
+    }
 }
 
 /// Shorthand for an out-of-range scenario field.

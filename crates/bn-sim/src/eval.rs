@@ -34,6 +34,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::SimError;
 use crate::method::Method;
 use crate::metrics::{Stats, TrialSummary};
+use crate::models::Models;
 use crate::scenario::{Average, Scenario};
 
 /// Version of the report's JSON shape.
@@ -94,11 +95,12 @@ pub struct EvalReport {
 pub fn run_trial(
     scenario: &Scenario,
     methods: &[Method],
+    models: &Models,
     index: usize,
 ) -> Result<TrialRecord, SimError> {
     let results = methods
         .iter()
-        .map(|m| m.run_trial(scenario, index, &mut ()))
+        .map(|m| m.run_trial(scenario, models, index, &mut ()))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(TrialRecord {
         index,
@@ -120,14 +122,18 @@ pub fn run_trial(
 pub fn evaluate(
     scenario: &Scenario,
     methods: &[Method],
+    models: &Models,
     on_trial_done: &(dyn Fn() + Sync),
 ) -> Result<EvalReport, SimError> {
     scenario.validate()?;
     if methods.is_empty() {
         return Err(SimError::NoMethods);
     }
+    if methods.iter().any(|m| m.needs_lstm()) {
+        models.check_lstm(scenario)?;
+    }
     let one = |index: usize| {
-        let record = run_trial(scenario, methods, index);
+        let record = run_trial(scenario, methods, models, index);
         on_trial_done();
         record
     };

@@ -13,14 +13,16 @@
 //! as they would on a vehicle.
 //!
 //! ```
-//! use bn_sim::{Method, Scenario, eval::evaluate};
+//! use bn_sim::{Method, Models, Scenario, eval::evaluate};
 //!
 //! let mut scenario = Scenario::preset("nonholonomic").unwrap();
 //! scenario.trials = 4;
 //! scenario.steps = 200;
-//! let report = evaluate(&scenario, &[Method::Deghat, Method::Sui], &|| {}).unwrap();
+//! let report = evaluate(&scenario, &[Method::Deghat, Method::Sui], &Models::default(), &|| {}).unwrap();
 //! assert_eq!(report.trials.len(), 4);
 //! ```
+
+extern crate alloc;
 
 pub mod agent;
 pub mod episode;
@@ -29,6 +31,7 @@ pub mod eval;
 pub mod math;
 pub mod method;
 pub mod metrics;
+pub mod models;
 pub mod param;
 pub mod rng;
 pub mod scenario;
@@ -37,4 +40,5 @@ pub mod target;
 
 pub use error::SimError;
 pub use method::Method;
+pub use models::Models;
 pub use scenario::Scenario;

@@ -5,12 +5,13 @@ use core::fmt;
 use core::str::FromStr;
 
 use bn_control::{DeghatController, Gains, SuiController, SuiVariant, TorokController};
-use bn_estimators::{Deghat, Oracle, Sui};
+use bn_estimators::{Deghat, Oracle, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
 
 use crate::episode::{StepRecorder, run_episode};
 use crate::error::SimError;
 use crate::metrics::TrialSummary;
+use crate::models::Models;
 use crate::scenario::Scenario;
 
 /// An estimator + controller pair.
@@ -27,11 +28,28 @@ pub enum Method {
     /// for the first `warmup_steps` steps like the LSTM: the floor of the
     /// paper's method.
     Oracle,
+    /// The paper's method: the windowed LSTM estimator (weights from
+    /// [`Models::lstm`]) with the paper's controller (spec §3).
+    Lstm,
 }
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Self; 4] = [Self::Deghat, Self::Sui, Self::SuiPlain, Self::Oracle];
+    pub const ALL: [Self; 5] = [
+        Self::Lstm,
+        Self::Deghat,
+        Self::Sui,
+        Self::SuiPlain,
+        Self::Oracle,
+    ];
+
+    /// The methods that need no learned weights.
+    pub const BASELINES: [Self; 4] = [Self::Deghat, Self::Sui, Self::SuiPlain, Self::Oracle];
+
+    /// True if the method needs [`Models::lstm`].
+    pub fn needs_lstm(self) -> bool {
+        self == Self::Lstm
+    }
 
     /// The name used on the command line and in outputs.
     pub fn name(self) -> &'static str {
@@ -40,6 +58,7 @@ impl Method {
             Self::Sui => "sui",
             Self::SuiPlain => "sui-plain",
             Self::Oracle => "oracle",
+            Self::Lstm => "lstm",
         }
     }
 
@@ -50,6 +69,7 @@ impl Method {
             Self::Sui => "Sui 2024 (T-PI)",
             Self::SuiPlain => "Sui 2024 (plain P)",
             Self::Oracle => "Oracle + LSTM ctrl",
+            Self::Lstm => "LSTM (Torok et al.)",
         }
     }
 
@@ -69,10 +89,12 @@ impl Method {
     }
 
     /// Runs trial `index` of `scenario` with this method, feeding every step
-    /// to `recorder`.
+    /// to `recorder`. `models` supplies the LSTM weights for
+    /// [`Method::Lstm`].
     pub fn run_trial<R: StepRecorder>(
         self,
         scenario: &Scenario,
+        models: &Models,
         index: usize,
         recorder: &mut R,
     ) -> Result<TrialSummary, SimError> {
@@ -120,6 +142,22 @@ impl Method {
                 &mut TorokController::new(gains, scenario.warmup_steps)?,
                 recorder,
             ),
+            Self::Lstm => {
+                let loaded = models.check_lstm(scenario)?;
+                let c = &loaded.config;
+                let buffer =
+                    vec![
+                        0.0f32;
+                        WindowedLstm::<&[f32], Vec<f32>>::buffer_len(c.hidden_size, c.horizon)
+                    ];
+                run_episode(
+                    scenario,
+                    index,
+                    &mut WindowedLstm::new(loaded.model.view(), *c, buffer, p_hat0)?,
+                    &mut TorokController::new(gains, scenario.warmup_steps)?,
+                    recorder,
+                )
+            }
         };
         Ok(summary)
     }

@@ -69,6 +69,137 @@ pub fn trial_target(scenario: &Scenario, index: usize) -> Target {
     )
 }
 
+/// One trial's closed loop, one step at a time, for runners that interleave
+/// several trials (the lock-step LSTM runner) or wrap the estimator
+/// differently. [`run_episode`] is the usual entry point.
+///
+/// Each step is [`measure`](Self::measure), an estimate computed from the
+/// returned observation, then [`act`](Self::act).
+#[derive(Debug, Clone)]
+pub struct Episode<'s> {
+    scenario: &'s Scenario,
+    target: Target,
+    agent: SingleIntegrator,
+    sensor: BearingSensor,
+    acc: TrialAccumulator,
+    last_bearing: Vec2,
+    step: usize,
+}
+
+/// What [`Episode::measure`] saw at the current step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// The true bearing `φ(k)` (what the controller sees).
+    pub bearing: Vec2,
+    /// The estimator's observation `O(k) = [φ(k), u(k−1)]` (noisy if asked)
+    /// with the agent position.
+    pub observation: Observation,
+    /// The true `d(k)` and `v_T(k)`, for oracles and training targets.
+    pub truth: Estimate,
+    target_position: Vec2,
+    target_velocity: Vec2,
+    range: f64,
+}
+
+impl<'s> Episode<'s> {
+    /// The start of trial `index` of `scenario`.
+    pub fn new(scenario: &'s Scenario, index: usize) -> Self {
+        let [ax, ay] = scenario.initial.agent_position;
+        Self {
+            scenario,
+            target: trial_target(scenario, index),
+            agent: SingleIntegrator::new(Vec2::new(ax, ay)),
+            sensor: BearingSensor::new(
+                scenario.noise.input_std,
+                CounterRng::new(scenario.seed, index as u64, Stream::SensorNoise),
+            ),
+            acc: TrialAccumulator::new(scenario.steps, scenario.metric.last_steps, scenario.track_loss),
+            last_bearing: Vec2::new(1.0, 0.0),
+            step: 0,
+        }
+    }
+
+    /// True once every step of the scenario has run.
+    pub fn is_done(&self) -> bool {
+        self.step >= self.scenario.steps
+    }
+
+    /// The current step index `k`.
+    pub fn step(&self) -> usize {
+        self.step
+    }
+
+    /// Step (1) of spec §6: measures `φ(k)` from the true positions and forms
+    /// the observation. Where agent and target coincide the bearing is
+    /// undefined and the last one is kept.
+    #[inline]
+    pub fn measure(&mut self) -> Measurement {
+        let p_t = self.target.position();
+        let v_t = self.target.velocity();
+        let d = p_t - self.agent.position;
+        let range = d.norm();
+        let bearing = if range > 1e-9 { d / range } else { self.last_bearing };
+        self.last_bearing = bearing;
+        let observation = self.sensor.observe(&bearing, &self.agent.last_velocity, &self.agent.position);
+        Measurement {
+            bearing,
+            observation,
+            truth: Estimate {
+                relative_position: to_f32(&d),
+                target_velocity: to_f32(&v_t),
+            },
+            target_position: p_t,
+            target_velocity: v_t,
+            range,
+        }
+    }
+
+    /// Steps (2)–(8): logs the errors of `estimate` (the estimate that
+    /// applies at step `k`), computes `u(k)` with `controller`, records the
+    /// step, moves the agent and advances the target.
+    #[inline]
+    pub fn act<C, R>(&mut self, m: &Measurement, estimate: Estimate, controller: &mut C, recorder: &mut R)
+    where
+        C: Controller + ?Sized,
+        R: StepRecorder + ?Sized,
+    {
+        let dt = self.scenario.dt;
+        let k = self.step;
+        let estimate_position = self.agent.position + to_f64(&estimate.relative_position);
+        let errors = StepErrors {
+            control: (m.range - self.scenario.control.d_star).abs(),
+            estimation: (m.target_position - estimate_position).norm(),
+        };
+        self.acc.push(&errors, m.range, m.target_velocity.norm());
+        let command = to_f64(&controller.control(&ControlInput {
+            step: k as u32,
+            bearing: to_f32(&m.bearing),
+            estimate,
+        }));
+        recorder.record(&StepRecord {
+            step: k as u32,
+            time: k as f64 * dt,
+            target_position: m.target_position,
+            target_velocity: m.target_velocity,
+            agent_position: self.agent.position,
+            command,
+            bearing: m.bearing,
+            observation: m.observation,
+            estimate,
+            estimate_position,
+            errors,
+        });
+        self.agent.step(command, dt);
+        self.target.advance();
+        self.step += 1;
+    }
+
+    /// The trial's summary (valid once [`is_done`](Self::is_done)).
+    pub fn summary(&self) -> TrialSummary {
+        self.acc.finish()
+    }
+}
+
 /// Runs trial `index` of `scenario` with one estimator and controller.
 ///
 /// Per step `k` (spec §6): measure `φ(k)` from the true positions; form the
@@ -90,71 +221,12 @@ where
     C: Controller + ?Sized,
     R: StepRecorder + ?Sized,
 {
-    let dt = scenario.dt;
-    let d_star = scenario.control.d_star;
-    let [ax, ay] = scenario.initial.agent_position;
-    let mut target = trial_target(scenario, index);
-    let mut agent = SingleIntegrator::new(Vec2::new(ax, ay));
-    let mut sensor = BearingSensor::new(
-        scenario.noise.input_std,
-        CounterRng::new(scenario.seed, index as u64, Stream::SensorNoise),
-    );
-    let mut acc = TrialAccumulator::new(
-        scenario.steps,
-        scenario.metric.last_steps,
-        scenario.track_loss,
-    );
-    let mut last_bearing = Vec2::new(1.0, 0.0);
-
-    for k in 0..scenario.steps {
-        // (1) measure
-        let p_t = target.position();
-        let v_t = target.velocity();
-        let d = p_t - agent.position;
-        let range = d.norm();
-        // Where agent and target coincide the bearing is undefined: keep the last one.
-        let phi = if range > 1e-9 {
-            d / range
-        } else {
-            last_bearing
-        };
-        last_bearing = phi;
-        let observation = sensor.observe(&phi, &agent.last_velocity, &agent.position);
-        // (3)-(4) estimate
-        estimator.observe_truth(&Estimate {
-            relative_position: to_f32(&d),
-            target_velocity: to_f32(&v_t),
-        });
-        let estimate = estimator.update(&observation);
-        // (2) errors of the estimate that applies at step k
-        let estimate_position = agent.position + to_f64(&estimate.relative_position);
-        let errors = StepErrors {
-            control: (range - d_star).abs(),
-            estimation: (p_t - estimate_position).norm(),
-        };
-        acc.push(&errors, range, v_t.norm());
-        // (5)-(6) control
-        let command = to_f64(&controller.control(&ControlInput {
-            step: k as u32,
-            bearing: to_f32(&phi),
-            estimate,
-        }));
-        recorder.record(&StepRecord {
-            step: k as u32,
-            time: k as f64 * dt,
-            target_position: p_t,
-            target_velocity: v_t,
-            agent_position: agent.position,
-            command,
-            bearing: phi,
-            observation,
-            estimate,
-            estimate_position,
-            errors,
-        });
-        // (7)-(8) move
-        agent.step(command, dt);
-        target.advance();
+    let mut episode = Episode::new(scenario, index);
+    while !episode.is_done() {
+        let m = episode.measure();
+        estimator.observe_truth(&m.truth);
+        let estimate = estimator.update(&m.observation);
+        episode.act(&m, estimate, controller, recorder);
     }
-    acc.finish()
+    episode.summary()
 }

@@ -29,6 +29,7 @@ mod kernel;
 mod model;
 mod safetensors;
 mod weights_error;
+mod window;
 mod windowed;
 
 pub use activation::{exp, sigmoid, tanh};
@@ -38,4 +39,5 @@ pub use io::LoadedModel;
 pub use model::{INPUT_SIZE, LstmModel, OUTPUT_SIZE, names};
 pub use safetensors::{MAX_RANK, SafeTensors, TensorInfo};
 pub use weights_error::WeightsError;
+pub use window::{ObservationWindow, Rotation};
 pub use windowed::WindowedLstm;

@@ -1,0 +1,189 @@
+//! The observation window of the LSTM method: a ring buffer of the last `l`
+//! observations, and the frame rotation and normalisation that turn it into
+//! network inputs and the network's outputs back into an estimate.
+//!
+//! [`WindowedLstm`](super::WindowedLstm) uses it with one network call per
+//! update; a simulator stepping many trials in lock step uses it to fill one
+//! batch for [`BatchedLstm`](super::batch::BatchedLstm) (feature `std`).
+
+use crate::math::{Vec2, is_finite};
+use crate::observation::{Estimate, Observation};
+
+use super::config::{Frame, ModelConfig};
+use super::model::{INPUT_SIZE, OUTPUT_SIZE};
+use super::weights_error::WeightsError;
+
+/// The rotation `R` applied to a window, as `(cos, sin)` of the latest
+/// bearing's angle: `x' = R x` with `R = [[c, s], [−s, c]]` maps that bearing
+/// to `[1, 0]`. The identity in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rotation {
+    cos: f32,
+    sin: f32,
+}
+
+impl Rotation {
+    /// No rotation.
+    pub const IDENTITY: Self = Self { cos: 1.0, sin: 0.0 };
+
+    /// The rotation for `frame` given the latest bearing (identity for a zero
+    /// or non-finite bearing, or in the world frame).
+    pub fn for_frame(frame: Frame, bearing: &Vec2) -> Self {
+        let n = bearing.norm();
+        match frame {
+            Frame::LatestBearing if n > 0.0 && n.is_finite() => Self {
+                cos: bearing.x / n,
+                sin: bearing.y / n,
+            },
+            _ => Self::IDENTITY,
+        }
+    }
+
+    #[inline]
+    fn apply(&self, x: f32, y: f32) -> (f32, f32) {
+        (self.cos * x + self.sin * y, -self.sin * x + self.cos * y)
+    }
+
+    #[inline]
+    fn apply_inverse(&self, x: f32, y: f32) -> (f32, f32) {
+        (self.cos * x - self.sin * y, self.sin * x + self.cos * y)
+    }
+}
+
+/// The state of the last `l` observations `[φ, v_A]`, kept in a ring buffer
+/// of `4 l` floats that the caller owns and passes to every call (the same
+/// slice each time), plus what is needed to turn them into network inputs.
+///
+/// A non-finite bearing (a missed measurement) repeats the last bearing; a
+/// non-finite agent velocity is read as 0. Until `l` observations have been
+/// seen the estimate is held at `p̂_T(0)` with `v̂_T = 0`.
+#[derive(Debug, Clone)]
+pub struct ObservationWindow {
+    config: ModelConfig,
+    filled: usize,
+    next: usize,
+    held_position: Vec2,
+    last_bearing: Vec2,
+}
+
+impl ObservationWindow {
+    /// `f32` elements of ring buffer needed for a window of `horizon`.
+    pub const fn ring_len(horizon: usize) -> usize {
+        INPUT_SIZE * horizon
+    }
+
+    /// A window for `config.horizon` observations; `held_position` is `p̂_T(0)`.
+    pub fn new(config: ModelConfig, held_position: Vec2) -> Result<Self, WeightsError> {
+        config.validate()?;
+        if !is_finite(&held_position) {
+            return Err(WeightsError::Mismatch {
+                key: "initial_position",
+            });
+        }
+        Ok(Self {
+            config,
+            filled: 0,
+            next: 0,
+            held_position,
+            last_bearing: Vec2::new(1.0, 0.0),
+        })
+    }
+
+    /// The model configuration (frame, normalisation, horizon).
+    pub fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    /// True once `l` observations have been seen.
+    pub fn is_ready(&self) -> bool {
+        self.filled >= self.config.horizon
+    }
+
+    /// Adds the observation of this step to `ring` (at least
+    /// [`ring_len`](Self::ring_len) floats; a shorter ring stores nothing and
+    /// never becomes ready). Returns [`is_ready`](Self::is_ready).
+    #[inline]
+    pub fn push(&mut self, ring: &mut [f32], obs: &Observation) -> bool {
+        let l = self.config.horizon;
+        if ring.len() < Self::ring_len(l) {
+            return false;
+        }
+        let bearing = if is_finite(&obs.bearing) {
+            obs.bearing
+        } else {
+            self.last_bearing
+        };
+        self.last_bearing = bearing;
+        let velocity = if is_finite(&obs.agent_velocity) {
+            obs.agent_velocity
+        } else {
+            Vec2::zeros()
+        };
+        let (ring, _) = ring.as_chunks_mut::<INPUT_SIZE>();
+        if let Some(slot) = ring.get_mut(self.next) {
+            *slot = [bearing.x, bearing.y, velocity.x, velocity.y];
+        }
+        self.next = if self.next + 1 >= l { 0 } else { self.next + 1 };
+        self.filled = self.filled.saturating_add(1);
+        self.is_ready()
+    }
+
+    /// The estimate held while the window fills: `p̂_T(0) − p_A`, `v̂_T = 0`.
+    #[inline]
+    pub fn held(&self, agent_position: &Vec2) -> Estimate {
+        Estimate {
+            relative_position: self.held_position - agent_position,
+            target_velocity: Vec2::zeros(),
+        }
+    }
+
+    /// Writes the window held in `ring`, oldest first, rotated into the
+    /// model's frame and normalised, into `inputs`, and returns the rotation
+    /// used.
+    ///
+    /// ## Parameters
+    /// - `ring`: the ring passed to [`push`](Self::push).
+    /// - `inputs`: `[l][4]`, overwritten (extra rows are left alone).
+    #[inline]
+    pub fn write_inputs(&self, ring: &[f32], inputs: &mut [[f32; INPUT_SIZE]]) -> Rotation {
+        let rotation = Rotation::for_frame(self.config.frame, &self.last_bearing);
+        let norm = &self.config.normalization;
+        let l = self.config.horizon;
+        let (ring, _) = ring.as_chunks::<INPUT_SIZE>();
+        let ring = &ring[..l.min(ring.len())];
+        let (oldest, newest) = ring.split_at(self.next.min(ring.len()));
+        for (dst, src) in inputs.iter_mut().zip(newest.iter().chain(oldest)) {
+            let (a, b) = rotation.apply(src[0], src[1]);
+            let (c, d) = rotation.apply(src[2], src[3]);
+            let rotated = [a, b, c, d];
+            for k in 0..INPUT_SIZE {
+                dst[k] = (rotated[k] - norm.input_offset[k]) / norm.input_scale[k];
+            }
+        }
+        rotation
+    }
+
+    /// Turns the network's raw output into an estimate: de-normalise, then
+    /// rotate back to the world frame with `Rᵀ`.
+    #[inline]
+    pub fn finish(&self, raw: &[f32; OUTPUT_SIZE], rotation: Rotation) -> Estimate {
+        let norm = &self.config.normalization;
+        let mut y = [0.0f32; OUTPUT_SIZE];
+        for k in 0..OUTPUT_SIZE {
+            y[k] = raw[k] * norm.output_scale[k] + norm.output_offset[k];
+        }
+        let (dx, dy) = rotation.apply_inverse(y[0], y[1]);
+        let (vx, vy) = rotation.apply_inverse(y[2], y[3]);
+        Estimate {
+            relative_position: Vec2::new(dx, dy),
+            target_velocity: Vec2::new(vx, vy),
+        }
+    }
+
+    /// Forgets every observation.
+    pub fn reset(&mut self) {
+        self.filled = 0;
+        self.next = 0;
+        self.last_bearing = Vec2::new(1.0, 0.0);
+    }
+}

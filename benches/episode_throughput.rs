@@ -38,7 +38,7 @@ fn bench(c: &mut Criterion) {
                 b.iter(|| {
                     pool.install(|| {
                         black_box(
-                            evaluate(&scenario, &[m], &Models::default(), &|| {})
+                            evaluate(&scenario, &[m], &Models::default(), &|_| {})
                                 .expect("valid scenario"),
                         )
                     })
@@ -49,5 +49,39 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, bench, bench_lstm);
 criterion_main!(benches);
+
+/// The LSTM method (H = 64, l = 60, the random-weight parity fixture) in
+/// closed loop: trial by trial (batch-1 kernel) against lock-step chunks
+/// (one batched GEMM per step and chunk), on both cores.
+fn bench_lstm(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("crates/bn-estimators/tests/data/lstm_h64_l60.safetensors");
+    let base = Models::with_lstm_file(&path).expect("fixture loads");
+    let mut scenario = Scenario::preset("nonholonomic").expect("preset exists");
+    scenario.trials = 128;
+    scenario.steps = 200;
+    // Windows run from step l - 1 on.
+    let windows = (scenario.trials * (scenario.steps - 59)) as u64;
+    let mut group = c.benchmark_group("lstm_closed_loop");
+    group.throughput(Throughput::Elements(windows));
+    group.sample_size(10);
+    for batch in [1usize, 16, 64, 128] {
+        let models = Models {
+            lockstep_batch: batch,
+            ..base.clone()
+        };
+        let label = if batch == 1 {
+            "per-trial".to_string()
+        } else {
+            format!("lockstep-{batch}")
+        };
+        group.bench_function(BenchmarkId::new("windows", label), |b| {
+            b.iter(|| {
+                black_box(evaluate(&scenario, &[Method::Lstm], &models, &|_| {}).expect("runs"))
+            })
+        });
+    }
+    group.finish();
+}

@@ -14,7 +14,7 @@ fn main() -> Result<(), SimError> {
     scenario.validate()?;
 
     let methods = [Method::Deghat, Method::Sui, Method::Oracle];
-    let report = evaluate(&scenario, &methods, &Models::default(), &|| {})?;
+    let report = evaluate(&scenario, &methods, &Models::default(), &|_| {})?;
     println!("{} trials of {} steps", scenario.trials, scenario.steps);
     for m in &report.summary {
         println!(

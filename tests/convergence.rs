@@ -61,7 +61,7 @@ fn sweep_shows_sui_exact_and_deghat_growing_with_speed() {
         &s,
         &[Method::Deghat, Method::Sui],
         &Models::default(),
-        &|| {},
+        &|_| {},
     )
     .unwrap();
     let deghat: Vec<f64> = report

@@ -29,7 +29,7 @@ fn report_json(threads: usize, s: &Scenario) -> String {
         .build()
         .unwrap();
     let report = pool
-        .install(|| evaluate(s, &Method::ALL, &models(), &|| {}))
+        .install(|| evaluate(s, &Method::ALL, &models(), &|_| {}))
         .unwrap();
     serde_json::to_string(&report).unwrap()
 }
@@ -44,7 +44,7 @@ fn one_and_two_threads_give_identical_reports() {
 fn a_trial_does_not_depend_on_the_others() {
     let s = scenario();
     let models = models();
-    let full = evaluate(&s, &Method::ALL, &models, &|| {}).unwrap();
+    let full = evaluate(&s, &Method::ALL, &models, &|_| {}).unwrap();
     for index in [0, 7, 23] {
         assert_eq!(
             run_trial(&s, &Method::ALL, &models, index).unwrap(),
@@ -54,7 +54,7 @@ fn a_trial_does_not_depend_on_the_others() {
     // A different trial count leaves the first trials unchanged (no sweep).
     let mut longer = s.clone();
     longer.trials = 40;
-    let more = evaluate(&longer, &Method::ALL, &models, &|| {}).unwrap();
+    let more = evaluate(&longer, &Method::ALL, &models, &|_| {}).unwrap();
     assert_eq!(&more.trials[..24], &full.trials[..]);
 }
 
@@ -64,4 +64,36 @@ fn seeds_change_the_results() {
     let mut other = s.clone();
     other.seed = 1;
     assert_ne!(report_json(2, &s), report_json(2, &other));
+}
+
+#[test]
+fn lockstep_lstm_does_not_depend_on_threads() {
+    let s = scenario();
+    let lockstep = Models {
+        lockstep_batch: 5,
+        ..models()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| evaluate(&s, &[Method::Lstm, Method::Deghat], &lockstep, &|_| {}))
+            .unwrap()
+    };
+    let one = run(1);
+    assert_eq!(
+        serde_json::to_string(&one).unwrap(),
+        serde_json::to_string(&run(2)).unwrap()
+    );
+    // The chunks are fixed by the batch size: running one chunk on its own
+    // reproduces it. (Other chunkings agree only to rounding: the GEMM's
+    // kernel depends on the batch width.)
+    let loaded = lockstep.lstm.as_deref().unwrap();
+    let runner = bearing_nav::sim::lockstep::LstmLockstep::new(loaded);
+    let chunk = [5usize, 6, 7, 8, 9];
+    let got = runner.run::<()>(&s, &chunk, None).unwrap();
+    for (summary, &index) in got.iter().zip(&chunk) {
+        assert_eq!(summary, &one.trials[index].results[0], "trial {index}");
+    }
 }

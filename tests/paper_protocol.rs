@@ -17,7 +17,7 @@ fn table_one_baselines() {
         &s,
         &[Method::Deghat, Method::Sui, Method::Oracle],
         &Models::default(),
-        &|| {},
+        &|_| {},
     )
     .unwrap();
     let [deghat, sui, oracle] = &report.summary[..] else {

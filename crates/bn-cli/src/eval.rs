@@ -99,14 +99,15 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         ProgressBar::with_draw_target(Some(scenario.trials as u64), ProgressDrawTarget::stderr());
     progress.set_style(
         ProgressStyle::with_template(
-            "{spinner} {msg} [{bar:40}] {pos}/{len} trials, {elapsed} elapsed, eta {eta}",
+            "{spinner} {msg} [{bar:40}] {pos}/{len} trial-method runs, {elapsed} elapsed, eta {eta}",
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
     progress.set_message(scenario.name.clone());
     let started = Instant::now();
-    let report = pool.install(|| evaluate(&scenario, &methods, &models, &|| progress.inc(1)))?;
+    let report =
+        pool.install(|| evaluate(&scenario, &methods, &models, &|n| progress.inc(n as u64)))?;
     progress.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
 

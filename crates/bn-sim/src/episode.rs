@@ -113,7 +113,11 @@ impl<'s> Episode<'s> {
                 scenario.noise.input_std,
                 CounterRng::new(scenario.seed, index as u64, Stream::SensorNoise),
             ),
-            acc: TrialAccumulator::new(scenario.steps, scenario.metric.last_steps, scenario.track_loss),
+            acc: TrialAccumulator::new(
+                scenario.steps,
+                scenario.metric.last_steps,
+                scenario.track_loss,
+            ),
             last_bearing: Vec2::new(1.0, 0.0),
             step: 0,
         }
@@ -138,9 +142,15 @@ impl<'s> Episode<'s> {
         let v_t = self.target.velocity();
         let d = p_t - self.agent.position;
         let range = d.norm();
-        let bearing = if range > 1e-9 { d / range } else { self.last_bearing };
+        let bearing = if range > 1e-9 {
+            d / range
+        } else {
+            self.last_bearing
+        };
         self.last_bearing = bearing;
-        let observation = self.sensor.observe(&bearing, &self.agent.last_velocity, &self.agent.position);
+        let observation =
+            self.sensor
+                .observe(&bearing, &self.agent.last_velocity, &self.agent.position);
         Measurement {
             bearing,
             observation,
@@ -158,8 +168,13 @@ impl<'s> Episode<'s> {
     /// applies at step `k`), computes `u(k)` with `controller`, records the
     /// step, moves the agent and advances the target.
     #[inline]
-    pub fn act<C, R>(&mut self, m: &Measurement, estimate: Estimate, controller: &mut C, recorder: &mut R)
-    where
+    pub fn act<C, R>(
+        &mut self,
+        m: &Measurement,
+        estimate: Estimate,
+        controller: &mut C,
+        recorder: &mut R,
+    ) where
         C: Controller + ?Sized,
         R: StepRecorder + ?Sized,
     {

@@ -32,6 +32,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
+use crate::lockstep::LstmLockstep;
 use crate::method::Method;
 use crate::metrics::{Stats, TrialSummary};
 use crate::models::Models;
@@ -112,42 +113,95 @@ pub fn run_trial(
     })
 }
 
+/// Maps `f` over `items` in order, in parallel with the `parallel` feature.
+fn par_map<T, R, F>(items: Vec<T>, f: F) -> Result<Vec<R>, SimError>
+where
+    T: Send,
+    R: Send,
+    F: Fn(T) -> Result<R, SimError> + Sync + Send,
+{
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        items.into_par_iter().with_min_len(1).map(f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        items.into_iter().map(f).collect()
+    }
+}
+
 /// Runs every trial of `scenario` for every method and summarises.
 ///
 /// Trials run in parallel on the current rayon pool (feature `parallel`);
 /// wrap the call in `ThreadPool::install` to choose the thread count. Each
 /// trial depends only on `(seed, index)` and results are gathered in index
-/// order, so the report is the same for any thread count. `on_trial_done` is
-/// called once per finished trial, from worker threads.
+/// order, so the report is the same for any thread count.
+///
+/// [`Method::Lstm`] runs trial by trial, or in lock step over chunks of
+/// trials (one batched network call per step and chunk), as
+/// [`Models::effective_lockstep_batch`] says.
+///
+/// `on_progress(n)` is called from worker threads as `n` more (trial, method)
+/// runs finish; they add up to `trials × methods.len()`.
 pub fn evaluate(
     scenario: &Scenario,
     methods: &[Method],
     models: &Models,
-    on_trial_done: &(dyn Fn() + Sync),
+    on_progress: &(dyn Fn(usize) + Sync),
 ) -> Result<EvalReport, SimError> {
     scenario.validate()?;
     if methods.is_empty() {
         return Err(SimError::NoMethods);
     }
-    if methods.iter().any(|m| m.needs_lstm()) {
-        models.check_lstm(scenario)?;
+    let lstm_position = methods.iter().position(|m| m.needs_lstm());
+    let loaded = match lstm_position {
+        Some(_) => Some(models.check_lstm(scenario)?),
+        None => None,
+    };
+    let batch = models.effective_lockstep_batch();
+    let lockstep = loaded.filter(|_| batch > 1);
+    let per_trial: Vec<Method> = methods
+        .iter()
+        .copied()
+        .filter(|m| !(lockstep.is_some() && m.needs_lstm()))
+        .collect();
+
+    let indices: Vec<usize> = (0..scenario.trials).collect();
+    let mut results = par_map(indices.clone(), |index| {
+        let r = per_trial
+            .iter()
+            .map(|m| m.run_trial(scenario, models, index, &mut ()))
+            .collect::<Result<Vec<_>, _>>();
+        on_progress(per_trial.len());
+        r
+    })?;
+
+    if let (Some(loaded), Some(position)) = (lockstep, lstm_position) {
+        let runner = LstmLockstep::new(loaded);
+        let chunks: Vec<&[usize]> = indices.chunks(batch).collect();
+        let lstm = par_map(chunks, |chunk| {
+            let r = runner.run::<()>(scenario, chunk, None);
+            on_progress(chunk.len());
+            r
+        })?;
+        for (trial, summary) in results.iter_mut().zip(lstm.into_iter().flatten()) {
+            trial.insert(position, summary);
+        }
     }
-    let one = |index: usize| {
-        let record = run_trial(scenario, methods, models, index);
-        on_trial_done();
-        record
-    };
-    #[cfg(feature = "parallel")]
-    let trials: Vec<TrialRecord> = {
-        use rayon::prelude::*;
-        (0..scenario.trials)
-            .into_par_iter()
-            .with_min_len(1)
-            .map(one)
-            .collect::<Result<_, _>>()?
-    };
-    #[cfg(not(feature = "parallel"))]
-    let trials: Vec<TrialRecord> = (0..scenario.trials).map(one).collect::<Result<_, _>>()?;
+
+    let trials = results
+        .into_iter()
+        .enumerate()
+        .map(|(index, results)| TrialRecord {
+            index,
+            sweep_value: scenario
+                .target
+                .sweep(index, scenario.trials)
+                .map(|(_, v)| v),
+            results,
+        })
+        .collect();
     Ok(summarise(scenario.clone(), methods.to_vec(), trials))
 }
 

@@ -18,7 +18,7 @@
 //! let mut scenario = Scenario::preset("nonholonomic").unwrap();
 //! scenario.trials = 4;
 //! scenario.steps = 200;
-//! let report = evaluate(&scenario, &[Method::Deghat, Method::Sui], &Models::default(), &|| {}).unwrap();
+//! let report = evaluate(&scenario, &[Method::Deghat, Method::Sui], &Models::default(), &|_| {}).unwrap();
 //! assert_eq!(report.trials.len(), 4);
 //! ```
 
@@ -28,6 +28,7 @@ pub mod agent;
 pub mod episode;
 pub mod error;
 pub mod eval;
+pub mod lockstep;
 pub mod math;
 pub mod method;
 pub mod metrics;

@@ -19,7 +19,31 @@ use crate::scenario::Scenario;
 pub struct Models {
     /// Weights for [`Method::Lstm`](crate::Method::Lstm).
     pub lstm: Option<Arc<LoadedModel>>,
+    /// Trials stepped in lock step per batched LSTM call in
+    /// [`evaluate`](crate::eval::evaluate): `1` runs each trial on its own
+    /// (the batch-1 path, numerically identical to
+    /// [`Method::run_trial`](crate::Method::run_trial) and the firmware);
+    /// `0` (the default) chooses by hidden size, see
+    /// [`Models::effective_lockstep_batch`].
+    pub lockstep_batch: usize,
 }
+
+/// Hidden sizes from which `lockstep_batch = 0` picks lock step.
+///
+/// Measured on the project's 2-core machine (`cargo bench --bench
+/// lstm_window`, one window of l = 60): the batch-1 kernel runs a window in
+/// 53 µs at H = 64 and 198 µs at H = 128, the same per core as the batched
+/// GEMM (24.5 µs and 97 µs per window on two threads), because at these
+/// sizes it already runs at GEMM speed. At H = 512 the batch-1 kernel streams
+/// 4 MiB of weights per step (7.8 ms per window) while the GEMM reuses them
+/// across the batch (0.74 ms per window on two threads): lock step wins 5×
+/// per core. The end-to-end `lstm_closed_loop` bench at H = 64 agrees
+/// (per-trial 29.8 µs per window, lock step 16 / 64: 27.5 / 28.0 µs, noise
+/// about ±30 %).
+pub const LOCKSTEP_FROM_HIDDEN: usize = 256;
+
+/// Chunk size used when lock step is chosen automatically.
+pub const AUTO_LOCKSTEP_BATCH: usize = 64;
 
 impl Models {
     /// Models holding the LSTM weights in `path` (the project's safetensors
@@ -37,7 +61,20 @@ impl Models {
             })?;
         Ok(Self {
             lstm: Some(Arc::new(model)),
+            ..Self::default()
         })
+    }
+
+    /// The chunk size [`evaluate`](crate::eval::evaluate) uses: 1 (per trial)
+    /// or more (lock step). Lock step agrees with the per-trial path only to
+    /// rounding, and its results depend on the chunk size (the GEMM kernel
+    /// depends on the batch width), never on the thread count.
+    pub fn effective_lockstep_batch(&self) -> usize {
+        match (self.lockstep_batch, &self.lstm) {
+            (0, Some(m)) if m.config.hidden_size >= LOCKSTEP_FROM_HIDDEN => AUTO_LOCKSTEP_BATCH,
+            (0, _) => 1,
+            (n, _) => n,
+        }
     }
 
     /// Checks that the LSTM exists and was trained for the scenario's gains

@@ -1,0 +1,112 @@
+//! The LSTM method for many trials stepped in lock step: at each step the
+//! windows of all trials in a chunk go through the network as one batch, so
+//! the window × hidden work becomes matrix–matrix products
+//! ([`BatchedLstm`]). [`evaluate`](crate::eval::evaluate) runs the LSTM this
+//! way when [`Models::effective_lockstep_batch`](crate::Models::effective_lockstep_batch)
+//! is above 1 (by default from H = 256 up, where it is several times faster);
+//! the per-trial path ([`Method::run_trial`](crate::Method::run_trial)) is the
+//! batch-1 (firmware) path.
+//!
+//! The two paths compute the same estimator but sum in different orders, so
+//! they agree to rounding (≈1e-7 relative per window), which the closed loop
+//! can amplify over a trial. Lock step is deterministic for a given chunk
+//! size and any thread count; a trial's result can change at rounding level
+//! with the chunk it shares (the GEMM kernel depends on the batch width).
+
+use bn_control::{Gains, TorokController};
+use bn_estimators::lstm::batch::{BatchWorkspace, BatchedLstm};
+use bn_estimators::lstm::{INPUT_SIZE, LoadedModel, OUTPUT_SIZE, ObservationWindow, Rotation};
+
+use crate::episode::{Episode, Measurement, StepRecorder};
+use crate::error::SimError;
+use crate::metrics::TrialSummary;
+use crate::scenario::Scenario;
+
+/// Runs the LSTM method over chunks of trials in lock step.
+#[derive(Debug, Clone)]
+pub struct LstmLockstep<'m> {
+    loaded: &'m LoadedModel,
+    batched: BatchedLstm,
+}
+
+impl<'m> LstmLockstep<'m> {
+    /// Prepares the batched network for `loaded` (copies its weights once).
+    pub fn new(loaded: &'m LoadedModel) -> Self {
+        Self {
+            loaded,
+            batched: BatchedLstm::new(&loaded.model),
+        }
+    }
+
+    /// Runs `indices` of `scenario` together and returns their summaries in
+    /// order; `recorders[i]` (if given) sees every step of `indices[i]`.
+    pub fn run<R: StepRecorder>(
+        &self,
+        scenario: &Scenario,
+        indices: &[usize],
+        mut recorders: Option<&mut [R]>,
+    ) -> Result<Vec<TrialSummary>, SimError> {
+        let config = self.loaded.config;
+        let l = config.horizon;
+        let n = indices.len();
+        let ring_len = ObservationWindow::ring_len(l);
+        let [ex, ey] = scenario.initial.estimate_position;
+        let p_hat0 = bn_estimators::math::Vec2::new(ex as f32, ey as f32);
+        let c = &scenario.control;
+        let gains = Gains {
+            k_t: c.k_t as f32,
+            k_r: c.k_r as f32,
+            d_star: c.d_star as f32,
+        };
+
+        let mut episodes: Vec<Episode<'_>> =
+            indices.iter().map(|&i| Episode::new(scenario, i)).collect();
+        let mut windows = vec![ObservationWindow::new(config, p_hat0)?; n];
+        let mut controllers = vec![TorokController::new(gains, scenario.warmup_steps)?; n];
+        let mut rings = vec![0.0f32; n * ring_len];
+        let mut inputs = vec![[0.0f32; INPUT_SIZE]; n * l];
+        let mut outputs = vec![[0.0f32; OUTPUT_SIZE]; n];
+        let mut measured: Vec<Option<Measurement>> = vec![None; n];
+        let mut slots: Vec<Option<(usize, Rotation)>> = vec![None; n];
+        let mut workspace = BatchWorkspace::default();
+
+        for _ in 0..scenario.steps {
+            let mut ready = 0;
+            for b in 0..n {
+                let m = episodes[b].measure();
+                let ring = &mut rings[b * ring_len..(b + 1) * ring_len];
+                slots[b] = if windows[b].push(ring, &m.observation) {
+                    let rotation =
+                        windows[b].write_inputs(ring, &mut inputs[ready * l..(ready + 1) * l]);
+                    ready += 1;
+                    Some((ready - 1, rotation))
+                } else {
+                    None
+                };
+                measured[b] = Some(m);
+            }
+            if ready > 0 {
+                self.batched.forward(
+                    &inputs[..ready * l],
+                    l,
+                    &mut outputs[..ready],
+                    &mut workspace,
+                )?;
+            }
+            for b in 0..n {
+                let Some(m) = measured[b].take() else {
+                    continue;
+                };
+                let estimate = match slots[b] {
+                    Some((slot, rotation)) => windows[b].finish(&outputs[slot], rotation),
+                    None => windows[b].held(&m.observation.agent_position),
+                };
+                match recorders.as_deref_mut() {
+                    Some(recs) => episodes[b].act(&m, estimate, &mut controllers[b], &mut recs[b]),
+                    None => episodes[b].act(&m, estimate, &mut controllers[b], &mut ()),
+                }
+            }
+        }
+        Ok(episodes.iter().map(Episode::summary).collect())
+    }
+}

@@ -36,7 +36,9 @@ command -v python3 >/dev/null 2>&1 || { echo "python3 is needed for the comparis
 
 step "build the firmware (release, thumbv7em-none-eabihf)"
 (cd "$here" && cargo build --release --locked)
-elf="$here/target/thumbv7em-none-eabihf/release/bn-firmware"
+target_dir="${CARGO_TARGET_DIR:-$here/target}"
+case "$target_dir" in /*) ;; *) target_dir="$here/$target_dir" ;; esac
+elf="$target_dir/thumbv7em-none-eabihf/release/bn-firmware"
 
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT

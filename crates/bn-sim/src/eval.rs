@@ -103,14 +103,7 @@ pub fn run_trial(
         .iter()
         .map(|m| m.run_trial(scenario, models, index, &mut ()))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(TrialRecord {
-        index,
-        sweep_value: scenario
-            .target
-            .sweep(index, scenario.trials)
-            .map(|(_, v)| v),
-        results,
-    })
+    Ok(scenario.trial_record(index, results))
 }
 
 /// Maps `f` over `items` in order, in parallel with the `parallel` feature.
@@ -193,14 +186,7 @@ pub fn evaluate(
     let trials = results
         .into_iter()
         .enumerate()
-        .map(|(index, results)| TrialRecord {
-            index,
-            sweep_value: scenario
-                .target
-                .sweep(index, scenario.trials)
-                .map(|(_, v)| v),
-            results,
-        })
+        .map(|(index, results)| scenario.trial_record(index, results))
         .collect();
     Ok(summarise(scenario.clone(), methods.to_vec(), trials))
 }

@@ -13,7 +13,7 @@
 //! size and any thread count; a trial's result can change at rounding level
 //! with the chunk it shares (the GEMM kernel depends on the batch width).
 
-use bn_control::{Gains, TorokController};
+use bn_control::TorokController;
 use bn_estimators::lstm::batch::{BatchWorkspace, BatchedLstm};
 use bn_estimators::lstm::{INPUT_SIZE, LoadedModel, OUTPUT_SIZE, ObservationWindow, Rotation};
 
@@ -50,14 +50,8 @@ impl<'m> LstmLockstep<'m> {
         let l = config.horizon;
         let n = indices.len();
         let ring_len = ObservationWindow::ring_len(l);
-        let [ex, ey] = scenario.initial.estimate_position;
-        let p_hat0 = bn_estimators::math::Vec2::new(ex as f32, ey as f32);
-        let c = &scenario.control;
-        let gains = Gains {
-            k_t: c.k_t as f32,
-            k_r: c.k_r as f32,
-            d_star: c.d_star as f32,
-        };
+        let p_hat0 = scenario.initial_estimate();
+        let gains = scenario.gains();
 
         let mut episodes: Vec<Episode<'_>> =
             indices.iter().map(|&i| Episode::new(scenario, i)).collect();

@@ -4,7 +4,7 @@
 use core::fmt;
 use core::str::FromStr;
 
-use bn_control::{DeghatController, Gains, SuiController, SuiVariant, TorokController};
+use bn_control::{DeghatController, SuiController, SuiVariant, TorokController};
 use bn_estimators::{Deghat, Oracle, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
 
@@ -99,14 +99,8 @@ impl Method {
         recorder: &mut R,
     ) -> Result<TrialSummary, SimError> {
         let dt = scenario.dt as f32;
-        let [ex, ey] = scenario.initial.estimate_position;
-        let p_hat0 = bn_estimators::math::Vec2::new(ex as f32, ey as f32);
-        let c = &scenario.control;
-        let gains = Gains {
-            k_t: c.k_t as f32,
-            k_r: c.k_r as f32,
-            d_star: c.d_star as f32,
-        };
+        let p_hat0 = scenario.initial_estimate();
+        let gains = scenario.gains();
         let sui = &scenario.sui;
         let summary = match self {
             Self::Deghat => run_episode(

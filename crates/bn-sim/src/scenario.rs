@@ -444,6 +444,35 @@ impl Scenario {
         self.target.validate()
     }
 
+    /// The circumnavigation gains in the controllers' `f32`.
+    pub fn gains(&self) -> bn_control::Gains {
+        bn_control::Gains {
+            k_t: self.control.k_t as f32,
+            k_r: self.control.k_r as f32,
+            d_star: self.control.d_star as f32,
+        }
+    }
+
+    /// The initial target estimate `p̂_T(0)` in the estimators' `f32`.
+    pub fn initial_estimate(&self) -> bn_estimators::math::Vec2 {
+        let [x, y] = self.initial.estimate_position;
+        bn_estimators::math::Vec2::new(x as f32, y as f32)
+    }
+
+    /// A [`TrialRecord`](crate::eval::TrialRecord) for trial `index` with
+    /// `results` (one per method).
+    pub(crate) fn trial_record(
+        &self,
+        index: usize,
+        results: Vec<crate::metrics::TrialSummary>,
+    ) -> crate::eval::TrialRecord {
+        crate::eval::TrialRecord {
+            index,
+            sweep_value: self.target.sweep(index, self.trials).map(|(_, v)| v),
+            results,
+        }
+    }
+
     /// The label of the swept parameter, if the scenario is a sweep.
     pub fn sweep_label(&self) -> Option<&'static str> {
         self.target.sweep(0, self.trials).map(|(label, _)| label)

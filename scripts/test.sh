@@ -32,6 +32,9 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 step "cargo test (workspace)"
 cargo test --workspace --locked
 
+step "rustdoc (broken links are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps --workspace
+
 step "no_std build for thumbv7em-none-eabihf (no alloc, then alloc)"
 cargo build --locked -p bn-estimators -p bn-control --no-default-features --target thumbv7em-none-eabihf
 cargo build --locked -p bn-estimators --no-default-features --features alloc --target thumbv7em-none-eabihf

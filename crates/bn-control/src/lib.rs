@@ -1,7 +1,7 @@
 //! # bn-control
 //!
 //! Circumnavigation controllers: each turns the bearing `φ(k)` and an
-//! [`Estimate`] into the agent's velocity command `u(k)`. Controllers see only
+//! [`Estimate`](bn_estimators::Estimate) into the agent's velocity command `u(k)`. Controllers see only
 //! bearings and estimates, never the simulator's truth.
 //!
 //! | controller | law | used by |

@@ -1,0 +1,59 @@
+//! Training-side twin of [`bn_estimators::lstm`] on [Burn](https://burn.dev)
+//! 0.22: the paper's LSTM estimator as a Burn module whose parameters map
+//! one-to-one onto PyTorch's `nn.LSTM` + `nn.Linear` and onto the project's
+//! weights format.
+//!
+//! | piece | item |
+//! |---|---|
+//! | sizes, PyTorch-style random init | [`LstmConfig`] |
+//! | the network (fused LSTM layer + head) | [`LstmEstimator`] |
+//! | export to the project's format | [`to_loaded_model`] → [`LoadedModel::to_safetensors`](bn_estimators::lstm::LoadedModel::to_safetensors) |
+//! | import / resume a checkpoint | [`LoadedModel::from_safetensors`](bn_estimators::lstm::LoadedModel::from_safetensors) → [`from_loaded_model`] |
+//!
+//! ## Layout
+//!
+//! | module path (Burn) | PyTorch name | shape |
+//! |---|---|---|
+//! | `lstm.weight_ih_l0` | `lstm.weight_ih_l0` | `[4H, 4]`, gates `i, f, g, o` |
+//! | `lstm.weight_hh_l0` | `lstm.weight_hh_l0` | `[4H, H]` |
+//! | `lstm.bias_ih_l0` | `lstm.bias_ih_l0` | `[4H]` |
+//! | `lstm.bias_hh_l0` | `lstm.bias_hh_l0` | `[4H]` |
+//! | `head.weight` | `head.weight` | `[4, H]` |
+//! | `head.bias` | `head.bias` | `[4]` |
+//!
+//! No transposes anywhere: the Burn tensors hold PyTorch's row-major data.
+//!
+//! ## Backend
+//!
+//! Burn picks its backend at run time through a [`Device`](burn::tensor::Device).
+//! This crate enables only `flex`, Burn's pure-Rust CPU backend
+//! ([`default_device`]), plus autodiff (`device.autodiff()`) and the
+//! optimisers for training.
+//!
+//! ```
+//! use bn_train::{LstmConfig, default_device};
+//! use burn::tensor::Tensor;
+//!
+//! let device = default_device();
+//! device.seed(0);
+//! let model = LstmConfig { hidden_size: 8, horizon: 5 }.init(&device);
+//! let windows = Tensor::<3>::zeros([2, 5, 4], &device);
+//! assert_eq!(model.forward(windows).dims(), [2, 4]);
+//! ```
+
+extern crate alloc;
+
+mod export;
+mod model;
+
+pub use export::{ExportError, from_loaded_model, to_loaded_model};
+pub use model::{FusedLstm, Head, LstmConfig, LstmEstimator};
+
+/// Burn's re-exported crate, so that callers use the same version.
+pub use burn;
+
+/// The device this crate is built for: Burn's pure-Rust CPU backend `flex`
+/// (no autodiff; call `.autodiff()` on it to train).
+pub fn default_device() -> burn::tensor::Device {
+    burn::tensor::Device::flex()
+}

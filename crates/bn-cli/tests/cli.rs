@@ -570,89 +570,69 @@ fn unknown_preset_is_rejected_by_scenario() {
 }
 
 /// The random-weight H = 16 parity fixture (trained for the paper's gains).
-fn fixture_weights() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+fn fixture_weights() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../bn-estimators/tests/data/lstm_h16_l30.safetensors")
 }
 
 #[test]
 fn lstm_method_runs_with_weights() {
-    let dir = tempfile::tempdir().expect("temp dir");
+    let dir = TempDir::new().unwrap();
     let json = dir.path().join("lstm.json");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bn-cli"))
-        .args([
-            "eval",
-            "nonholonomic",
-            "--trials",
-            "3",
-            "--steps",
-            "120",
-            "--methods",
-            "lstm,oracle",
-        ])
-        .arg("--weights")
-        .arg(fixture_weights())
-        .arg("--json")
-        .arg(&json)
-        .output()
-        .expect("runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("LSTM (Torok et al.)"), "{stdout}");
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    let weights = fixture_weights();
+    let out = bn_cli([
+        OsStr::new("eval"),
+        OsStr::new("nonholonomic"),
+        OsStr::new("--trials"),
+        OsStr::new("3"),
+        OsStr::new("--steps"),
+        OsStr::new("120"),
+        OsStr::new("--methods"),
+        OsStr::new("lstm,oracle"),
+        OsStr::new("--weights"),
+        weights.as_os_str(),
+        OsStr::new("--json"),
+        json.as_os_str(),
+    ]);
+    assert_success(&out, "eval with lstm");
+    assert!(stdout_of(&out).contains("LSTM (Torok et al.)"));
+    let report: Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(report["methods"][0], "lstm");
-    assert_eq!(report["trials"].as_array().expect("trials").len(), 3);
+    assert_eq!(report["trials"].as_array().unwrap().len(), 3);
 }
 
 #[test]
 fn lstm_without_or_with_bad_weights_is_rejected() {
-    let dir = tempfile::tempdir().expect("temp dir");
+    let dir = TempDir::new().unwrap();
     let json = dir.path().join("out.json");
     let bad = dir.path().join("bad.safetensors");
-    std::fs::write(&bad, b"definitely not safetensors").expect("write");
-    let run = |extra: &[&std::ffi::OsStr]| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_bn-cli"))
-            .args(["eval", "circle", "--steps", "100", "--methods", "lstm"])
-            .args(extra)
-            .arg("--json")
-            .arg(&json)
-            .output()
-            .expect("runs")
-    };
-    let cases: [(Vec<&std::ffi::OsStr>, &str); 4] = [
-        (vec![], "--weights"),
-        (
-            vec!["--weights".as_ref(), bad.as_os_str()],
-            "not a safetensors file",
-        ),
-        (
-            vec!["--weights".as_ref(), "no/such/file.safetensors".as_ref()],
-            "no/such/file.safetensors",
-        ),
-        // Trained for k_t = 60, the fast preset uses k_t = 25.
-        (vec![], "k_t"),
+    fs::write(&bad, b"definitely not safetensors").unwrap();
+    let fixture = fixture_weights();
+    let missing = Path::new("no/such/file.safetensors");
+    // (scenario, weights, what stderr must name); the fixture was trained
+    // for k_t = 60 and the fast preset uses k_t = 25.
+    let cases: [(&str, Option<&Path>, &str); 4] = [
+        ("circle", None, "--weights"),
+        ("circle", Some(&bad), "not a safetensors file"),
+        ("circle", Some(missing), "no/such/file.safetensors"),
+        ("fast-circle", Some(&fixture), "k_t"),
     ];
-    for (i, (extra, needle)) in cases.iter().enumerate() {
-        let out = if i == 3 {
-            std::process::Command::new(env!("CARGO_BIN_EXE_bn-cli"))
-                .args(["eval", "fast-circle", "--steps", "100", "--methods", "lstm"])
-                .arg("--weights")
-                .arg(fixture_weights())
-                .arg("--json")
-                .arg(&json)
-                .output()
-                .expect("runs")
-        } else {
-            run(extra)
-        };
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "case {i} succeeded");
-        assert!(stderr.contains(needle), "case {i}: {stderr}");
-        assert!(!json.exists(), "case {i} left an output file");
+    for (scenario, weights, needle) in cases {
+        let mut args = vec![
+            OsStr::new("eval"),
+            OsStr::new(scenario),
+            OsStr::new("--steps"),
+            OsStr::new("100"),
+            OsStr::new("--methods"),
+            OsStr::new("lstm"),
+            OsStr::new("--json"),
+            json.as_os_str(),
+        ];
+        if let Some(w) = weights {
+            args.extend([OsStr::new("--weights"), w.as_os_str()]);
+        }
+        let out = bn_cli(args);
+        assert_failure(&out, &[needle], needle);
+        assert!(!json.exists(), "{needle}: left an output file");
     }
 }

@@ -107,7 +107,7 @@ pub fn run_trial(
 }
 
 /// Maps `f` over `items` in order, in parallel with the `parallel` feature.
-fn par_map<T, R, F>(items: Vec<T>, f: F) -> Result<Vec<R>, SimError>
+pub(crate) fn par_map<T, R, F>(items: Vec<T>, f: F) -> Result<Vec<R>, SimError>
 where
     T: Send,
     R: Send,

@@ -180,10 +180,61 @@ impl ObservationWindow {
         }
     }
 
+    /// The training target for `truth` (`d`, `v_T` in the world frame) as the
+    /// network should output it for a window written with `rotation`: rotated
+    /// into the model's frame and normalised. The inverse of
+    /// [`finish`](Self::finish).
+    #[inline]
+    pub fn encode_target(&self, truth: &Estimate, rotation: Rotation) -> [f32; OUTPUT_SIZE] {
+        let norm = &self.config.normalization;
+        let (dx, dy) = rotation.apply(truth.relative_position.x, truth.relative_position.y);
+        let (vx, vy) = rotation.apply(truth.target_velocity.x, truth.target_velocity.y);
+        let y = [dx, dy, vx, vy];
+        let mut out = [0.0f32; OUTPUT_SIZE];
+        for k in 0..OUTPUT_SIZE {
+            out[k] = (y[k] - norm.output_offset[k]) / norm.output_scale[k];
+        }
+        out
+    }
+
     /// Forgets every observation.
     pub fn reset(&mut self) {
         self.filled = 0;
         self.next = 0;
         self.last_bearing = Vec2::new(1.0, 0.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lstm::config::Normalization;
+
+    #[test]
+    fn encode_target_inverts_finish() {
+        let config = ModelConfig {
+            hidden_size: 4,
+            horizon: 3,
+            frame: Frame::LatestBearing,
+            normalization: Normalization {
+                input_offset: [0.0; 4],
+                input_scale: [1.0, 1.0, 60.0, 60.0],
+                output_offset: [0.5, -0.5, 0.0, 1.0],
+                output_scale: [10.0, 10.0, 10.0, 10.0],
+            },
+            k_t: 60.0,
+            k_r: 10.0,
+            d_star: 10.0,
+            dt: 0.02,
+        };
+        let window = ObservationWindow::new(config, Vec2::zeros()).unwrap();
+        let rotation = Rotation::for_frame(Frame::LatestBearing, &Vec2::new(0.6, -0.8));
+        let truth = Estimate {
+            relative_position: Vec2::new(-3.0, 7.5),
+            target_velocity: Vec2::new(12.0, -1.0),
+        };
+        let back = window.finish(&window.encode_target(&truth, rotation), rotation);
+        assert!((back.relative_position - truth.relative_position).norm() < 1e-5);
+        assert!((back.target_velocity - truth.target_velocity).norm() < 1e-5);
     }
 }

@@ -1,0 +1,189 @@
+//! Training data for the LSTM, collected in closed loop with the paper's
+//! ground-truth/estimate mixing (seed §II-C, spec §3).
+//!
+//! At every step a uniform `r` is drawn from the trial's own mixing stream;
+//! the controller (the paper's, with its `t < l` switch) acts on the ground
+//! truth `[d, v_T]` when `r < s` and on the current model's estimate
+//! otherwise. With `s ≥ 1` no model is needed. Windows are cut as the model
+//! sees them: rotated into its frame and normalised, with the target
+//! `[d, v_T]` encoded the same way, so a trainer feeds them to the network
+//! as they are.
+
+use bn_control::TorokController;
+use bn_estimators::lstm::{INPUT_SIZE, ModelConfig, OUTPUT_SIZE, ObservationWindow};
+
+use crate::episode::Episode;
+use crate::error::{SimError, invalid};
+use crate::models::Models;
+use crate::rng::{CounterRng, Stream};
+use crate::scenario::Scenario;
+
+/// How windows are collected.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Collection {
+    /// Probability `s` that the controller uses the ground truth at a step
+    /// (the paper: `s = 1 − 2i/I` at iteration `i` of `I`; clamped to [0, 1]).
+    pub truth_probability: f64,
+    /// First step at which a window is cut (its window must be full, so
+    /// steps before `l − 1` are skipped anyway).
+    pub first_step: usize,
+    /// Cut a window every `stride` steps.
+    pub stride: usize,
+}
+
+impl Default for Collection {
+    /// Ground truth only; windows from step 60 on, every step.
+    fn default() -> Self {
+        Self {
+            truth_probability: 1.0,
+            first_step: 60,
+            stride: 1,
+        }
+    }
+}
+
+/// Collected training windows, in trial-index then step order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Windows {
+    /// Window length `l`.
+    pub horizon: usize,
+    /// Network inputs `[N][l][4]`, flattened to `[N · l][4]`.
+    pub inputs: Vec<[f32; INPUT_SIZE]>,
+    /// Network targets `[N][4]` (normalised, in the model's frame).
+    pub targets: Vec<[f32; OUTPUT_SIZE]>,
+    /// Trial index of each window.
+    pub trial: Vec<u32>,
+    /// Step of each window (its newest observation).
+    pub step: Vec<u32>,
+}
+
+impl Windows {
+    /// Number of windows `N`.
+    pub fn len(&self) -> usize {
+        self.targets.len()
+    }
+
+    /// True when no window was cut.
+    pub fn is_empty(&self) -> bool {
+        self.targets.is_empty()
+    }
+
+    fn append(&mut self, mut other: Windows) {
+        self.inputs.append(&mut other.inputs);
+        self.targets.append(&mut other.targets);
+        self.trial.append(&mut other.trial);
+        self.step.append(&mut other.step);
+    }
+}
+
+/// Collects windows from trials `indices` of `scenario`.
+///
+/// `encoding` fixes the window length, frame and normalisation; when the
+/// mixing needs estimates (`truth_probability < 1`), `models.lstm` must hold
+/// the current model, whose configuration must equal `encoding`. Trials run
+/// in parallel (feature `parallel`); each depends only on `(seed, index)`, so
+/// any split of `indices` into calls gives the same windows.
+pub fn collect_windows(
+    scenario: &Scenario,
+    models: &Models,
+    encoding: &ModelConfig,
+    collection: &Collection,
+    indices: &[usize],
+) -> Result<Windows, SimError> {
+    scenario.validate()?;
+    encoding.validate()?;
+    if collection.stride == 0 {
+        return Err(invalid("collection.stride", "must be >= 1"));
+    }
+    if !collection.truth_probability.is_finite() {
+        return Err(invalid("collection.truth_probability", "must be finite"));
+    }
+    if let Some(&bad) = indices.iter().find(|&&i| i >= scenario.trials) {
+        return Err(invalid(
+            "trial index",
+            format!("{bad} is not below trials = {}", scenario.trials),
+        ));
+    }
+    let s = collection.truth_probability.clamp(0.0, 1.0);
+    let model = if s < 1.0 {
+        let loaded = models.check_lstm(scenario)?;
+        if loaded.config != *encoding {
+            return Err(SimError::Weights(Box::new(
+                bn_estimators::lstm::WeightsError::Mismatch {
+                    key: "encoding (model config)",
+                },
+            )));
+        }
+        Some(loaded)
+    } else {
+        None
+    };
+    let per_trial = crate::eval::par_map(indices.to_vec(), |index| {
+        collect_trial(
+            scenario,
+            model.map(|m| &m.model),
+            encoding,
+            collection,
+            s,
+            index,
+        )
+    })?;
+    let mut out = Windows {
+        horizon: encoding.horizon,
+        ..Windows::default()
+    };
+    for w in per_trial {
+        out.append(w);
+    }
+    Ok(out)
+}
+
+fn collect_trial(
+    scenario: &Scenario,
+    model: Option<&bn_estimators::LstmModel<Vec<f32>>>,
+    encoding: &ModelConfig,
+    collection: &Collection,
+    s: f64,
+    index: usize,
+) -> Result<Windows, SimError> {
+    let l = encoding.horizon;
+    let mut episode = Episode::new(scenario, index);
+    let mut window = ObservationWindow::new(*encoding, scenario.initial_estimate())?;
+    let mut ring = vec![0.0f32; ObservationWindow::ring_len(l)];
+    let mut controller = TorokController::new(scenario.gains(), scenario.warmup_steps)?;
+    let mut mixing = CounterRng::new(scenario.seed, index as u64, Stream::Mixing);
+    let mut network_inputs = vec![[0.0f32; INPUT_SIZE]; l];
+    let mut scratch = vec![0.0f32; model.map_or(0, |m| m.scratch_len())];
+    let mut out = Windows {
+        horizon: l,
+        ..Windows::default()
+    };
+    while !episode.is_done() {
+        let k = episode.step();
+        let m = episode.measure();
+        let ready = window.push(&mut ring, &m.observation);
+        if ready
+            && k >= collection.first_step
+            && (k - collection.first_step).is_multiple_of(collection.stride)
+        {
+            let start = out.inputs.len();
+            out.inputs.resize(start + l, [0.0; INPUT_SIZE]);
+            let rotation = window.write_inputs(&ring, &mut out.inputs[start..]);
+            out.targets.push(window.encode_target(&m.truth, rotation));
+            out.trial.push(index as u32);
+            out.step.push(k as u32);
+        }
+        let use_truth = mixing.uniform01() < s;
+        let estimate = match (use_truth, model, ready) {
+            (true, _, _) => m.truth,
+            (false, Some(model), true) => {
+                let rotation = window.write_inputs(&ring, &mut network_inputs);
+                let raw = model.forward(&network_inputs, &mut scratch)?;
+                window.finish(&raw, rotation)
+            }
+            (false, _, _) => window.held(&m.observation.agent_position),
+        };
+        episode.act(&m, estimate, &mut controller, &mut ());
+    }
+    Ok(out)
+}

@@ -21,16 +21,6 @@ use bn_estimators::lstm::{Frame, LoadedModel, SafeTensors};
 const MODEL: &str = "crates/bn-estimators/tests/data/lstm_h64_l60.safetensors";
 const CASES: &str = "crates/bn-estimators/tests/data/lstm_h64_l60_cases.safetensors";
 
-fn read_tensor(
-    file: &SafeTensors<'_>,
-    name: &'static str,
-) -> Result<(Vec<f32>, Vec<usize>), Box<dyn Error>> {
-    let dims = file.tensor(name)?.dims().to_vec();
-    let mut out = vec![0.0; dims.iter().product()];
-    file.read_f32_into(name, &dims, &mut out)?;
-    Ok((out, dims))
-}
-
 fn floats(values: &[f32]) -> Result<String, core::fmt::Error> {
     let mut s = String::with_capacity(values.len() * 14);
     for (i, v) in values.iter().enumerate() {
@@ -64,8 +54,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         .map_err(|e| format!("{}: {e}", model_path.display()))?;
     let cases_bytes = read(&cases_path)?;
     let cases = SafeTensors::parse(&cases_bytes)?;
-    let (observations, obs_dims) = read_tensor(&cases, "observations")?;
-    let (held, held_dims) = read_tensor(&cases, "held_position")?;
+    let (observations, obs_dims) = cases.read_f32_vec("observations")?;
+    let (held, held_dims) = cases.read_f32_vec("held_position")?;
     if obs_dims.len() != 2 || obs_dims[1] != 6 {
         return Err(format!("observations: expected [T, 6], found {obs_dims:?}").into());
     }

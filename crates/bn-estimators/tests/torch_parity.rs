@@ -13,14 +13,6 @@ use bn_estimators::{Estimator, Observation};
 
 const TOLERANCE: f32 = 1e-5;
 
-fn read(file: &SafeTensors<'_>, name: &'static str) -> (Vec<f32>, Vec<usize>) {
-    let t = file.tensor(name).unwrap();
-    let dims = t.dims().to_vec();
-    let mut out = vec![0.0; dims.iter().product()];
-    file.read_f32_into(name, &dims, &mut out).unwrap();
-    (out, dims)
-}
-
 fn fixtures() -> Vec<PathBuf> {
     let mut dirs = vec![Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data")];
     if let Ok(extra) = std::env::var("BN_PARITY_DIR") {
@@ -58,8 +50,8 @@ fn raw_forward_matches_torch() {
         let loaded = LoadedModel::from_safetensors(&std::fs::read(&path).unwrap()).unwrap();
         let bytes = std::fs::read(cases_path(&path)).unwrap();
         let cases = SafeTensors::parse(&bytes).unwrap();
-        let (windows, dims) = read(&cases, "windows");
-        let (outputs, _) = read(&cases, "outputs");
+        let (windows, dims) = cases.read_f32_vec("windows").unwrap();
+        let (outputs, _) = cases.read_f32_vec("outputs").unwrap();
         let (n, l) = (dims[0], dims[1]);
         assert_eq!(l, loaded.config.horizon);
         let windows: Vec<[f32; 4]> = windows
@@ -96,9 +88,9 @@ fn windowed_estimator_matches_the_torch_pipeline() {
         let loaded = LoadedModel::from_safetensors(&std::fs::read(&path).unwrap()).unwrap();
         let bytes = std::fs::read(cases_path(&path)).unwrap();
         let cases = SafeTensors::parse(&bytes).unwrap();
-        let (obs, dims) = read(&cases, "observations");
-        let (want, _) = read(&cases, "estimates");
-        let (held, _) = read(&cases, "held_position");
+        let (obs, dims) = cases.read_f32_vec("observations").unwrap();
+        let (want, _) = cases.read_f32_vec("estimates").unwrap();
+        let (held, _) = cases.read_f32_vec("held_position").unwrap();
         let buffer = vec![
             0.0;
             WindowedLstm::<Vec<f32>, Vec<f32>>::buffer_len(

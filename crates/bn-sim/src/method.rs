@@ -43,9 +43,6 @@ impl Method {
         Self::Oracle,
     ];
 
-    /// The methods that need no learned weights.
-    pub const BASELINES: [Self; 4] = [Self::Deghat, Self::Sui, Self::SuiPlain, Self::Oracle];
-
     /// True if the method needs [`Models::lstm`].
     pub fn needs_lstm(self) -> bool {
         self == Self::Lstm

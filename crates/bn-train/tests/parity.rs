@@ -226,14 +226,6 @@ fn fixture_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../bn-estimators/tests/data")
 }
 
-fn read(file: &SafeTensors<'_>, name: &'static str) -> (Vec<f32>, Vec<usize>) {
-    let t = file.tensor(name).unwrap();
-    let dims = t.dims().to_vec();
-    let mut out = vec![0.0; dims.iter().product()];
-    file.read_f32_into(name, &dims, &mut out).unwrap();
-    (out, dims)
-}
-
 #[test]
 fn burn_forward_matches_torch_fixtures() {
     let device = default_device();
@@ -243,8 +235,8 @@ fn burn_forward_matches_torch_fixtures() {
         let loaded = LoadedModel::from_safetensors(&model_bytes).unwrap();
         let case_bytes = std::fs::read(dir.join(format!("{stem}_cases.safetensors"))).unwrap();
         let cases = SafeTensors::parse(&case_bytes).unwrap();
-        let (windows, dims) = read(&cases, "windows");
-        let (want, out_dims) = read(&cases, "outputs");
+        let (windows, dims) = cases.read_f32_vec("windows").unwrap();
+        let (want, out_dims) = cases.read_f32_vec("outputs").unwrap();
         let (n, l) = (dims[0], dims[1]);
         assert_eq!((dims[2], out_dims.as_slice()), (4, [n, 4].as_slice()));
         assert_eq!(l, loaded.config.horizon);

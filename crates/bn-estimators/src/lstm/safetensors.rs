@@ -194,4 +194,17 @@ impl<'a> SafeTensors<'a> {
         }
         Ok(())
     }
+
+    /// Decodes tensor `name` (any shape, `F32`, finite) into a new vector,
+    /// returned with its dimensions.
+    #[cfg(feature = "alloc")]
+    pub fn read_f32_vec(
+        &self,
+        name: &'static str,
+    ) -> Result<(alloc::vec::Vec<f32>, alloc::vec::Vec<usize>), WeightsError> {
+        let dims = self.tensor(name)?.dims().to_vec();
+        let mut out = alloc::vec![0.0; dims.iter().product()];
+        self.read_f32_into(name, &dims, &mut out)?;
+        Ok((out, dims))
+    }
 }

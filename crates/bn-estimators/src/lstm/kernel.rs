@@ -196,6 +196,7 @@ pub(crate) fn run_window(inputs: &[[f32; 4]], w: &Weights<'_>, scratch: &mut [f3
 
 /// Transposes the row-major `rows × cols` matrix `src` into `dst`
 /// (`dst[c · rows + r] = src[r · cols + c]`).
+#[cfg(feature = "alloc")]
 pub(crate) fn transpose_into(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
     for r in 0..rows {
         for c in 0..cols {

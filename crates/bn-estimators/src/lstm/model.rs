@@ -2,7 +2,9 @@
 
 use nalgebra::{DMatrixView, DVectorView};
 
-use super::kernel::{Weights, run_window, transpose_into};
+#[cfg(feature = "alloc")]
+use super::kernel::transpose_into;
+use super::kernel::{Weights, run_window};
 use super::weights_error::WeightsError;
 
 /// Inputs per time step: `[φ_x, φ_y, v_Ax, v_Ay]`.

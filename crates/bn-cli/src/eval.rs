@@ -27,10 +27,13 @@ pub struct EvalArgs {
     /// Seed of every random stream. Default: the scenario's (0 for presets).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Comma-separated methods: lstm, deghat, sui, sui-plain, oracle.
-    #[arg(long, default_value = "deghat,sui")]
-    pub methods: String,
+    /// Comma-separated methods: deghat, sui, sui-plain, lstm, oracle.
+    /// Default: deghat,sui,lstm,oracle (lstm left out, with a note, when the
+    /// weights do not fit the scenario's gains).
+    #[arg(long)]
+    pub methods: Option<String>,
     /// LSTM weights (the project's safetensors format), for method `lstm`.
+    /// Default: the shipped model, weights/lstm-h64.safetensors.
     #[arg(long, value_name = "PATH")]
     pub weights: Option<PathBuf>,
     /// Worker threads (0 = one per core). Results do not depend on it.
@@ -70,17 +73,52 @@ pub fn load_scenario(args: &EvalArgs) -> Result<Scenario> {
     Ok(scenario)
 }
 
+/// The shipped model, used when `--weights` is not given.
+pub const DEFAULT_WEIGHTS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../weights/lstm-h64.safetensors"
+);
+
+/// The methods run when `--methods` is not given.
+pub const DEFAULT_METHODS: &str = "deghat,sui,lstm,oracle";
+
+/// The methods and models to run: explicit choices are honoured (and fail
+/// loudly); the defaults drop `lstm` with a note when its weights are
+/// missing or were trained for other gains.
+fn methods_and_models(args: &EvalArgs, scenario: &Scenario) -> Result<(Vec<Method>, Models)> {
+    let weights = args
+        .weights
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_WEIGHTS));
+    let mut methods = Method::parse_list(args.methods.as_deref().unwrap_or(DEFAULT_METHODS))?;
+    if !methods.iter().any(|m| m.needs_lstm()) {
+        return Ok((methods, Models::default()));
+    }
+    let loaded = Models::with_lstm_file(&weights).and_then(|m| {
+        m.check_lstm(scenario)?;
+        Ok(m)
+    });
+    match loaded {
+        Ok(models) => Ok((methods, models)),
+        Err(e) if args.methods.is_none() && args.weights.is_none() => {
+            eprintln!(
+                "note: leaving out `lstm`: the shipped weights do not apply here ({e}); \
+                 pass --weights PATH for a model trained for this scenario"
+            );
+            methods.retain(|m| !m.needs_lstm());
+            Ok((methods, Models::default()))
+        }
+        Err(e) => Err(anyhow::Error::new(e).context(format!(
+            "method `lstm` cannot use the weights `{}`",
+            weights.display()
+        ))),
+    }
+}
+
 /// Runs `bn-cli eval`.
 pub fn run(args: &EvalArgs) -> Result<()> {
     let scenario = load_scenario(args)?;
-    let methods = Method::parse_list(&args.methods)?;
-    let models = match &args.weights {
-        Some(path) => Models::with_lstm_file(path)?,
-        None => Models::default(),
-    };
-    if methods.iter().any(|m| m.needs_lstm()) && models.lstm.is_none() {
-        bail!("method `lstm` needs LSTM weights: pass --weights PATH");
-    }
+    let (methods, models) = methods_and_models(args, &scenario)?;
     // Open the outputs before the run, so a bad path fails in a second, not
     // after an hour; they are only created at their final path on success.
     if let (Some(j), Some(c)) = (&args.json, &args.csv)

@@ -5,11 +5,13 @@
 //! bn-cli eval constant-velocity --json cv.json    # a sweep, saved
 //! bn-cli eval my-scenario.toml --methods deghat,sui,oracle
 //! bn-cli scenario circle > circle.toml            # a preset as a file to edit
+//! bn-cli train --config configs/lstm-h64.toml --out weights/lstm-h64.safetensors
 //! ```
 
 mod eval;
 mod output;
 mod table;
+mod train;
 
 use std::process::ExitCode;
 
@@ -28,6 +30,8 @@ struct Cli {
 enum Command {
     /// Evaluate methods on a scenario and print a table like the paper's Table I.
     Eval(eval::EvalArgs),
+    /// Train the LSTM estimator by the paper's iterative on-policy scheme.
+    Train(train::TrainArgs),
     /// Print a preset scenario as TOML, to start a scenario file from.
     Scenario {
         /// Preset name (constant-velocity, circle, nonholonomic, fast-constant-velocity,
@@ -40,6 +44,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Eval(args) => eval::run(&args),
+        Command::Train(args) => train::run(&args),
         Command::Scenario { name } => print_scenario(&name),
     };
     match result {

@@ -612,7 +612,7 @@ fn lstm_without_or_with_bad_weights_is_rejected() {
     // (scenario, weights, what stderr must name); the fixture was trained
     // for k_t = 60 and the fast preset uses k_t = 25.
     let cases: [(&str, Option<&Path>, &str); 4] = [
-        ("circle", None, "--weights"),
+        ("fast-circle", None, "k_t"),
         ("circle", Some(&bad), "not a safetensors file"),
         ("circle", Some(missing), "no/such/file.safetensors"),
         ("fast-circle", Some(&fixture), "k_t"),
@@ -635,4 +635,141 @@ fn lstm_without_or_with_bad_weights_is_rejected() {
         assert_failure(&out, &[needle], needle);
         assert!(!json.exists(), "{needle}: left an output file");
     }
+}
+
+#[test]
+fn default_methods_are_the_baselines_the_shipped_lstm_and_the_oracle() {
+    let out = bn_cli(["eval", "circle", "--trials", "2", "--steps", "100"]);
+    assert_success(&out, "default methods");
+    let stdout = stdout_of(&out);
+    for label in ["deghat", "sui", "lstm", "oracle"] {
+        assert!(stdout.contains(label), "no `{label}` column:\n{stdout}");
+    }
+    // The shipped model is trained for k_t = 60: on a fast preset the
+    // defaults leave it out and say so.
+    let out = bn_cli(["eval", "fast-circle", "--trials", "2", "--steps", "50"]);
+    assert_success(&out, "fast preset defaults");
+    assert!(
+        stderr_of(&out).contains("leaving out `lstm`"),
+        "{}",
+        stderr_of(&out)
+    );
+    assert!(!stdout_of(&out).contains("lstm ctrl"), "{}", stdout_of(&out));
+}
+
+fn tiny_config() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tiny.toml")
+}
+
+#[test]
+fn train_writes_model_log_and_summary_and_eval_runs_the_model() {
+    let dir = TempDir::new().unwrap();
+    let model = dir.path().join("tiny.safetensors");
+    let config = tiny_config();
+    let out = bn_cli([
+        OsStr::new("train"),
+        OsStr::new("--config"),
+        config.as_os_str(),
+        OsStr::new("--out"),
+        model.as_os_str(),
+        OsStr::new("--stop-after"),
+        OsStr::new("2"),
+    ]);
+    assert_success(&out, "train, first part");
+    assert!(!model.exists(), "a stopped run must not write the model");
+    assert!(stderr_of(&out).contains("--resume"), "{}", stderr_of(&out));
+    // Without --resume an existing run is not overwritten.
+    let again = bn_cli([
+        OsStr::new("train"),
+        OsStr::new("--config"),
+        config.as_os_str(),
+        OsStr::new("--out"),
+        model.as_os_str(),
+    ]);
+    assert_failure(&again, &["--resume"], "existing checkpoints");
+    let out = bn_cli([
+        OsStr::new("train"),
+        OsStr::new("--config"),
+        config.as_os_str(),
+        OsStr::new("--out"),
+        model.as_os_str(),
+        OsStr::new("--resume"),
+    ]);
+    assert_success(&out, "train, resumed");
+    assert!(stderr_of(&out).contains("windows/s"), "{}", stderr_of(&out));
+    let log = fs::read_to_string(dir.path().join("tiny.log.csv")).unwrap();
+    assert!(log.starts_with("iteration,epoch,"), "{log}");
+    assert_eq!(log.lines().count(), 1 + 3 * 2, "a row per epoch:\n{log}");
+    let summary = read_json(&dir.path().join("tiny.train.json"));
+    assert_eq!(summary["history"]["iterations"].as_array().unwrap().len(), 3);
+    assert!(summary["selected_iteration"].is_u64());
+    assert!(dir.path().join("tiny.checkpoints/iter-002.safetensors").exists());
+
+    let json = dir.path().join("eval.json");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        OsStr::new("nonholonomic"),
+        OsStr::new("--trials"),
+        OsStr::new("2"),
+        OsStr::new("--steps"),
+        OsStr::new("80"),
+        OsStr::new("--methods"),
+        OsStr::new("lstm"),
+        OsStr::new("--weights"),
+        model.as_os_str(),
+        OsStr::new("--json"),
+        json.as_os_str(),
+    ]);
+    assert_success(&out, "eval of the trained model");
+    assert_eq!(read_json(&json)["methods"][0], "lstm");
+}
+
+#[test]
+fn train_rejects_bad_configs_and_paths_without_writing_anything() {
+    let dir = TempDir::new().unwrap();
+    let model = dir.path().join("m.safetensors");
+    let tiny = fs::read_to_string(tiny_config()).unwrap();
+    let cases: [(&str, String, &[&str]); 4] = [
+        ("unknown.toml", tiny.replace("epochs = 2", "epochz = 2"), &["epochz"]),
+        ("syntax.toml", "seed = = 1".to_string(), &["syntax.toml"]),
+        (
+            "range.toml",
+            tiny.replace("batch_size = 16", "batch_size = 0"),
+            &["schedule.batch_size"],
+        ),
+        (
+            "family.toml",
+            tiny.replace("base = \"constant-velocity\"", "base = \"spiral\""),
+            &["families[0]", "spiral"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let config = write_file(dir.path(), name, &text);
+        let out = bn_cli([
+            OsStr::new("train"),
+            OsStr::new("--config"),
+            config.as_os_str(),
+            OsStr::new("--out"),
+            model.as_os_str(),
+        ]);
+        assert_failure(&out, needles, name);
+        assert_no_outputs(dir.path(), &[&model], name);
+    }
+    let missing = dir.path().join("nope.toml");
+    let out = bn_cli([
+        OsStr::new("train"),
+        OsStr::new("--config"),
+        missing.as_os_str(),
+        OsStr::new("--out"),
+        model.as_os_str(),
+    ]);
+    assert_failure(&out, &["nope.toml"], "missing config");
+    let out = bn_cli([
+        OsStr::new("train"),
+        OsStr::new("--config"),
+        tiny_config().as_os_str(),
+        OsStr::new("--out"),
+        OsStr::new("/no/such/dir/m.safetensors"),
+    ]);
+    assert_failure(&out, &["/no/such/dir"], "unwritable --out");
 }

@@ -104,11 +104,15 @@ pub struct Measurement {
 impl<'s> Episode<'s> {
     /// The start of trial `index` of `scenario`.
     pub fn new(scenario: &'s Scenario, index: usize) -> Self {
-        let [ax, ay] = scenario.initial.agent_position;
+        let target = trial_target(scenario, index);
+        let agent_start =
+            scenario
+                .initial
+                .agent_start(scenario.seed, index, scenario.trials, target.position());
         Self {
             scenario,
-            target: trial_target(scenario, index),
-            agent: SingleIntegrator::new(Vec2::new(ax, ay)),
+            target,
+            agent: SingleIntegrator::new(agent_start),
             sensor: BearingSensor::new(
                 scenario.noise.input_std,
                 CounterRng::new(scenario.seed, index as u64, Stream::SensorNoise),

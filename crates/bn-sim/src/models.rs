@@ -79,7 +79,7 @@ impl Models {
 
     /// Checks that the LSTM exists and was trained for the scenario's gains
     /// and period.
-    pub(crate) fn check_lstm(&self, scenario: &Scenario) -> Result<&LoadedModel, SimError> {
+    pub fn check_lstm(&self, scenario: &Scenario) -> Result<&LoadedModel, SimError> {
         let model = self.lstm.as_deref().ok_or(SimError::MissingWeights)?;
         let c = &model.config;
         let pairs = [

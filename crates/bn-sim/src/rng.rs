@@ -15,6 +15,9 @@ pub enum Stream {
     Initial = 3,
     /// Ground-truth/estimate mixing during training data collection.
     Mixing = 4,
+    /// Shuffling of training windows (keyed by iteration and epoch instead
+    /// of a trial).
+    Shuffle = 5,
 }
 
 const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;

@@ -76,6 +76,11 @@ pub struct InitialState {
     pub agent_position: [f64; 2],
     /// `p̂_T(0)`.
     pub estimate_position: [f64; 2],
+    /// When set, replaces `agent_position`: the agent starts at a range and
+    /// angle from the target drawn per trial (training data uses
+    /// `range ~ U[8, 25]` m at a random angle).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub agent_polar: Option<PolarStart>,
 }
 
 impl Default for InitialState {
@@ -84,6 +89,48 @@ impl Default for InitialState {
             target_position: [0.0, 0.0],
             agent_position: [15.0, 0.0],
             estimate_position: [5.0, 0.0],
+            agent_polar: None,
+        }
+    }
+}
+
+/// An agent start relative to the target's start:
+/// `p_A(0) = p_T(0) + range · [cos angle, sin angle]`, both drawn from the
+/// trial's own initial-condition stream.
+///
+/// ```toml
+/// [initial.agent_polar]
+/// range = { uniform = [8.0, 25.0] }
+/// angle = { uniform = [-3.141592653589793, 3.141592653589793] }
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolarStart {
+    /// Distance from the target (m), `> 0`.
+    pub range: Param,
+    /// Direction from the target (rad, counter-clockwise from +x).
+    pub angle: Param,
+}
+
+impl InitialState {
+    /// The agent's start in trial `index` of `trials`, given the target's
+    /// start `target`.
+    pub fn agent_start(
+        &self,
+        seed: u64,
+        index: usize,
+        trials: usize,
+        target: crate::math::Vec2,
+    ) -> crate::math::Vec2 {
+        match &self.agent_polar {
+            None => crate::math::Vec2::new(self.agent_position[0], self.agent_position[1]),
+            Some(polar) => {
+                let mut rng =
+                    crate::rng::CounterRng::new(seed, index as u64, crate::rng::Stream::Initial);
+                let range = polar.range.value(index, trials, &mut rng);
+                let angle = polar.angle.value(index, trials, &mut rng);
+                target + crate::math::Vec2::new(angle.cos(), angle.sin()) * range
+            }
         }
     }
 }
@@ -435,7 +482,14 @@ impl Scenario {
                 return Err(invalid(field, "must be finite (and within 1e7 m)"));
             }
         }
-        if self.initial.target_position == self.initial.agent_position {
+        if let Some(polar) = &self.initial.agent_polar {
+            polar
+                .range
+                .check_within("initial.agent_polar.range", 1e-3, 1e7)?;
+            polar
+                .angle
+                .check_within("initial.agent_polar.angle", -1e3, 1e3)?;
+        } else if self.initial.target_position == self.initial.agent_position {
             return Err(invalid(
                 "initial.agent_position",
                 "must differ from initial.target_position (the bearing is undefined)",
@@ -551,6 +605,50 @@ mod tests {
         let v: serde_json::Value = toml::from_str("[target]\nmodel = \"circle\"").unwrap();
         let s = Scenario::from_value(v).unwrap();
         assert_eq!(s.target, TargetSpec::Circle(CircleSpec::default()));
+    }
+
+    #[test]
+    fn polar_agent_start_is_drawn_per_trial_within_its_range() {
+        let v: serde_json::Value = toml::from_str(
+            "[initial.agent_polar]\nrange = { uniform = [8.0, 25.0] }\nangle = { uniform = [-3.14159, 3.14159] }",
+        )
+        .unwrap();
+        let s = Scenario::from_value(v).unwrap();
+        let target = crate::math::Vec2::new(1.0, -2.0);
+        let starts: Vec<_> = (0..200)
+            .map(|i| s.initial.agent_start(s.seed, i, s.trials, target))
+            .collect();
+        for p in &starts {
+            let r = (p - target).norm();
+            assert!((8.0..25.0).contains(&r), "range {r}");
+        }
+        let (mut quadrants, mut near, mut far) = ([0; 4], 0, 0);
+        for p in &starts {
+            let d = p - target;
+            quadrants[usize::from(d.x < 0.0) * 2 + usize::from(d.y < 0.0)] += 1;
+            let r = d.norm();
+            near += usize::from(r < 12.0);
+            far += usize::from(r > 21.0);
+        }
+        assert!(quadrants.iter().all(|&q| q > 25), "{quadrants:?}");
+        assert!(near > 20 && far > 20, "{near} {far}");
+        assert_eq!(starts[5], s.initial.agent_start(s.seed, 5, s.trials, target));
+        // Without it the fixed start is used.
+        let fixed = Scenario::default();
+        assert_eq!(
+            fixed.initial.agent_start(0, 3, 10, target),
+            crate::math::Vec2::new(15.0, 0.0)
+        );
+        let bad: serde_json::Value = toml::from_str(
+            "[initial.agent_polar]\nrange = { uniform = [0.0, 25.0] }\nangle = 0.0",
+        )
+        .unwrap();
+        assert!(
+            Scenario::from_value(bad)
+                .unwrap_err()
+                .to_string()
+                .contains("agent_polar.range")
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@ use bn_estimators::lstm::{
 use burn::module::Param;
 use burn::tensor::{Device, Tensor, TensorData, TensorReadError};
 
-use crate::model::{FusedLstm, Head, LstmEstimator};
+use crate::model::{FusedLstm, Head, LstmEstimator, PARAM_IDS, with_id};
 
 /// Why an [`LstmEstimator`] could not be exported.
 #[derive(Debug, thiserror::Error)]
@@ -154,15 +154,15 @@ pub fn from_loaded_model(loaded: &LoadedModel, device: &Device) -> LstmEstimator
     let [_, _, b_ih, b_hh, head_w, head_b] = net.tensors();
     LstmEstimator {
         lstm: FusedLstm {
-            weight_ih_l0: param(w_ih, [g, INPUT_SIZE], device),
-            weight_hh_l0: param(w_hh, [g, h], device),
-            bias_ih_l0: param(b_ih.to_vec(), [g], device),
-            bias_hh_l0: param(b_hh.to_vec(), [g], device),
+            weight_ih_l0: with_id(param(w_ih, [g, INPUT_SIZE], device), PARAM_IDS[0]),
+            weight_hh_l0: with_id(param(w_hh, [g, h], device), PARAM_IDS[1]),
+            bias_ih_l0: with_id(param(b_ih.to_vec(), [g], device), PARAM_IDS[2]),
+            bias_hh_l0: with_id(param(b_hh.to_vec(), [g], device), PARAM_IDS[3]),
             hidden_size: h,
         },
         head: Head {
-            weight: param(head_w.to_vec(), [OUTPUT_SIZE, h], device),
-            bias: param(head_b.to_vec(), [4], device),
+            weight: with_id(param(head_w.to_vec(), [OUTPUT_SIZE, h], device), PARAM_IDS[4]),
+            bias: with_id(param(head_b.to_vec(), [4], device), PARAM_IDS[5]),
         },
         horizon: loaded.config.horizon,
     }

@@ -9,6 +9,11 @@
 //! | the network (fused LSTM layer + head) | [`LstmEstimator`] |
 //! | export to the project's format | [`to_loaded_model`] → [`LoadedModel::to_safetensors`](bn_estimators::lstm::LoadedModel::to_safetensors) |
 //! | import / resume a checkpoint | [`LoadedModel::from_safetensors`](bn_estimators::lstm::LoadedModel::from_safetensors) → [`from_loaded_model`] |
+//! | the training config (TOML) | [`TrainConfig`], [`config`] |
+//! | the iterative on-policy training loop | [`train`], [`trainer`] |
+//! | per-iteration closed-loop datasets | [`dataset`] |
+//! | checkpoints and `--resume` | [`checkpoint`] |
+//! | the training log | [`history`] |
 //!
 //! ## Layout
 //!
@@ -43,11 +48,20 @@
 
 extern crate alloc;
 
+pub mod checkpoint;
+pub mod config;
+pub mod dataset;
+mod error;
 mod export;
+pub mod history;
 mod model;
+pub mod trainer;
 
+pub use config::TrainConfig;
+pub use error::TrainError;
 pub use export::{ExportError, from_loaded_model, to_loaded_model};
-pub use model::{FusedLstm, Head, LstmConfig, LstmEstimator};
+pub use model::{FusedLstm, Head, LstmConfig, LstmEstimator, PARAM_IDS};
+pub use trainer::{TrainEvent, TrainOptions, TrainOutcome, train};
 
 /// Burn's re-exported crate, so that callers use the same version.
 pub use burn;

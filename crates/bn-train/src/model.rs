@@ -1,6 +1,6 @@
 //! The paper's network as a Burn module, in PyTorch's fused LSTM layout.
 
-use burn::module::{Module, Param};
+use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Distribution, Tensor};
 
@@ -54,12 +54,14 @@ impl LstmConfig {
         let k = 1.0 / (h as f64).sqrt();
         let uniform = Distribution::Uniform(-k, k);
         let g = 4 * h;
-        let weight_ih_l0 = Param::from_tensor(Tensor::random([g, INPUT_SIZE], uniform, device));
-        let weight_hh_l0 = Param::from_tensor(Tensor::random([g, h], uniform, device));
-        let bias_ih_l0 = Param::from_tensor(Tensor::random([g], uniform, device));
-        let bias_hh_l0 = Param::from_tensor(Tensor::random([g], uniform, device));
-        let weight = Param::from_tensor(Tensor::random([OUTPUT_SIZE, h], uniform, device));
-        let bias = Param::from_tensor(Tensor::random([OUTPUT_SIZE], uniform, device));
+        let p1 = |id, t: Tensor<1>| with_id(Param::from_tensor(t), id);
+        let p2 = |id, t: Tensor<2>| with_id(Param::from_tensor(t), id);
+        let weight_ih_l0 = p2(PARAM_IDS[0], Tensor::random([g, INPUT_SIZE], uniform, device));
+        let weight_hh_l0 = p2(PARAM_IDS[1], Tensor::random([g, h], uniform, device));
+        let bias_ih_l0 = p1(PARAM_IDS[2], Tensor::random([g], uniform, device));
+        let bias_hh_l0 = p1(PARAM_IDS[3], Tensor::random([g], uniform, device));
+        let weight = p2(PARAM_IDS[4], Tensor::random([OUTPUT_SIZE, h], uniform, device));
+        let bias = p1(PARAM_IDS[5], Tensor::random([OUTPUT_SIZE], uniform, device));
         LstmEstimator {
             lstm: FusedLstm {
                 weight_ih_l0,
@@ -71,6 +73,41 @@ impl LstmConfig {
             head: Head { weight, bias },
             horizon: self.horizon,
         }
+    }
+}
+
+/// The parameter ids of `weight_ih_l0`, `weight_hh_l0`, `bias_ih_l0`,
+/// `bias_hh_l0`, `head.weight` and `head.bias`.
+///
+/// Fixed rather than random, so that an optimiser state saved with one
+/// instance of the model applies to the same model re-imported from a
+/// checkpoint ([`from_loaded_model`](crate::from_loaded_model)): Burn keys
+/// optimiser state by parameter id.
+pub const PARAM_IDS: [u64; 6] = [1, 2, 3, 4, 5, 6];
+
+/// `param` with its id replaced by `id`.
+pub(crate) fn with_id<const D: usize>(param: Param<Tensor<D>>, id: u64) -> Param<Tensor<D>> {
+    let (_, value, mapper) = param.consume();
+    Param::from_mapped_value(ParamId::from(id), value, mapper)
+}
+
+/// Serialises seeding and initialisation: Burn's RNG is global to the
+/// backend, so two threads initialising at once would interleave draws.
+static SEEDED_INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+impl LstmConfig {
+    /// [`init`](Self::init) after `device.seed(seed)`, holding a process-wide
+    /// lock so that concurrent seeded initialisations do not share draws:
+    /// the same seed always gives the same model.
+    ///
+    /// ## Panics
+    /// If `hidden_size` or `horizon` is zero.
+    pub fn init_seeded(&self, seed: u64, device: &Device) -> LstmEstimator {
+        let _guard = SEEDED_INIT
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        device.seed(seed);
+        self.init(device)
     }
 }
 

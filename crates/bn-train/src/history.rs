@@ -1,0 +1,141 @@
+//! What a training run did, epoch by epoch and iteration by iteration: the
+//! training log (CSV or JSON) and the input of a model card.
+
+use alloc::string::{String, ToString};
+use alloc::vec::Vec;
+use core::fmt::Write;
+
+use serde::{Deserialize, Serialize};
+
+/// One epoch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    /// Iteration (0-based).
+    pub iteration: usize,
+    /// Epoch within the iteration (0-based).
+    pub epoch: usize,
+    /// Learning rate.
+    pub learning_rate: f64,
+    /// Mean minibatch MSE (normalised units).
+    pub loss: f64,
+    /// Windows visited.
+    pub windows: usize,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+/// Closed-loop validation of one iteration's model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ValidationRecord {
+    /// Mean control error (m) over the trials.
+    pub control: f64,
+    /// Standard deviation of the per-trial control error.
+    pub control_std: f64,
+    /// Mean estimation error (m).
+    pub estimation: f64,
+    /// Standard deviation of the per-trial estimation error.
+    pub estimation_std: f64,
+    /// Trials lost.
+    pub lost: usize,
+    /// Trials run.
+    pub trials: usize,
+}
+
+impl ValidationRecord {
+    /// The selection score: control + estimation error (m); lost trials
+    /// count through their (large) errors.
+    pub fn score(&self) -> f64 {
+        self.control + self.estimation
+    }
+}
+
+/// One iteration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    /// Iteration (0-based).
+    pub iteration: usize,
+    /// Probability `s` that the collecting controller used the ground truth.
+    pub truth_probability: f64,
+    /// Learning rate.
+    pub learning_rate: f64,
+    /// Windows collected at this iteration.
+    pub collected_windows: usize,
+    /// Windows in the union trained on.
+    pub kept_windows: usize,
+    /// The last epoch's loss.
+    pub loss: f64,
+    /// Validation of the model after this iteration, if configured.
+    pub validation: Option<ValidationRecord>,
+    /// Collection wall time (s).
+    pub collect_seconds: f64,
+    /// Training wall time (s).
+    pub train_seconds: f64,
+    /// Validation wall time (s).
+    pub validate_seconds: f64,
+}
+
+/// The whole run.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrainHistory {
+    /// Every epoch, in order.
+    pub epochs: Vec<EpochRecord>,
+    /// Every iteration, in order.
+    pub iterations: Vec<IterationRecord>,
+}
+
+impl TrainHistory {
+    /// Total wall time of collection, training and validation (s).
+    pub fn seconds(&self) -> (f64, f64, f64) {
+        self.iterations.iter().fold((0.0, 0.0, 0.0), |acc, r| {
+            (
+                acc.0 + r.collect_seconds,
+                acc.1 + r.train_seconds,
+                acc.2 + r.validate_seconds,
+            )
+        })
+    }
+
+    /// Windows trained on (windows × epochs, summed).
+    pub fn window_passes(&self) -> usize {
+        self.epochs.iter().map(|e| e.windows).sum()
+    }
+
+    /// The log as CSV, one row per epoch; the iteration's validation is on
+    /// its last epoch's row.
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from(
+            "iteration,epoch,truth_probability,learning_rate,loss,windows,seconds,\
+             val_control,val_estimation,val_lost\n",
+        );
+        for e in &self.epochs {
+            let it = self.iterations.iter().find(|r| r.iteration == e.iteration);
+            let last_epoch = self
+                .epochs
+                .iter()
+                .filter(|x| x.iteration == e.iteration)
+                .map(|x| x.epoch)
+                .max()
+                == Some(e.epoch);
+            let s = it.map_or(f64::NAN, |r| r.truth_probability);
+            let val = it
+                .and_then(|r| r.validation.as_ref())
+                .filter(|_| last_epoch);
+            // Writing to a String cannot fail.
+            let _ = writeln!(
+                out,
+                "{},{},{},{},{},{},{:.3},{},{},{}",
+                e.iteration,
+                e.epoch,
+                s,
+                e.learning_rate,
+                e.loss,
+                e.windows,
+                e.seconds,
+                val.map(|v| v.control.to_string()).unwrap_or_default(),
+                val.map(|v| v.estimation.to_string()).unwrap_or_default(),
+                val.map(|v| v.lost.to_string()).unwrap_or_default(),
+            );
+        }
+        out
+    }
+}

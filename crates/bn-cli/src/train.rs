@@ -44,10 +44,9 @@ pub struct TrainArgs {
 }
 
 fn beside(out: &Path, suffix: &str) -> PathBuf {
-    let stem = out.file_stem().map_or_else(
-        || "model".to_string(),
-        |s| s.to_string_lossy().into_owned(),
-    );
+    let stem = out
+        .file_stem()
+        .map_or_else(|| "model".to_string(), |s| s.to_string_lossy().into_owned());
     out.with_file_name(format!("{stem}{suffix}"))
 }
 
@@ -110,7 +109,8 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     epochs.set_style(style("epoch      [{bar:30}] {pos}/{len} batches {msg}"));
     let epochs_per_iteration = config.schedule.epochs;
     let mut running = (0.0f64, 0usize);
-    let mut on_event = |event: &TrainEvent| match event {
+    let mut on_event = |event: &TrainEvent| {
+        match event {
         TrainEvent::Started {
             first_iteration, ..
         } => iterations.set_position(*first_iteration as u64),
@@ -175,6 +175,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
                 let _ = bars.println(line);
             }
         }
+    }
     };
     let outcome = pool.install(|| bn_train::train(&config, &options, &mut on_event))?;
     epochs.finish_and_clear();

@@ -654,7 +654,11 @@ fn default_methods_are_the_baselines_the_shipped_lstm_and_the_oracle() {
         "{}",
         stderr_of(&out)
     );
-    assert!(!stdout_of(&out).contains("lstm ctrl"), "{}", stdout_of(&out));
+    assert!(
+        !stdout_of(&out).contains("lstm ctrl"),
+        "{}",
+        stdout_of(&out)
+    );
 }
 
 fn tiny_config() -> PathBuf {
@@ -701,9 +705,16 @@ fn train_writes_model_log_and_summary_and_eval_runs_the_model() {
     assert!(log.starts_with("iteration,epoch,"), "{log}");
     assert_eq!(log.lines().count(), 1 + 3 * 2, "a row per epoch:\n{log}");
     let summary = read_json(&dir.path().join("tiny.train.json"));
-    assert_eq!(summary["history"]["iterations"].as_array().unwrap().len(), 3);
+    assert_eq!(
+        summary["history"]["iterations"].as_array().unwrap().len(),
+        3
+    );
     assert!(summary["selected_iteration"].is_u64());
-    assert!(dir.path().join("tiny.checkpoints/iter-002.safetensors").exists());
+    assert!(
+        dir.path()
+            .join("tiny.checkpoints/iter-002.safetensors")
+            .exists()
+    );
 
     let json = dir.path().join("eval.json");
     let out = bn_cli([
@@ -730,7 +741,11 @@ fn train_rejects_bad_configs_and_paths_without_writing_anything() {
     let model = dir.path().join("m.safetensors");
     let tiny = fs::read_to_string(tiny_config()).unwrap();
     let cases: [(&str, String, &[&str]); 4] = [
-        ("unknown.toml", tiny.replace("epochs = 2", "epochz = 2"), &["epochz"]),
+        (
+            "unknown.toml",
+            tiny.replace("epochs = 2", "epochz = 2"),
+            &["epochz"],
+        ),
         ("syntax.toml", "seed = = 1".to_string(), &["syntax.toml"]),
         (
             "range.toml",

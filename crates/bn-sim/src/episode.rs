@@ -37,6 +37,9 @@ pub struct StepRecord {
     pub estimate_position: Vec2,
     /// The step's errors.
     pub errors: StepErrors,
+    /// True when the controller acted on the ground truth instead of
+    /// `estimate` (the training schedule's mixing, [`run_episode_mixed`]).
+    pub truth_used: bool,
 }
 
 /// Receives every step of an episode. `()` records nothing and costs nothing.
@@ -182,6 +185,24 @@ impl<'s> Episode<'s> {
         C: Controller + ?Sized,
         R: StepRecorder + ?Sized,
     {
+        self.act_on(m, estimate, None, controller, recorder);
+    }
+
+    /// Like [`act`](Self::act), but the controller acts on `control`
+    /// when it is `Some` (the ground truth, under the training schedule's
+    /// mixing) while the errors are still those of `estimate`.
+    #[inline]
+    pub fn act_on<C, R>(
+        &mut self,
+        m: &Measurement,
+        estimate: Estimate,
+        control: Option<Estimate>,
+        controller: &mut C,
+        recorder: &mut R,
+    ) where
+        C: Controller + ?Sized,
+        R: StepRecorder + ?Sized,
+    {
         let dt = self.scenario.dt;
         let k = self.step;
         let estimate_position = self.agent.position + to_f64(&estimate.relative_position);
@@ -193,7 +214,7 @@ impl<'s> Episode<'s> {
         let command = to_f64(&controller.control(&ControlInput {
             step: k as u32,
             bearing: to_f32(&m.bearing),
-            estimate,
+            estimate: control.unwrap_or(estimate),
         }));
         recorder.record(&StepRecord {
             step: k as u32,
@@ -207,6 +228,7 @@ impl<'s> Episode<'s> {
             estimate,
             estimate_position,
             errors,
+            truth_used: control.is_some(),
         });
         self.agent.step(command, dt);
         self.target.advance();
@@ -246,6 +268,40 @@ where
         estimator.observe_truth(&m.truth);
         let estimate = estimator.update(&m.observation);
         episode.act(&m, estimate, controller, recorder);
+    }
+    episode.summary()
+}
+
+/// [`run_episode`] under the training schedule's mixing (seed §II-C): at
+/// every step a uniform `r` is drawn from the trial's mixing stream and the
+/// controller acts on the ground truth `[d, v_T]` when `r < s`
+/// (`truth_probability`), on the estimate otherwise. The estimator is
+/// updated at every step either way, and the errors are the estimate's.
+///
+/// The draws are those of [`collect_windows`](crate::collect::collect_windows),
+/// so the same model and `s` give the same trajectories.
+pub fn run_episode_mixed<E, C, R>(
+    scenario: &Scenario,
+    index: usize,
+    estimator: &mut E,
+    controller: &mut C,
+    truth_probability: f64,
+    recorder: &mut R,
+) -> TrialSummary
+where
+    E: Estimator + ?Sized,
+    C: Controller + ?Sized,
+    R: StepRecorder + ?Sized,
+{
+    let s = truth_probability.clamp(0.0, 1.0);
+    let mut mixing = CounterRng::new(scenario.seed, index as u64, Stream::Mixing);
+    let mut episode = Episode::new(scenario, index);
+    while !episode.is_done() {
+        let m = episode.measure();
+        estimator.observe_truth(&m.truth);
+        let estimate = estimator.update(&m.observation);
+        let control = (mixing.uniform01() < s).then_some(m.truth);
+        episode.act_on(&m, estimate, control, controller, recorder);
     }
     episode.summary()
 }

@@ -35,6 +35,7 @@ pub mod method;
 pub mod metrics;
 pub mod models;
 pub mod param;
+pub mod record;
 pub mod rng;
 pub mod scenario;
 pub mod sensor;

@@ -4,11 +4,11 @@
 use core::fmt;
 use core::str::FromStr;
 
-use bn_control::{DeghatController, SuiController, SuiVariant, TorokController};
-use bn_estimators::{Deghat, Oracle, Sui, WindowedLstm};
+use bn_control::{Controller, DeghatController, SuiController, SuiVariant, TorokController};
+use bn_estimators::{Deghat, Estimator, Oracle, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
 
-use crate::episode::{StepRecorder, run_episode};
+use crate::episode::{StepRecorder, run_episode, run_episode_mixed};
 use crate::error::SimError;
 use crate::metrics::TrialSummary;
 use crate::models::Models;
@@ -95,14 +95,30 @@ impl Method {
         index: usize,
         recorder: &mut R,
     ) -> Result<TrialSummary, SimError> {
+        self.run_trial_mixed(scenario, models, index, None, recorder)
+    }
+
+    /// [`run_trial`](Self::run_trial) where, with `truth_probability =
+    /// Some(s)`, the controller acts on the ground truth with probability
+    /// `s` at each step (the training schedule's mixing, see
+    /// [`run_episode_mixed`]).
+    pub fn run_trial_mixed<R: StepRecorder>(
+        self,
+        scenario: &Scenario,
+        models: &Models,
+        index: usize,
+        truth_probability: Option<f64>,
+        recorder: &mut R,
+    ) -> Result<TrialSummary, SimError> {
         let dt = scenario.dt as f32;
         let p_hat0 = scenario.initial_estimate();
         let gains = scenario.gains();
         let sui = &scenario.sui;
         let summary = match self {
-            Self::Deghat => run_episode(
+            Self::Deghat => drive(
                 scenario,
                 index,
+                truth_probability,
                 &mut Deghat::new(scenario.deghat.gain as f32, dt, p_hat0)?,
                 &mut DeghatController::new(gains)?,
                 recorder,
@@ -113,9 +129,10 @@ impl Method {
                 } else {
                     SuiVariant::PlainP
                 };
-                run_episode(
+                drive(
                     scenario,
                     index,
+                    truth_probability,
                     &mut Sui::new(
                         sui.position_gain as f32,
                         sui.velocity_gain as f32,
@@ -126,9 +143,10 @@ impl Method {
                     recorder,
                 )
             }
-            Self::Oracle => run_episode(
+            Self::Oracle => drive(
                 scenario,
                 index,
+                truth_probability,
                 &mut Oracle::new(scenario.warmup_steps, p_hat0)?,
                 &mut TorokController::new(gains, scenario.warmup_steps)?,
                 recorder,
@@ -141,9 +159,10 @@ impl Method {
                         0.0f32;
                         WindowedLstm::<&[f32], Vec<f32>>::buffer_len(c.hidden_size, c.horizon)
                     ];
-                run_episode(
+                drive(
                     scenario,
                     index,
+                    truth_probability,
                     &mut WindowedLstm::new(loaded.model.view(), *c, buffer, p_hat0)?,
                     &mut TorokController::new(gains, scenario.warmup_steps)?,
                     recorder,
@@ -151,6 +170,26 @@ impl Method {
             }
         };
         Ok(summary)
+    }
+}
+
+/// One episode, mixed or not (generic, so the hot loop stays monomorphic).
+fn drive<E, C, R>(
+    scenario: &Scenario,
+    index: usize,
+    truth_probability: Option<f64>,
+    estimator: &mut E,
+    controller: &mut C,
+    recorder: &mut R,
+) -> TrialSummary
+where
+    E: Estimator + ?Sized,
+    C: Controller + ?Sized,
+    R: StepRecorder + ?Sized,
+{
+    match truth_probability {
+        None => run_episode(scenario, index, estimator, controller, recorder),
+        Some(s) => run_episode_mixed(scenario, index, estimator, controller, s, recorder),
     }
 }
 

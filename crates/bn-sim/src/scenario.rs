@@ -632,17 +632,19 @@ mod tests {
         }
         assert!(quadrants.iter().all(|&q| q > 25), "{quadrants:?}");
         assert!(near > 20 && far > 20, "{near} {far}");
-        assert_eq!(starts[5], s.initial.agent_start(s.seed, 5, s.trials, target));
+        assert_eq!(
+            starts[5],
+            s.initial.agent_start(s.seed, 5, s.trials, target)
+        );
         // Without it the fixed start is used.
         let fixed = Scenario::default();
         assert_eq!(
             fixed.initial.agent_start(0, 3, 10, target),
             crate::math::Vec2::new(15.0, 0.0)
         );
-        let bad: serde_json::Value = toml::from_str(
-            "[initial.agent_polar]\nrange = { uniform = [0.0, 25.0] }\nangle = 0.0",
-        )
-        .unwrap();
+        let bad: serde_json::Value =
+            toml::from_str("[initial.agent_polar]\nrange = { uniform = [0.0, 25.0] }\nangle = 0.0")
+                .unwrap();
         assert!(
             Scenario::from_value(bad)
                 .unwrap_err()

@@ -7,6 +7,7 @@
 //! union (`keep_datasets`) with the models that collected them, which is
 //! deterministic, instead of storing the data.
 
+use alloc::boxed::Box;
 use alloc::string::{String, ToString};
 use alloc::vec::Vec;
 use std::io::Write;
@@ -98,10 +99,12 @@ impl CheckpointDir {
         optimizer: &[u8],
         state: &CheckpointState,
     ) -> Result<(), TrainError> {
-        let weights = model.to_safetensors().map_err(|source| TrainError::CheckpointWeights {
-            path: self.model_path(iteration).display().to_string(),
-            source,
-        })?;
+        let weights = model
+            .to_safetensors()
+            .map_err(|source| TrainError::CheckpointWeights {
+                path: self.model_path(iteration).display().to_string(),
+                source: Box::new(source),
+            })?;
         self.write_atomic(&self.model_path(iteration), &weights)?;
         self.write_atomic(&self.optimizer_path(), optimizer)?;
         let json = serde_json::to_vec_pretty(state)
@@ -139,7 +142,7 @@ impl CheckpointDir {
         let bytes = std::fs::read(&path).map_err(Self::io(&path))?;
         LoadedModel::from_safetensors(&bytes).map_err(|source| TrainError::CheckpointWeights {
             path: path.display().to_string(),
-            source,
+            source: Box::new(source),
         })
     }
 

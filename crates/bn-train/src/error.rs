@@ -1,5 +1,6 @@
 //! Errors of the training pipeline.
 
+use alloc::boxed::Box;
 use alloc::string::String;
 
 use bn_estimators::lstm::WeightsError;
@@ -40,7 +41,7 @@ pub enum TrainError {
     Sim(#[from] SimError),
     /// Exporting the network failed.
     #[error(transparent)]
-    Export(#[from] ExportError),
+    Export(Box<ExportError>),
     /// A checkpoint's weights could not be read.
     #[error("checkpoint `{path}`: {source}")]
     CheckpointWeights {
@@ -48,7 +49,7 @@ pub enum TrainError {
         path: String,
         /// The loader's error.
         #[source]
-        source: WeightsError,
+        source: Box<WeightsError>,
     },
     /// The checkpoint directory cannot be resumed from.
     #[error("cannot resume from `{path}`: {message}")]
@@ -71,4 +72,10 @@ pub enum TrainError {
         /// The loss value.
         loss: f32,
     },
+}
+
+impl From<ExportError> for TrainError {
+    fn from(e: ExportError) -> Self {
+        Self::Export(Box::new(e))
+    }
 }

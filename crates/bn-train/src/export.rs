@@ -161,7 +161,10 @@ pub fn from_loaded_model(loaded: &LoadedModel, device: &Device) -> LstmEstimator
             hidden_size: h,
         },
         head: Head {
-            weight: with_id(param(head_w.to_vec(), [OUTPUT_SIZE, h], device), PARAM_IDS[4]),
+            weight: with_id(
+                param(head_w.to_vec(), [OUTPUT_SIZE, h], device),
+                PARAM_IDS[4],
+            ),
             bias: with_id(param(head_b.to_vec(), [4], device), PARAM_IDS[5]),
         },
         horizon: loaded.config.horizon,

@@ -56,11 +56,17 @@ impl LstmConfig {
         let g = 4 * h;
         let p1 = |id, t: Tensor<1>| with_id(Param::from_tensor(t), id);
         let p2 = |id, t: Tensor<2>| with_id(Param::from_tensor(t), id);
-        let weight_ih_l0 = p2(PARAM_IDS[0], Tensor::random([g, INPUT_SIZE], uniform, device));
+        let weight_ih_l0 = p2(
+            PARAM_IDS[0],
+            Tensor::random([g, INPUT_SIZE], uniform, device),
+        );
         let weight_hh_l0 = p2(PARAM_IDS[1], Tensor::random([g, h], uniform, device));
         let bias_ih_l0 = p1(PARAM_IDS[2], Tensor::random([g], uniform, device));
         let bias_hh_l0 = p1(PARAM_IDS[3], Tensor::random([g], uniform, device));
-        let weight = p2(PARAM_IDS[4], Tensor::random([OUTPUT_SIZE, h], uniform, device));
+        let weight = p2(
+            PARAM_IDS[4],
+            Tensor::random([OUTPUT_SIZE, h], uniform, device),
+        );
         let bias = p1(PARAM_IDS[5], Tensor::random([OUTPUT_SIZE], uniform, device));
         LstmEstimator {
             lstm: FusedLstm {

@@ -47,9 +47,16 @@ fn tiny_run_learns_and_reports_every_stage() {
     let new: Vec<usize> = h.iterations.iter().map(|r| r.collected_windows).collect();
     assert_eq!(kept[0], new[0]);
     assert_eq!(kept[1], new[0] + new[1]);
-    assert_eq!(kept[2], new[1] + new[2], "keep_datasets = 2 drops the oldest");
+    assert_eq!(
+        kept[2],
+        new[1] + new[2],
+        "keep_datasets = 2 drops the oldest"
+    );
     // The learning-rate decay applies from ceil(0.6 · 3) = 2.
-    assert_eq!(h.iterations[2].learning_rate, 0.3 * h.iterations[0].learning_rate);
+    assert_eq!(
+        h.iterations[2].learning_rate,
+        0.3 * h.iterations[0].learning_rate
+    );
     // Training lowers the loss.
     let first = h.epochs.first().unwrap().loss;
     let last = h.epochs.last().unwrap().loss;
@@ -62,7 +69,10 @@ fn tiny_run_learns_and_reports_every_stage() {
         .map(|r| r.validation.as_ref().unwrap().score())
         .collect();
     assert!(scores.iter().all(|s| s.is_finite()));
-    assert_eq!(outcome.selected_iteration, 2, "only iteration 2 is on-policy");
+    assert_eq!(
+        outcome.selected_iteration, 2,
+        "only iteration 2 is on-policy"
+    );
     assert!(matches!(events.first(), Some(TrainEvent::Started { .. })));
     assert_eq!(
         events
@@ -174,4 +184,39 @@ fn resume_refuses_another_config_or_a_missing_checkpoint() {
     .unwrap_err()
     .to_string();
     assert!(err.contains("cannot resume"), "{err}");
+}
+
+/// Every committed config parses and plans; `paper.toml` is Table III.
+#[test]
+fn committed_configs_are_valid_and_paper_is_table_iii() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let config = TrainConfig::from_file(&path).unwrap();
+            config
+                .plan()
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            seen += 1;
+        }
+    }
+    assert!(seen >= 3, "configs/ holds {seen} configs");
+    let paper = TrainConfig::from_file(&dir.join("paper.toml")).unwrap();
+    let plan = paper.plan().unwrap();
+    assert_eq!(paper.model.hidden_size, 512);
+    assert_eq!(paper.model.horizon, 60);
+    assert_eq!(paper.schedule.iterations, 50);
+    assert_eq!(paper.schedule.epochs, 30);
+    assert_eq!(paper.schedule.batch_size, 64);
+    assert_eq!(paper.schedule.learning_rate, 1e-3);
+    let steps: usize = paper
+        .collection
+        .families
+        .iter()
+        .map(|f| f.trials * paper.collection.steps)
+        .sum();
+    assert_eq!(steps, 100_000, "steps per iteration");
+    assert_eq!(plan.families.len(), 3);
+    assert_eq!((plan.encoding.k_t, plan.encoding.k_r), (60.0, 10.0));
 }

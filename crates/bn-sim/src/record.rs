@@ -1,0 +1,300 @@
+//! Whole trials recorded step by step into flat `f32` arrays, for bulk data
+//! generation (the Python wheel) and plots.
+//!
+//! A [`Recording`] holds one row of [`ROW_WIDTH`] numbers per (trial, step),
+//! row-major `[trials, steps, ROW_WIDTH]`; [`FIELDS`] names the columns.
+//! Trials run in parallel; each depends only on `(seed, index)`, so
+//! recording trials `0..n` at once equals recording any split of them and
+//! concatenating.
+//!
+//! ```
+//! use bn_sim::record::{field, record_trials};
+//! use bn_sim::{Method, Models, Scenario};
+//!
+//! let mut scenario = Scenario::preset("circle").unwrap();
+//! scenario.steps = 100;
+//! let rec = record_trials(&scenario, Method::Sui, &Models::default(), None, &[0, 1, 2]).unwrap();
+//! let bearing = field("bearing").unwrap();
+//! let row = rec.row(1, 10);
+//! let phi = &row[bearing.offset..bearing.offset + bearing.width];
+//! assert!((phi[0].hypot(phi[1]) - 1.0).abs() < 1e-5);
+//! ```
+
+use alloc::vec::Vec;
+
+use bn_estimators::lstm::{ModelConfig, ObservationWindow};
+use bn_estimators::{Estimate, Observation};
+
+use crate::collect::Windows;
+use crate::episode::{StepRecord, StepRecorder};
+use crate::error::{SimError, invalid};
+use crate::math::Vec2;
+use crate::method::Method;
+use crate::metrics::TrialSummary;
+use crate::models::Models;
+use crate::scenario::Scenario;
+
+/// One named column group of a recorded row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Field {
+    /// Name (also the Python array's key).
+    pub name: &'static str,
+    /// First column.
+    pub offset: usize,
+    /// Number of columns.
+    pub width: usize,
+    /// What it holds.
+    pub doc: &'static str,
+}
+
+const fn f(name: &'static str, offset: usize, width: usize, doc: &'static str) -> Field {
+    Field {
+        name,
+        offset,
+        width,
+        doc,
+    }
+}
+
+/// The columns of a recorded row, in order.
+pub const FIELDS: [Field; 13] = [
+    f(
+        "bearing",
+        0,
+        2,
+        "true bearing phi(k) (unit vector), what the controller sees",
+    ),
+    f(
+        "observation",
+        2,
+        4,
+        "estimator input O(k) = [phi(k), u(k-1)], noisy if the scenario adds noise",
+    ),
+    f("agent_position", 6, 2, "agent position p_A(k) (m)"),
+    f(
+        "agent_velocity",
+        8,
+        2,
+        "velocity u(k) the agent applies over step k (m/s)",
+    ),
+    f("target_position", 10, 2, "true target position p_T(k) (m)"),
+    f(
+        "target_velocity",
+        12,
+        2,
+        "true target velocity v_T(k) (m/s)",
+    ),
+    f(
+        "relative_position",
+        14,
+        2,
+        "true agent-to-target vector d(k) = p_T - p_A (m)",
+    ),
+    f(
+        "estimate_position",
+        16,
+        2,
+        "estimated target position p_A(k) + d_hat(k) (m)",
+    ),
+    f(
+        "estimate_relative",
+        18,
+        2,
+        "estimated agent-to-target vector d_hat(k) (m)",
+    ),
+    f(
+        "estimate_velocity",
+        20,
+        2,
+        "estimated target velocity v_hat_T(k) (m/s)",
+    ),
+    f("control_error", 22, 1, "| ||d(k)|| - d* | (m)"),
+    f("estimation_error", 23, 1, "||p_T(k) - p_hat_T(k)|| (m)"),
+    f(
+        "truth_used",
+        24,
+        1,
+        "1 when the controller acted on the ground truth (mixing), else 0",
+    ),
+];
+
+/// Numbers per recorded row.
+pub const ROW_WIDTH: usize = 25;
+
+/// The field called `name`.
+pub fn field(name: &str) -> Option<Field> {
+    FIELDS.iter().copied().find(|f| f.name == name)
+}
+
+/// Recorded trials.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// Trial indices, in row order.
+    pub indices: Vec<usize>,
+    /// Steps per trial.
+    pub steps: usize,
+    /// `[trials, steps, ROW_WIDTH]`, row-major.
+    pub rows: Vec<f32>,
+    /// Per-trial summaries (errors, loss of track).
+    pub summaries: Vec<TrialSummary>,
+}
+
+impl Recording {
+    /// Number of trials.
+    pub fn trials(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// The row of trial position `t` (not index) at step `k`.
+    ///
+    /// ## Panics
+    /// If `t` or `k` is out of range.
+    pub fn row(&self, t: usize, k: usize) -> &[f32] {
+        let start = (t * self.steps + k) * ROW_WIDTH;
+        &self.rows[start..start + ROW_WIDTH]
+    }
+
+    /// Cuts the network's training windows from the recorded observations,
+    /// encoded as [`collect_windows`](crate::collect::collect_windows) does
+    /// (rotated into the model's frame and normalised, with the target
+    /// `[d, v_T]` encoded the same way): one window per trial and step
+    /// `k ≥ first_step` (and `k ≥ l − 1`) with `(k − first_step) % stride == 0`.
+    pub fn windows(
+        &self,
+        encoding: &ModelConfig,
+        first_step: usize,
+        stride: usize,
+    ) -> Result<Windows, SimError> {
+        encoding.validate()?;
+        if stride == 0 {
+            return Err(invalid("stride", "must be >= 1"));
+        }
+        let l = encoding.horizon;
+        let mut out = Windows {
+            horizon: l,
+            ..Windows::default()
+        };
+        let mut ring = alloc::vec![0.0f32; ObservationWindow::ring_len(l)];
+        let at = |row: &[f32], f: usize| Vec2::new(f64::from(row[f]), f64::from(row[f + 1]));
+        for (t, &index) in self.indices.iter().enumerate() {
+            let mut window = ObservationWindow::new(*encoding, bn_estimators::math::Vec2::zeros())?;
+            for k in 0..self.steps {
+                let row = self.row(t, k);
+                let o = &row[2..6];
+                let observation = Observation {
+                    bearing: bn_estimators::math::Vec2::new(o[0], o[1]),
+                    agent_velocity: bn_estimators::math::Vec2::new(o[2], o[3]),
+                    agent_position: crate::math::to_f32(&at(row, 6)),
+                };
+                let ready = window.push(&mut ring, &observation);
+                if ready && k >= first_step && (k - first_step).is_multiple_of(stride) {
+                    let truth = Estimate {
+                        relative_position: bn_estimators::math::Vec2::new(row[14], row[15]),
+                        target_velocity: bn_estimators::math::Vec2::new(row[12], row[13]),
+                    };
+                    let start = out.inputs.len();
+                    out.inputs.resize(start + l, [0.0; 4]);
+                    let rotation = window.write_inputs(&ring, &mut out.inputs[start..]);
+                    out.targets.push(window.encode_target(&truth, rotation));
+                    out.trial.push(index as u32);
+                    out.step.push(k as u32);
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Writes rows into one trial's slice of a [`Recording`].
+struct RowWriter<'a> {
+    rows: &'a mut [f32],
+    step: usize,
+}
+
+impl StepRecorder for RowWriter<'_> {
+    fn record(&mut self, s: &StepRecord) {
+        let start = self.step * ROW_WIDTH;
+        let Some(row) = self.rows.get_mut(start..start + ROW_WIDTH) else {
+            return;
+        };
+        let d = s.target_position - s.agent_position;
+        let v = |p: &Vec2| [p.x as f32, p.y as f32];
+        let e = &s.estimate;
+        let o = &s.observation;
+        let values: [[f32; 2]; 10] = [
+            v(&s.bearing),
+            [o.bearing.x, o.bearing.y],
+            [o.agent_velocity.x, o.agent_velocity.y],
+            v(&s.agent_position),
+            v(&s.command),
+            v(&s.target_position),
+            v(&s.target_velocity),
+            v(&d),
+            v(&s.estimate_position),
+            [e.relative_position.x, e.relative_position.y],
+        ];
+        for (pair, out) in values.iter().zip(row.chunks_exact_mut(2)) {
+            out.copy_from_slice(pair);
+        }
+        row[20] = e.target_velocity.x;
+        row[21] = e.target_velocity.y;
+        row[22] = s.errors.control as f32;
+        row[23] = s.errors.estimation as f32;
+        row[24] = if s.truth_used { 1.0 } else { 0.0 };
+        self.step += 1;
+    }
+}
+
+/// Records trials `indices` of `scenario` with `method`.
+///
+/// With `truth_probability = Some(s)` the controller acts on the ground
+/// truth with probability `s` at each step (the training schedule's
+/// mixing); errors are always the estimator's. [`Method::Lstm`] needs
+/// `models.lstm`, trained for the scenario's gains.
+pub fn record_trials(
+    scenario: &Scenario,
+    method: Method,
+    models: &Models,
+    truth_probability: Option<f64>,
+    indices: &[usize],
+) -> Result<Recording, SimError> {
+    scenario.validate()?;
+    if let Some(s) = truth_probability
+        && !s.is_finite()
+    {
+        return Err(invalid("truth_probability", "must be finite"));
+    }
+    if let Some(&bad) = indices.iter().find(|&&i| i >= scenario.trials) {
+        return Err(invalid(
+            "trial index",
+            alloc::format!("{bad} is not below trials = {}", scenario.trials),
+        ));
+    }
+    if method.needs_lstm() {
+        models.check_lstm(scenario)?;
+    }
+    let steps = scenario.steps;
+    let per_trial = steps
+        .checked_mul(ROW_WIDTH)
+        .and_then(|n| n.checked_mul(indices.len()))
+        .ok_or_else(|| invalid("trials x steps", "too large to record"))?;
+    let mut rows = alloc::vec![0.0f32; per_trial];
+    let chunks: Vec<(usize, &mut [f32])> = indices
+        .iter()
+        .copied()
+        .zip(rows.chunks_mut((steps * ROW_WIDTH).max(1)))
+        .collect();
+    let summaries = crate::eval::par_map(chunks, |(index, chunk)| {
+        let mut writer = RowWriter {
+            rows: chunk,
+            step: 0,
+        };
+        method.run_trial_mixed(scenario, models, index, truth_probability, &mut writer)
+    })?;
+    Ok(Recording {
+        indices: indices.to_vec(),
+        steps,
+        rows,
+        summaries,
+    })
+}

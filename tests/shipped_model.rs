@@ -19,7 +19,9 @@ fn shipped_model_carries_its_config_and_fits_the_paper_gains() {
     assert_eq!(model.config.hidden_size, 64);
     assert_eq!(model.config.horizon, 60);
     for preset in ["nonholonomic", "circle", "constant-velocity"] {
-        models.check_lstm(&Scenario::preset(preset).unwrap()).unwrap();
+        models
+            .check_lstm(&Scenario::preset(preset).unwrap())
+            .unwrap();
     }
     assert!(
         models

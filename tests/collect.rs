@@ -131,3 +131,60 @@ fn bad_requests_are_errors() {
         .is_err()
     );
 }
+
+/// Recording trials with the LSTM under mixing and cutting windows from the
+/// recording gives exactly the windows `collect_windows` cuts: the Python
+/// wheel's path and the trainer's path agree.
+#[test]
+fn recorded_trials_cut_the_same_windows_as_collection() {
+    use bearing_nav::sim::Method;
+    use bearing_nav::sim::record::{ROW_WIDTH, field, record_trials};
+    let s = scenario();
+    let models = fixture();
+    let enc = models.lstm.as_ref().unwrap().config;
+    let c = Collection {
+        truth_probability: 0.4,
+        first_step: 40,
+        stride: 3,
+    };
+    let indices = [1, 3, 4];
+    let collected = collect_windows(&s, &models, &enc, &c, &indices).unwrap();
+    let rec = record_trials(&s, Method::Lstm, &models, Some(0.4), &indices).unwrap();
+    assert_eq!(rec.rows.len(), 3 * 200 * ROW_WIDTH);
+    let cut = rec.windows(&enc, 40, 3).unwrap();
+    assert_eq!(cut, collected);
+
+    // About 40 % of the steps acted on the truth; recorded errors are the
+    // model's own, not zero on those steps.
+    let used = field("truth_used").unwrap();
+    let err = field("estimation_error").unwrap();
+    let (mut truth_steps, mut nonzero) = (0, 0);
+    for t in 0..3 {
+        for k in 60..200 {
+            let row = rec.row(t, k);
+            truth_steps += usize::from(row[used.offset] == 1.0);
+            nonzero += usize::from(row[err.offset] > 0.0);
+        }
+    }
+    let fraction = truth_steps as f64 / (3.0 * 140.0);
+    assert!((0.3..0.5).contains(&fraction), "{fraction}");
+    assert_eq!(nonzero, 3 * 140);
+
+    // Chunks of trial indices recorded separately concatenate to one call.
+    let a = record_trials(&s, Method::Lstm, &models, Some(0.4), &[1]).unwrap();
+    let b = record_trials(&s, Method::Lstm, &models, Some(0.4), &[3, 4]).unwrap();
+    let joined: Vec<f32> = a.rows.iter().chain(&b.rows).copied().collect();
+    assert_eq!(joined, rec.rows);
+    // Without mixing the recording agrees with the evaluation's summaries.
+    let plain = record_trials(&s, Method::Deghat, &Models::default(), None, &[2]).unwrap();
+    let summary = Method::Deghat
+        .run_trial(&s, &Models::default(), 2, &mut ())
+        .unwrap();
+    assert_eq!(plain.summaries[0], summary);
+    let ctrl = field("control_error").unwrap();
+    let mean: f64 = (0..200)
+        .map(|k| f64::from(plain.row(0, k)[ctrl.offset]))
+        .sum::<f64>()
+        / 200.0;
+    assert!((mean - summary.control.whole).abs() < 1e-4, "{mean} vs {summary:?}");
+}

@@ -186,5 +186,8 @@ fn recorded_trials_cut_the_same_windows_as_collection() {
         .map(|k| f64::from(plain.row(0, k)[ctrl.offset]))
         .sum::<f64>()
         / 200.0;
-    assert!((mean - summary.control.whole).abs() < 1e-4, "{mean} vs {summary:?}");
+    assert!(
+        (mean - summary.control.whole).abs() < 1e-4,
+        "{mean} vs {summary:?}"
+    );
 }

@@ -438,6 +438,26 @@ impl Scenario {
         Ok(scenario)
     }
 
+    /// This scenario with `overrides` (a partial scenario document, as in a
+    /// scenario file but without `base`) deep-merged on top, validated.
+    pub fn with_overrides(&self, overrides: serde_json::Value) -> Result<Self, SimError> {
+        let parse_error = |message: String| SimError::Parse {
+            path: "<overrides>".into(),
+            message,
+        };
+        if !overrides.is_object() {
+            return Err(parse_error("overrides must be a table/object".into()));
+        }
+        let mut merged = serde_json::to_value(self).map_err(|e| parse_error(e.to_string()))?;
+        merge(&mut merged, overrides);
+        let scenario: Self = serde_path_to_error::deserialize(merged).map_err(|e| {
+            let path = e.path().to_string();
+            parse_error(format!("at `{path}`: {}", e.into_inner()))
+        })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
     /// Checks every field's range. [`Scenario::from_file`] calls it; call it
     /// yourself after changing fields in code.
     pub fn validate(&self) -> Result<(), SimError> {

@@ -1,0 +1,289 @@
+"""bearing-nav's closed-loop simulator for Python: bulk training data for
+bearing-only tracking and circumnavigation.
+
+Trials run in Rust, in parallel, with the GIL released. Every trial depends
+only on ``(seed, trial index)``, so generating trials ``0..n`` in one call
+equals concatenating any chunks of those indices generated separately
+(locally, or on a cluster with ``examples/ray_generate.py``).
+
+>>> import bn_sim
+>>> data = bn_sim.generate("nonholonomic", method="deghat", trials=8, steps=200)
+>>> data["bearing"].shape
+(8, 200, 2)
+>>> X, Y = bn_sim.windows(data, horizon=60)[:2]
+>>> X.shape[1:], Y.shape[1:]
+((60, 4), (4,))
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import _native
+
+__all__ = [
+    "FIELDS",
+    "Trials",
+    "fields",
+    "generate",
+    "lstm_forward",
+    "methods",
+    "presets",
+    "scenario",
+    "weights_config",
+    "windows",
+]
+
+ScenarioSource = Union[str, "os.PathLike[str]", Mapping[str, Any]]
+
+#: The per-step arrays :func:`generate` returns: ``name -> (width, doc)``.
+FIELDS: Dict[str, Tuple[int, str]] = {
+    name: (width, doc) for name, _offset, width, doc in _native.fields()
+}
+
+#: What :func:`generate` returns: field name -> NumPy array.
+Trials = Dict[str, np.ndarray]
+
+
+def presets() -> list:
+    """The preset scenario names (the paper's protocols)."""
+    return list(_native.presets())
+
+
+def methods() -> list:
+    """The method names: ``deghat``, ``sui``, ``sui-plain``, ``oracle``, ``lstm``."""
+    return list(_native.methods())
+
+
+def fields() -> Dict[str, Tuple[int, str]]:
+    """The recorded per-step fields: ``name -> (width, description)``."""
+    return dict(FIELDS)
+
+
+def _is_path(source: str) -> bool:
+    lower = source.lower()
+    return lower.endswith((".toml", ".json")) or os.sep in source or os.path.isfile(source)
+
+
+def _resolve(source: ScenarioSource, overrides: Mapping[str, Any]) -> str:
+    """The full scenario as a JSON document (string)."""
+    try:
+        over = json.dumps(dict(overrides))
+    except TypeError as e:
+        raise TypeError(f"scenario overrides must be JSON-like values: {e}") from None
+    if isinstance(source, Mapping):
+        try:
+            doc = json.dumps(dict(source))
+        except TypeError as e:
+            raise TypeError(f"a scenario dict must hold JSON-like values: {e}") from None
+        return _native.resolve_scenario(doc, "document", over)
+    if isinstance(source, os.PathLike):
+        source = os.fspath(source)
+    if not isinstance(source, str):
+        raise TypeError(
+            "scenario must be a preset name, a path to a .toml/.json file or a dict, "
+            f"not {type(source).__name__}"
+        )
+    kind = "path" if _is_path(source) else "preset"
+    if kind == "path" and not os.path.isfile(source):
+        raise ValueError(f"scenario file `{source}` does not exist")
+    return _native.resolve_scenario(source, kind, over)
+
+
+def scenario(source: ScenarioSource = "nonholonomic", **overrides: Any) -> Dict[str, Any]:
+    """The full scenario, every field spelled out, as a dict.
+
+    ``source`` is a preset name (see :func:`presets`), a path to a TOML or
+    JSON scenario file, or a dict in the same format (with an optional
+    ``base`` preset). Keyword arguments override fields, nested as in the
+    file: ``scenario("circle", trials=5, target={"omega": 0.3})``. Raises
+    ``ValueError`` naming the field for an unknown or out-of-range value.
+    """
+    return json.loads(_resolve(source, overrides))
+
+
+def _count(name: str, value: Any, minimum: int = 0) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an int, not {type(value).__name__}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def generate(
+    scenario: ScenarioSource = "nonholonomic",
+    method: str = "deghat",
+    *,
+    trials: Optional[int] = None,
+    steps: Optional[int] = None,
+    seed: Optional[int] = None,
+    indices: Optional[Iterable[int]] = None,
+    weights: Optional[Union[str, "os.PathLike[str]"]] = None,
+    truth_probability: Optional[float] = None,
+    threads: int = 0,
+    **overrides: Any,
+) -> Trials:
+    """Runs closed-loop trials and returns every step as NumPy arrays.
+
+    Parameters
+    ----------
+    scenario:
+        A preset name, a TOML/JSON scenario file, or a scenario dict; the
+        same format as ``bn-cli eval``. Extra keyword arguments override its
+        fields (``target={"omega": 0.3}``, ``noise={"input_std": 0.1}``).
+    method:
+        ``deghat``, ``sui``, ``sui-plain``, ``oracle`` or ``lstm`` (needs
+        ``weights``).
+    trials, steps, seed:
+        Override the scenario's trial count, trial length and seed.
+    indices:
+        Which trials to run (each in ``0 .. trials``); default all. Trial ``i``
+        is the same whichever call runs it.
+    weights:
+        LSTM weights in the project's safetensors format (method ``lstm``).
+    truth_probability:
+        The training schedule's mixing: at each step the controller acts on
+        the ground truth with this probability and on the estimate otherwise.
+        Errors are always the estimator's. ``None``: no mixing.
+    threads:
+        Worker threads (0 = one per core). Results never depend on it.
+
+    Returns
+    -------
+    dict
+        float32 arrays ``[trials, steps, width]`` for every field of
+        :data:`FIELDS` (``[trials, steps]`` for width-1 fields); ``lost``
+        (bool ``[trials]``); ``lost_at_step`` (int64, -1 if never);
+        ``indices`` (int64 ``[trials]``).
+    """
+    if not isinstance(method, str):
+        raise TypeError(f"method must be a str, not {type(method).__name__}")
+    if method not in methods():
+        raise ValueError(f"unknown method `{method}`; known: {', '.join(methods())}")
+    over = dict(overrides)
+    if trials is not None:
+        over["trials"] = _count("trials", trials, 1)
+    if steps is not None:
+        over["steps"] = _count("steps", steps, 1)
+    if seed is not None:
+        over["seed"] = _count("seed", seed, 0)
+    threads = _count("threads", threads, 0)
+    doc = _resolve(scenario, over)
+    n = json.loads(doc)["trials"]
+    if indices is None:
+        chosen = list(range(n))
+    else:
+        if isinstance(indices, (str, bytes)):
+            raise TypeError("indices must be an iterable of ints")
+        chosen = [_count("indices[]", i, 0) for i in indices]
+        bad = [i for i in chosen if i >= n]
+        if bad:
+            raise ValueError(f"trial index {bad[0]} is not below trials = {n}")
+    if truth_probability is not None:
+        if isinstance(truth_probability, bool) or not isinstance(
+            truth_probability, (int, float, np.floating)
+        ):
+            raise TypeError("truth_probability must be a float")
+        truth_probability = float(truth_probability)
+        if not 0.0 <= truth_probability <= 1.0:
+            raise ValueError(f"truth_probability must lie in [0, 1], got {truth_probability}")
+    if method == "lstm" and weights is None:
+        raise ValueError("method `lstm` needs weights=PATH (the project's safetensors format)")
+    path = _weights_path(weights)
+    rows, lost, lost_at, _summaries = _native.generate(
+        doc, method, chosen, path, truth_probability, threads
+    )
+    out: Trials = {}
+    for name, offset, width, _doc in _native.fields():
+        block = rows[:, :, offset : offset + width]
+        out[name] = np.ascontiguousarray(block[:, :, 0] if width == 1 else block)
+    out["lost"] = lost
+    out["lost_at_step"] = lost_at
+    out["indices"] = np.asarray(chosen, dtype=np.int64)
+    return out
+
+
+def _weights_path(weights: Any) -> Optional[str]:
+    if weights is None:
+        return None
+    if isinstance(weights, os.PathLike):
+        weights = os.fspath(weights)
+    if not isinstance(weights, str):
+        raise TypeError(f"weights must be a path, not {type(weights).__name__}")
+    if not os.path.isfile(weights):
+        raise ValueError(f"weights file `{weights}` does not exist")
+    return weights
+
+
+def weights_config(weights: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
+    """The encoding stored in a weights file: hidden size, window length,
+    frame, normalisation, and the gains and ``dt`` it was trained for."""
+    path = _weights_path(weights)
+    assert path is not None
+    return json.loads(_native.weights_config(path))
+
+
+def windows(
+    data: Trials,
+    horizon: int = 60,
+    *,
+    first_step: int = 60,
+    stride: int = 1,
+    frame: str = "latest-bearing",
+    normalization: str = "gains",
+    k_t: float = 60.0,
+    d_star: float = 10.0,
+    weights: Optional[Union[str, "os.PathLike[str]"]] = None,
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cuts LSTM training windows from :func:`generate`'s output.
+
+    One window per trial and step ``k >= first_step`` (and ``k >= horizon - 1``)
+    with ``(k - first_step) % stride == 0``, encoded as the model sees it:
+    rotated into the latest-bearing frame (or not, ``frame="world"``) and
+    normalised (``"gains"``: ``v_A / k_t`` in, ``d / d_star`` and ``v_T / 10``
+    out; or ``"identity"``), exactly as ``bn-cli train`` collects. With
+    ``weights`` the encoding is that file's.
+
+    Returns ``(X [N, horizon, 4], Y [N, 4], trial [N], step [N])``: float32
+    inputs and targets, the trial *index* and the step of each window.
+    """
+    horizon = _count("horizon", horizon, 1)
+    first_step = _count("first_step", first_step, 0)
+    stride = _count("stride", stride, 1)
+    if not isinstance(data, Mapping):
+        raise TypeError("data must be the dict that generate() returns")
+    need = ("observation", "agent_position", "relative_position", "target_velocity")
+    missing = [k for k in need if k not in data]
+    if missing:
+        raise ValueError(f"data lacks {', '.join(missing)}: pass what generate() returns")
+    arrays = [np.ascontiguousarray(data[k], dtype=np.float32) for k in need]
+    for k, a in zip(need, arrays):
+        if a.ndim != 3:
+            raise ValueError(f"data[{k!r}] must be [trials, steps, width], got shape {a.shape}")
+    x, y, position, step = _native.windows(
+        *arrays,
+        horizon,
+        first_step,
+        stride,
+        frame,
+        normalization,
+        float(k_t),
+        float(d_star),
+        _weights_path(weights),
+    )
+    indices = np.asarray(data.get("indices", np.arange(arrays[0].shape[0])), dtype=np.int64)
+    return x, y, indices[position], step
+
+
+def lstm_forward(weights: Union[str, "os.PathLike[str]"], inputs: np.ndarray) -> np.ndarray:
+    """The raw network of a weights file on encoded windows ``[N, l, 4]``
+    (float32), as the Rust loader (and the firmware) computes it: ``[N, 4]``."""
+    path = _weights_path(weights)
+    a = np.ascontiguousarray(inputs, dtype=np.float32)
+    if a.ndim != 3 or a.shape[2] != 4:
+        raise ValueError(f"inputs must be [N, l, 4], got shape {a.shape}")
+    return _native.lstm_forward(path, a)

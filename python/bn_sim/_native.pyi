@@ -1,0 +1,62 @@
+"""Type stubs of the native module ``bn_sim._native`` (Rust, pyo3).
+
+Use the wrappers in :mod:`bn_sim`; these are the raw functions they call.
+"""
+
+from typing import List, Optional, Tuple
+
+import numpy as np
+import numpy.typing as npt
+
+ROW_WIDTH: int
+
+def resolve_scenario(source: str, kind: str, overrides: str) -> str:
+    """Resolves a preset, a file or a JSON document, with JSON overrides, to the full scenario (JSON)."""
+
+def generate(
+    scenario: str,
+    method: str,
+    indices: List[int],
+    weights: Optional[str] = None,
+    truth_probability: Optional[float] = None,
+    threads: int = 0,
+) -> Tuple[
+    npt.NDArray[np.float32], npt.NDArray[np.bool_], npt.NDArray[np.int64], str
+]:
+    """Runs trials `indices`; returns rows [trials, steps, ROW_WIDTH], lost, lost_at_step, summaries (JSON)."""
+
+def fields() -> List[Tuple[str, int, int, str]]:
+    """The recorded fields: (name, offset, width, doc)."""
+
+def presets() -> List[str]:
+    """The preset scenario names."""
+
+def methods() -> List[str]:
+    """The method names."""
+
+def weights_config(path: str) -> str:
+    """The encoding stored in a weights file (JSON)."""
+
+def windows(
+    observation: npt.NDArray[np.float32],
+    agent_position: npt.NDArray[np.float32],
+    relative_position: npt.NDArray[np.float32],
+    target_velocity: npt.NDArray[np.float32],
+    horizon: int,
+    first_step: int,
+    stride: int,
+    frame: str,
+    normalization: str,
+    k_t: float,
+    d_star: float,
+    weights: Optional[str] = None,
+) -> Tuple[
+    npt.NDArray[np.float32],
+    npt.NDArray[np.float32],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+]:
+    """Cuts encoded training windows: X [N, l, 4], Y [N, 4], trial position [N], step [N]."""
+
+def lstm_forward(weights: str, inputs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    """The raw network forward of a weights file: [N, l, 4] -> [N, 4]."""

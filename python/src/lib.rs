@@ -1,0 +1,338 @@
+//! `bn_sim._native`: the bearing-nav simulator for Python.
+//!
+//! The pure-Python package `bn_sim` (python/bn_sim/__init__.py) wraps these
+//! functions with keyword arguments, argument checks and per-field arrays;
+//! use that. Every function runs the simulation with the GIL released, in
+//! parallel over trials (rayon), and deterministically per (seed, trial
+//! index).
+
+use std::path::Path;
+use std::sync::Arc;
+
+use bn_estimators::lstm::{Frame, LoadedModel, ModelConfig, Normalization};
+use bn_sim::record::{FIELDS, ROW_WIDTH, Recording, record_trials};
+use bn_sim::{Method, Models, Scenario, SimError};
+use numpy::{
+    PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+/// A simulator error as Python's `ValueError`, with the full message.
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// Runs `f` on a pool of `threads` workers (0 = one per core).
+fn on_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot start worker threads: {e}")))?;
+    Ok(pool.install(f))
+}
+
+fn load_weights(path: &str) -> Result<LoadedModel, SimError> {
+    let models = Models::with_lstm_file(Path::new(path))?;
+    let model = models.lstm.ok_or(SimError::MissingWeights)?;
+    Ok(Arc::unwrap_or_clone(model))
+}
+
+/// Resolves a scenario to its full JSON document.
+///
+/// `kind` is `"preset"` (source is a preset name), `"path"` (a `.toml` or
+/// `.json` file) or `"document"` (source is a JSON scenario document with an
+/// optional `base`). `overrides` is a JSON object merged on top.
+#[pyfunction]
+fn resolve_scenario(py: Python<'_>, source: &str, kind: &str, overrides: &str) -> PyResult<String> {
+    let overrides: serde_json::Value = serde_json::from_str(overrides).map_err(value_error)?;
+    py.detach(|| {
+        let base = match kind {
+            "preset" => Scenario::preset(source),
+            "path" => Scenario::parse_file(Path::new(source)),
+            "document" => serde_json::from_str(source)
+                .map_err(|e| SimError::Parse {
+                    path: "<document>".into(),
+                    message: e.to_string(),
+                })
+                .and_then(Scenario::parse_value),
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown scenario kind `{other}` (preset, path, document)"
+                )));
+            }
+        }
+        .map_err(value_error)?;
+        let scenario = base.with_overrides(overrides).map_err(value_error)?;
+        serde_json::to_string(&scenario).map_err(value_error)
+    })
+}
+
+/// The recorded trials: rows `[trials, steps, ROW_WIDTH]` (float32), lost
+/// flags `[trials]`, the step each was lost at (`-1` if never) and the
+/// per-trial summaries as JSON.
+type Generated<'py> = (
+    Bound<'py, PyArray3<f32>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<i64>>,
+    String,
+);
+
+/// Runs trials `indices` of the scenario (a JSON document from
+/// `resolve_scenario`) with `method` and records every step.
+#[pyfunction]
+#[pyo3(signature = (scenario, method, indices, weights=None, truth_probability=None, threads=0))]
+fn generate<'py>(
+    py: Python<'py>,
+    scenario: &str,
+    method: &str,
+    indices: Vec<usize>,
+    weights: Option<String>,
+    truth_probability: Option<f64>,
+    threads: usize,
+) -> PyResult<Generated<'py>> {
+    let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
+    let method: Method = method.parse().map_err(value_error)?;
+    let recording: Recording = py.detach(|| -> PyResult<Recording> {
+        let models = match &weights {
+            Some(path) => Models {
+                lstm: Some(Arc::new(load_weights(path).map_err(value_error)?)),
+                ..Models::default()
+            },
+            None => Models::default(),
+        };
+        on_pool(threads, || {
+            record_trials(&scenario, method, &models, truth_probability, &indices)
+                .map_err(value_error)
+        })?
+    })?;
+    let trials = recording.trials();
+    let lost: Vec<bool> = recording.summaries.iter().map(|s| s.lost).collect();
+    let lost_at: Vec<i64> = recording
+        .summaries
+        .iter()
+        .map(|s| s.lost_at_step.map_or(-1, i64::from))
+        .collect();
+    let summaries = serde_json::to_string(&recording.summaries).map_err(value_error)?;
+    let rows =
+        PyArray1::from_vec(py, recording.rows).reshape([trials, recording.steps, ROW_WIDTH])?;
+    Ok((
+        rows,
+        PyArray1::from_vec(py, lost),
+        PyArray1::from_vec(py, lost_at),
+        summaries,
+    ))
+}
+
+/// The recorded fields: `(name, offset, width, doc)` per column group.
+#[pyfunction]
+fn fields() -> Vec<(&'static str, usize, usize, &'static str)> {
+    FIELDS
+        .iter()
+        .map(|f| (f.name, f.offset, f.width, f.doc))
+        .collect()
+}
+
+/// The preset scenario names.
+#[pyfunction]
+fn presets() -> Vec<&'static str> {
+    bn_sim::scenario::PRESETS.to_vec()
+}
+
+/// The method names.
+#[pyfunction]
+fn methods() -> Vec<&'static str> {
+    Method::ALL.iter().map(|m| m.name()).collect()
+}
+
+/// The encoding (window length, frame, normalisation, gains) stored in a
+/// weights file, as a JSON object.
+#[pyfunction]
+fn weights_config(py: Python<'_>, path: &str) -> PyResult<String> {
+    let model = py.detach(|| load_weights(path)).map_err(value_error)?;
+    Ok(encoding_json(&model.config).to_string())
+}
+
+fn encoding_json(c: &ModelConfig) -> serde_json::Value {
+    serde_json::json!({
+        "hidden_size": c.hidden_size,
+        "horizon": c.horizon,
+        "frame": c.frame.name(),
+        "input_offset": c.normalization.input_offset,
+        "input_scale": c.normalization.input_scale,
+        "output_offset": c.normalization.output_offset,
+        "output_scale": c.normalization.output_scale,
+        "k_t": c.k_t, "k_r": c.k_r, "d_star": c.d_star, "dt": c.dt,
+    })
+}
+
+/// Cut training windows: `(X [N, l, 4], Y [N, 4], trial position [N], step [N])`.
+type Cut<'py> = (
+    Bound<'py, PyArray3<f32>>,
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+);
+
+/// Cuts LSTM training windows from recorded arrays, encoded as the model
+/// sees them (frame and normalisation), exactly as `bn-cli train` collects
+/// them.
+///
+/// `observation` is `[T, S, 4]`; `agent_position`, `relative_position` and
+/// `target_velocity` are `[T, S, 2]`. The encoding comes from `weights` if
+/// given, else from `horizon`, `frame` (`latest-bearing` or `world`),
+/// `normalization` (`gains` or `identity`), `k_t` and `d_star`.
+#[pyfunction]
+#[pyo3(signature = (observation, agent_position, relative_position, target_velocity, horizon, first_step, stride, frame, normalization, k_t, d_star, weights=None))]
+#[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
+fn windows<'py>(
+    py: Python<'py>,
+    observation: PyReadonlyArray3<'py, f32>,
+    agent_position: PyReadonlyArray3<'py, f32>,
+    relative_position: PyReadonlyArray3<'py, f32>,
+    target_velocity: PyReadonlyArray3<'py, f32>,
+    horizon: usize,
+    first_step: usize,
+    stride: usize,
+    frame: &str,
+    normalization: &str,
+    k_t: f32,
+    d_star: f32,
+    weights: Option<String>,
+) -> PyResult<Cut<'py>> {
+    let shape = observation.shape().to_vec();
+    let [trials, steps, 4] = shape[..] else {
+        return Err(PyValueError::new_err(format!(
+            "observation must be [trials, steps, 4], got {shape:?}"
+        )));
+    };
+    for (name, a) in [
+        ("agent_position", &agent_position),
+        ("relative_position", &relative_position),
+        ("target_velocity", &target_velocity),
+    ] {
+        if a.shape() != [trials, steps, 2] {
+            return Err(PyValueError::new_err(format!(
+                "{name} must be [{trials}, {steps}, 2] like observation, got {:?}",
+                a.shape()
+            )));
+        }
+    }
+    let columns = [
+        (observation.as_array(), 2usize, 4usize),
+        (agent_position.as_array(), 6, 2),
+        (relative_position.as_array(), 14, 2),
+        (target_velocity.as_array(), 12, 2),
+    ];
+    let mut rows = vec![0.0f32; trials * steps * ROW_WIDTH];
+    for (array, offset, width) in &columns {
+        for ((t, k, c), v) in array.indexed_iter() {
+            if c < *width {
+                rows[(t * steps + k) * ROW_WIDTH + offset + c] = *v;
+            }
+        }
+    }
+    let recording = Recording {
+        indices: (0..trials).collect(),
+        steps,
+        rows,
+        summaries: Vec::new(),
+    };
+    let cut = py
+        .detach(|| -> Result<_, String> {
+            let encoding = match &weights {
+                Some(path) => load_weights(path).map_err(|e| e.to_string())?.config,
+                None => {
+                    let frame = Frame::from_name(frame).ok_or_else(|| {
+                        format!("frame `{frame}` is not `latest-bearing` or `world`")
+                    })?;
+                    let normalization = match normalization {
+                        "gains" => Normalization::for_gains(k_t, d_star),
+                        "identity" => Normalization::IDENTITY,
+                        other => {
+                            return Err(format!(
+                                "normalization `{other}` is not `gains` or `identity`"
+                            ));
+                        }
+                    };
+                    ModelConfig {
+                        hidden_size: 1,
+                        horizon,
+                        frame,
+                        normalization,
+                        k_t,
+                        k_r: 1.0,
+                        d_star,
+                        dt: 0.02,
+                    }
+                }
+            };
+            recording
+                .windows(&encoding, first_step, stride)
+                .map_err(|e| e.to_string())
+        })
+        .map_err(PyValueError::new_err)?;
+    let n = cut.len();
+    let l = cut.horizon;
+    let x: Vec<f32> = cut.inputs.iter().flatten().copied().collect();
+    let y: Vec<f32> = cut.targets.iter().flatten().copied().collect();
+    Ok((
+        PyArray1::from_vec(py, x).reshape([n, l, 4])?,
+        PyArray1::from_vec(py, y).reshape([n, 4])?,
+        PyArray1::from_vec(py, cut.trial.iter().map(|&t| i64::from(t)).collect()),
+        PyArray1::from_vec(py, cut.step.iter().map(|&k| i64::from(k)).collect()),
+    ))
+}
+
+/// The raw network forward of a weights file (no frame, no normalisation):
+/// `inputs [N, l, 4]` → `[N, 4]`, as the Rust loader computes it.
+#[pyfunction]
+fn lstm_forward<'py>(
+    py: Python<'py>,
+    weights: &str,
+    inputs: PyReadonlyArray3<'py, f32>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let shape = inputs.shape().to_vec();
+    let [n, l, 4] = shape[..] else {
+        return Err(PyValueError::new_err(format!(
+            "inputs must be [N, l, 4], got {shape:?}"
+        )));
+    };
+    let flat: Vec<[f32; 4]> = inputs
+        .as_array()
+        .outer_iter()
+        .flat_map(|w| {
+            w.outer_iter()
+                .map(|s| [s[0], s[1], s[2], s[3]])
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let out = py
+        .detach(|| -> Result<Vec<f32>, SimError> {
+            let model = load_weights(weights)?;
+            let mut scratch = vec![0.0f32; model.model.scratch_len()];
+            let mut out = Vec::with_capacity(n * 4);
+            for w in flat.chunks(l.max(1)) {
+                let y = model.model.forward(w, &mut scratch)?;
+                out.extend_from_slice(&y);
+            }
+            Ok(out)
+        })
+        .map_err(value_error)?;
+    Ok(PyArray1::from_vec(py, out).reshape([n, 4])?)
+}
+
+/// The native half of the `bn_sim` package.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(resolve_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(generate, m)?)?;
+    m.add_function(wrap_pyfunction!(fields, m)?)?;
+    m.add_function(wrap_pyfunction!(presets, m)?)?;
+    m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add_function(wrap_pyfunction!(weights_config, m)?)?;
+    m.add_function(wrap_pyfunction!(windows, m)?)?;
+    m.add_function(wrap_pyfunction!(lstm_forward, m)?)?;
+    m.add("ROW_WIDTH", ROW_WIDTH)?;
+    Ok(())
+}

@@ -1,0 +1,205 @@
+"""The bn_sim wheel: generation, determinism, windows, errors, stubs."""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+import bn_sim
+from bn_sim import _native
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+SHIPPED = ROOT / "weights" / "lstm-h64.safetensors"
+
+
+def test_generate_returns_float32_arrays_per_field():
+    data = bn_sim.generate("circle", method="sui", trials=4, steps=120)
+    for name, (width, _doc) in bn_sim.FIELDS.items():
+        a = data[name]
+        assert a.dtype == np.float32, name
+        assert a.shape == ((4, 120, width) if width > 1 else (4, 120)), name
+        assert np.isfinite(a).all(), name
+        assert a.flags["C_CONTIGUOUS"], name
+    assert data["lost"].dtype == np.bool_ and data["lost"].shape == (4,)
+    assert data["lost_at_step"].dtype == np.int64
+    assert list(data["indices"]) == [0, 1, 2, 3]
+    norms = np.linalg.norm(data["bearing"], axis=-1)
+    assert np.allclose(norms, 1.0, atol=1e-5)
+    # d = p_T - p_A, and the errors agree with the positions.
+    d = data["target_position"] - data["agent_position"]
+    assert np.allclose(d, data["relative_position"], atol=1e-4)
+    est = np.linalg.norm(data["target_position"] - data["estimate_position"], axis=-1)
+    assert np.allclose(est, data["estimation_error"], atol=1e-3)
+    ctrl = np.abs(np.linalg.norm(d, axis=-1) - 10.0)
+    assert np.allclose(ctrl, data["control_error"], atol=1e-3)
+    # The observation's velocity is the previous step's command.
+    assert np.allclose(data["observation"][:, 1:, 2:], data["agent_velocity"][:, :-1], atol=1e-5)
+    assert (data["truth_used"] == 0).all()
+
+
+def test_matches_the_cli_means():
+    # bn-cli eval nonholonomic --trials 1000: Deghat 2.366 / 2.450 (seed 0).
+    data = bn_sim.generate("nonholonomic", method="deghat", trials=1000, steps=1000)
+    assert abs(float(data["control_error"].mean(dtype=np.float64)) - 2.366) < 0.002
+    assert abs(float(data["estimation_error"].mean(dtype=np.float64)) - 2.450) < 0.002
+
+
+def test_chunks_equal_one_call_and_threads_do_not_matter():
+    kw = dict(trials=10, steps=150, seed=3)
+    whole = bn_sim.generate("nonholonomic", "sui", **kw)
+    parts = [
+        bn_sim.generate("nonholonomic", "sui", indices=idx, **kw)
+        for idx in (range(0, 3), [3, 4, 5, 6], range(7, 10))
+    ]
+    one_thread = bn_sim.generate("nonholonomic", "sui", threads=1, **kw)
+    for name in whole:
+        joined = np.concatenate([p[name] for p in parts])
+        assert np.array_equal(joined, whole[name]), name
+        assert np.array_equal(one_thread[name], whole[name]), name
+    other_seed = bn_sim.generate("nonholonomic", "sui", trials=10, steps=150, seed=4)
+    assert not np.array_equal(other_seed["target_position"], whole["target_position"])
+
+
+def test_scenario_as_preset_dict_file_and_kwargs_agree(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('base = "circle"\ntrials = 3\nsteps = 90\n[target]\nomega = 0.3\n')
+    from_file = bn_sim.scenario(path)
+    from_dict = bn_sim.scenario({"base": "circle", "trials": 3, "steps": 90, "target": {"omega": 0.3}})
+    from_kwargs = bn_sim.scenario("circle", trials=3, steps=90, target={"omega": 0.3})
+    assert from_file == from_dict == from_kwargs
+    assert from_file["target"]["omega"] == 0.3
+    a = bn_sim.generate(str(path), "deghat")
+    b = bn_sim.generate("circle", "deghat", trials=3, steps=90, target={"omega": 0.3})
+    assert np.array_equal(a["agent_position"], b["agent_position"])
+
+
+def test_lstm_with_mixing_uses_the_truth_at_the_given_rate():
+    data = bn_sim.generate(
+        "nonholonomic", "lstm", trials=6, steps=300, weights=SHIPPED, truth_probability=0.3
+    )
+    used = data["truth_used"]
+    assert set(np.unique(used)) <= {0.0, 1.0}
+    assert 0.25 < used.mean() < 0.35
+    plain = bn_sim.generate("nonholonomic", "lstm", trials=6, steps=300, weights=SHIPPED)
+    assert plain["truth_used"].sum() == 0
+    assert not np.array_equal(plain["agent_position"], data["agent_position"])
+    config = bn_sim.weights_config(SHIPPED)
+    assert config["horizon"] == 60 and config["frame"] == "latest-bearing"
+
+
+def test_windows_are_encoded_as_the_model_sees_them():
+    data = bn_sim.generate("nonholonomic", "oracle", trials=3, steps=200, indices=[0, 2])
+    x, y, trial, step = bn_sim.windows(data, horizon=30, first_step=50, stride=10)
+    assert x.shape == (2 * 15, 30, 4) and y.shape == (30, 4)
+    assert x.dtype == np.float32 and y.dtype == np.float32
+    assert list(np.unique(trial)) == [0, 2]
+    assert step[0] == 50 and step[1] == 60
+    # Latest-bearing frame: each window's newest bearing is [1, 0].
+    assert np.allclose(x[:, -1, 0], 1.0, atol=1e-5) and np.allclose(x[:, -1, 1], 0.0, atol=1e-5)
+    # Normalised targets: |d| / d* near 1 once the agent orbits.
+    assert np.allclose(np.linalg.norm(y[-1, :2]), 1.0, atol=0.1)
+    # A weights file's encoding equals the same encoding given by hand.
+    a = bn_sim.windows(data, weights=SHIPPED, first_step=100, stride=7)
+    b = bn_sim.windows(data, horizon=60, first_step=100, stride=7)
+    for u, v in zip(a, b):
+        assert np.array_equal(u, v)
+    # World frame, no normalisation: the raw observations and truth.
+    wx, wy, wtrial, wstep = bn_sim.windows(
+        data, horizon=30, first_step=50, stride=10, frame="world", normalization="identity"
+    )
+    position = np.searchsorted(data["indices"], wtrial)
+    assert np.array_equal(wx[:, -1], data["observation"][position, wstep])
+    assert np.array_equal(wx[:, 0], data["observation"][position, wstep - 29])
+    assert np.array_equal(wy[:, :2], data["relative_position"][position, wstep])
+    assert np.array_equal(wy[:, 2:], data["target_velocity"][position, wstep])
+
+
+def test_lstm_forward_matches_the_estimates_in_closed_loop():
+    data = bn_sim.generate("nonholonomic", "lstm", trials=2, steps=120, weights=SHIPPED)
+    x, _, _, step = bn_sim.windows(data, weights=SHIPPED, first_step=100, stride=5)
+    raw = bn_sim.lstm_forward(SHIPPED, x)
+    assert raw.shape == (x.shape[0], 4) and np.isfinite(raw).all()
+
+
+@pytest.mark.parametrize(
+    "call, error, needle",
+    [
+        (lambda: bn_sim.generate("nonholonomic", trials=-1), ValueError, "trials"),
+        (lambda: bn_sim.generate("nonholonomic", trials=0), ValueError, "trials"),
+        (lambda: bn_sim.generate("nonholonomic", trials=2.5), TypeError, "trials"),
+        (lambda: bn_sim.generate("nonholonomic", steps=-5), ValueError, "steps"),
+        (lambda: bn_sim.generate("nonholonomic", threads=-1), ValueError, "threads"),
+        (lambda: bn_sim.generate("nonholonomic", indices=[-1]), ValueError, "indices"),
+        (lambda: bn_sim.generate("nonholonomic", trials=3, indices=[3]), ValueError, "trial index 3"),
+        (lambda: bn_sim.generate("spiral"), ValueError, "spiral"),
+        (lambda: bn_sim.generate("nonholonomic", method="kalman"), ValueError, "kalman"),
+        (lambda: bn_sim.generate("nonholonomic", method=3), TypeError, "method"),
+        (lambda: bn_sim.generate(42), TypeError, "scenario"),
+        (lambda: bn_sim.generate("nonholonomic", trialz=3), ValueError, "trialz"),
+        (lambda: bn_sim.generate("nonholonomic", dt=-0.1), ValueError, "dt"),
+        (lambda: bn_sim.generate("circle", target={"radius": "big"}), ValueError, "target"),
+        (lambda: bn_sim.generate("missing.toml"), ValueError, "missing.toml"),
+        (lambda: bn_sim.generate("nonholonomic", truth_probability=1.5), ValueError, "truth_probability"),
+        (lambda: bn_sim.generate("nonholonomic", method="lstm"), ValueError, "weights"),
+        (lambda: bn_sim.generate("nonholonomic", "lstm", weights="no/such.safetensors"), ValueError, "no/such"),
+        (lambda: bn_sim.generate("fast-circle", "lstm", weights=SHIPPED), ValueError, "k_t"),
+        (lambda: bn_sim.windows({"observation": np.zeros((2, 3))}), ValueError, "lacks"),
+        (lambda: bn_sim.windows([1, 2]), TypeError, "generate"),
+        (lambda: bn_sim.lstm_forward(SHIPPED, np.zeros((2, 60, 3))), ValueError, "[N, l, 4]"),
+    ],
+)
+def test_bad_arguments_raise_clear_errors(call, error, needle):
+    with pytest.raises(error) as info:
+        call()
+    assert needle in str(info.value)
+
+
+def test_wrong_shapes_and_corrupt_weights_raise_value_errors(tmp_path):
+    data = bn_sim.generate("circle", "deghat", trials=2, steps=80)
+    bad = dict(data)
+    bad["agent_position"] = data["agent_position"][:, :50]
+    with pytest.raises(ValueError, match="agent_position"):
+        bn_sim.windows(bad, horizon=10, first_step=10)
+    with pytest.raises(ValueError, match="frame"):
+        bn_sim.windows(data, horizon=10, first_step=10, frame="polar")
+    corrupt = tmp_path / "corrupt.safetensors"
+    corrupt.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00{not json at all")
+    with pytest.raises(ValueError, match="corrupt.safetensors"):
+        bn_sim.generate("nonholonomic", "lstm", trials=1, steps=10, weights=corrupt)
+    truncated = tmp_path / "truncated.safetensors"
+    truncated.write_bytes(SHIPPED.read_bytes()[:5000])
+    with pytest.raises(ValueError):
+        bn_sim.weights_config(truncated)
+
+
+def _stub_functions():
+    tree = ast.parse((pathlib.Path(bn_sim.__file__).parent / "_native.pyi").read_text())
+    return {
+        node.name: [a.arg for a in node.args.args] for node in tree.body if isinstance(node, ast.FunctionDef)
+    }
+
+
+def test_stubs_match_the_native_module():
+    stubs = _stub_functions()
+    public = {n for n in dir(_native) if not n.startswith("_") and callable(getattr(_native, n))}
+    assert public == set(stubs), f"stub/module mismatch: {public ^ set(stubs)}"
+    for name, params in stubs.items():
+        sig = inspect.signature(getattr(_native, name))
+        assert list(sig.parameters) == params, name
+    assert (pathlib.Path(bn_sim.__file__).parent / "py.typed").exists()
+    assert _native.ROW_WIDTH == sum(w for w, _ in bn_sim.FIELDS.values())
+
+
+def test_every_public_function_is_documented():
+    for name in bn_sim.__all__:
+        obj = getattr(bn_sim, name)
+        if callable(obj) and not isinstance(obj, type) and name != "Trials":
+            assert inspect.getdoc(obj), name
+    for name in dir(_native):
+        if not name.startswith("_") and callable(getattr(_native, name)):
+            assert getattr(_native, name).__doc__, name

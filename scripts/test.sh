@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test of bearing-nav on a fresh machine: formatting, lints, the
-# cargo tests (unit, integration, doc), and the no_std build of the
-# embeddable crates for a Cortex-M4F. It installs what it needs itself.
+# cargo tests (unit, integration, doc), the no_std build of the embeddable
+# crates for a Cortex-M4F, the firmware under QEMU, and the Python wheel with
+# pytest. It installs what it needs itself.
 #
 #   ./scripts/test.sh
 #
@@ -44,5 +45,21 @@ step "firmware: fmt and clippy (thumbv7em-none-eabihf)"
 
 step "firmware on a Cortex-M4F under QEMU (mps2-an386) vs the host"
 ./examples/firmware/run.sh
+
+step "Python wheel: pip install ./python in a fresh venv, then pytest"
+PYTHON="${PYTHON:-python3}"
+if ! command -v "$PYTHON" >/dev/null 2>&1; then
+  echo "python3 not found: install Python 3.10 or newer" >&2
+  exit 1
+fi
+ROOT="$(pwd)"
+VENV="${CARGO_TARGET_DIR:-$ROOT/target}/test-venv"
+[ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
+"$VENV/bin/python" -m pip install -q --upgrade pip
+# Ray for the scale-out test. PyTorch is not installed here (several GB):
+# the PyTorch-path test is skipped without it; see python/README.md.
+"$VENV/bin/python" -m pip install -q ./python "pytest>=7" "ray>=2.9"
+# From outside the source tree, so that `import bn_sim` is the installed wheel.
+(cd "$VENV" && "$VENV/bin/python" -m pytest -q "$ROOT/python/tests")
 
 step "all tests passed"

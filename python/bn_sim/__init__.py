@@ -34,6 +34,7 @@ __all__ = [
     "methods",
     "presets",
     "scenario",
+    "summarize",
     "weights_config",
     "windows",
 ]
@@ -160,6 +161,56 @@ def generate(
         (bool ``[trials]``); ``lost_at_step`` (int64, -1 if never);
         ``indices`` (int64 ``[trials]``).
     """
+    doc, chosen, path, truth_probability, threads = _prepare(
+        scenario, method, trials, steps, seed, indices, weights, truth_probability, threads, overrides
+    )
+    rows, lost, lost_at, _summaries = _native.generate(
+        doc, method, chosen, path, truth_probability, threads
+    )
+    out: Trials = {}
+    for name, offset, width, _doc in _native.fields():
+        block = rows[:, :, offset : offset + width]
+        out[name] = np.ascontiguousarray(block[:, :, 0] if width == 1 else block)
+    out["lost"] = lost
+    out["lost_at_step"] = lost_at
+    out["indices"] = np.asarray(chosen, dtype=np.int64)
+    return out
+
+
+def summarize(
+    scenario: ScenarioSource = "nonholonomic",
+    method: str = "deghat",
+    *,
+    trials: Optional[int] = None,
+    steps: Optional[int] = None,
+    seed: Optional[int] = None,
+    indices: Optional[Iterable[int]] = None,
+    weights: Optional[Union[str, "os.PathLike[str]"]] = None,
+    truth_probability: Optional[float] = None,
+    threads: int = 0,
+    **overrides: Any,
+) -> Dict[str, np.ndarray]:
+    """Runs closed-loop trials like :func:`generate` but returns only each
+    trial's summary, as ``bn-cli eval`` reports it: float64 ``[trials]``
+    arrays ``control_whole``, ``control_last``, ``estimation_whole``,
+    ``estimation_last`` (means over the whole trial and over the scenario's
+    last ``metric.last_steps`` steps), ``mean_target_speed``; ``lost``,
+    ``lost_at_step`` and ``indices``. Much faster than recording every step.
+    The arguments are :func:`generate`'s."""
+    doc, chosen, path, truth_probability, threads = _prepare(
+        scenario, method, trials, steps, seed, indices, weights, truth_probability, threads, overrides
+    )
+    columns, lost, lost_at = _native.summarize(doc, method, chosen, path, truth_probability, threads)
+    names = ("control_whole", "control_last", "estimation_whole", "estimation_last", "mean_target_speed")
+    out = dict(zip(names, columns))
+    out["lost"] = lost
+    out["lost_at_step"] = lost_at
+    out["indices"] = np.asarray(chosen, dtype=np.int64)
+    return out
+
+
+def _prepare(scenario, method, trials, steps, seed, indices, weights, truth_probability, threads, overrides):
+    """Checks :func:`generate`'s arguments; returns what the native calls take."""
     if not isinstance(method, str):
         raise TypeError(f"method must be a str, not {type(method).__name__}")
     if method not in methods():
@@ -193,18 +244,7 @@ def generate(
             raise ValueError(f"truth_probability must lie in [0, 1], got {truth_probability}")
     if method == "lstm" and weights is None:
         raise ValueError("method `lstm` needs weights=PATH (the project's safetensors format)")
-    path = _weights_path(weights)
-    rows, lost, lost_at, _summaries = _native.generate(
-        doc, method, chosen, path, truth_probability, threads
-    )
-    out: Trials = {}
-    for name, offset, width, _doc in _native.fields():
-        block = rows[:, :, offset : offset + width]
-        out[name] = np.ascontiguousarray(block[:, :, 0] if width == 1 else block)
-    out["lost"] = lost
-    out["lost_at_step"] = lost_at
-    out["indices"] = np.asarray(chosen, dtype=np.int64)
-    return out
+    return doc, chosen, _weights_path(weights), truth_probability, threads
 
 
 def _weights_path(weights: Any) -> Optional[str]:

@@ -25,6 +25,18 @@ def generate(
 ]:
     """Runs trials `indices`; returns rows [trials, steps, ROW_WIDTH], lost, lost_at_step, summaries (JSON)."""
 
+def summarize(
+    scenario: str,
+    method: str,
+    indices: List[int],
+    weights: Optional[str] = None,
+    truth_probability: Optional[float] = None,
+    threads: int = 0,
+) -> Tuple[
+    List[npt.NDArray[np.float64]], npt.NDArray[np.bool_], npt.NDArray[np.int64]
+]:
+    """Per-trial summaries only: [control_whole, control_last, estimation_whole, estimation_last, mean_target_speed], lost, lost_at_step."""
+
 def fields() -> List[Tuple[str, int, int, str]]:
     """The recorded fields: (name, offset, width, doc)."""
 

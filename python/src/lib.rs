@@ -6,8 +6,10 @@
 //! parallel over trials (rayon), and deterministically per (seed, trial
 //! index).
 
+extern crate alloc;
+
+use alloc::sync::Arc;
 use std::path::Path;
-use std::sync::Arc;
 
 use bn_estimators::lstm::{Frame, LoadedModel, ModelConfig, Normalization};
 use bn_sim::record::{FIELDS, ROW_WIDTH, Recording, record_trials};
@@ -19,7 +21,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 /// A simulator error as Python's `ValueError`, with the full message.
-fn value_error(e: impl std::fmt::Display) -> PyErr {
+fn value_error(e: impl core::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
@@ -121,6 +123,80 @@ fn generate<'py>(
         PyArray1::from_vec(py, lost),
         PyArray1::from_vec(py, lost_at),
         summaries,
+    ))
+}
+
+/// Per-trial summaries only (no per-step arrays), for trials `indices`:
+/// `(control_whole, control_last, estimation_whole, estimation_last,
+/// mean_target_speed)` as float64 `[trials]`, then lost flags and the step
+/// each trial was lost at (`-1` if never).
+type Summaries<'py> = (
+    [Bound<'py, PyArray1<f64>>; 5],
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<i64>>,
+);
+
+/// Runs trials `indices` of the scenario with `method` and returns only
+/// their summaries (what `bn-cli eval` reports per trial).
+#[pyfunction]
+#[pyo3(signature = (scenario, method, indices, weights=None, truth_probability=None, threads=0))]
+fn summarize<'py>(
+    py: Python<'py>,
+    scenario: &str,
+    method: &str,
+    indices: Vec<usize>,
+    weights: Option<String>,
+    truth_probability: Option<f64>,
+    threads: usize,
+) -> PyResult<Summaries<'py>> {
+    use rayon::prelude::*;
+    let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
+    let method: Method = method.parse().map_err(value_error)?;
+    let summaries = py.detach(|| -> PyResult<Vec<bn_sim::metrics::TrialSummary>> {
+        scenario.validate().map_err(value_error)?;
+        if let Some(&bad) = indices.iter().find(|&&i| i >= scenario.trials) {
+            return Err(PyValueError::new_err(format!(
+                "trial index {bad} is not below trials = {}",
+                scenario.trials
+            )));
+        }
+        let models = match &weights {
+            Some(path) => Models {
+                lstm: Some(Arc::new(load_weights(path).map_err(value_error)?)),
+                ..Models::default()
+            },
+            None => Models::default(),
+        };
+        if method.needs_lstm() {
+            models.check_lstm(&scenario).map_err(value_error)?;
+        }
+        on_pool(threads, || {
+            indices
+                .par_iter()
+                .map(|&i| method.run_trial_mixed(&scenario, &models, i, truth_probability, &mut ()))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(value_error)
+        })?
+    })?;
+    let column = |f: fn(&bn_sim::metrics::TrialSummary) -> f64| {
+        PyArray1::from_vec(py, summaries.iter().map(f).collect())
+    };
+    Ok((
+        [
+            column(|s| s.control.whole),
+            column(|s| s.control.last),
+            column(|s| s.estimation.whole),
+            column(|s| s.estimation.last),
+            column(|s| s.mean_target_speed),
+        ],
+        PyArray1::from_vec(py, summaries.iter().map(|s| s.lost).collect()),
+        PyArray1::from_vec(
+            py,
+            summaries
+                .iter()
+                .map(|s| s.lost_at_step.map_or(-1, i64::from))
+                .collect(),
+        ),
     ))
 }
 
@@ -319,7 +395,7 @@ fn lstm_forward<'py>(
             Ok(out)
         })
         .map_err(value_error)?;
-    Ok(PyArray1::from_vec(py, out).reshape([n, 4])?)
+    PyArray1::from_vec(py, out).reshape([n, 4])
 }
 
 /// The native half of the `bn_sim` package.
@@ -327,6 +403,7 @@ fn lstm_forward<'py>(
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(resolve_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(generate, m)?)?;
+    m.add_function(wrap_pyfunction!(summarize, m)?)?;
     m.add_function(wrap_pyfunction!(fields, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

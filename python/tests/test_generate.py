@@ -203,3 +203,16 @@ def test_every_public_function_is_documented():
     for name in dir(_native):
         if not name.startswith("_") and callable(getattr(_native, name)):
             assert getattr(_native, name).__doc__, name
+
+
+def test_summarize_agrees_with_the_recorded_steps():
+    kw = dict(trials=5, steps=300, seed=2)
+    summary = bn_sim.summarize("circle", "deghat", **kw)
+    data = bn_sim.generate("circle", "deghat", **kw)
+    assert summary["control_whole"].dtype == np.float64
+    assert np.allclose(summary["control_whole"], data["control_error"].mean(axis=1, dtype=np.float64), atol=1e-5)
+    assert np.allclose(summary["estimation_whole"], data["estimation_error"].mean(axis=1, dtype=np.float64), atol=1e-5)
+    assert np.allclose(summary["control_last"], data["control_error"][:, -250:].mean(axis=1, dtype=np.float64), atol=1e-5)
+    assert np.array_equal(summary["lost"], data["lost"])
+    part = bn_sim.summarize("circle", "deghat", indices=[3, 4], **kw)
+    assert np.array_equal(part["estimation_whole"], summary["estimation_whole"][3:])

@@ -164,13 +164,10 @@ def generate(
     doc, chosen, path, truth_probability, threads = _prepare(
         scenario, method, trials, steps, seed, indices, weights, truth_probability, threads, overrides
     )
-    rows, lost, lost_at, _summaries = _native.generate(
+    arrays, lost, lost_at, _summaries = _native.generate(
         doc, method, chosen, path, truth_probability, threads
     )
-    out: Trials = {}
-    for name, offset, width, _doc in _native.fields():
-        block = rows[:, :, offset : offset + width]
-        out[name] = np.ascontiguousarray(block[:, :, 0] if width == 1 else block)
+    out: Trials = {name: a for (name, *_), a in zip(_native.fields(), arrays)}
     out["lost"] = lost
     out["lost_at_step"] = lost_at
     out["indices"] = np.asarray(chosen, dtype=np.int64)

@@ -70,11 +70,12 @@ fn resolve_scenario(py: Python<'_>, source: &str, kind: &str, overrides: &str) -
     })
 }
 
-/// The recorded trials: rows `[trials, steps, ROW_WIDTH]` (float32), lost
+/// The recorded trials: one float32 array per field of [`FIELDS`] (in that
+/// order; `[trials, steps, width]`, or `[trials, steps]` for width 1), lost
 /// flags `[trials]`, the step each was lost at (`-1` if never) and the
 /// per-trial summaries as JSON.
 type Generated<'py> = (
-    Bound<'py, PyArray3<f32>>,
+    Vec<Bound<'py, PyAny>>,
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray1<i64>>,
     String,
@@ -116,14 +117,41 @@ fn generate<'py>(
         .map(|s| s.lost_at_step.map_or(-1, i64::from))
         .collect();
     let summaries = serde_json::to_string(&recording.summaries).map_err(value_error)?;
-    let rows =
-        PyArray1::from_vec(py, recording.rows).reshape([trials, recording.steps, ROW_WIDTH])?;
+    let steps = recording.steps;
+    // One contiguous array per field, split here in a single pass (NumPy's
+    // strided copies of the same split are several times slower).
+    let columns = py.detach(|| split_fields(&recording.rows));
+    let mut arrays = Vec::with_capacity(FIELDS.len());
+    for (field, column) in FIELDS.iter().zip(columns) {
+        let flat = PyArray1::from_vec(py, column);
+        let array = if field.width == 1 {
+            flat.reshape([trials, steps])?.into_any()
+        } else {
+            flat.reshape([trials, steps, field.width])?.into_any()
+        };
+        arrays.push(array);
+    }
     Ok((
-        rows,
+        arrays,
         PyArray1::from_vec(py, lost),
         PyArray1::from_vec(py, lost_at),
         summaries,
     ))
+}
+
+/// Splits `[n, ROW_WIDTH]` rows into one contiguous column block per field.
+fn split_fields(rows: &[f32]) -> Vec<Vec<f32>> {
+    let n = rows.len() / ROW_WIDTH;
+    let mut columns: Vec<Vec<f32>> = FIELDS
+        .iter()
+        .map(|f| Vec::with_capacity(n * f.width))
+        .collect();
+    for row in rows.chunks_exact(ROW_WIDTH) {
+        for (field, column) in FIELDS.iter().zip(columns.iter_mut()) {
+            column.extend_from_slice(&row[field.offset..field.offset + field.width]);
+        }
+    }
+    columns
 }
 
 /// Per-trial summaries only (no per-step arrays), for trials `indices`:

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 ray = pytest.importorskip("ray", reason="Ray is not installed (scripts/test.sh installs it)")
+if not hasattr(ray, "remote"):  # e.g. Ray's own /tmp/ray session folder on sys.path
+    pytest.skip("`ray` is not the Ray package here", allow_module_level=True)
 
 import bn_sim  # noqa: E402
 

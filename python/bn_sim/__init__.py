@@ -33,6 +33,7 @@ __all__ = [
     "lstm_forward",
     "methods",
     "presets",
+    "record_mcap",
     "scenario",
     "summarize",
     "weights_config",
@@ -254,6 +255,46 @@ def _weights_path(weights: Any) -> Optional[str]:
     if not os.path.isfile(weights):
         raise ValueError(f"weights file `{weights}` does not exist")
     return weights
+
+
+def record_mcap(
+    path: Union[str, "os.PathLike[str]"],
+    scenario: ScenarioSource = "nonholonomic",
+    methods: Sequence[str] = ("deghat", "sui", "oracle"),
+    *,
+    trial: int = 0,
+    steps: Optional[int] = None,
+    seed: Optional[int] = None,
+    weights: Optional[Union[str, "os.PathLike[str]"]] = None,
+    **overrides: Any,
+) -> Dict[str, int]:
+    """Records trial ``trial`` of the scenario once per method as an MCAP file
+    that Foxglove opens natively (``/scene``: ``foxglove.SceneUpdate``;
+    ``/errors/<method>``: per-step errors; ``/truth``), in simulated time.
+    The same recording as ``bn-cli simulate``. Returns messages per topic."""
+    if isinstance(methods, str):
+        methods = [methods]
+    names = list(methods)
+    for m in names:
+        if m not in _native.methods():
+            raise ValueError(f"unknown method `{m}`; known: {', '.join(_native.methods())}")
+    if "lstm" in names and weights is None:
+        raise ValueError("method `lstm` needs weights=PATH")
+    over = dict(overrides)
+    if steps is not None:
+        over["steps"] = _count("steps", steps, 1)
+    if seed is not None:
+        over["seed"] = _count("seed", seed, 0)
+    trial = _count("trial", trial, 0)
+    doc = _resolve(scenario, over)
+    n = json.loads(doc)["trials"]
+    if trial >= n:
+        raise ValueError(f"trial {trial} is not below trials = {n}")
+    if isinstance(path, os.PathLike):
+        path = os.fspath(path)
+    if not isinstance(path, str):
+        raise TypeError(f"path must be a path, not {type(path).__name__}")
+    return dict(_native.record_mcap(doc, ",".join(names), trial, path, _weights_path(weights)))
 
 
 def weights_config(weights: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:

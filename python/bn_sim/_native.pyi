@@ -3,7 +3,7 @@
 Use the wrappers in :mod:`bn_sim`; these are the raw functions they call.
 """
 
-from typing import List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -36,6 +36,11 @@ def summarize(
     List[npt.NDArray[np.float64]], npt.NDArray[np.bool_], npt.NDArray[np.int64]
 ]:
     """Per-trial summaries only: [control_whole, control_last, estimation_whole, estimation_last, mean_target_speed], lost, lost_at_step."""
+
+def record_mcap(
+    scenario: str, methods: str, index: int, path: str, weights: Optional[str] = None
+) -> Dict[str, int]:
+    """Records one trial per method as an MCAP file for Foxglove; returns messages per topic."""
 
 def fields() -> List[Tuple[str, int, int, str]]:
     """The recorded fields: (name, offset, width, doc)."""

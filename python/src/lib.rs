@@ -426,12 +426,48 @@ fn lstm_forward<'py>(
     PyArray1::from_vec(py, out).reshape([n, 4])
 }
 
+/// Records trial `index` of the scenario once per method (comma-separated
+/// `methods`) as an MCAP file for Foxglove at `path`; returns the message
+/// count per topic.
+#[pyfunction]
+#[pyo3(signature = (scenario, methods, index, path, weights=None))]
+fn record_mcap(
+    py: Python<'_>,
+    scenario: &str,
+    methods: &str,
+    index: usize,
+    path: &str,
+    weights: Option<String>,
+) -> PyResult<alloc::collections::BTreeMap<String, u64>> {
+    let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
+    let methods = Method::parse_list(methods).map_err(value_error)?;
+    py.detach(|| -> PyResult<_> {
+        let models = match &weights {
+            Some(w) => Models {
+                lstm: Some(Arc::new(load_weights(w).map_err(value_error)?)),
+                ..Models::default()
+            },
+            None => Models::default(),
+        };
+        let runs = bn_sim::mcap_log::record_methods(&scenario, &methods, &models, index)
+            .map_err(value_error)?;
+        let mut buffer = std::io::Cursor::new(Vec::new());
+        let stats =
+            bn_sim::mcap_log::write_mcap(&mut buffer, &runs, scenario.control.d_star, scenario.dt)
+                .map_err(value_error)?;
+        std::fs::write(path, buffer.into_inner())
+            .map_err(|e| PyValueError::new_err(format!("cannot write `{path}`: {e}")))?;
+        Ok(stats.messages)
+    })
+}
+
 /// The native half of the `bn_sim` package.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(resolve_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(generate, m)?)?;
     m.add_function(wrap_pyfunction!(summarize, m)?)?;
+    m.add_function(wrap_pyfunction!(record_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(fields, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

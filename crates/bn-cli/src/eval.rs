@@ -49,7 +49,16 @@ pub struct EvalArgs {
 
 /// Loads the scenario named on the command line and applies the overrides.
 pub fn load_scenario(args: &EvalArgs) -> Result<Scenario> {
-    let name = args.scenario.as_str();
+    scenario_with(&args.scenario, args.trials, args.steps, args.seed)
+}
+
+/// Loads a preset or scenario file and applies the command-line overrides.
+pub fn scenario_with(
+    name: &str,
+    trials: Option<usize>,
+    steps: Option<usize>,
+    seed: Option<u64>,
+) -> Result<Scenario> {
     let path = Path::new(name);
     let looks_like_file =
         path.extension().is_some() || name.contains(std::path::MAIN_SEPARATOR) || path.is_file();
@@ -58,13 +67,13 @@ pub fn load_scenario(args: &EvalArgs) -> Result<Scenario> {
     } else {
         Scenario::preset(name)?
     };
-    if let Some(trials) = args.trials {
+    if let Some(trials) = trials {
         scenario.trials = trials;
     }
-    if let Some(steps) = args.steps {
+    if let Some(steps) = steps {
         scenario.steps = steps;
     }
-    if let Some(seed) = args.seed {
+    if let Some(seed) = seed {
         scenario.seed = seed;
     }
     scenario
@@ -85,12 +94,14 @@ pub const DEFAULT_METHODS: &str = "deghat,sui,lstm,oracle";
 /// The methods and models to run: explicit choices are honoured (and fail
 /// loudly); the defaults drop `lstm` with a note when its weights are
 /// missing or were trained for other gains.
-fn methods_and_models(args: &EvalArgs, scenario: &Scenario) -> Result<(Vec<Method>, Models)> {
-    let weights = args
-        .weights
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_WEIGHTS));
-    let mut methods = Method::parse_list(args.methods.as_deref().unwrap_or(DEFAULT_METHODS))?;
+pub fn methods_and_models(
+    methods: Option<&str>,
+    weights: Option<&Path>,
+    scenario: &Scenario,
+) -> Result<(Vec<Method>, Models)> {
+    let explicit = (methods.is_some(), weights.is_some());
+    let weights = weights.map_or_else(|| PathBuf::from(DEFAULT_WEIGHTS), Path::to_path_buf);
+    let mut methods = Method::parse_list(methods.unwrap_or(DEFAULT_METHODS))?;
     if !methods.iter().any(|m| m.needs_lstm()) {
         return Ok((methods, Models::default()));
     }
@@ -100,7 +111,7 @@ fn methods_and_models(args: &EvalArgs, scenario: &Scenario) -> Result<(Vec<Metho
     });
     match loaded {
         Ok(models) => Ok((methods, models)),
-        Err(e) if args.methods.is_none() && args.weights.is_none() => {
+        Err(e) if explicit == (false, false) => {
             eprintln!(
                 "note: leaving out `lstm`: the shipped weights do not apply here ({e}); \
                  pass --weights PATH for a model trained for this scenario"
@@ -118,7 +129,8 @@ fn methods_and_models(args: &EvalArgs, scenario: &Scenario) -> Result<(Vec<Metho
 /// Runs `bn-cli eval`.
 pub fn run(args: &EvalArgs) -> Result<()> {
     let scenario = load_scenario(args)?;
-    let (methods, models) = methods_and_models(args, &scenario)?;
+    let (methods, models) =
+        methods_and_models(args.methods.as_deref(), args.weights.as_deref(), &scenario)?;
     // Open the outputs before the run, so a bad path fails in a second, not
     // after an hour; they are only created at their final path on success.
     if let (Some(j), Some(c)) = (&args.json, &args.csv)

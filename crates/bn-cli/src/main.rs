@@ -5,11 +5,13 @@
 //! bn-cli eval constant-velocity --json cv.json    # a sweep, saved
 //! bn-cli eval my-scenario.toml --methods deghat,sui,oracle
 //! bn-cli scenario circle > circle.toml            # a preset as a file to edit
+//! bn-cli simulate circle --trial 14 --mcap run.mcap   # a run for Foxglove
 //! bn-cli train --config configs/lstm-h64.toml --out weights/lstm-h64.safetensors
 //! ```
 
 mod eval;
 mod output;
+mod simulate;
 mod table;
 mod train;
 
@@ -30,6 +32,8 @@ struct Cli {
 enum Command {
     /// Evaluate methods on a scenario and print a table like the paper's Table I.
     Eval(eval::EvalArgs),
+    /// Record one closed-loop run of every method as an MCAP file for Foxglove.
+    Simulate(simulate::SimulateArgs),
     /// Train the LSTM estimator by the paper's iterative on-policy scheme.
     Train(train::TrainArgs),
     /// Print a preset scenario as TOML, to start a scenario file from.
@@ -45,6 +49,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Eval(args) => eval::run(&args),
         Command::Train(args) => train::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
         Command::Scenario { name } => print_scenario(&name),
     };
     match result {

@@ -788,3 +788,67 @@ fn train_rejects_bad_configs_and_paths_without_writing_anything() {
     ]);
     assert_failure(&out, &["/no/such/dir"], "unwritable --out");
 }
+
+#[test]
+fn simulate_writes_an_mcap_that_the_mcap_crate_reads_back() {
+    let dir = TempDir::new().unwrap();
+    let path = dir.path().join("run.mcap");
+    let out = bn_cli([
+        OsStr::new("simulate"),
+        OsStr::new("circle"),
+        OsStr::new("--trial"),
+        OsStr::new("14"),
+        OsStr::new("--steps"),
+        OsStr::new("90"),
+        OsStr::new("--mcap"),
+        path.as_os_str(),
+    ]);
+    assert_success(&out, "simulate");
+    let bytes = fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    let topics: std::collections::HashMap<String, String> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let schema = c.schema.as_ref().expect("every channel has a schema");
+            assert_eq!(schema.encoding, "jsonschema");
+            assert_eq!(c.message_encoding, "json");
+            (c.topic.clone(), schema.name.clone())
+        })
+        .collect();
+    assert_eq!(topics["/scene"], "foxglove.SceneUpdate");
+    assert_eq!(topics["/truth"], "bn.Truth");
+    for m in ["deghat", "sui", "lstm", "oracle"] {
+        assert_eq!(topics[&format!("/errors/{m}")], "bn.StepErrors");
+    }
+    let mut counts = std::collections::HashMap::<String, u64>::new();
+    let mut last = std::collections::HashMap::<String, u64>::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let topic = message.channel.topic.clone();
+        let previous = last.insert(topic.clone(), message.log_time).unwrap_or(0);
+        assert!(message.log_time >= previous, "{topic}: time goes back");
+        *counts.entry(topic.clone()).or_default() += 1;
+        let body: Value = serde_json::from_slice(&message.data).unwrap();
+        if topic == "/scene" {
+            assert!(body["entities"].as_array().unwrap().len() >= 5);
+        }
+    }
+    assert_eq!(counts.len(), 6);
+    assert!(counts.values().all(|&n| n == 90), "{counts:?}");
+    assert_eq!(last["/truth"], (89.0_f64 * 0.02 * 1e9).round() as u64);
+
+    let bad = dir.path().join("bad.mcap");
+    let out = bn_cli([
+        OsStr::new("simulate"),
+        OsStr::new("circle"),
+        OsStr::new("--trial"),
+        OsStr::new("15"),
+        OsStr::new("--mcap"),
+        bad.as_os_str(),
+    ]);
+    assert_failure(&out, &["--trial 15"], "trial out of range");
+    assert_no_outputs(dir.path(), &[&bad], "trial out of range");
+}

@@ -31,6 +31,8 @@ pub mod error;
 pub mod eval;
 pub mod lockstep;
 pub mod math;
+#[cfg(feature = "mcap")]
+pub mod mcap_log;
 pub mod method;
 pub mod metrics;
 pub mod models;

@@ -1,0 +1,76 @@
+//! `bn-cli simulate`: one closed-loop run of every method, recorded as an
+//! MCAP file for Foxglove.
+
+use std::io::Cursor;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use bn_sim::mcap_log::{record_methods, write_mcap};
+use clap::Args;
+
+use crate::eval::{methods_and_models, scenario_with};
+use crate::output::PendingFile;
+
+/// Arguments of `bn-cli simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// A preset or a scenario file (.toml or .json).
+    pub scenario: String,
+    /// Seed of every random stream. Default: the scenario's.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Which trial of the scenario to run (for a sweep: which swept value).
+    #[arg(long, default_value_t = 0)]
+    pub trial: usize,
+    /// Steps. Default: the scenario's.
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Comma-separated methods. Default: deghat,sui,lstm,oracle (as `eval`).
+    #[arg(long)]
+    pub methods: Option<String>,
+    /// LSTM weights. Default: the shipped model.
+    #[arg(long, value_name = "PATH")]
+    pub weights: Option<PathBuf>,
+    /// Where the MCAP recording goes.
+    #[arg(long, value_name = "PATH")]
+    pub mcap: PathBuf,
+}
+
+/// Runs `bn-cli simulate`.
+pub fn run(args: &SimulateArgs) -> Result<()> {
+    let scenario = scenario_with(&args.scenario, None, args.steps, args.seed)?;
+    if args.trial >= scenario.trials {
+        anyhow::bail!(
+            "--trial {} is out of range: the scenario has {} trials (0 .. {})",
+            args.trial,
+            scenario.trials,
+            scenario.trials - 1
+        );
+    }
+    let (methods, models) =
+        methods_and_models(args.methods.as_deref(), args.weights.as_deref(), &scenario)?;
+    let out = PendingFile::new(&args.mcap)?;
+    let runs = record_methods(&scenario, &methods, &models, args.trial)?;
+    let mut buffer = Cursor::new(Vec::new());
+    let stats = write_mcap(&mut buffer, &runs, scenario.control.d_star, scenario.dt)
+        .context("writing the MCAP recording")?;
+    let bytes = buffer.into_inner();
+    out.commit(&bytes)?;
+    eprintln!(
+        "wrote {} ({} steps, {} methods, {:.1} MB): topics {}",
+        args.mcap.display(),
+        stats.steps,
+        methods.len(),
+        bytes.len() as f64 / 1e6,
+        stats
+            .messages
+            .iter()
+            .map(|(t, n)| format!("{t} ({n})"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    eprintln!(
+        "open it in Foxglove: File > Open local file, then a 3D panel on /scene and a Plot panel on /errors/*.control"
+    );
+    Ok(())
+}

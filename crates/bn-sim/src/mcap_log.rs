@@ -1,0 +1,329 @@
+//! One closed-loop run of every method as an MCAP file that Foxglove shows
+//! natively (feature `mcap`).
+//!
+//! Channels, all JSON, timestamps in simulated time (`k · dt`, in ns):
+//!
+//! | topic | schema | content |
+//! |---|---|---|
+//! | `/scene` | `foxglove.SceneUpdate` | the target and the desired orbit (radius `d*` around it); per method the agent and its estimate of the target |
+//! | `/errors/<method>` | `bn.StepErrors` | `control`, `estimation` (m) and `range` per step, for the Plot panel |
+//! | `/truth` | `bn.Truth` | target position and velocity per step |
+//!
+//! Recording is separate from evaluation: [`record_methods`] reruns the
+//! trial with a step recorder; [`evaluate`](crate::eval::evaluate) never
+//! records.
+
+use alloc::collections::BTreeMap;
+use alloc::string::{String, ToString};
+use alloc::vec::Vec;
+use std::io::{Seek, Write};
+
+use serde_json::{Value, json};
+
+use crate::episode::StepRecord;
+use crate::error::SimError;
+use crate::method::Method;
+use crate::models::Models;
+use crate::scenario::Scenario;
+
+/// Schema name of the scene channel (Foxglove's well-known type).
+pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
+/// Schema name of the per-method error channels.
+pub const ERRORS_SCHEMA: &str = "bn.StepErrors";
+/// Schema name of the ground-truth channel.
+pub const TRUTH_SCHEMA: &str = "bn.Truth";
+
+/// One method's recorded run.
+#[derive(Debug, Clone)]
+pub struct MethodRun {
+    /// The method.
+    pub method: Method,
+    /// Every step, in order.
+    pub steps: Vec<StepRecord>,
+}
+
+/// Runs trial `index` of `scenario` once per method, recording every step.
+pub fn record_methods(
+    scenario: &Scenario,
+    methods: &[Method],
+    models: &Models,
+    index: usize,
+) -> Result<Vec<MethodRun>, SimError> {
+    scenario.validate()?;
+    if methods.is_empty() {
+        return Err(SimError::NoMethods);
+    }
+    if index >= scenario.trials {
+        return Err(crate::error::invalid(
+            "trial index",
+            alloc::format!("{index} is not below trials = {}", scenario.trials),
+        ));
+    }
+    methods
+        .iter()
+        .map(|&method| {
+            let mut steps = Vec::with_capacity(scenario.steps);
+            method.run_trial(scenario, models, index, &mut steps)?;
+            Ok(MethodRun { method, steps })
+        })
+        .collect()
+}
+
+/// What [`write_mcap`] wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct McapStats {
+    /// Messages per topic.
+    pub messages: BTreeMap<String, u64>,
+    /// Steps recorded.
+    pub steps: usize,
+}
+
+/// An error of the MCAP writer, as a [`SimError`].
+fn mcap_error(e: mcap::McapError) -> SimError {
+    SimError::Io {
+        path: "<mcap>".into(),
+        source: std::io::Error::other(e.to_string()),
+    }
+}
+
+fn scene_schema() -> Value {
+    let vec3 = json!({"type": "object", "properties": {
+        "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
+    let quat = json!({"type": "object", "properties": {
+        "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}});
+    let pose = json!({"type": "object", "properties": {"position": vec3, "orientation": quat}});
+    let color = json!({"type": "object", "properties": {
+        "r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}});
+    let time = json!({"type": "object", "properties": {
+        "sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}}});
+    json!({
+        "title": "foxglove.SceneUpdate",
+        "description": "An update to the entities displayed in a 3D scene (the subset bearing-nav writes)",
+        "type": "object",
+        "properties": {
+            "deletions": {"type": "array", "items": {"type": "object"}},
+            "entities": {"type": "array", "items": {
+                "type": "object",
+                "properties": {
+                    "timestamp": time,
+                    "frame_id": {"type": "string"},
+                    "id": {"type": "string"},
+                    "lifetime": time,
+                    "frame_locked": {"type": "boolean"},
+                    "metadata": {"type": "array", "items": {"type": "object", "properties": {
+                        "key": {"type": "string"}, "value": {"type": "string"}}}},
+                    "spheres": {"type": "array", "items": {"type": "object", "properties": {
+                        "pose": pose, "size": vec3, "color": color}}},
+                    "lines": {"type": "array", "items": {"type": "object", "properties": {
+                        "type": {"type": "integer"}, "pose": pose, "thickness": {"type": "number"},
+                        "scale_invariant": {"type": "boolean"},
+                        "points": {"type": "array", "items": vec3},
+                        "color": color, "colors": {"type": "array", "items": color},
+                        "indices": {"type": "array", "items": {"type": "integer"}}}}},
+                    "arrows": {"type": "array"}, "cubes": {"type": "array"},
+                    "cylinders": {"type": "array"}, "triangles": {"type": "array"},
+                    "texts": {"type": "array"}, "models": {"type": "array"}
+                }
+            }}
+        }
+    })
+}
+
+fn errors_schema() -> Value {
+    json!({
+        "title": ERRORS_SCHEMA,
+        "description": "Per-step errors of one method (m)",
+        "type": "object",
+        "properties": {
+            "step": {"type": "integer"},
+            "control": {"type": "number", "description": "| ||d|| - d* | (m)"},
+            "estimation": {"type": "number", "description": "||p_T - p_hat_T|| (m)"},
+            "range": {"type": "number", "description": "||d|| (m)"}
+        }
+    })
+}
+
+fn truth_schema() -> Value {
+    json!({
+        "title": TRUTH_SCHEMA,
+        "description": "Ground truth of the target",
+        "type": "object",
+        "properties": {
+            "step": {"type": "integer"},
+            "target_position": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}}},
+            "target_velocity": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}}}
+        }
+    })
+}
+
+/// Method colours (RGBA), in [`Method::ALL`] order.
+fn color(method: Method) -> Value {
+    let (r, g, b) = match method {
+        Method::Deghat => (0.90, 0.40, 0.10),
+        Method::Sui => (0.20, 0.45, 0.90),
+        Method::SuiPlain => (0.45, 0.65, 0.95),
+        Method::Oracle => (0.55, 0.55, 0.55),
+        Method::Lstm => (0.15, 0.70, 0.30),
+    };
+    json!({"r": r, "g": g, "b": b, "a": 1.0})
+}
+
+/// A scene point, rounded to the millimetre (display only; the error and
+/// truth channels keep full precision).
+fn point(x: f64, y: f64) -> Value {
+    let mm = |v: f64| (v * 1e3).round() / 1e3;
+    json!({"x": mm(x), "y": mm(y), "z": 0.0})
+}
+
+fn sphere(x: f64, y: f64, size: f64, color: Value) -> Value {
+    json!({"pose": {"position": point(x, y), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+           "size": {"x": size, "y": size, "z": size}, "color": color})
+}
+
+fn entity(id: &str, time: Value, spheres: Vec<Value>, lines: Vec<Value>, label: &str) -> Value {
+    json!({
+        "timestamp": time, "frame_id": "world", "id": id,
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false,
+        "metadata": [{"key": "label", "value": label}],
+        "spheres": spheres, "lines": lines,
+        "arrows": [], "cubes": [], "cylinders": [], "triangles": [], "texts": [], "models": []
+    })
+}
+
+/// The desired orbit: a closed line strip of radius `d_star` around `(x, y)`.
+fn orbit(x: f64, y: f64, d_star: f64, color: Value) -> Value {
+    let points: Vec<Value> = (0..=48)
+        .map(|i| {
+            let a = core::f64::consts::TAU * f64::from(i) / 48.0;
+            point(x + d_star * a.cos(), y + d_star * a.sin())
+        })
+        .collect();
+    json!({"type": 0, "pose": {"position": point(0.0, 0.0), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+           "thickness": 0.1, "scale_invariant": false, "points": points, "color": color,
+           "colors": [], "indices": []})
+}
+
+/// Writes `runs` (the same trial, one run per method, as from
+/// [`record_methods`]) to `out` as MCAP. `d_star` draws the desired orbit
+/// and `dt` times the messages.
+pub fn write_mcap<W: Write + Seek>(
+    out: W,
+    runs: &[MethodRun],
+    d_star: f64,
+    dt: f64,
+) -> Result<McapStats, SimError> {
+    let steps = runs.first().map_or(0, |r| r.steps.len());
+    if runs.iter().any(|r| r.steps.len() != steps) {
+        return Err(crate::error::invalid(
+            "runs",
+            "every method must record the same number of steps",
+        ));
+    }
+    let options = mcap::WriteOptions::new()
+        .compression(None)
+        .profile("bearing-nav");
+    let mut w = mcap::Writer::with_options(out, options).map_err(mcap_error)?;
+    let encode = |v: &Value| v.to_string().into_bytes();
+    let scene_schema = w
+        .add_schema(SCENE_SCHEMA, "jsonschema", &encode(&scene_schema()))
+        .map_err(mcap_error)?;
+    let errors_schema = w
+        .add_schema(ERRORS_SCHEMA, "jsonschema", &encode(&errors_schema()))
+        .map_err(mcap_error)?;
+    let truth_schema = w
+        .add_schema(TRUTH_SCHEMA, "jsonschema", &encode(&truth_schema()))
+        .map_err(mcap_error)?;
+    let no_metadata = BTreeMap::new();
+    let scene = w
+        .add_channel(scene_schema, "/scene", "json", &no_metadata)
+        .map_err(mcap_error)?;
+    let truth = w
+        .add_channel(truth_schema, "/truth", "json", &no_metadata)
+        .map_err(mcap_error)?;
+    let mut error_channels = Vec::with_capacity(runs.len());
+    for run in runs {
+        let topic = alloc::format!("/errors/{}", run.method.name());
+        error_channels.push(
+            w.add_channel(errors_schema, &topic, "json", &no_metadata)
+                .map_err(mcap_error)?,
+        );
+    }
+    let mut stats = McapStats {
+        messages: BTreeMap::new(),
+        steps,
+    };
+    let mut count = |topic: &str| *stats.messages.entry(topic.to_string()).or_insert(0) += 1;
+    for k in 0..steps {
+        let nanos = (k as f64 * dt * 1e9).round() as u64;
+        let time = json!({"sec": nanos / 1_000_000_000, "nsec": nanos % 1_000_000_000});
+        let header = |channel_id: u16| mcap::records::MessageHeader {
+            channel_id,
+            sequence: k as u32,
+            log_time: nanos,
+            publish_time: nanos,
+        };
+        let reference = &runs[0].steps[k];
+        let (tx, ty) = (reference.target_position.x, reference.target_position.y);
+        let mut entities = vec![entity(
+            "target",
+            time.clone(),
+            vec![sphere(
+                tx,
+                ty,
+                1.2,
+                json!({"r": 0.85, "g": 0.1, "b": 0.1, "a": 1.0}),
+            )],
+            vec![],
+            "target (truth)",
+        )];
+        for (run, &channel) in runs.iter().zip(&error_channels) {
+            let s = &run.steps[k];
+            let name = run.method.name();
+            let c = color(run.method);
+            entities.push(entity(
+                &alloc::format!("{name}/agent"),
+                time.clone(),
+                vec![sphere(
+                    s.agent_position.x,
+                    s.agent_position.y,
+                    0.8,
+                    c.clone(),
+                )],
+                vec![orbit(tx, ty, d_star, c.clone())],
+                &alloc::format!("{} agent, desired orbit", run.method.label()),
+            ));
+            let mut faded = c.clone();
+            faded["a"] = json!(0.5);
+            entities.push(entity(
+                &alloc::format!("{name}/estimate"),
+                time.clone(),
+                vec![sphere(
+                    s.estimate_position.x,
+                    s.estimate_position.y,
+                    0.8,
+                    faded,
+                )],
+                vec![],
+                &alloc::format!("{} estimate of the target", run.method.label()),
+            ));
+            let range = (s.target_position - s.agent_position).norm();
+            let errors = json!({"step": k, "control": s.errors.control,
+                                "estimation": s.errors.estimation, "range": range});
+            w.write_to_known_channel(&header(channel), &encode(&errors))
+                .map_err(mcap_error)?;
+            count(&alloc::format!("/errors/{name}"));
+        }
+        let update = json!({"deletions": [], "entities": entities});
+        w.write_to_known_channel(&header(scene), &encode(&update))
+            .map_err(mcap_error)?;
+        count("/scene");
+        let t = json!({"step": k,
+            "target_position": {"x": tx, "y": ty},
+            "target_velocity": {"x": reference.target_velocity.x, "y": reference.target_velocity.y}});
+        w.write_to_known_channel(&header(truth), &encode(&t))
+            .map_err(mcap_error)?;
+        count("/truth");
+    }
+    w.finish().map_err(mcap_error)?;
+    Ok(stats)
+}

@@ -40,6 +40,17 @@ fn load_weights(path: &str) -> Result<LoadedModel, SimError> {
     Ok(Arc::unwrap_or_clone(model))
 }
 
+/// The models for an optional weights file.
+fn models_for(weights: Option<&str>) -> PyResult<Models> {
+    Ok(match weights {
+        Some(path) => Models {
+            lstm: Some(Arc::new(load_weights(path).map_err(value_error)?)),
+            ..Models::default()
+        },
+        None => Models::default(),
+    })
+}
+
 /// Resolves a scenario to its full JSON document.
 ///
 /// `kind` is `"preset"` (source is a preset name), `"path"` (a `.toml` or
@@ -97,13 +108,7 @@ fn generate<'py>(
     let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
     let method: Method = method.parse().map_err(value_error)?;
     let recording: Recording = py.detach(|| -> PyResult<Recording> {
-        let models = match &weights {
-            Some(path) => Models {
-                lstm: Some(Arc::new(load_weights(path).map_err(value_error)?)),
-                ..Models::default()
-            },
-            None => Models::default(),
-        };
+        let models = models_for(weights.as_deref())?;
         on_pool(threads, || {
             record_trials(&scenario, method, &models, truth_probability, &indices)
                 .map_err(value_error)
@@ -188,13 +193,7 @@ fn summarize<'py>(
                 scenario.trials
             )));
         }
-        let models = match &weights {
-            Some(path) => Models {
-                lstm: Some(Arc::new(load_weights(path).map_err(value_error)?)),
-                ..Models::default()
-            },
-            None => Models::default(),
-        };
+        let models = models_for(weights.as_deref())?;
         if method.needs_lstm() {
             models.check_lstm(&scenario).map_err(value_error)?;
         }
@@ -442,13 +441,7 @@ fn record_mcap(
     let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
     let methods = Method::parse_list(methods).map_err(value_error)?;
     py.detach(|| -> PyResult<_> {
-        let models = match &weights {
-            Some(w) => Models {
-                lstm: Some(Arc::new(load_weights(w).map_err(value_error)?)),
-                ..Models::default()
-            },
-            None => Models::default(),
-        };
+        let models = models_for(weights.as_deref())?;
         let runs = bn_sim::mcap_log::record_methods(&scenario, &methods, &models, index)
             .map_err(value_error)?;
         let mut buffer = std::io::Cursor::new(Vec::new());

@@ -12,7 +12,7 @@ use alloc::sync::Arc;
 use std::path::Path;
 
 use bn_estimators::lstm::{Frame, LoadedModel, ModelConfig, Normalization};
-use bn_sim::record::{FIELDS, ROW_WIDTH, Recording, record_trials};
+use bn_sim::record::{self, FIELDS, ROW_WIDTH, Recording, record_trials, summarize_trials};
 use bn_sim::{Method, Models, Scenario, SimError};
 use numpy::{
     PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods,
@@ -182,26 +182,12 @@ fn summarize<'py>(
     truth_probability: Option<f64>,
     threads: usize,
 ) -> PyResult<Summaries<'py>> {
-    use rayon::prelude::*;
     let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
     let method: Method = method.parse().map_err(value_error)?;
     let summaries = py.detach(|| -> PyResult<Vec<bn_sim::metrics::TrialSummary>> {
-        scenario.validate().map_err(value_error)?;
-        if let Some(&bad) = indices.iter().find(|&&i| i >= scenario.trials) {
-            return Err(PyValueError::new_err(format!(
-                "trial index {bad} is not below trials = {}",
-                scenario.trials
-            )));
-        }
         let models = models_for(weights.as_deref())?;
-        if method.needs_lstm() {
-            models.check_lstm(&scenario).map_err(value_error)?;
-        }
         on_pool(threads, || {
-            indices
-                .par_iter()
-                .map(|&i| method.run_trial_mixed(&scenario, &models, i, truth_probability, &mut ()))
-                .collect::<Result<Vec<_>, _>>()
+            summarize_trials(&scenario, method, &models, truth_probability, &indices)
                 .map_err(value_error)
         })?
     })?;
@@ -322,17 +308,15 @@ fn windows<'py>(
         }
     }
     let columns = [
-        (observation.as_array(), 2usize, 4usize),
-        (agent_position.as_array(), 6, 2),
-        (relative_position.as_array(), 14, 2),
-        (target_velocity.as_array(), 12, 2),
+        (observation.as_array(), record::OBSERVATION),
+        (agent_position.as_array(), record::AGENT_POSITION),
+        (relative_position.as_array(), record::RELATIVE_POSITION),
+        (target_velocity.as_array(), record::TARGET_VELOCITY),
     ];
     let mut rows = vec![0.0f32; trials * steps * ROW_WIDTH];
-    for (array, offset, width) in &columns {
+    for (array, offset) in &columns {
         for ((t, k, c), v) in array.indexed_iter() {
-            if c < *width {
-                rows[(t * steps + k) * ROW_WIDTH + offset + c] = *v;
-            }
+            rows[(t * steps + k) * ROW_WIDTH + offset + c] = *v;
         }
     }
     let recording = Recording {
@@ -401,14 +385,12 @@ fn lstm_forward<'py>(
             "inputs must be [N, l, 4], got {shape:?}"
         )));
     };
+    // The Python wrapper passes a C-contiguous array.
     let flat: Vec<[f32; 4]> = inputs
-        .as_array()
-        .outer_iter()
-        .flat_map(|w| {
-            w.outer_iter()
-                .map(|s| [s[0], s[1], s[2], s[3]])
-                .collect::<Vec<_>>()
-        })
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("inputs must be C-contiguous"))?
+        .chunks_exact(4)
+        .map(|s| [s[0], s[1], s[2], s[3]])
         .collect();
     let out = py
         .detach(|| -> Result<Vec<f32>, SimError> {

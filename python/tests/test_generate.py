@@ -121,9 +121,16 @@ def test_windows_are_encoded_as_the_model_sees_them():
 
 def test_lstm_forward_matches_the_estimates_in_closed_loop():
     data = bn_sim.generate("nonholonomic", "lstm", trials=2, steps=120, weights=SHIPPED)
-    x, _, _, step = bn_sim.windows(data, weights=SHIPPED, first_step=100, stride=5)
+    x, _, trial, step = bn_sim.windows(data, weights=SHIPPED, first_step=100, stride=5)
     raw = bn_sim.lstm_forward(SHIPPED, x)
-    assert raw.shape == (x.shape[0], 4) and np.isfinite(raw).all()
+    assert raw.shape == (x.shape[0], 4)
+    # Decode as the estimator does: un-normalise (d * d*), rotate back out of
+    # the latest-bearing frame; that is the closed loop's estimate d_hat(k).
+    phi = data["observation"][trial, step, :2]
+    phi = phi / np.linalg.norm(phi, axis=1, keepdims=True)
+    a, b = raw[:, 0] * 10.0, raw[:, 1] * 10.0
+    d_hat = np.stack([phi[:, 0] * a - phi[:, 1] * b, phi[:, 1] * a + phi[:, 0] * b], axis=1)
+    assert np.allclose(d_hat, data["estimate_relative"][trial, step], atol=1e-4)
 
 
 @pytest.mark.parametrize(

@@ -68,6 +68,24 @@ impl Windows {
         self.targets.is_empty()
     }
 
+    /// Cuts the window that `window` holds in `ring` (full), with the target
+    /// `truth` encoded as the inputs are, for trial `index` at step `step`.
+    pub(crate) fn cut(
+        &mut self,
+        window: &ObservationWindow,
+        ring: &[f32],
+        truth: &bn_estimators::Estimate,
+        index: usize,
+        step: usize,
+    ) {
+        let start = self.inputs.len();
+        self.inputs.resize(start + self.horizon, [0.0; INPUT_SIZE]);
+        let rotation = window.write_inputs(ring, &mut self.inputs[start..]);
+        self.targets.push(window.encode_target(truth, rotation));
+        self.trial.push(index as u32);
+        self.step.push(step as u32);
+    }
+
     fn append(&mut self, mut other: Windows) {
         self.inputs.append(&mut other.inputs);
         self.targets.append(&mut other.targets);
@@ -166,12 +184,7 @@ fn collect_trial(
             && k >= collection.first_step
             && (k - collection.first_step).is_multiple_of(collection.stride)
         {
-            let start = out.inputs.len();
-            out.inputs.resize(start + l, [0.0; INPUT_SIZE]);
-            let rotation = window.write_inputs(&ring, &mut out.inputs[start..]);
-            out.targets.push(window.encode_target(&m.truth, rotation));
-            out.trial.push(index as u32);
-            out.step.push(k as u32);
+            out.cut(&window, &ring, &m.truth, index, k);
         }
         let use_truth = mixing.uniform01() < s;
         let estimate = match (use_truth, model, ready) {

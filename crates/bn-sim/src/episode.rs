@@ -262,14 +262,7 @@ where
     C: Controller + ?Sized,
     R: StepRecorder + ?Sized,
 {
-    let mut episode = Episode::new(scenario, index);
-    while !episode.is_done() {
-        let m = episode.measure();
-        estimator.observe_truth(&m.truth);
-        let estimate = estimator.update(&m.observation);
-        episode.act(&m, estimate, controller, recorder);
-    }
-    episode.summary()
+    drive(scenario, index, estimator, controller, |_| None, recorder)
 }
 
 /// [`run_episode`] under the training schedule's mixing (seed §II-C): at
@@ -295,12 +288,33 @@ where
 {
     let s = truth_probability.clamp(0.0, 1.0);
     let mut mixing = CounterRng::new(scenario.seed, index as u64, Stream::Mixing);
+    let choose = |m: &Measurement| (mixing.uniform01() < s).then_some(m.truth);
+    drive(scenario, index, estimator, controller, choose, recorder)
+}
+
+/// The episode loop of [`run_episode`] and [`run_episode_mixed`]:
+/// `control(m)` may replace the estimate the controller acts on (`None`:
+/// the estimator's own; the closure inlines away for [`run_episode`]).
+#[inline]
+fn drive<E, C, R>(
+    scenario: &Scenario,
+    index: usize,
+    estimator: &mut E,
+    controller: &mut C,
+    mut control: impl FnMut(&Measurement) -> Option<Estimate>,
+    recorder: &mut R,
+) -> TrialSummary
+where
+    E: Estimator + ?Sized,
+    C: Controller + ?Sized,
+    R: StepRecorder + ?Sized,
+{
     let mut episode = Episode::new(scenario, index);
     while !episode.is_done() {
         let m = episode.measure();
         estimator.observe_truth(&m.truth);
         let estimate = estimator.update(&m.observation);
-        let control = (mixing.uniform01() < s).then_some(m.truth);
+        let control = control(&m);
         episode.act_on(&m, estimate, control, controller, recorder);
     }
     episode.summary()

@@ -56,6 +56,15 @@ const fn f(name: &'static str, offset: usize, width: usize, doc: &'static str) -
     }
 }
 
+/// First column of `observation` (what [`Recording::windows`] reads).
+pub const OBSERVATION: usize = 2;
+/// First column of `agent_position`.
+pub const AGENT_POSITION: usize = 6;
+/// First column of `target_velocity`.
+pub const TARGET_VELOCITY: usize = 12;
+/// First column of `relative_position` (true `d`).
+pub const RELATIVE_POSITION: usize = 14;
+
 /// The columns of a recorded row, in order.
 pub const FIELDS: [Field; 13] = [
     f(
@@ -66,11 +75,16 @@ pub const FIELDS: [Field; 13] = [
     ),
     f(
         "observation",
-        2,
+        OBSERVATION,
         4,
         "estimator input O(k) = [phi(k), u(k-1)], noisy if the scenario adds noise",
     ),
-    f("agent_position", 6, 2, "agent position p_A(k) (m)"),
+    f(
+        "agent_position",
+        AGENT_POSITION,
+        2,
+        "agent position p_A(k) (m)",
+    ),
     f(
         "agent_velocity",
         8,
@@ -180,24 +194,25 @@ impl Recording {
             let mut window = ObservationWindow::new(*encoding, bn_estimators::math::Vec2::zeros())?;
             for k in 0..self.steps {
                 let row = self.row(t, k);
-                let o = &row[2..6];
+                let o = &row[OBSERVATION..OBSERVATION + 4];
                 let observation = Observation {
                     bearing: bn_estimators::math::Vec2::new(o[0], o[1]),
                     agent_velocity: bn_estimators::math::Vec2::new(o[2], o[3]),
-                    agent_position: crate::math::to_f32(&at(row, 6)),
+                    agent_position: crate::math::to_f32(&at(row, AGENT_POSITION)),
                 };
                 let ready = window.push(&mut ring, &observation);
                 if ready && k >= first_step && (k - first_step).is_multiple_of(stride) {
                     let truth = Estimate {
-                        relative_position: bn_estimators::math::Vec2::new(row[14], row[15]),
-                        target_velocity: bn_estimators::math::Vec2::new(row[12], row[13]),
+                        relative_position: bn_estimators::math::Vec2::new(
+                            row[RELATIVE_POSITION],
+                            row[RELATIVE_POSITION + 1],
+                        ),
+                        target_velocity: bn_estimators::math::Vec2::new(
+                            row[TARGET_VELOCITY],
+                            row[TARGET_VELOCITY + 1],
+                        ),
                     };
-                    let start = out.inputs.len();
-                    out.inputs.resize(start + l, [0.0; 4]);
-                    let rotation = window.write_inputs(&ring, &mut out.inputs[start..]);
-                    out.targets.push(window.encode_target(&truth, rotation));
-                    out.trial.push(index as u32);
-                    out.step.push(k as u32);
+                    out.cut(&window, &ring, &truth, index, k);
                 }
             }
         }
@@ -258,21 +273,7 @@ pub fn record_trials(
     truth_probability: Option<f64>,
     indices: &[usize],
 ) -> Result<Recording, SimError> {
-    scenario.validate()?;
-    if let Some(s) = truth_probability
-        && !s.is_finite()
-    {
-        return Err(invalid("truth_probability", "must be finite"));
-    }
-    if let Some(&bad) = indices.iter().find(|&&i| i >= scenario.trials) {
-        return Err(invalid(
-            "trial index",
-            alloc::format!("{bad} is not below trials = {}", scenario.trials),
-        ));
-    }
-    if method.needs_lstm() {
-        models.check_lstm(scenario)?;
-    }
+    check_request(scenario, method, models, truth_probability, indices)?;
     let steps = scenario.steps;
     let per_trial = steps
         .checked_mul(ROW_WIDTH)
@@ -296,5 +297,46 @@ pub fn record_trials(
         steps,
         rows,
         summaries,
+    })
+}
+
+/// The checks shared by [`record_trials`] and [`summarize_trials`].
+fn check_request(
+    scenario: &Scenario,
+    method: Method,
+    models: &Models,
+    truth_probability: Option<f64>,
+    indices: &[usize],
+) -> Result<(), SimError> {
+    scenario.validate()?;
+    if let Some(s) = truth_probability
+        && !s.is_finite()
+    {
+        return Err(invalid("truth_probability", "must be finite"));
+    }
+    if let Some(&bad) = indices.iter().find(|&&i| i >= scenario.trials) {
+        return Err(invalid(
+            "trial index",
+            alloc::format!("{bad} is not below trials = {}", scenario.trials),
+        ));
+    }
+    if method.needs_lstm() {
+        models.check_lstm(scenario)?;
+    }
+    Ok(())
+}
+
+/// Like [`record_trials`] without the per-step rows: only each trial's
+/// summary (what `bn-cli eval` reports per trial).
+pub fn summarize_trials(
+    scenario: &Scenario,
+    method: Method,
+    models: &Models,
+    truth_probability: Option<f64>,
+    indices: &[usize],
+) -> Result<Vec<TrialSummary>, SimError> {
+    check_request(scenario, method, models, truth_probability, indices)?;
+    crate::eval::par_map(indices.to_vec(), |index| {
+        method.run_trial_mixed(scenario, models, index, truth_probability, &mut ())
     })
 }

@@ -107,15 +107,12 @@ impl TrainHistory {
             "iteration,epoch,truth_probability,learning_rate,loss,windows,seconds,\
              val_control,val_estimation,val_lost\n",
         );
-        for e in &self.epochs {
+        for (n, e) in self.epochs.iter().enumerate() {
             let it = self.iterations.iter().find(|r| r.iteration == e.iteration);
             let last_epoch = self
                 .epochs
-                .iter()
-                .filter(|x| x.iteration == e.iteration)
-                .map(|x| x.epoch)
-                .max()
-                == Some(e.epoch);
+                .get(n + 1)
+                .is_none_or(|next| next.iteration != e.iteration);
             let s = it.map_or(f64::NAN, |r| r.truth_probability);
             let val = it
                 .and_then(|r| r.validation.as_ref())

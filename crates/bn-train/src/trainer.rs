@@ -134,7 +134,10 @@ pub fn train(
     let mut kept = KeptData::new(schedule.keep_datasets, config.model.horizon);
     let mut optimizer = AdamConfig::new().with_epsilon(1e-8).init();
 
-    let (mut model, mut history, first) = match (&checkpoints, options.resume) {
+    // `latest`: the newest model in the project's format (exported after each
+    // iteration, or the checkpoint resumed from). It collects the next
+    // dataset and is the output when the last iteration is selected.
+    let (mut model, mut latest, mut history, first) = match (&checkpoints, options.resume) {
         (Some(dir), true) => {
             let state = dir.load_state()?;
             if state.config != *config {
@@ -165,7 +168,7 @@ pub fn train(
                 };
                 kept.push(collect_iteration(&plan, j, collector.as_ref())?);
             }
-            (model, state.history, state.completed)
+            (model, Some(last), state.history, state.completed)
         }
         (None, true) => {
             return Err(TrainError::Resume {
@@ -179,7 +182,7 @@ pub fn train(
                 horizon: config.model.horizon,
             }
             .init_seeded(config.seed, &device);
-            (model, TrainHistory::default(), 0)
+            (model, None, TrainHistory::default(), 0)
         }
     };
     on_event(&TrainEvent::Started {
@@ -204,12 +207,16 @@ pub fn train(
         });
 
         let t0 = Instant::now();
-        let collector = if s < 1.0 {
-            Some(export(&model, &plan, &training_config)?)
-        } else {
-            None
+        let collector = match (s < 1.0, &latest) {
+            (false, _) => None,
+            (true, Some(m)) => Some(m),
+            // Only a schedule with s < 1 at iteration 0 gets here.
+            (true, None) => {
+                latest = Some(export(&model, &plan, &training_config)?);
+                latest.as_ref()
+            }
         };
-        let dataset = collect_iteration(&plan, iteration, collector.as_ref())?;
+        let dataset = collect_iteration(&plan, iteration, collector)?;
         kept.push(dataset);
         let collect_seconds = t0.elapsed().as_secs_f64();
         let per_epoch = match schedule.epoch_size {
@@ -303,6 +310,7 @@ pub fn train(
             };
             dir.save(iteration, &exported, &optimizer_bytes, &state)?;
         }
+        latest = Some(exported);
         on_event(&TrainEvent::Iteration(record));
     }
 
@@ -314,7 +322,10 @@ pub fn train(
         last
     };
     let model = match (selected == last, &checkpoints) {
-        (true, _) => export(&model, &plan, &training_config)?,
+        (true, _) => match latest {
+            Some(m) => m,
+            None => export(&model, &plan, &training_config)?,
+        },
         (false, Some(dir)) => {
             let mut m = dir.load_model(selected)?;
             m.training_config = training_config;

@@ -6,11 +6,15 @@
 //! bn-cli eval my-scenario.toml --methods deghat,sui,oracle
 //! bn-cli scenario circle > circle.toml            # a preset as a file to edit
 //! bn-cli simulate circle --trial 14 --mcap run.mcap   # a run for Foxglove
+//! bn-cli report --out report/                   # every experiment, figures, Markdown
 //! bn-cli train --config configs/lstm-h64.toml --out weights/lstm-h64.safetensors
 //! ```
 
+extern crate alloc;
+
 mod eval;
 mod output;
+mod report;
 mod simulate;
 mod table;
 mod train;
@@ -34,6 +38,8 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Record one closed-loop run of every method as an MCAP file for Foxglove.
     Simulate(simulate::SimulateArgs),
+    /// Run every experiment of the paper and write figures and a Markdown report.
+    Report(report::ReportArgs),
     /// Train the LSTM estimator by the paper's iterative on-policy scheme.
     Train(train::TrainArgs),
     /// Print a preset scenario as TOML, to start a scenario file from.
@@ -50,6 +56,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Train(args) => train::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Report(args) => report::run(&args),
         Command::Scenario { name } => print_scenario(&name),
     };
     match result {

@@ -9,7 +9,8 @@
 //! | `/errors/<method>` | `bn.StepErrors` | `control`, `estimation` (m) and `range` per step, for the Plot panel |
 //! | `/truth` | `bn.Truth` | target position and velocity per step |
 //!
-//! Recording is separate from evaluation: [`record_methods`] reruns the
+//! Recording is separate from evaluation: [`record_methods`] (in
+//! [`record`](crate::record)) reruns the
 //! trial with a step recorder; [`evaluate`](crate::eval::evaluate) never
 //! records.
 
@@ -20,11 +21,9 @@ use std::io::{Seek, Write};
 
 use serde_json::{Value, json};
 
-use crate::episode::StepRecord;
 use crate::error::SimError;
 use crate::method::Method;
-use crate::models::Models;
-use crate::scenario::Scenario;
+pub use crate::record::{MethodRun, record_methods};
 
 /// Schema name of the scene channel (Foxglove's well-known type).
 pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
@@ -32,42 +31,6 @@ pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
 pub const ERRORS_SCHEMA: &str = "bn.StepErrors";
 /// Schema name of the ground-truth channel.
 pub const TRUTH_SCHEMA: &str = "bn.Truth";
-
-/// One method's recorded run.
-#[derive(Debug, Clone)]
-pub struct MethodRun {
-    /// The method.
-    pub method: Method,
-    /// Every step, in order.
-    pub steps: Vec<StepRecord>,
-}
-
-/// Runs trial `index` of `scenario` once per method, recording every step.
-pub fn record_methods(
-    scenario: &Scenario,
-    methods: &[Method],
-    models: &Models,
-    index: usize,
-) -> Result<Vec<MethodRun>, SimError> {
-    scenario.validate()?;
-    if methods.is_empty() {
-        return Err(SimError::NoMethods);
-    }
-    if index >= scenario.trials {
-        return Err(crate::error::invalid(
-            "trial index",
-            alloc::format!("{index} is not below trials = {}", scenario.trials),
-        ));
-    }
-    methods
-        .iter()
-        .map(|&method| {
-            let mut steps = Vec::with_capacity(scenario.steps);
-            method.run_trial(scenario, models, index, &mut steps)?;
-            Ok(MethodRun { method, steps })
-        })
-        .collect()
-}
 
 /// What [`write_mcap`] wrote.
 #[derive(Debug, Clone, PartialEq, Eq)]

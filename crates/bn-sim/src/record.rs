@@ -340,3 +340,39 @@ pub fn summarize_trials(
         method.run_trial_mixed(scenario, models, index, truth_probability, &mut ())
     })
 }
+
+/// One method's recorded run.
+#[derive(Debug, Clone)]
+pub struct MethodRun {
+    /// The method.
+    pub method: Method,
+    /// Every step, in order.
+    pub steps: Vec<StepRecord>,
+}
+
+/// Runs trial `index` of `scenario` once per method, recording every step.
+pub fn record_methods(
+    scenario: &Scenario,
+    methods: &[Method],
+    models: &Models,
+    index: usize,
+) -> Result<Vec<MethodRun>, SimError> {
+    scenario.validate()?;
+    if methods.is_empty() {
+        return Err(SimError::NoMethods);
+    }
+    if index >= scenario.trials {
+        return Err(invalid(
+            "trial index",
+            alloc::format!("{index} is not below trials = {}", scenario.trials),
+        ));
+    }
+    methods
+        .iter()
+        .map(|&method| {
+            let mut steps = Vec::with_capacity(scenario.steps);
+            method.run_trial(scenario, models, index, &mut steps)?;
+            Ok(MethodRun { method, steps })
+        })
+        .collect()
+}

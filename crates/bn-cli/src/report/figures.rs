@@ -1,0 +1,730 @@
+//! The report's figures, drawn with plotters to PNG and SVG with a bundled
+//! font (DejaVu Sans, so no system font is needed).
+//!
+//! Each figure is one function generic over the backend, drawn twice by
+//! [`Figure::write`].
+
+use std::path::Path;
+use std::sync::Once;
+
+use anyhow::{Result, anyhow};
+use bn_sim::Method;
+use bn_sim::eval::EvalReport;
+use bn_sim::scenario::Average;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::experiments::Trajectory;
+
+const FONT: &str = "sans-serif";
+const FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+
+/// Registers the bundled font once per process.
+fn register_font() -> Result<()> {
+    static ONCE: Once = Once::new();
+    let mut result = Ok(());
+    ONCE.call_once(|| {
+        result = plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES)
+            .map_err(|_| anyhow!("the bundled font does not load"));
+    });
+    result
+}
+
+/// A method's colour (the same as in the MCAP scene).
+pub fn method_color(method: Method) -> RGBColor {
+    match method {
+        Method::Deghat => RGBColor(230, 102, 25),
+        Method::Sui => RGBColor(51, 115, 230),
+        Method::SuiPlain => RGBColor(115, 166, 242),
+        Method::Oracle => RGBColor(120, 120, 120),
+        Method::Lstm => RGBColor(38, 160, 77),
+    }
+}
+
+/// Colours for series that are not methods (noise levels).
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(38, 160, 77),
+    RGBColor(51, 115, 230),
+    RGBColor(230, 102, 25),
+    RGBColor(170, 51, 170),
+    RGBColor(120, 120, 120),
+    RGBColor(200, 170, 0),
+];
+
+type Area<DB> = DrawingArea<DB, Shift>;
+
+fn draw_err<E: core::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("drawing failed: {e:?}")
+}
+
+/// A histogram's series: label, colour and the per-trial values.
+pub type Histogram = (String, RGBColor, Vec<f64>);
+
+/// One of the report's figures.
+pub enum Figure<'a> {
+    /// [`trajectory`].
+    Trajectory(&'a Trajectory),
+    /// [`sweep`].
+    Sweep {
+        /// The sweep's report.
+        report: &'a EvalReport,
+        /// Title prefix.
+        title: &'a str,
+    },
+    /// [`fast`].
+    Fast(&'a [(&'a str, &'a EvalReport)]),
+    /// [`histograms`].
+    Histograms {
+        /// Title prefix.
+        title: &'a str,
+        /// Per-trial control errors per series.
+        control: &'a [Histogram],
+        /// Per-trial estimation errors per series.
+        estimation: &'a [Histogram],
+    },
+}
+
+impl Figure<'_> {
+    fn draw<DB: DrawingBackend>(&self, area: &Area<DB>) -> Result<()> {
+        match self {
+            Self::Trajectory(t) => trajectory(area, t),
+            Self::Sweep { report, title } => sweep(area, report, title),
+            Self::Fast(reports) => fast(area, reports),
+            Self::Histograms {
+                title,
+                control,
+                estimation,
+            } => histograms(area, title, control, estimation),
+        }
+    }
+
+    /// Draws the figure into `<stem>.png` and `<stem>.svg`, `size` pixels.
+    pub fn write(&self, stem: &Path, size: (u32, u32)) -> Result<()> {
+        register_font()?;
+        let png = stem.with_extension("png");
+        {
+            let root = BitMapBackend::new(&png, size).into_drawing_area();
+            root.fill(&WHITE).map_err(draw_err)?;
+            self.draw(&root)?;
+            root.present().map_err(draw_err)?;
+        }
+        let svg = stem.with_extension("svg");
+        {
+            let root = SVGBackend::new(&svg, size).into_drawing_area();
+            root.fill(&WHITE).map_err(draw_err)?;
+            self.draw(&root)?;
+            root.present().map_err(draw_err)?;
+        }
+        Ok(())
+    }
+}
+
+/// One line of a line chart.
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Colour.
+    pub color: RGBColor,
+    /// Points.
+    pub points: Vec<(f64, f64)>,
+    /// Mark each point.
+    pub markers: bool,
+}
+
+fn padded(lo: f64, hi: f64, log: bool) -> (f64, f64) {
+    if log {
+        let lo = lo.max(1e-4);
+        let hi = hi.max(lo * 10.0);
+        (lo / 1.5, hi * 1.5)
+    } else {
+        let span = (hi - lo).max(1e-6);
+        (lo - 0.05 * span, hi + 0.05 * span)
+    }
+}
+
+fn bounds(series: &[Series]) -> ((f64, f64), (f64, f64)) {
+    let mut x = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut y = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in series.iter().flat_map(|s| &s.points) {
+        if p.0.is_finite() && p.1.is_finite() {
+            x = (x.0.min(p.0), x.1.max(p.0));
+            y = (y.0.min(p.1), y.1.max(p.1));
+        }
+    }
+    if !x.0.is_finite() {
+        return ((0.0, 1.0), (0.0, 1.0));
+    }
+    (x, y)
+}
+
+/// A line chart with a title, axis labels and a legend; `log_y` draws the
+/// y axis on a log scale (values ≤ 0 are left out).
+pub fn line_chart<DB: DrawingBackend>(
+    area: &Area<DB>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[Series],
+    log_y: bool,
+    show_legend: bool,
+) -> Result<()> {
+    let ((x0, x1), (y0, y1)) = bounds(series);
+    let (x0, x1) = padded(x0, x1, false);
+    let (y0, y1) = if log_y {
+        let positive = series
+            .iter()
+            .flat_map(|s| &s.points)
+            .map(|p| p.1)
+            .filter(|v| *v > 0.0 && v.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        padded(positive.min(y1), y1, true)
+    } else {
+        padded(y0.min(0.0), y1, false)
+    };
+    let mut builder = ChartBuilder::on(area);
+    builder
+        .caption(title, (FONT, 20))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(65);
+    if log_y {
+        let mut chart = builder
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(draw_err)?;
+        for s in series {
+            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
+            let color = s.color;
+            chart
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                .map_err(draw_err)?
+                .label(s.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2))
+                });
+            if s.markers {
+                chart
+                    .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
+                    .map_err(draw_err)?;
+            }
+        }
+        if show_legend {
+            legend(&mut chart)
+        } else {
+            Ok(())
+        }
+    } else {
+        let mut chart = builder
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(draw_err)?;
+        for s in series {
+            let color = s.color;
+            chart
+                .draw_series(LineSeries::new(s.points.clone(), color.stroke_width(2)))
+                .map_err(draw_err)?
+                .label(s.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2))
+                });
+            if s.markers {
+                chart
+                    .draw_series(s.points.iter().map(|p| Circle::new(*p, 3, color.filled())))
+                    .map_err(draw_err)?;
+            }
+        }
+        if show_legend {
+            legend(&mut chart)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> Result<()>
+where
+    CT::From: Clone,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(draw_err)
+}
+
+/// One legend row across the top of a figure: a line sample and a label
+/// per entry, then an optional note.
+fn legend_strip<DB: DrawingBackend>(
+    area: &Area<DB>,
+    entries: &[(String, ShapeStyle)],
+    note: Option<&str>,
+) -> Result<()> {
+    let font = TextStyle::from((FONT, 16).into_font());
+    let y = area.dim_in_pixel().1 as i32 / 2;
+    let mut x = 20i32;
+    for (label, style) in entries {
+        area.draw(&PathElement::new(vec![(x, y), (x + 28, y)], *style))
+            .map_err(draw_err)?;
+        let text_x = x + 34;
+        area.draw(&Text::new(label.clone(), (text_x, y - 9), font.clone()))
+            .map_err(draw_err)?;
+        let (w, _) = area.estimate_text_size(label, &font).map_err(draw_err)?;
+        x = text_x + w as i32 + 28;
+    }
+    if let Some(note) = note {
+        area.draw(&Text::new(
+            note.to_string(),
+            (x + 10, y - 9),
+            font.color(&RGBColor(90, 90, 90)),
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// Splits off the top strip for [`legend_strip`].
+fn with_strip<DB: DrawingBackend>(area: &Area<DB>) -> (Area<DB>, Area<DB>) {
+    area.split_vertically(40)
+}
+
+/// Series colours: by method when the runs are distinct methods, else by
+/// position.
+fn colors(methods: &[Method]) -> Vec<RGBColor> {
+    let distinct = methods
+        .iter()
+        .enumerate()
+        .all(|(i, m)| !methods[..i].contains(m));
+    methods
+        .iter()
+        .enumerate()
+        .map(|(i, &m)| {
+            if distinct {
+                method_color(m)
+            } else {
+                PALETTE[i % PALETTE.len()]
+            }
+        })
+        .collect()
+}
+
+/// A bounding box of points.
+struct Bounds {
+    lo: [f32; 2],
+    hi: [f32; 2],
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Self {
+            lo: [f32::INFINITY; 2],
+            hi: [f32::NEG_INFINITY; 2],
+        }
+    }
+}
+
+impl Bounds {
+    fn grow(&mut self, p: &[f32; 2]) {
+        if p[0].is_finite() && p[1].is_finite() {
+            for (i, v) in p.iter().enumerate() {
+                self.lo[i] = self.lo[i].min(*v);
+                self.hi[i] = self.hi[i].max(*v);
+            }
+        }
+    }
+    fn span(&self) -> f32 {
+        (self.hi[0] - self.lo[0]).max(self.hi[1] - self.lo[1])
+    }
+    fn centre(&self) -> [f32; 2] {
+        [
+            (self.lo[0] + self.hi[0]) / 2.0,
+            (self.lo[1] + self.hi[1]) / 2.0,
+        ]
+    }
+}
+
+/// Trajectories (left) and the errors against time (right) of one
+/// recorded trial: the paper's Figs. 3, 5, 7, 9 and 12.
+pub fn trajectory<DB: DrawingBackend>(area: &Area<DB>, t: &Trajectory) -> Result<()> {
+    let (strip, body) = with_strip(area);
+    let (left, right) = body.split_horizontally(body.dim_in_pixel().1);
+    let cols = colors(&t.runs.iter().map(|r| r.method).collect::<Vec<_>>());
+
+    // Plot limits: the target's path and every run that stays near it. A
+    // run whose agent leaves (a diverging method) is clipped, and its
+    // legend says so.
+    let target = &t.runs[0].target;
+    let mut b = Bounds::default();
+    target.iter().for_each(|p| b.grow(p));
+    let reach = b.span().max(2.0 * t.d_star as f32) + 4.0 * t.d_star as f32;
+    let centre = b.centre();
+    let near =
+        |p: &[f32; 2]| (p[0] - centre[0]).abs() <= reach && (p[1] - centre[1]).abs() <= reach;
+    let mut leaves = Vec::new();
+    for run in &t.runs {
+        let stays = run.agent.iter().all(near);
+        leaves.push(!stays);
+        if stays {
+            run.agent.iter().for_each(|p| b.grow(p));
+            run.estimate
+                .iter()
+                .filter(|p| near(p))
+                .for_each(|p| b.grow(p));
+        }
+    }
+    let (lo, hi) = (b.lo, b.hi);
+    // Square axes with a margin of d*/2.
+    let half = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / 2.0 + t.d_star as f32 / 2.0) as f64;
+    let c = [
+        ((lo[0] + hi[0]) / 2.0) as f64,
+        ((lo[1] + hi[1]) / 2.0) as f64,
+    ];
+    let mut chart = ChartBuilder::on(&left)
+        .caption(&t.title, (FONT, 20))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(c[0] - half..c[0] + half, c[1] - half..c[1] + half)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
+        .draw()
+        .map_err(draw_err)?;
+    let inside = |p: &[f32; 2]| {
+        (f64::from(p[0]) - c[0]).abs() <= half && (f64::from(p[1]) - c[1]).abs() <= half
+    };
+    let xy = |p: &[f32; 2]| (f64::from(p[0]), f64::from(p[1]));
+    // Paths are cut where they leave the plot.
+    let segments = |path: &[[f32; 2]]| -> Vec<Vec<(f64, f64)>> {
+        let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for p in path {
+            if inside(p) {
+                if let Some(last) = out.last_mut() {
+                    last.push(xy(p));
+                }
+            } else if out.last().is_some_and(|l| !l.is_empty()) {
+                out.push(Vec::new());
+            }
+        }
+        out.retain(|s| s.len() > 1);
+        out
+    };
+    let mut entries = vec![("target".to_string(), BLACK.stroke_width(3))];
+    for (i, (run, &color)) in t.runs.iter().zip(&cols).enumerate() {
+        let label = if leaves[i] {
+            format!("{} (leaves the plot)", run.label)
+        } else {
+            run.label.clone()
+        };
+        entries.push((label, color.stroke_width(3)));
+        for seg in segments(&run.agent) {
+            chart
+                .draw_series(LineSeries::new(seg, color.stroke_width(2)))
+                .map_err(draw_err)?;
+        }
+        for seg in segments(&run.estimate) {
+            chart
+                .draw_series(LineSeries::new(seg, color.mix(0.45).stroke_width(1)))
+                .map_err(draw_err)?;
+        }
+        if let Some(p) = run.agent.last().filter(|p| inside(p)) {
+            chart
+                .draw_series(core::iter::once(Circle::new(xy(p), 6, color.filled())))
+                .map_err(draw_err)?;
+        }
+        if let Some(p) = run.estimate.last().filter(|p| inside(p)) {
+            chart
+                .draw_series(core::iter::once(Cross::new(
+                    xy(p),
+                    6,
+                    color.stroke_width(2),
+                )))
+                .map_err(draw_err)?;
+        }
+    }
+    for seg in segments(target) {
+        chart
+            .draw_series(LineSeries::new(seg, BLACK.stroke_width(3)))
+            .map_err(draw_err)?;
+    }
+    if let Some(p) = target.last().filter(|p| inside(p)) {
+        chart
+            .draw_series(core::iter::once(TriangleMarker::new(
+                xy(p),
+                8,
+                BLACK.filled(),
+            )))
+            .map_err(draw_err)?;
+    }
+    legend_strip(
+        &strip,
+        &entries,
+        Some(
+            "thick: agent, thin: its estimate of the target; final positions: ● agent, × estimate, ▲ target",
+        ),
+    )?;
+
+    // Errors against time.
+    let panels = right.split_evenly((2, 1));
+    for (panel, (name, pick)) in panels
+        .iter()
+        .zip([("Control error", 0usize), ("Estimation error", 1usize)])
+    {
+        let series: Vec<Series> = t
+            .runs
+            .iter()
+            .zip(&cols)
+            .map(|(run, &color)| {
+                let values = if pick == 0 {
+                    &run.control
+                } else {
+                    &run.estimation
+                };
+                Series {
+                    label: run.label.clone(),
+                    color,
+                    points: values
+                        .iter()
+                        .enumerate()
+                        .map(|(k, &v)| (k as f64 * t.dt, f64::from(v)))
+                        .collect(),
+                    markers: false,
+                }
+            })
+            .collect();
+        line_chart(
+            panel,
+            &format!("{name} per step"),
+            "time (s)",
+            &format!("{} (m, log scale)", name.to_lowercase()),
+            &series,
+            true,
+            false,
+        )?;
+    }
+    Ok(())
+}
+
+/// Per-trial errors against the swept value, per method: the paper's
+/// Figs. 4 and 6 (the per-trial metric of the scenario, for sweeps the
+/// mean over the last 5 s).
+pub fn sweep<DB: DrawingBackend>(area: &Area<DB>, report: &EvalReport, title: &str) -> Result<()> {
+    let x_desc = report.sweep_label.clone().unwrap_or_else(|| "trial".into());
+    let average = report.average;
+    let which = match average {
+        Average::Whole => "whole-trial mean".to_string(),
+        Average::Last => format!(
+            "mean over the last {} steps",
+            report.scenario.metric.last_steps
+        ),
+    };
+    let (strip, body) = with_strip(area);
+    method_strip(&strip, &report.methods)?;
+    let panels = body.split_evenly((1, 2));
+    for (panel, column) in panels.iter().zip(["control", "estimation"]) {
+        let series: Vec<Series> = report
+            .methods
+            .iter()
+            .enumerate()
+            .map(|(m, &method)| Series {
+                label: method.label().into(),
+                color: method_color(method),
+                points: report
+                    .trials
+                    .iter()
+                    .map(|t| {
+                        let r = &t.results[m];
+                        let v = if column == "control" {
+                            &r.control
+                        } else {
+                            &r.estimation
+                        };
+                        (t.sweep_value.unwrap_or(t.index as f64), v.get(average))
+                    })
+                    .collect(),
+                markers: true,
+            })
+            .collect();
+        line_chart(
+            panel,
+            &format!("{title}: {column} error ({which})"),
+            &x_desc,
+            &format!("{column} error (m, log scale)"),
+            &series,
+            true,
+            false,
+        )?;
+    }
+    Ok(())
+}
+
+/// A legend strip of methods.
+fn method_strip<DB: DrawingBackend>(strip: &Area<DB>, methods: &[Method]) -> Result<()> {
+    let entries: Vec<(String, ShapeStyle)> = methods
+        .iter()
+        .map(|m| (m.label().to_string(), method_color(*m).stroke_width(3)))
+        .collect();
+    legend_strip(strip, &entries, None)
+}
+
+/// Fast target (the paper's Fig. 11): per pattern, each trial's errors
+/// against `‖v_T‖ / k_t` (mean target speed over the trial).
+pub fn fast<DB: DrawingBackend>(area: &Area<DB>, reports: &[(&str, &EvalReport)]) -> Result<()> {
+    let (strip, body) = with_strip(area);
+    if let Some((_, first)) = reports.first() {
+        method_strip(&strip, &first.methods)?;
+    }
+    let rows = body.split_evenly((2, reports.len().max(1)));
+    for (r, column) in ["control", "estimation"].into_iter().enumerate() {
+        for (c, (title, report)) in reports.iter().enumerate() {
+            let k_t = report.scenario.control.k_t;
+            let average = report.average;
+            let series: Vec<Series> = report
+                .methods
+                .iter()
+                .enumerate()
+                .map(|(m, &method)| Series {
+                    label: method.label().into(),
+                    color: method_color(method),
+                    points: report
+                        .trials
+                        .iter()
+                        .map(|t| {
+                            let res = &t.results[m];
+                            let v = if column == "control" {
+                                &res.control
+                            } else {
+                                &res.estimation
+                            };
+                            (res.mean_target_speed / k_t, v.get(average))
+                        })
+                        .collect(),
+                    markers: true,
+                })
+                .collect();
+            line_chart(
+                &rows[r * reports.len() + c],
+                &format!("{title}: {column} error"),
+                "‖v_T‖ / k_t",
+                &format!("{column} error (m, log scale)"),
+                &series,
+                true,
+                false,
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// Histograms of per-trial errors (the paper's Figs. 8 and 10), one
+/// outline per series: `(label, colour, values)`.
+pub fn histograms<DB: DrawingBackend>(
+    area: &Area<DB>,
+    title: &str,
+    control: &[Histogram],
+    estimation: &[Histogram],
+) -> Result<()> {
+    let (strip, body) = with_strip(area);
+    let entries: Vec<(String, ShapeStyle)> = control
+        .iter()
+        .map(|(label, color, _)| (label.clone(), color.stroke_width(3)))
+        .collect();
+    legend_strip(&strip, &entries, None)?;
+    let panels = body.split_evenly((1, 2));
+    for (panel, (column, sets)) in panels
+        .iter()
+        .zip([("control", control), ("estimation", estimation)])
+    {
+        let mut all: Vec<f64> = sets
+            .iter()
+            .flat_map(|s| s.2.iter().copied())
+            .filter(|v| v.is_finite())
+            .collect();
+        all.sort_by(f64::total_cmp);
+        // Bins up to 1.5 × the 90th percentile; larger values (lost
+        // trials) go in the last bin.
+        let p90 = all
+            .get(((all.len() as f64 * 0.9) as usize).min(all.len().saturating_sub(1)))
+            .copied()
+            .unwrap_or(1.0);
+        let top = (1.5 * p90).max(1e-3);
+        let overflow = all.iter().filter(|v| **v > top).count();
+        let bins = 50usize;
+        let width = top / bins as f64;
+        let mut series = Vec::new();
+        let mut highest = 0usize;
+        for (label, color, values) in sets {
+            let mut counts = vec![0usize; bins];
+            for v in values.iter().filter(|v| v.is_finite()) {
+                let b = ((v / width) as usize).min(bins - 1);
+                counts[b] += 1;
+            }
+            highest = highest.max(counts.iter().copied().max().unwrap_or(0));
+            // A step outline.
+            let mut points = vec![(0.0, 0.0)];
+            for (b, &n) in counts.iter().enumerate() {
+                points.push((b as f64 * width, n as f64));
+                points.push(((b + 1) as f64 * width, n as f64));
+            }
+            points.push((top, 0.0));
+            series.push(Series {
+                label: label.clone(),
+                color: *color,
+                points,
+                markers: false,
+            });
+        }
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("{title}: {column} error"), (FONT, 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..top * 1.02, 0.0..(highest as f64 * 1.1).max(1.0))
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(if overflow > 0 {
+                format!("per-trial mean {column} error (m); the last bin also holds {overflow} larger values")
+            } else {
+                format!("per-trial mean {column} error (m)")
+            })
+            .y_desc("trials")
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(draw_err)?;
+        for s in series {
+            chart
+                .draw_series(LineSeries::new(s.points, s.color.stroke_width(2)))
+                .map_err(draw_err)?;
+        }
+    }
+    Ok(())
+}
+
+/// Series colours for the noise levels, in order.
+pub fn palette(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}

@@ -1,0 +1,435 @@
+//! `bn-cli report`: every experiment of the paper, its figures and a
+//! Markdown report with the project's numbers beside the paper's.
+//!
+//! ```text
+//! DIR/report.md
+//! DIR/data/<experiment>.json   each eval run, in `eval --json`'s format
+//! DIR/data/<figure>.json       the recorded trials behind trajectory figures
+//! DIR/data/index.json          what produced each data file (for --reuse)
+//! DIR/figures/<figure>.{png,svg}
+//! DIR/mcap/<figure>.mcap       the trajectory trials, for Foxglove
+//! ```
+//!
+//! Everything is written into a staging directory inside `DIR` and moved
+//! into place only when the whole report succeeded.
+
+mod experiments;
+mod figures;
+mod markdown;
+mod paper;
+
+use alloc::collections::BTreeMap;
+use std::fs;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use bn_sim::eval::{EvalReport, evaluate};
+use bn_sim::mcap_log::write_mcap;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::{Value, json};
+
+use experiments::{Experiment, Size, Trajectory, TrajectorySpec};
+use figures::{Figure, Histogram, method_color, palette};
+
+/// Arguments of `bn-cli report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Output directory (created if missing; the report's files in it are replaced).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Few trials (Table I: 50, Table II: 25 per σ) to check the pipeline in
+    /// seconds; the numbers are then not the paper's protocol.
+    #[arg(long)]
+    pub quick: bool,
+    /// Reuse the data of an earlier report in DIR where its scenario,
+    /// methods and weights are unchanged, instead of rerunning.
+    #[arg(long)]
+    pub reuse: bool,
+    /// Seed of every experiment.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Directory of the weights files. Default: the shipped `weights/`.
+    #[arg(long, value_name = "DIR")]
+    pub weights_dir: Option<PathBuf>,
+    /// Worker threads (0 = one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+/// The shipped weights directory.
+const DEFAULT_WEIGHTS_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../weights");
+
+/// 64-bit FNV-1a of a file, to notice changed weights on `--reuse`.
+fn fingerprint(path: &Path) -> Option<String> {
+    let bytes = fs::read(path).ok()?;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    Some(format!("{h:016x}"))
+}
+
+fn weights_key(dir: &Path, weights: Option<&str>) -> Value {
+    match weights {
+        Some(w) => json!({ "file": w, "fnv1a": fingerprint(&dir.join(w)) }),
+        None => Value::Null,
+    }
+}
+
+fn experiment_key(e: &Experiment, dir: &Path) -> Value {
+    json!({
+        "scenario": e.scenario,
+        "methods": e.methods,
+        "weights": weights_key(dir, e.weights),
+    })
+}
+
+fn trajectory_key(t: &TrajectorySpec, dir: &Path) -> Value {
+    json!({
+        "trial": t.trial,
+        "title": t.title,
+        "runs": t.runs.iter().map(|(label, scenario, method, weights)| json!({
+            "label": label,
+            "scenario": scenario,
+            "method": method,
+            "weights": weights_key(dir, *weights),
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// Reads `data/<id>.json` of an earlier report if `index.json` says it was
+/// made with `key`.
+fn reusable<T: serde::de::DeserializeOwned>(
+    out: &Path,
+    index: &BTreeMap<String, Value>,
+    id: &str,
+    key: &Value,
+) -> Option<T> {
+    if index.get(id) != Some(key) {
+        return None;
+    }
+    let text = fs::read_to_string(out.join("data").join(format!("{id}.json"))).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+fn write(stage: &Path, rel: &str, bytes: &[u8]) -> Result<()> {
+    let path = stage.join(rel);
+    if let Some(parent) = path.parent() {
+        fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create `{}`", parent.display()))?;
+    }
+    fs::write(&path, bytes).with_context(|| format!("cannot write `{}`", path.display()))
+}
+
+/// Moves every file under `stage` to the same place under `out`.
+fn publish(stage: &Path, out: &Path) -> Result<Vec<PathBuf>> {
+    let mut moved = Vec::new();
+    let mut dirs = vec![PathBuf::new()];
+    while let Some(rel) = dirs.pop() {
+        let entries = fs::read_dir(stage.join(&rel))
+            .with_context(|| format!("cannot read `{}`", stage.join(&rel).display()))?;
+        for entry in entries {
+            let entry = entry?;
+            let name = rel.join(entry.file_name());
+            if entry.file_type()?.is_dir() {
+                fs::create_dir_all(out.join(&name))
+                    .with_context(|| format!("cannot create `{}`", out.join(&name).display()))?;
+                dirs.push(name);
+            } else {
+                fs::rename(entry.path(), out.join(&name))
+                    .with_context(|| format!("cannot write `{}`", out.join(&name).display()))?;
+                moved.push(name);
+            }
+        }
+    }
+    moved.sort();
+    Ok(moved)
+}
+
+/// Runs `bn-cli report`.
+pub fn run(args: &ReportArgs) -> Result<()> {
+    let started = Instant::now();
+    let size = if args.quick { Size::QUICK } else { Size::FULL };
+    let weights_dir = args
+        .weights_dir
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_WEIGHTS_DIR));
+    let plan = experiments::experiments(size, args.seed)?;
+    let specs = experiments::trajectories(args.seed)?;
+
+    if args.out.exists() && !args.out.is_dir() {
+        bail!(
+            "--out `{}` exists and is not a directory",
+            args.out.display()
+        );
+    }
+    fs::create_dir_all(&args.out).with_context(|| {
+        format!(
+            "cannot create the output directory `{}`",
+            args.out.display()
+        )
+    })?;
+    let index: BTreeMap<String, Value> = if args.reuse {
+        fs::read_to_string(args.out.join("data/index.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default()
+    } else {
+        BTreeMap::new()
+    };
+
+    // What runs and what is reused; the weights of everything that runs
+    // must exist before the first run starts.
+    let keys: Vec<Value> = plan
+        .iter()
+        .map(|e| experiment_key(e, &weights_dir))
+        .collect();
+    let reused: Vec<Option<EvalReport>> = plan
+        .iter()
+        .zip(&keys)
+        .map(|(e, key)| {
+            reusable::<EvalReport>(&args.out, &index, &e.id, key)
+                .filter(|r| experiments::matches(r, e))
+        })
+        .collect();
+    let traj_keys: Vec<Value> = specs
+        .iter()
+        .map(|t| trajectory_key(t, &weights_dir))
+        .collect();
+    let traj_reused: Vec<Option<Trajectory>> = specs
+        .iter()
+        .zip(&traj_keys)
+        .map(|(t, key)| reusable(&args.out, &index, &t.id, key))
+        .collect();
+    for (e, r) in plan.iter().zip(&reused) {
+        if r.is_none()
+            && let Some(w) = e.weights
+        {
+            experiments::weights_path(&weights_dir, w)?;
+        }
+    }
+    for (t, r) in specs.iter().zip(&traj_reused) {
+        if r.is_none() {
+            for w in t.runs.iter().filter_map(|r| r.3) {
+                experiments::weights_path(&weights_dir, w)?;
+            }
+        }
+    }
+
+    let stage = tempfile::Builder::new()
+        .prefix(".bn-report-")
+        .tempdir_in(&args.out)
+        .with_context(|| format!("cannot write into `{}`", args.out.display()))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("cannot start the worker threads")?;
+
+    let to_run: u64 = plan
+        .iter()
+        .zip(&reused)
+        .filter(|(_, r)| r.is_none())
+        .map(|(e, _)| (e.scenario.trials * e.methods.len()) as u64)
+        .sum();
+    let progress = ProgressBar::with_draw_target(Some(to_run), ProgressDrawTarget::stderr());
+    progress.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg:28} [{bar:40}] {pos}/{len} trial-method runs, {elapsed} elapsed, eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+
+    let mut new_index = BTreeMap::new();
+    let mut runs: Vec<(Experiment, EvalReport)> = Vec::new();
+    for ((e, key), old) in plan.into_iter().zip(keys).zip(reused) {
+        let report = match old {
+            Some(report) => {
+                progress.println(format!("{}: reused data/{}.json", e.id, e.id));
+                report
+            }
+            None => {
+                progress.set_message(e.id.clone());
+                let (methods, models) =
+                    experiments::load(&e.scenario, &e.methods, e.weights, &weights_dir)
+                        .with_context(|| format!("experiment `{}`", e.id))?;
+                let t0 = Instant::now();
+                let report = pool
+                    .install(|| {
+                        evaluate(&e.scenario, &methods, &models, &|n| progress.inc(n as u64))
+                    })
+                    .with_context(|| format!("experiment `{}`", e.id))?;
+                progress.println(format!(
+                    "{}: {} trials × {} steps × {} methods in {:.1} s",
+                    e.id,
+                    e.scenario.trials,
+                    e.scenario.steps,
+                    methods.len(),
+                    t0.elapsed().as_secs_f64()
+                ));
+                report
+            }
+        };
+        write(
+            stage.path(),
+            &format!("data/{}.json", e.id),
+            serde_json::to_string_pretty(&report)?.as_bytes(),
+        )?;
+        new_index.insert(e.id.clone(), key);
+        runs.push((e, report));
+    }
+    progress.finish_and_clear();
+
+    let mut trajectories = Vec::new();
+    for ((spec, key), old) in specs.iter().zip(traj_keys).zip(traj_reused) {
+        let t = match old {
+            Some(t) => t,
+            None => {
+                let (t, recorded) = pool
+                    .install(|| experiments::record(spec, &weights_dir))
+                    .with_context(|| format!("figure `{}`", spec.id))?;
+                if spec.mcap {
+                    let mut buffer = Cursor::new(Vec::new());
+                    write_mcap(&mut buffer, &recorded, t.d_star, t.dt)
+                        .with_context(|| format!("the MCAP recording of `{}`", spec.id))?;
+                    write(
+                        stage.path(),
+                        &format!("mcap/{}.mcap", spec.id),
+                        &buffer.into_inner(),
+                    )?;
+                }
+                t
+            }
+        };
+        write(
+            stage.path(),
+            &format!("data/{}.json", spec.id),
+            serde_json::to_string(&t)?.as_bytes(),
+        )?;
+        new_index.insert(spec.id.clone(), key);
+        trajectories.push(t);
+    }
+    write(
+        stage.path(),
+        "data/index.json",
+        serde_json::to_string_pretty(&new_index)?.as_bytes(),
+    )?;
+
+    draw_figures(stage.path(), &runs, &trajectories)?;
+
+    let command = std::env::args()
+        .map(|a| if a.contains(' ') { format!("'{a}'") } else { a })
+        .collect::<Vec<_>>()
+        .join(" ");
+    let text = markdown::render(&markdown::Inputs {
+        runs: &runs,
+        quick: args.quick,
+        seed: args.seed,
+        command: &command,
+    });
+    write(stage.path(), "report.md", text.as_bytes())?;
+    let files = publish(stage.path(), &args.out)?;
+    eprintln!(
+        "wrote {} files to {} in {:.1} s: report.md, {} figures (PNG + SVG), {} data files",
+        files.len(),
+        args.out.display(),
+        started.elapsed().as_secs_f64(),
+        files
+            .iter()
+            .filter(|f| f.extension().is_some_and(|e| e == "png"))
+            .count(),
+        files.iter().filter(|f| f.starts_with("data")).count(),
+    );
+    Ok(())
+}
+
+fn report<'a>(runs: &'a [(Experiment, EvalReport)], id: &str) -> Result<&'a EvalReport> {
+    runs.iter()
+        .find(|(e, _)| e.id == id)
+        .map(|(_, r)| r)
+        .with_context(|| format!("no experiment `{id}`"))
+}
+
+/// Per-trial values of one method's column, as a histogram series.
+fn per_trial(
+    r: &EvalReport,
+    method: usize,
+    label: String,
+    color: plotters::style::RGBColor,
+) -> (Histogram, Histogram) {
+    let avg = r.average;
+    let c = r
+        .trials
+        .iter()
+        .map(|t| t.results[method].control.get(avg))
+        .collect();
+    let e = r
+        .trials
+        .iter()
+        .map(|t| t.results[method].estimation.get(avg))
+        .collect();
+    ((label.clone(), color, c), (label, color, e))
+}
+
+fn draw_figures(
+    stage: &Path,
+    runs: &[(Experiment, EvalReport)],
+    trajectories: &[Trajectory],
+) -> Result<()> {
+    let dir = stage.join("figures");
+    fs::create_dir_all(&dir).with_context(|| format!("cannot create `{}`", dir.display()))?;
+    for t in trajectories {
+        Figure::Trajectory(t).write(&dir.join(&t.id), (1500, 700))?;
+    }
+    for (id, stem, title) in [
+        (
+            "fig4-constant-velocity",
+            "fig4-constant-velocity-sweep",
+            "Constant velocity",
+        ),
+        ("fig6-circle", "fig6-circle-sweep", "Circle"),
+    ] {
+        let r = report(runs, id)?;
+        Figure::Sweep { report: r, title }.write(&dir.join(stem), (1500, 560))?;
+    }
+    let fast: Vec<(&str, &EvalReport)> = experiments::FAST_PRESETS
+        .iter()
+        .map(|name| Ok((*name, report(runs, &format!("fig11-{name}"))?)))
+        .collect::<Result<_>>()?;
+    Figure::Fast(&fast).write(&dir.join("fig11-fast-target"), (1800, 900))?;
+
+    let t1 = report(runs, "table1-nonholonomic")?;
+    let (control, estimation): (Vec<_>, Vec<_>) = t1
+        .methods
+        .iter()
+        .enumerate()
+        .map(|(m, &method)| per_trial(t1, m, method.label().into(), method_color(method)))
+        .unzip();
+    Figure::Histograms {
+        title: "Nonholonomic target",
+        control: &control,
+        estimation: &estimation,
+    }
+    .write(&dir.join("fig8-nonholonomic-histogram"), (1500, 560))?;
+
+    let (control, estimation): (Vec<_>, Vec<_>) = runs
+        .iter()
+        .filter(|(e, _)| e.id.starts_with("table2-"))
+        .enumerate()
+        .map(|(i, (_, r))| {
+            let label = format!("LSTM, σ = {}", r.scenario.noise.input_std);
+            per_trial(r, 0, label, palette(i))
+        })
+        .unzip();
+    Figure::Histograms {
+        title: "Input noise",
+        control: &control,
+        estimation: &estimation,
+    }
+    .write(&dir.join("fig10-noise-histogram"), (1500, 560))?;
+    Ok(())
+}

@@ -154,10 +154,12 @@ pub fn evaluate(
     };
     let batch = models.effective_lockstep_batch();
     let lockstep = loaded.filter(|_| batch > 1);
+    // Deghat runs in lock-step groups (`batch`), bit-identical to per trial.
+    let deghat_position = methods.iter().position(|m| *m == Method::Deghat);
     let per_trial: Vec<Method> = methods
         .iter()
         .copied()
-        .filter(|m| !(lockstep.is_some() && m.needs_lstm()))
+        .filter(|m| !(lockstep.is_some() && m.needs_lstm()) && *m != Method::Deghat)
         .collect();
 
     let indices: Vec<usize> = (0..scenario.trials).collect();
@@ -169,6 +171,24 @@ pub fn evaluate(
         on_progress(per_trial.len());
         r
     })?;
+
+    if let Some(position) = deghat_position {
+        let chunks: Vec<&[usize]> = indices.chunks(crate::batch::LANES).collect();
+        let deghat = par_map(chunks, |chunk| {
+            let r = crate::batch::deghat_summaries(scenario, chunk);
+            on_progress(chunk.len());
+            Ok(r)
+        })?;
+        // Methods before Deghat in `methods` that run later (the lock-step
+        // LSTM) are inserted after it, so count only those already in place.
+        let before = methods[..position]
+            .iter()
+            .filter(|m| !(lockstep.is_some() && m.needs_lstm()))
+            .count();
+        for (trial, summary) in results.iter_mut().zip(deghat.into_iter().flatten()) {
+            trial.insert(before, summary);
+        }
+    }
 
     if let (Some(loaded), Some(position)) = (lockstep, lstm_position) {
         let runner = LstmLockstep::new(loaded);

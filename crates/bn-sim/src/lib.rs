@@ -25,6 +25,7 @@
 extern crate alloc;
 
 pub mod agent;
+pub mod batch;
 pub mod collect;
 pub mod episode;
 pub mod error;

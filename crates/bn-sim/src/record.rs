@@ -336,6 +336,14 @@ pub fn summarize_trials(
     indices: &[usize],
 ) -> Result<Vec<TrialSummary>, SimError> {
     check_request(scenario, method, models, truth_probability, indices)?;
+    if method == Method::Deghat && truth_probability.is_none() {
+        // Lock-step groups, bit-identical to the per-trial runner.
+        let chunks: Vec<&[usize]> = indices.chunks(crate::batch::LANES).collect();
+        let groups = crate::eval::par_map(chunks, |chunk| {
+            Ok(crate::batch::deghat_summaries(scenario, chunk))
+        })?;
+        return Ok(groups.into_iter().flatten().collect());
+    }
     crate::eval::par_map(indices.to_vec(), |index| {
         method.run_trial_mixed(scenario, models, index, truth_probability, &mut ())
     })

@@ -321,7 +321,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
 
     draw_figures(stage.path(), &runs, &trajectories)?;
 
-    let command = std::env::args()
+    let command = core::iter::once("bn-cli".to_string())
+        .chain(std::env::args().skip(1))
         .map(|a| if a.contains(' ') { format!("'{a}'") } else { a })
         .collect::<Vec<_>>()
         .join(" ");

@@ -1,0 +1,439 @@
+//! Deghat's method over [`LANES`] trials in lock step, as a structure of
+//! arrays, for bulk summaries (`bn-cli eval`, the wheel's `summarize`).
+//!
+//! The per-trial runner ([`run_episode`](crate::episode::run_episode))
+//! does about 100 dependent floating-point operations per step; with two
+//! hardware threads on one core it is bound by the instruction count, not
+//! by latency. Here the sensor, Deghat's estimator and controller, the
+//! agent and the error sums run lane by lane in straight-line loops that
+//! the compiler vectorises, while each lane's target (its own random
+//! stream and trigonometry) and input noise stay the scalar code.
+//!
+//! Every lane performs exactly the IEEE operations of the per-trial
+//! runner, in the same order (no fused multiply-add, no reassociation),
+//! so the summaries are bit-identical to [`Method::run_trial`]'s; the tests
+//! check it on every target model, with noise, random starts and lost
+//! trials.
+//!
+//! [`Method::run_trial`]: crate::Method::run_trial
+
+#![allow(
+    clippy::needless_range_loop,
+    reason = "lane loops index several arrays in step, which is what vectorises"
+)]
+
+use alloc::vec::Vec;
+
+use crate::agent::SingleIntegrator;
+use crate::episode::trial_target;
+use crate::metrics::{TrialMeans, TrialSummary};
+use crate::rng::{CounterRng, Stream};
+use crate::scenario::Scenario;
+use crate::sensor::BearingSensor;
+use crate::target::Target;
+
+/// Trials per lock-step group.
+pub const LANES: usize = 8;
+
+/// Runs trials `indices` of `scenario` with [`Method::Deghat`](crate::Method::Deghat)
+/// and returns their summaries, in order. The scenario must be valid.
+pub fn deghat_summaries(scenario: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(out) = dispatch::deghat_summaries(scenario, indices) {
+        return out;
+    }
+    deghat_summaries_portable(scenario, indices)
+}
+
+/// The lane loops compiled for wider vectors. Only plain IEEE operations
+/// are enabled (no FMA), so every instruction set gives the same bits.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+mod dispatch {
+    use super::{Scenario, TrialSummary, Vec};
+
+    #[target_feature(enable = "avx2")]
+    fn avx2(scenario: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
+        super::deghat_summaries_portable(scenario, indices)
+    }
+
+    #[target_feature(enable = "avx512f,avx2")]
+    fn avx512(scenario: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
+        super::deghat_summaries_portable(scenario, indices)
+    }
+
+    /// `None` when the CPU has neither AVX2 nor AVX-512F.
+    pub(super) fn deghat_summaries(
+        scenario: &Scenario,
+        indices: &[usize],
+    ) -> Option<Vec<TrialSummary>> {
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx2") {
+            // SAFETY: `avx512` needs AVX-512F and AVX2, just checked.
+            Some(unsafe { avx512(scenario, indices) })
+        } else if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: `avx2` needs AVX2, just checked.
+            Some(unsafe { avx2(scenario, indices) })
+        } else {
+            None
+        }
+    }
+}
+
+/// [`deghat_summaries`] for any CPU (inlined into the dispatch variants).
+#[inline(always)]
+fn deghat_summaries_portable(scenario: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
+    let mut out = Vec::with_capacity(indices.len());
+    for chunk in indices.chunks(LANES) {
+        let mut lanes = [0usize; LANES];
+        for (i, lane) in lanes.iter_mut().enumerate() {
+            // Short groups repeat their last trial; the copies are dropped.
+            *lane = chunk[i.min(chunk.len() - 1)];
+        }
+        let summaries = Group::new(scenario, &lanes).run();
+        out.extend_from_slice(&summaries[..chunk.len()]);
+    }
+    out
+}
+
+type F64s = [f64; LANES];
+type F32s = [f32; LANES];
+
+/// One group of lanes.
+struct Group<'s> {
+    scenario: &'s Scenario,
+    targets: [Target; LANES],
+    sensors: Option<[BearingSensor; LANES]>,
+    sums: Sums,
+    // Agent position and last velocity (f64, the world).
+    ax: F64s,
+    ay: F64s,
+    vx: F64s,
+    vy: F64s,
+    // The last valid bearing.
+    bx: F64s,
+    by: F64s,
+    // Deghat's estimate p̂_T (f32, the estimator).
+    px: F32s,
+    py: F32s,
+}
+
+impl<'s> Group<'s> {
+    #[inline(always)]
+    fn new(scenario: &'s Scenario, lanes: &[usize; LANES]) -> Self {
+        let targets = lanes.map(|i| trial_target(scenario, i));
+        let mut ax = [0.0; LANES];
+        let mut ay = [0.0; LANES];
+        for l in 0..LANES {
+            let start = scenario.initial.agent_start(
+                scenario.seed,
+                lanes[l],
+                scenario.trials,
+                targets[l].position(),
+            );
+            let agent = SingleIntegrator::new(start);
+            ax[l] = agent.position.x;
+            ay[l] = agent.position.y;
+        }
+        let sensors = (scenario.noise.input_std > 0.0).then(|| {
+            lanes.map(|i| {
+                BearingSensor::new(
+                    scenario.noise.input_std,
+                    CounterRng::new(scenario.seed, i as u64, Stream::SensorNoise),
+                )
+            })
+        });
+        let p0 = scenario.initial_estimate();
+        Self {
+            scenario,
+            targets,
+            sensors,
+            sums: Sums::default(),
+            ax,
+            ay,
+            vx: [0.0; LANES],
+            vy: [0.0; LANES],
+            bx: [1.0; LANES],
+            by: [0.0; LANES],
+            px: [p0.x; LANES],
+            py: [p0.y; LANES],
+        }
+    }
+
+    #[inline(always)]
+    fn run(mut self) -> [TrialSummary; LANES] {
+        let s = self.scenario;
+        let dt = s.dt;
+        let d_star = s.control.d_star;
+        let gains = s.gains();
+        // Deghat's estimator computes `gain * dt` in f32 at every step.
+        let g = (s.deghat.gain as f32) * (dt as f32);
+        let mut tx = [0.0; LANES];
+        let mut ty = [0.0; LANES];
+        let mut tvx = [0.0; LANES];
+        let mut tvy = [0.0; LANES];
+        let mut range = [0.0; LANES];
+        // The estimator's observation (f32): bearing and agent position.
+        let mut ox = [0.0f32; LANES];
+        let mut oy = [0.0f32; LANES];
+        let mut oax = [0.0f32; LANES];
+        let mut oay = [0.0f32; LANES];
+        let mut control = [0.0; LANES];
+        let mut estimation = [0.0; LANES];
+        let mut speed = [0.0; LANES];
+        let last_from = s.steps.saturating_sub(s.metric.last_steps) as u32;
+        for k in 0..s.steps as u32 {
+            for l in 0..LANES {
+                let p = self.targets[l].position();
+                let v = self.targets[l].velocity();
+                tx[l] = p.x;
+                ty[l] = p.y;
+                tvx[l] = v.x;
+                tvy[l] = v.y;
+            }
+            // (1) Measure φ(k); keep the last bearing where the range is 0.
+            for l in 0..LANES {
+                let dx = tx[l] - self.ax[l];
+                let dy = ty[l] - self.ay[l];
+                let r = (dx * dx + dy * dy).sqrt();
+                let valid = r > 1e-9;
+                self.bx[l] = if valid { dx / r } else { self.bx[l] };
+                self.by[l] = if valid { dy / r } else { self.by[l] };
+                range[l] = r;
+            }
+            match &mut self.sensors {
+                None => {
+                    for l in 0..LANES {
+                        ox[l] = self.bx[l] as f32;
+                        oy[l] = self.by[l] as f32;
+                        oax[l] = self.ax[l] as f32;
+                        oay[l] = self.ay[l] as f32;
+                    }
+                }
+                Some(sensors) => {
+                    for l in 0..LANES {
+                        let o = sensors[l].observe(
+                            &crate::math::Vec2::new(self.bx[l], self.by[l]),
+                            &crate::math::Vec2::new(self.vx[l], self.vy[l]),
+                            &crate::math::Vec2::new(self.ax[l], self.ay[l]),
+                        );
+                        ox[l] = o.bearing.x;
+                        oy[l] = o.bearing.y;
+                        oax[l] = o.agent_position.x;
+                        oay[l] = o.agent_position.y;
+                    }
+                }
+            }
+            // Deghat's update, its estimate, the errors, the controller and
+            // the agent: the per-trial runner's operations, lane by lane.
+            for l in 0..LANES {
+                let (prx, pry) = (self.px[l], self.py[l]);
+                let finite = ox[l].is_finite() && oy[l].is_finite();
+                let xx = oax[l] - prx;
+                let xy = oay[l] - pry;
+                let dot = ox[l] * xx + oy[l] * xy;
+                let cx = xx - ox[l] * dot;
+                let cy = xy - oy[l] * dot;
+                self.px[l] = if finite { prx + cx * g } else { prx };
+                self.py[l] = if finite { pry + cy * g } else { pry };
+                let rx = prx - oax[l];
+                let ry = pry - oay[l];
+                let ex = tx[l] - (self.ax[l] + f64::from(rx));
+                let ey = ty[l] - (self.ay[l] + f64::from(ry));
+                control[l] = (range[l] - d_star).abs();
+                estimation[l] = (ex * ex + ey * ey).sqrt();
+                speed[l] = (tvx[l] * tvx[l] + tvy[l] * tvy[l]).sqrt();
+                // Deghat's controller sees the true bearing in f32.
+                let (cbx, cby) = (self.bx[l] as f32, self.by[l] as f32);
+                let range_error = (rx * rx + ry * ry).sqrt() - gains.d_star;
+                let radial = gains.k_r * range_error;
+                let ux = f64::from(cbx * radial + cby * gains.k_t);
+                let uy = f64::from(cby * radial + -cbx * gains.k_t);
+                self.ax[l] += ux * dt;
+                self.ay[l] += uy * dt;
+                self.vx[l] = ux;
+                self.vy[l] = uy;
+            }
+            self.sums.push(
+                k,
+                &control,
+                &estimation,
+                &range,
+                &speed,
+                &s.track_loss,
+                last_from,
+            );
+            for target in &mut self.targets {
+                target.advance();
+            }
+        }
+        self.sums.finish(s.steps, last_from)
+    }
+}
+
+/// The error sums and the loss-of-track test of
+/// [`TrialAccumulator`](crate::metrics::TrialAccumulator), per lane.
+struct Sums {
+    control: F64s,
+    estimation: F64s,
+    control_last: F64s,
+    estimation_last: F64s,
+    speed: F64s,
+    run: [u32; LANES],
+    lost_at: [u32; LANES],
+}
+
+const NOT_LOST: u32 = u32::MAX;
+
+impl Default for Sums {
+    fn default() -> Self {
+        Self {
+            control: [0.0; LANES],
+            estimation: [0.0; LANES],
+            control_last: [0.0; LANES],
+            estimation_last: [0.0; LANES],
+            speed: [0.0; LANES],
+            run: [0; LANES],
+            lost_at: [NOT_LOST; LANES],
+        }
+    }
+}
+
+impl Sums {
+    #[expect(clippy::too_many_arguments, reason = "one step's arrays")]
+    #[inline(always)]
+    fn push(
+        &mut self,
+        k: u32,
+        control: &F64s,
+        estimation: &F64s,
+        range: &F64s,
+        speed: &F64s,
+        loss: &crate::scenario::TrackLossSpec,
+        last_from: u32,
+    ) {
+        for l in 0..LANES {
+            self.control[l] += control[l];
+            self.estimation[l] += estimation[l];
+            self.speed[l] += speed[l];
+        }
+        if k >= last_from {
+            for l in 0..LANES {
+                self.control_last[l] += control[l];
+                self.estimation_last[l] += estimation[l];
+            }
+        }
+        if k > loss.after_step {
+            for l in 0..LANES {
+                let active = self.lost_at[l] == NOT_LOST;
+                // A non-finite range (a diverged loop) counts as out of range.
+                let out = range[l].is_nan() || range[l] > loss.max_range;
+                let run = if out { self.run[l] + 1 } else { 0 };
+                self.run[l] = if active { run } else { self.run[l] };
+                let lost = active && out && run >= loss.consecutive_steps;
+                self.lost_at[l] = if lost { k } else { self.lost_at[l] };
+            }
+        }
+    }
+
+    fn finish(&self, steps: usize, last_from: u32) -> [TrialSummary; LANES] {
+        let n = steps.max(1) as f64;
+        let n_last = steps.saturating_sub(last_from as usize).max(1) as f64;
+        core::array::from_fn(|l| {
+            let lost_at = (self.lost_at[l] != NOT_LOST).then_some(self.lost_at[l]);
+            TrialSummary {
+                control: TrialMeans {
+                    whole: self.control[l] / n,
+                    last: self.control_last[l] / n_last,
+                },
+                estimation: TrialMeans {
+                    whole: self.estimation[l] / n,
+                    last: self.estimation_last[l] / n_last,
+                },
+                lost: lost_at.is_some(),
+                lost_at_step: lost_at,
+                mean_target_speed: self.speed[l] / n,
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Method, Models};
+
+    fn per_trial(s: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
+        indices
+            .iter()
+            .map(|&i| {
+                Method::Deghat
+                    .run_trial(s, &Models::default(), i, &mut ())
+                    .unwrap()
+            })
+            .collect()
+    }
+
+    fn check(s: &Scenario, indices: &[usize]) {
+        s.validate().unwrap();
+        let batched = deghat_summaries(s, indices);
+        // The dispatched (vector) and portable builds give the same bits.
+        assert_eq!(batched, deghat_summaries_portable(s, indices));
+        let single = per_trial(s, indices);
+        assert_eq!(batched.len(), indices.len());
+        for (k, (b, p)) in batched.iter().zip(&single).enumerate() {
+            // Bit-identical, NaN included.
+            let bits = |t: &TrialSummary| {
+                [
+                    t.control.whole,
+                    t.control.last,
+                    t.estimation.whole,
+                    t.estimation.last,
+                    t.mean_target_speed,
+                ]
+                .map(f64::to_bits)
+            };
+            assert_eq!(bits(b), bits(p), "{}: trial {}", s.name, indices[k]);
+            assert_eq!((b.lost, b.lost_at_step), (p.lost, p.lost_at_step));
+        }
+    }
+
+    fn preset(name: &str, trials: usize, steps: usize) -> Scenario {
+        let mut s = Scenario::preset(name).unwrap();
+        s.trials = trials;
+        s.steps = steps;
+        s
+    }
+
+    #[test]
+    fn every_target_model_matches_the_per_trial_runner_bit_for_bit() {
+        let all: Vec<usize> = (0..13).collect();
+        for name in crate::scenario::PRESETS {
+            check(&preset(name, 13, 400), &all);
+        }
+        // Any subset, in any order, with a short last group.
+        check(
+            &preset("nonholonomic", 40, 300),
+            &[33, 2, 17, 5, 39, 0, 21, 8, 30],
+        );
+    }
+
+    #[test]
+    fn noise_random_starts_and_lost_trials_match() {
+        let mut noisy = preset("nonholonomic", 16, 300);
+        noisy.noise.input_std = 0.2;
+        check(&noisy, &(0..16).collect::<Vec<_>>());
+
+        let mut polar = preset("circle", 10, 300);
+        polar.initial.agent_polar = Some(crate::scenario::PolarStart {
+            range: crate::param::Param::uniform(8.0, 25.0),
+            angle: crate::param::Param::uniform(-3.0, 3.0),
+        });
+        check(&polar, &(0..10).collect::<Vec<_>>());
+
+        // Deghat loses the fastest fast-target trials.
+        let fast = preset("fast-constant-velocity", 15, 500);
+        let summaries = deghat_summaries(&fast, &(0..15).collect::<Vec<_>>());
+        assert!(summaries.iter().any(|t| t.lost), "no lost trial to compare");
+        check(&fast, &(0..15).collect::<Vec<_>>());
+    }
+}

@@ -39,7 +39,7 @@ const FIGURES: [&str; 10] = [
     "fig12-fast-trajectory",
 ];
 
-const EXPERIMENTS: [&str; 10] = [
+const EXPERIMENTS: [&str; 14] = [
     "fig4-constant-velocity",
     "fig6-circle",
     "table1-nonholonomic",
@@ -47,6 +47,10 @@ const EXPERIMENTS: [&str; 10] = [
     "table2-sigma01",
     "table2-sigma02",
     "table2-sigma03",
+    "table2c-sigma00",
+    "table2c-sigma01",
+    "table2c-sigma02",
+    "table2c-sigma03",
     "fig11-fast-constant-velocity",
     "fig11-fast-circle",
     "fig11-fast-nonholonomic",

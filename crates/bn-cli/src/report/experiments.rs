@@ -133,6 +133,8 @@ pub struct Size {
     pub table1_trials: usize,
     /// Table II trials per σ (500 per the paper's text).
     pub table2_trials: usize,
+    /// Table II trials per σ under the caption's 1000-step protocol (1000).
+    pub table2_caption_trials: usize,
 }
 
 impl Size {
@@ -140,12 +142,14 @@ impl Size {
     pub const FULL: Self = Self {
         table1_trials: 1000,
         table2_trials: 500,
+        table2_caption_trials: 1000,
     };
     /// A quick run for the tests: everything else is unchanged (the sweeps
     /// and the fast-target sets are small already).
     pub const QUICK: Self = Self {
         table1_trials: 50,
         table2_trials: 25,
+        table2_caption_trials: 25,
     };
 }
 
@@ -202,6 +206,18 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>> {
         out.push(Experiment {
             id: format!("table2-sigma{}", sigma_tag(sigma)),
             command: eval_command(&file, &scenario, "lstm", Some(weights)),
+            scenario: scenario.clone(),
+            methods: vec![Method::Lstm],
+            weights: Some(weights),
+        });
+        // The caption's protocol (1000 × 1000), for comparison.
+        scenario.trials = size.table2_caption_trials;
+        scenario.steps = 1000;
+        let mut command = eval_command(&file, &scenario, "lstm", Some(weights));
+        command.push_str(" --steps 1000");
+        out.push(Experiment {
+            id: format!("table2c-sigma{}", sigma_tag(sigma)),
+            command,
             scenario,
             methods: vec![Method::Lstm],
             weights: Some(weights),

@@ -711,6 +711,7 @@ pub fn histograms<DB: DrawingBackend>(
                 format!("per-trial mean {column} error (m)")
             })
             .y_desc("trials")
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 16))
             .draw()

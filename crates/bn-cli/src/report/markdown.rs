@@ -84,11 +84,12 @@ pub fn render(inputs: &Inputs<'_>) -> String {
     if inputs.quick {
         let _ = writeln!(
             out,
-            "\n> **Quick mode**: Table I uses {} trials and Table II {} per σ, not the paper's \
-             1000 and 500. The numbers check the pipeline; they are not the reproduction. \
-             Run without `--quick` for that.",
+            "\n> **Quick mode**: Table I uses {} trials and Table II {} per σ (and {} under \
+             the caption's protocol), not the paper's 1000 and 500 (1000). The numbers check the \
+             pipeline; they are not the reproduction. Run without `--quick` for that.",
             find(inputs, "table1-nonholonomic").map_or(0, |r| r.1.scenario.trials),
             find(inputs, "table2-sigma00").map_or(0, |r| r.1.scenario.trials),
+            find(inputs, "table2c-sigma00").map_or(0, |r| r.1.scenario.trials),
         );
     }
     table1(&mut out, inputs);
@@ -164,8 +165,8 @@ fn table1(out: &mut String, inputs: &Inputs<'_>) {
             out,
             "- **Deghat 2014**: {} m control, {} m estimation beside the paper. The paper does \
              not state the target's initial speed, heading and yaw rate; the spec's reading \
-             (v0 ~ U[0, 20], θ0 = 0, ω0 = 0, spec §4(c)) is what is run here. Under v0 = 0 the \
-             errors would come out about 35 % lower.",
+             (v0 ~ U[0, 20], θ0 = 0, ω0 = 0, spec §4(c)) is what is run here; the spec notes that \
+             v0 = 0 would give errors about 35 % lower.",
             delta(&m.control, &c),
             delta(&m.estimation, &est)
         );
@@ -177,12 +178,14 @@ fn table1(out: &mut String, inputs: &Inputs<'_>) {
             out,
             "- **Sui 2024**: {} m / {} m beside the paper over all trials, and it lost {}; the \
              paper's row shows no losses, so the seed's protocol differs in something it does \
-             not state (spec §5). The controller is the code lineage's Sui-T-PI (spec §2); the \
-             paper's own Sui controller is not published. The common-trial means above leave the \
-             lost trials out.",
+             not state (spec §5). Over the trials no method lost the difference is {} m / {} m. \
+             The controller is the code lineage's Sui-T-PI (spec §2); the paper's own Sui \
+             controller is not published.",
             delta(&m.control, &c),
             delta(&m.estimation, &est),
-            lost(m, s.trials)
+            lost(m, s.trials),
+            delta(&m.control_common, &c),
+            delta(&m.estimation_common, &est)
         );
     }
     if let Some(m) = summary(r, Method::Lstm)
@@ -260,6 +263,48 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
     for (e, _) in &rows {
         command(out, e);
     }
+    let caption: Vec<&(Experiment, EvalReport)> = inputs
+        .runs
+        .iter()
+        .filter(|(e, _)| e.id.starts_with("table2c-"))
+        .collect();
+    if let Some((_, c0)) = caption.first() {
+        let _ = writeln!(
+            out,
+            "\nThe same models under the caption's protocol, {} trials × {} steps (with \
+             1000 trials the σ = 0 row is Table I's LSTM run):\n\n\
+             | σ | Control, paper | Control, ours | ours − paper | Estimation, paper | Estimation, ours | ours − paper | Lost |\n\
+             |---|---|---|---|---|---|---|---|",
+            c0.scenario.trials, c0.scenario.steps
+        );
+        for (_, r) in &caption {
+            let sigma = r.scenario.noise.input_std;
+            let Some(m) = summary(r, Method::Lstm) else {
+                continue;
+            };
+            let (pc, pe, dc, de) = paper::table2(sigma).map_or(
+                ("-".into(), "-".into(), "-".into(), "-".into()),
+                |(c, est)| {
+                    (
+                        published(&c),
+                        published(&est),
+                        delta(&m.control, &c),
+                        delta(&m.estimation, &est),
+                    )
+                },
+            );
+            let _ = writeln!(
+                out,
+                "| {sigma} | {pc} | {} | {dc} | {pe} | {} | {de} | {} |",
+                pm(&m.control),
+                pm(&m.estimation),
+                lost(m, r.scenario.trials),
+            );
+        }
+        for (e, _) in &caption {
+            command(out, e);
+        }
+    }
     figure(
         out,
         "fig9-noise-trajectory",
@@ -277,9 +322,10 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
            probably a copy error (spec §4(d)); the estimation differences above are against \
            those printed numbers.\n\
          - The paper's σ = 0 row (0.843 / 0.628) differs from its Table I (0.819 / 0.524), so \
-           it comes from another trial set. Here every σ uses the text's 500 × 500 (the caption \
-           says 1000 × 1000), which also makes the σ = 0 row differ from Table I: shorter \
-           trials weigh the held first 60 steps more.\n\
+           it comes from another trial set. The main table uses the text's 500 × 500 (spec \
+           §4(d)); the second uses the caption's 1000 × 1000. Shorter trials weigh the first \
+           60 steps more, when the LSTM method's estimate is held at p̂_T(0) and its controller \
+           is tangential only, so the 500-step errors are higher.\n\
          - The noise models share the shipped model's recipe and budget (H = 64; see \
            `configs/lstm-h64-noise*.toml`); the paper's models are H = 512 trained far longer."
     );
@@ -353,12 +399,14 @@ fn sweeps(out: &mut String, inputs: &Inputs<'_>) {
         let best = |pick: fn(&MethodSummary) -> f64| {
             r.summary
                 .iter()
+                .filter(|m| m.method != Method::Oracle)
                 .min_by(|a, b| pick(a).total_cmp(&pick(b)))
                 .map_or("-", |m| m.method.label())
         };
         let _ = writeln!(
             out,
-            "Lowest mean over the sweep here: control error **{}**, estimation error **{}**. \
+            "Lowest mean over the sweep here, among the paper's three methods: control error \
+             **{}**, estimation error **{}**. \
              The paper's figure shows the LSTM method lowest in both. It gives no numbers for \
              the sweeps, so the difference cannot be put in metres.",
             best(|m| m.control.mean),

@@ -40,7 +40,7 @@ pub struct ReportArgs {
     /// Output directory (created if missing; the report's files in it are replaced).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// Few trials (Table I: 50, Table II: 25 per σ) to check the pipeline in
+    /// Few trials (Table I: 50, Table II: 25 per σ and protocol) to check the pipeline in
     /// seconds; the numbers are then not the paper's protocol.
     #[arg(long)]
     pub quick: bool,
@@ -244,12 +244,20 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         .progress_chars("=> "),
     );
 
+    // A line per experiment, above the bar (or plain when it is hidden).
+    let say = |line: String| {
+        if progress.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            progress.println(line);
+        }
+    };
     let mut new_index = BTreeMap::new();
     let mut runs: Vec<(Experiment, EvalReport)> = Vec::new();
     for ((e, key), old) in plan.into_iter().zip(keys).zip(reused) {
         let report = match old {
             Some(report) => {
-                progress.println(format!("{}: reused data/{}.json", e.id, e.id));
+                say(format!("{}: reused data/{}.json", e.id, e.id));
                 report
             }
             None => {
@@ -263,8 +271,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                         evaluate(&e.scenario, &methods, &models, &|n| progress.inc(n as u64))
                     })
                     .with_context(|| format!("experiment `{}`", e.id))?;
-                progress.println(format!(
-                    "{}: {} trials × {} steps × {} methods in {:.1} s",
+                say(format!(
+                    "{}: {} trials × {} steps × {} method(s) in {:.1} s",
                     e.id,
                     e.scenario.trials,
                     e.scenario.steps,

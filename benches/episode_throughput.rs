@@ -49,8 +49,41 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench, bench_lstm);
+criterion_group!(benches, bench, bench_deghat_runner, bench_lstm);
 criterion_main!(benches);
+
+/// Deghat's method on one thread: the per-trial runner against the
+/// lock-step groups of `bn_sim::batch` (bit-identical summaries).
+fn bench_deghat_runner(c: &mut Criterion) {
+    let mut scenario = Scenario::preset("nonholonomic").expect("preset exists");
+    scenario.trials = 256;
+    scenario.steps = 1000;
+    let indices: Vec<usize> = (0..scenario.trials).collect();
+    let mut group = c.benchmark_group("deghat_runner");
+    group.throughput(Throughput::Elements(
+        (scenario.trials * scenario.steps) as u64,
+    ));
+    group.sample_size(20);
+    group.bench_function("per-trial", |b| {
+        b.iter(|| {
+            for &i in &indices {
+                black_box(
+                    Method::Deghat
+                        .run_trial(&scenario, &Models::default(), i, &mut ())
+                        .expect("valid scenario"),
+                );
+            }
+        })
+    });
+    group.bench_function("lock-step", |b| {
+        b.iter(|| {
+            black_box(bearing_nav::sim::batch::deghat_summaries(
+                &scenario, &indices,
+            ))
+        })
+    });
+    group.finish();
+}
 
 /// The LSTM method (H = 64, l = 60, the random-weight parity fixture) in
 /// closed loop: trial by trial (batch-1 kernel) against lock-step chunks

@@ -133,11 +133,40 @@ fn quick_report_writes_every_file_with_eval_numbers() {
     ] {
         let bytes = fs::read(out.join("mcap").join(format!("{stem}.mcap"))).expect("mcap");
         assert_eq!(&bytes[..8], b"\x89MCAP0\r\n", "{stem}.mcap magic");
-        assert_eq!(
-            &bytes[bytes.len() - 8..],
-            b"\x89MCAP0\r\n",
-            "{stem}.mcap footer"
+        // It reads back with the mcap crate: the scene and one error channel
+        // per method, every message in order of simulated time.
+        let summary = mcap::Summary::read(&bytes)
+            .expect("a valid MCAP file")
+            .expect("a summary section");
+        let schemas: Vec<String> = summary
+            .channels
+            .values()
+            .filter_map(|c| c.schema.as_ref().map(|s| s.name.clone()))
+            .collect();
+        assert!(
+            schemas.iter().any(|s| s == "foxglove.SceneUpdate"),
+            "{stem}: {schemas:?}"
         );
+        assert_eq!(
+            schemas.iter().filter(|s| *s == "bn.StepErrors").count(),
+            4,
+            "{stem}: one error channel per method"
+        );
+        let mut last = 0u64;
+        let mut scene = 0usize;
+        for message in mcap::MessageStream::new(&bytes).expect("messages") {
+            let message = message.expect("a message");
+            if message.channel.topic == "/scene" {
+                assert!(message.log_time >= last, "{stem}: time goes back");
+                last = message.log_time;
+                scene += 1;
+            }
+        }
+        let trajectory = read_json(&out.join("data").join(format!("{stem}.json")));
+        let steps = trajectory["runs"][0]["agent"]
+            .as_array()
+            .map_or(0, Vec::len);
+        assert_eq!(scene, steps, "{stem}: one scene per step");
     }
 
     // The report: Table I with the paper's numbers beside ours, Table II,

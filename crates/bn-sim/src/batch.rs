@@ -95,6 +95,21 @@ fn deghat_summaries_portable(scenario: &Scenario, indices: &[usize]) -> Vec<Tria
     out
 }
 
+/// `if c { a } else { b }` as bit masks: the same bits, but a form the
+/// vectoriser turns into a blend instead of a branch per lane.
+#[inline(always)]
+fn pick(c: bool, a: f64, b: f64) -> f64 {
+    let m = u64::from(c).wrapping_neg();
+    f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
+}
+
+/// [`pick`] for `f32`.
+#[inline(always)]
+fn pick32(c: bool, a: f32, b: f32) -> f32 {
+    let m = u32::from(c).wrapping_neg();
+    f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
+}
+
 type F64s = [f64; LANES];
 type F32s = [f32; LANES];
 
@@ -181,23 +196,32 @@ impl<'s> Group<'s> {
         let mut estimation = [0.0; LANES];
         let mut speed = [0.0; LANES];
         let last_from = s.steps.saturating_sub(s.metric.last_steps) as u32;
-        for k in 0..s.steps as u32 {
+        let read = |targets: &[Target; LANES],
+                    tx: &mut F64s,
+                    ty: &mut F64s,
+                    tvx: &mut F64s,
+                    tvy: &mut F64s| {
             for l in 0..LANES {
-                let p = self.targets[l].position();
-                let v = self.targets[l].velocity();
+                let p = targets[l].position();
+                let v = targets[l].velocity();
                 tx[l] = p.x;
                 ty[l] = p.y;
                 tvx[l] = v.x;
                 tvy[l] = v.y;
             }
+        };
+        read(&self.targets, &mut tx, &mut ty, &mut tvx, &mut tvy);
+        for k in 0..s.steps as u32 {
             // (1) Measure φ(k); keep the last bearing where the range is 0.
             for l in 0..LANES {
                 let dx = tx[l] - self.ax[l];
                 let dy = ty[l] - self.ay[l];
                 let r = (dx * dx + dy * dy).sqrt();
+                // Both quotients first, then a select (no branch per lane).
+                let (qx, qy) = (dx / r, dy / r);
                 let valid = r > 1e-9;
-                self.bx[l] = if valid { dx / r } else { self.bx[l] };
-                self.by[l] = if valid { dy / r } else { self.by[l] };
+                self.bx[l] = pick(valid, qx, self.bx[l]);
+                self.by[l] = pick(valid, qy, self.by[l]);
                 range[l] = r;
             }
             match &mut self.sensors {
@@ -233,8 +257,8 @@ impl<'s> Group<'s> {
                 let dot = ox[l] * xx + oy[l] * xy;
                 let cx = xx - ox[l] * dot;
                 let cy = xy - oy[l] * dot;
-                self.px[l] = if finite { prx + cx * g } else { prx };
-                self.py[l] = if finite { pry + cy * g } else { pry };
+                self.px[l] = pick32(finite, prx + cx * g, prx);
+                self.py[l] = pick32(finite, pry + cy * g, pry);
                 let rx = prx - oax[l];
                 let ry = pry - oay[l];
                 let ex = tx[l] - (self.ax[l] + f64::from(rx));
@@ -265,6 +289,7 @@ impl<'s> Group<'s> {
             for target in &mut self.targets {
                 target.advance();
             }
+            read(&self.targets, &mut tx, &mut ty, &mut tvx, &mut tvy);
         }
         self.sums.finish(s.steps, last_from)
     }
@@ -327,10 +352,12 @@ impl Sums {
                 let active = self.lost_at[l] == NOT_LOST;
                 // A non-finite range (a diverged loop) counts as out of range.
                 let out = range[l].is_nan() || range[l] > loss.max_range;
-                let run = if out { self.run[l] + 1 } else { 0 };
-                self.run[l] = if active { run } else { self.run[l] };
-                let lost = active && out && run >= loss.consecutive_steps;
-                self.lost_at[l] = if lost { k } else { self.lost_at[l] };
+                let run = (self.run[l] + 1) & u32::from(out).wrapping_neg();
+                let keep = u32::from(active).wrapping_neg();
+                self.run[l] = (run & keep) | (self.run[l] & !keep);
+                let lost = u32::from(active && out && run >= loss.consecutive_steps);
+                let m = lost.wrapping_neg();
+                self.lost_at[l] = (k & m) | (self.lost_at[l] & !m);
             }
         }
     }

@@ -192,7 +192,7 @@ impl Nonholonomic {
 
     /// Moves to the next step: re-draws the inputs when due, then one
     /// explicit Euler step of the whole state, then clips `v` and `ω`.
-    #[inline]
+    #[inline(always)]
     pub fn advance(&mut self) {
         let spec = &self.spec;
         if self.step.is_multiple_of(spec.resample_every) {

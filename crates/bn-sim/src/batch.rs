@@ -30,7 +30,7 @@ use crate::metrics::{TrialMeans, TrialSummary};
 use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
 use crate::sensor::BearingSensor;
-use crate::target::Target;
+use crate::target::{NonholonomicLanes, Target};
 
 /// Trials per lock-step group.
 pub const LANES: usize = 8;
@@ -116,7 +116,7 @@ type F32s = [f32; LANES];
 /// One group of lanes.
 struct Group<'s> {
     scenario: &'s Scenario,
-    targets: [Target; LANES],
+    targets: Targets,
     sensors: Option<[BearingSensor; LANES]>,
     sums: Sums,
     // Agent position and last velocity (f64, the world).
@@ -135,7 +135,7 @@ struct Group<'s> {
 impl<'s> Group<'s> {
     #[inline(always)]
     fn new(scenario: &'s Scenario, lanes: &[usize; LANES]) -> Self {
-        let targets = lanes.map(|i| trial_target(scenario, i));
+        let each = lanes.map(|i| trial_target(scenario, i));
         let mut ax = [0.0; LANES];
         let mut ay = [0.0; LANES];
         for l in 0..LANES {
@@ -143,7 +143,7 @@ impl<'s> Group<'s> {
                 scenario.seed,
                 lanes[l],
                 scenario.trials,
-                targets[l].position(),
+                each[l].position(),
             );
             let agent = SingleIntegrator::new(start);
             ax[l] = agent.position.x;
@@ -160,7 +160,7 @@ impl<'s> Group<'s> {
         let p0 = scenario.initial_estimate();
         Self {
             scenario,
-            targets,
+            targets: Targets::new(each),
             sensors,
             sums: Sums::default(),
             ax,
@@ -196,21 +196,7 @@ impl<'s> Group<'s> {
         let mut estimation = [0.0; LANES];
         let mut speed = [0.0; LANES];
         let last_from = s.steps.saturating_sub(s.metric.last_steps) as u32;
-        let read = |targets: &[Target; LANES],
-                    tx: &mut F64s,
-                    ty: &mut F64s,
-                    tvx: &mut F64s,
-                    tvy: &mut F64s| {
-            for l in 0..LANES {
-                let p = targets[l].position();
-                let v = targets[l].velocity();
-                tx[l] = p.x;
-                ty[l] = p.y;
-                tvx[l] = v.x;
-                tvy[l] = v.y;
-            }
-        };
-        read(&self.targets, &mut tx, &mut ty, &mut tvx, &mut tvy);
+        self.targets.state(&mut tx, &mut ty, &mut tvx, &mut tvy);
         for k in 0..s.steps as u32 {
             // (1) Measure φ(k); keep the last bearing where the range is 0.
             for l in 0..LANES {
@@ -286,12 +272,67 @@ impl<'s> Group<'s> {
                 &s.track_loss,
                 last_from,
             );
-            for target in &mut self.targets {
-                target.advance();
-            }
-            read(&self.targets, &mut tx, &mut ty, &mut tvx, &mut tvy);
+            self.targets.advance();
+            self.targets.state(&mut tx, &mut ty, &mut tvx, &mut tvy);
         }
         self.sums.finish(s.steps, last_from)
+    }
+}
+
+/// The lanes' targets: nonholonomic ones as a structure of arrays, any
+/// other model one by one.
+enum Targets {
+    Nonholonomic(NonholonomicLanes<LANES>),
+    Each([Target; LANES]),
+}
+
+impl Targets {
+    fn new(each: [Target; LANES]) -> Self {
+        let lanes = each.iter().all(|t| matches!(t, Target::Nonholonomic(_)));
+        if lanes {
+            let refs: [Option<&crate::target::Nonholonomic>; LANES] =
+                core::array::from_fn(|l| match &each[l] {
+                    Target::Nonholonomic(t) => Some(t),
+                    _ => None,
+                });
+            if let Some(refs) = refs.iter().copied().collect::<Option<Vec<_>>>()
+                && let Ok(refs) = <[&crate::target::Nonholonomic; LANES]>::try_from(refs)
+                && let Some(soa) = NonholonomicLanes::new(refs)
+            {
+                return Self::Nonholonomic(soa);
+            }
+        }
+        Self::Each(each)
+    }
+
+    /// Positions and velocities at the current step.
+    #[inline(always)]
+    fn state(&self, tx: &mut F64s, ty: &mut F64s, tvx: &mut F64s, tvy: &mut F64s) {
+        match self {
+            Self::Nonholonomic(soa) => soa.state(tx, ty, tvx, tvy),
+            Self::Each(targets) => {
+                for l in 0..LANES {
+                    let p = targets[l].position();
+                    let v = targets[l].velocity();
+                    tx[l] = p.x;
+                    ty[l] = p.y;
+                    tvx[l] = v.x;
+                    tvy[l] = v.y;
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn advance(&mut self) {
+        match self {
+            Self::Nonholonomic(soa) => soa.advance(),
+            Self::Each(targets) => {
+                for t in targets {
+                    t.advance();
+                }
+            }
+        }
     }
 }
 

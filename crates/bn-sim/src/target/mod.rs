@@ -10,6 +10,7 @@ mod nonholonomic;
 
 pub use circle::{Circle, CircleSpec};
 pub use constant_velocity::{ConstantVelocity, ConstantVelocitySpec};
+pub(crate) use nonholonomic::NonholonomicLanes;
 pub use nonholonomic::{Nonholonomic, NonholonomicSpec};
 
 use serde::{Deserialize, Serialize};

@@ -215,3 +215,114 @@ impl Nonholonomic {
         self.step = self.step.wrapping_add(1);
     }
 }
+
+/// `N` nonholonomic targets of one scenario stepped together, as a
+/// structure of arrays (for [`crate::batch`]). Each lane performs exactly
+/// the operations of [`Nonholonomic::advance`], in the same order, so its
+/// trajectory is bit-identical; the trigonometry stays one scalar
+/// `sin_cos` per lane.
+#[derive(Debug, Clone)]
+pub(crate) struct NonholonomicLanes<const N: usize> {
+    x: [f64; N],
+    y: [f64; N],
+    heading: [f64; N],
+    cos: [f64; N],
+    sin: [f64; N],
+    speed: [f64; N],
+    yaw_rate: [f64; N],
+    accel: [f64; N],
+    angular_accel: [f64; N],
+    rng: [CounterRng; N],
+    step: u32,
+    dt: f64,
+    spec: NonholonomicLimits,
+}
+
+impl<const N: usize> NonholonomicLanes<N> {
+    /// The lanes of `targets`, or `None` unless they share the step, `dt`
+    /// and limits (targets of one scenario at one step always do).
+    pub(crate) fn new(targets: [&Nonholonomic; N]) -> Option<Self> {
+        let first = targets.first()?;
+        if targets
+            .iter()
+            .any(|t| t.step != first.step || t.dt != first.dt || t.spec != first.spec)
+        {
+            return None;
+        }
+        Some(Self {
+            x: targets.map(|t| t.position.x),
+            y: targets.map(|t| t.position.y),
+            heading: targets.map(|t| t.heading),
+            cos: targets.map(|t| t.direction.x),
+            sin: targets.map(|t| t.direction.y),
+            speed: targets.map(|t| t.speed),
+            yaw_rate: targets.map(|t| t.yaw_rate),
+            accel: targets.map(|t| t.accel),
+            angular_accel: targets.map(|t| t.angular_accel),
+            rng: targets.map(|t| t.rng.clone()),
+            step: first.step,
+            dt: first.dt,
+            spec: first.spec.clone(),
+        })
+    }
+
+    /// Positions and velocities `v [cos θ, sin θ]` of every lane.
+    #[inline(always)]
+    pub(crate) fn state(
+        &self,
+        x: &mut [f64; N],
+        y: &mut [f64; N],
+        vx: &mut [f64; N],
+        vy: &mut [f64; N],
+    ) {
+        for l in 0..N {
+            x[l] = self.x[l];
+            y[l] = self.y[l];
+            vx[l] = self.cos[l] * self.speed[l];
+            vy[l] = self.sin[l] * self.speed[l];
+        }
+    }
+
+    /// [`Nonholonomic::advance`] for every lane.
+    #[inline(always)]
+    pub(crate) fn advance(&mut self) {
+        let spec = &self.spec;
+        if self.step.is_multiple_of(spec.resample_every) {
+            for l in 0..N {
+                self.accel[l] = self.rng[l].uniform(spec.accel[0], spec.accel[1]);
+                self.angular_accel[l] =
+                    self.rng[l].uniform(spec.angular_accel[0], spec.angular_accel[1]);
+                if spec.reset_yaw_rate {
+                    self.yaw_rate[l] = 0.0;
+                }
+            }
+        }
+        let dt = self.dt;
+        let [vmin, vmax] = spec.speed_limits;
+        let wmax = spec.max_yaw_rate;
+        for l in 0..N {
+            self.x[l] += (self.cos[l] * self.speed[l]) * dt;
+            self.y[l] += (self.sin[l] * self.speed[l]) * dt;
+            self.heading[l] += self.yaw_rate[l] * dt;
+        }
+        for l in 0..N {
+            let (s, c) = self.heading[l].sin_cos();
+            self.cos[l] = c;
+            self.sin[l] = s;
+        }
+        for l in 0..N {
+            self.speed[l] = clamp(self.speed[l] + self.accel[l] * dt, vmin, vmax);
+            self.yaw_rate[l] = clamp(self.yaw_rate[l] + self.angular_accel[l] * dt, -wmax, wmax);
+        }
+        self.step = self.step.wrapping_add(1);
+    }
+}
+
+/// `f64::clamp` without its `min <= max` assertion (the limits are
+/// validated), as selects: `max` where `v > max`, `min` where `v < min`, `v`
+/// otherwise (NaN stays NaN), exactly as `clamp` returns.
+#[inline(always)]
+fn clamp(v: f64, min: f64, max: f64) -> f64 {
+    let v = if v < min { min } else { v };
+    if v > max { max } else { v }
+}

@@ -281,6 +281,10 @@ impl<'s> Group<'s> {
 
 /// The lanes' targets: nonholonomic ones as a structure of arrays, any
 /// other model one by one.
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one per lane group, on the stack; boxing would add a load to every step"
+)]
 enum Targets {
     Nonholonomic(NonholonomicLanes<LANES>),
     Each([Target; LANES]),

@@ -7,7 +7,9 @@
 //! target → [`sensor`] → estimator (`bn-estimators`) → controller
 //! (`bn-control`) → [`agent`] → [`metrics`]. [`episode::run_episode`] runs
 //! it for one (trial, method) pair; [`eval::evaluate`] runs a whole
-//! [`Scenario`] for several [`Method`]s, in parallel and deterministically.
+//! [`Scenario`] for several [`Method`]s, in parallel and deterministically;
+//! it runs Deghat's method through [`batch`], eight trials in lock step with
+//! bit-identical results.
 //!
 //! The world is simulated in `f64`; estimators and controllers run in `f32`,
 //! as they would on a vehicle.

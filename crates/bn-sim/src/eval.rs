@@ -26,7 +26,8 @@
 //! }
 //! ```
 //! Means are in metres; `std` is the population standard deviation of the
-//! per-trial averages. The report holds no timings, so it is bit-identical
+//! per-trial averages. A value that is not finite (the statistics of an
+//! empty set, a diverged trial) is written as `null` and reads back as NaN. The report holds no timings, so it is bit-identical
 //! for any thread count.
 
 use serde::{Deserialize, Serialize};

@@ -20,8 +20,10 @@ pub struct StepErrors {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrialMeans {
     /// Mean over all steps.
+    #[serde(with = "non_finite_as_null")]
     pub whole: f64,
     /// Mean over the last `last_steps` steps.
+    #[serde(with = "non_finite_as_null")]
     pub last: f64,
 }
 
@@ -48,6 +50,7 @@ pub struct TrialSummary {
     pub lost_at_step: Option<u32>,
     /// Mean target speed `‖v_T‖` over the trial (m/s), for plots against
     /// `‖v_T‖ / k_t`.
+    #[serde(with = "non_finite_as_null")]
     pub mean_target_speed: f64,
 }
 
@@ -152,12 +155,33 @@ impl TrackLossDetector {
     }
 }
 
+/// JSON has no NaN or infinity: such a value is written as `null` (as
+/// `serde_json` does anyway) and `null` reads back as NaN, so a report with
+/// an empty statistic or a diverged trial round-trips.
+mod non_finite_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub(super) fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
 /// Mean and population standard deviation of per-trial values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Stats {
-    /// Mean (NaN when `count` is 0).
+    /// Mean (NaN when `count` is 0; `null` in JSON).
+    #[serde(with = "non_finite_as_null")]
     pub mean: f64,
-    /// Population standard deviation (NaN when `count` is 0).
+    /// Population standard deviation (NaN when `count` is 0; `null` in JSON).
+    #[serde(with = "non_finite_as_null")]
     pub std: f64,
     /// Number of values.
     pub count: usize,
@@ -196,6 +220,23 @@ impl Stats {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn empty_stats_and_diverged_trials_round_trip_through_json() {
+        let empty = Stats::of(core::iter::empty());
+        let text = serde_json::to_string(&empty).unwrap();
+        assert_eq!(text, r#"{"mean":null,"std":null,"count":0}"#);
+        let back: Stats = serde_json::from_str(&text).unwrap();
+        assert!(back.mean.is_nan() && back.std.is_nan() && back.count == 0);
+        let diverged = TrialMeans {
+            whole: f64::INFINITY,
+            last: 1.5,
+        };
+        let back: TrialMeans =
+            serde_json::from_str(&serde_json::to_string(&diverged).unwrap()).unwrap();
+        assert!(back.whole.is_nan());
+        assert_eq!(back.last, 1.5);
+    }
 
     #[test]
     fn loss_needs_consecutive_steps_after_the_grace_period() {

@@ -9,7 +9,8 @@ use std::sync::Once;
 
 use anyhow::{Result, anyhow};
 use bn_sim::Method;
-use bn_sim::eval::EvalReport;
+use bn_sim::eval::{EvalReport, TrialRecord};
+use bn_sim::metrics::TrialSummary;
 use bn_sim::scenario::Average;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -121,8 +122,6 @@ impl Figure<'_> {
 
 /// One line of a line chart.
 pub struct Series {
-    /// Legend label.
-    pub label: String,
     /// Colour.
     pub color: RGBColor,
     /// Points.
@@ -157,118 +156,51 @@ fn bounds(series: &[Series]) -> ((f64, f64), (f64, f64)) {
     (x, y)
 }
 
-/// A line chart with a title, axis labels and a legend; `log_y` draws the
-/// y axis on a log scale (values ≤ 0 are left out).
-pub fn line_chart<DB: DrawingBackend>(
+/// A line chart with a title and axis labels, the y axis on a log scale
+/// (values ≤ 0 are left out); the figure's legend strip names the series.
+pub fn log_chart<DB: DrawingBackend>(
     area: &Area<DB>,
     title: &str,
     x_desc: &str,
     y_desc: &str,
     series: &[Series],
-    log_y: bool,
-    show_legend: bool,
 ) -> Result<()> {
-    let ((x0, x1), (y0, y1)) = bounds(series);
+    let ((x0, x1), (_, y1)) = bounds(series);
     let (x0, x1) = padded(x0, x1, false);
-    let (y0, y1) = if log_y {
-        let positive = series
-            .iter()
-            .flat_map(|s| &s.points)
-            .map(|p| p.1)
-            .filter(|v| *v > 0.0 && v.is_finite())
-            .fold(f64::INFINITY, f64::min);
-        padded(positive.min(y1), y1, true)
-    } else {
-        padded(y0.min(0.0), y1, false)
-    };
-    let mut builder = ChartBuilder::on(area);
-    builder
+    let positive = series
+        .iter()
+        .flat_map(|s| &s.points)
+        .map(|p| p.1)
+        .filter(|v| *v > 0.0 && v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let (y0, y1) = padded(positive.min(y1), y1, true);
+    let mut chart = ChartBuilder::on(area)
         .caption(title, (FONT, 20))
         .margin(12)
         .x_label_area_size(45)
-        .y_label_area_size(65);
-    if log_y {
-        let mut chart = builder
-            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc(y_desc)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(draw_err)?;
-        for s in series {
-            let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
-            let color = s.color;
-            chart
-                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                .map_err(draw_err)?
-                .label(s.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2))
-                });
-            if s.markers {
-                chart
-                    .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
-                    .map_err(draw_err)?;
-            }
-        }
-        if show_legend {
-            legend(&mut chart)
-        } else {
-            Ok(())
-        }
-    } else {
-        let mut chart = builder
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc(y_desc)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(draw_err)?;
-        for s in series {
-            let color = s.color;
-            chart
-                .draw_series(LineSeries::new(s.points.clone(), color.stroke_width(2)))
-                .map_err(draw_err)?
-                .label(s.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(2))
-                });
-            if s.markers {
-                chart
-                    .draw_series(s.points.iter().map(|p| Circle::new(*p, 3, color.filled())))
-                    .map_err(draw_err)?;
-            }
-        }
-        if show_legend {
-            legend(&mut chart)
-        } else {
-            Ok(())
-        }
-    }
-}
-
-fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
-    chart: &mut ChartContext<'a, DB, CT>,
-) -> Result<()>
-where
-    CT::From: Clone,
-{
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+        .map_err(draw_err)?;
     chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 14))
-        .position(SeriesLabelPosition::UpperRight)
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
         .draw()
-        .map_err(draw_err)
+        .map_err(draw_err)?;
+    for s in series {
+        let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
+        if s.markers {
+            chart
+                .draw_series(pts.iter().map(|p| Circle::new(*p, 3, s.color.filled())))
+                .map_err(draw_err)?;
+        }
+        chart
+            .draw_series(LineSeries::new(pts, s.color.stroke_width(2)))
+            .map_err(draw_err)?;
+    }
+    Ok(())
 }
 
 /// One legend row across the top of a figure: a line sample and a label
@@ -503,7 +435,6 @@ pub fn trajectory<DB: DrawingBackend>(area: &Area<DB>, t: &Trajectory) -> Result
                     &run.estimation
                 };
                 Series {
-                    label: run.label.clone(),
                     color,
                     points: values
                         .iter()
@@ -514,14 +445,12 @@ pub fn trajectory<DB: DrawingBackend>(area: &Area<DB>, t: &Trajectory) -> Result
                 }
             })
             .collect();
-        line_chart(
+        log_chart(
             panel,
             &format!("{name} per step"),
             "time (s)",
             &format!("{} (m, log scale)", name.to_lowercase()),
             &series,
-            true,
-            false,
         )?;
     }
     Ok(())
@@ -544,40 +473,49 @@ pub fn sweep<DB: DrawingBackend>(area: &Area<DB>, report: &EvalReport, title: &s
     method_strip(&strip, &report.methods)?;
     let panels = body.split_evenly((1, 2));
     for (panel, column) in panels.iter().zip(["control", "estimation"]) {
-        let series: Vec<Series> = report
-            .methods
-            .iter()
-            .enumerate()
-            .map(|(m, &method)| Series {
-                label: method.label().into(),
-                color: method_color(method),
-                points: report
-                    .trials
-                    .iter()
-                    .map(|t| {
-                        let r = &t.results[m];
-                        let v = if column == "control" {
-                            &r.control
-                        } else {
-                            &r.estimation
-                        };
-                        (t.sweep_value.unwrap_or(t.index as f64), v.get(average))
-                    })
-                    .collect(),
-                markers: true,
-            })
-            .collect();
-        line_chart(
+        let series = method_series(report, column, |t, _| {
+            t.sweep_value.unwrap_or(t.index as f64)
+        });
+        log_chart(
             panel,
             &format!("{title}: {column} error ({which})"),
             &x_desc,
             &format!("{column} error (m, log scale)"),
             &series,
-            true,
-            false,
         )?;
     }
     Ok(())
+}
+
+/// One series per method of `report`: each trial's `column` error (the
+/// report's per-trial average) against `x(trial, result)`.
+fn method_series(
+    report: &EvalReport,
+    column: &str,
+    x: impl Fn(&TrialRecord, &TrialSummary) -> f64,
+) -> Vec<Series> {
+    report
+        .methods
+        .iter()
+        .enumerate()
+        .map(|(m, &method)| Series {
+            color: method_color(method),
+            points: report
+                .trials
+                .iter()
+                .map(|t| {
+                    let res = &t.results[m];
+                    let v = if column == "control" {
+                        &res.control
+                    } else {
+                        &res.estimation
+                    };
+                    (x(t, res), v.get(report.average))
+                })
+                .collect(),
+            markers: true,
+        })
+        .collect()
 }
 
 /// A legend strip of methods.
@@ -600,38 +538,13 @@ pub fn fast<DB: DrawingBackend>(area: &Area<DB>, reports: &[(&str, &EvalReport)]
     for (r, column) in ["control", "estimation"].into_iter().enumerate() {
         for (c, (title, report)) in reports.iter().enumerate() {
             let k_t = report.scenario.control.k_t;
-            let average = report.average;
-            let series: Vec<Series> = report
-                .methods
-                .iter()
-                .enumerate()
-                .map(|(m, &method)| Series {
-                    label: method.label().into(),
-                    color: method_color(method),
-                    points: report
-                        .trials
-                        .iter()
-                        .map(|t| {
-                            let res = &t.results[m];
-                            let v = if column == "control" {
-                                &res.control
-                            } else {
-                                &res.estimation
-                            };
-                            (res.mean_target_speed / k_t, v.get(average))
-                        })
-                        .collect(),
-                    markers: true,
-                })
-                .collect();
-            line_chart(
+            let series = method_series(report, column, |_, res| res.mean_target_speed / k_t);
+            log_chart(
                 &rows[r * reports.len() + c],
                 &format!("{title}: {column} error"),
                 "‖v_T‖ / k_t",
                 &format!("{column} error (m, log scale)"),
                 &series,
-                true,
-                false,
             )?;
         }
     }
@@ -675,7 +588,7 @@ pub fn histograms<DB: DrawingBackend>(
         let width = top / bins as f64;
         let mut series = Vec::new();
         let mut highest = 0usize;
-        for (label, color, values) in sets {
+        for (_, color, values) in sets {
             let mut counts = vec![0usize; bins];
             for v in values.iter().filter(|v| v.is_finite()) {
                 let b = ((v / width) as usize).min(bins - 1);
@@ -690,7 +603,6 @@ pub fn histograms<DB: DrawingBackend>(
             }
             points.push((top, 0.0));
             series.push(Series {
-                label: label.clone(),
                 color: *color,
                 points,
                 markers: false,

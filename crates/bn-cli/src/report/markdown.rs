@@ -235,31 +235,7 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
          |---|---|---|---|---|---|---|---|---|",
         first.scenario.trials, first.scenario.steps
     );
-    for (e, r) in &rows {
-        let sigma = r.scenario.noise.input_std;
-        let Some(m) = summary(r, Method::Lstm) else {
-            continue;
-        };
-        let (pc, pe, dc, de) = paper::table2(sigma).map_or(
-            ("-".into(), "-".into(), "-".into(), "-".into()),
-            |(c, est)| {
-                (
-                    published(&c),
-                    published(&est),
-                    delta(&m.control, &c),
-                    delta(&m.estimation, &est),
-                )
-            },
-        );
-        let _ = writeln!(
-            out,
-            "| {sigma} | {pc} | {} | {dc} | {pe} | {} | {de} | {} | `{}` |",
-            pm(&m.control),
-            pm(&m.estimation),
-            lost(m, r.scenario.trials),
-            e.weights.unwrap_or("-")
-        );
-    }
+    noise_rows(out, &rows, true);
     for (e, _) in &rows {
         command(out, e);
     }
@@ -277,30 +253,7 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
              |---|---|---|---|---|---|---|---|",
             c0.scenario.trials, c0.scenario.steps
         );
-        for (_, r) in &caption {
-            let sigma = r.scenario.noise.input_std;
-            let Some(m) = summary(r, Method::Lstm) else {
-                continue;
-            };
-            let (pc, pe, dc, de) = paper::table2(sigma).map_or(
-                ("-".into(), "-".into(), "-".into(), "-".into()),
-                |(c, est)| {
-                    (
-                        published(&c),
-                        published(&est),
-                        delta(&m.control, &c),
-                        delta(&m.estimation, &est),
-                    )
-                },
-            );
-            let _ = writeln!(
-                out,
-                "| {sigma} | {pc} | {} | {dc} | {pe} | {} | {de} | {} |",
-                pm(&m.control),
-                pm(&m.estimation),
-                lost(m, r.scenario.trials),
-            );
-        }
+        noise_rows(out, &caption, false);
         for (e, _) in &caption {
             command(out, e);
         }
@@ -329,6 +282,40 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
          - The noise models share the shipped model's recipe and budget (H = 64; see \
            `configs/lstm-h64-noise*.toml`); the paper's models are H = 512 trained far longer."
     );
+}
+
+/// Table II rows: σ, the paper's and our numbers with the differences, the
+/// losses, and optionally the weights file.
+fn noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)], with_weights: bool) {
+    for (e, r) in rows {
+        let sigma = r.scenario.noise.input_std;
+        let Some(m) = summary(r, Method::Lstm) else {
+            continue;
+        };
+        let (pc, pe, dc, de) = paper::table2(sigma).map_or(
+            ("-".into(), "-".into(), "-".into(), "-".into()),
+            |(c, est)| {
+                (
+                    published(&c),
+                    published(&est),
+                    delta(&m.control, &c),
+                    delta(&m.estimation, &est),
+                )
+            },
+        );
+        let weights = if with_weights {
+            format!(" `{}` |", e.weights.unwrap_or("-"))
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            out,
+            "| {sigma} | {pc} | {} | {dc} | {pe} | {} | {de} | {} |{weights}",
+            pm(&m.control),
+            pm(&m.estimation),
+            lost(m, r.scenario.trials),
+        );
+    }
 }
 
 fn sweep_table(out: &mut String, r: &EvalReport) {

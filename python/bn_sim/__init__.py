@@ -165,14 +165,9 @@ def generate(
     doc, chosen, path, truth_probability, threads = _prepare(
         scenario, method, trials, steps, seed, indices, weights, truth_probability, threads, overrides
     )
-    arrays, lost, lost_at, _summaries = _native.generate(
-        doc, method, chosen, path, truth_probability, threads
-    )
+    arrays, lost, lost_at = _native.generate(doc, method, chosen, path, truth_probability, threads)
     out: Trials = {name: a for (name, *_), a in zip(_native.fields(), arrays)}
-    out["lost"] = lost
-    out["lost_at_step"] = lost_at
-    out["indices"] = np.asarray(chosen, dtype=np.int64)
-    return out
+    return _with_trials(out, lost, lost_at, chosen)
 
 
 def summarize(
@@ -200,7 +195,11 @@ def summarize(
     )
     columns, lost, lost_at = _native.summarize(doc, method, chosen, path, truth_probability, threads)
     names = ("control_whole", "control_last", "estimation_whole", "estimation_last", "mean_target_speed")
-    out = dict(zip(names, columns))
+    return _with_trials(dict(zip(names, columns)), lost, lost_at, chosen)
+
+
+def _with_trials(out, lost, lost_at, chosen):
+    """Adds the per-trial ``lost``, ``lost_at_step`` and ``indices`` arrays."""
     out["lost"] = lost
     out["lost_at_step"] = lost_at
     out["indices"] = np.asarray(chosen, dtype=np.int64)

@@ -21,9 +21,9 @@ def generate(
     truth_probability: Optional[float] = None,
     threads: int = 0,
 ) -> Tuple[
-    List[npt.NDArray[np.float32]], npt.NDArray[np.bool_], npt.NDArray[np.int64], str
+    List[npt.NDArray[np.float32]], npt.NDArray[np.bool_], npt.NDArray[np.int64]
 ]:
-    """Runs trials `indices`; returns one float32 array per field (fields() order), lost, lost_at_step, summaries (JSON)."""
+    """Runs trials `indices`; returns one float32 array per field (fields() order), lost, lost_at_step."""
 
 def summarize(
     scenario: str,

@@ -12,6 +12,7 @@ use alloc::sync::Arc;
 use std::path::Path;
 
 use bn_estimators::lstm::{Frame, LoadedModel, ModelConfig, Normalization};
+use bn_sim::metrics::TrialSummary;
 use bn_sim::record::{self, FIELDS, ROW_WIDTH, Recording, record_trials, summarize_trials};
 use bn_sim::{Method, Models, Scenario, SimError};
 use numpy::{
@@ -82,15 +83,29 @@ fn resolve_scenario(py: Python<'_>, source: &str, kind: &str, overrides: &str) -
 }
 
 /// The recorded trials: one float32 array per field of [`FIELDS`] (in that
-/// order; `[trials, steps, width]`, or `[trials, steps]` for width 1), lost
-/// flags `[trials]`, the step each was lost at (`-1` if never) and the
-/// per-trial summaries as JSON.
+/// order; `[trials, steps, width]`, or `[trials, steps]` for width 1), then
+/// [`LostColumns`].
 type Generated<'py> = (
     Vec<Bound<'py, PyAny>>,
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray1<i64>>,
-    String,
 );
+
+/// Lost flags `[trials]` and the step each trial was lost at (`-1` if never).
+type LostColumns<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<i64>>);
+
+fn lost_columns<'py>(py: Python<'py>, summaries: &[TrialSummary]) -> LostColumns<'py> {
+    (
+        PyArray1::from_vec(py, summaries.iter().map(|s| s.lost).collect()),
+        PyArray1::from_vec(
+            py,
+            summaries
+                .iter()
+                .map(|s| s.lost_at_step.map_or(-1, i64::from))
+                .collect(),
+        ),
+    )
+}
 
 /// Runs trials `indices` of the scenario (a JSON document from
 /// `resolve_scenario`) with `method` and records every step.
@@ -115,13 +130,7 @@ fn generate<'py>(
         })?
     })?;
     let trials = recording.trials();
-    let lost: Vec<bool> = recording.summaries.iter().map(|s| s.lost).collect();
-    let lost_at: Vec<i64> = recording
-        .summaries
-        .iter()
-        .map(|s| s.lost_at_step.map_or(-1, i64::from))
-        .collect();
-    let summaries = serde_json::to_string(&recording.summaries).map_err(value_error)?;
+    let (lost, lost_at) = lost_columns(py, &recording.summaries);
     let steps = recording.steps;
     // One contiguous array per field, split here in a single pass (NumPy's
     // strided copies of the same split are several times slower).
@@ -136,12 +145,7 @@ fn generate<'py>(
         };
         arrays.push(array);
     }
-    Ok((
-        arrays,
-        PyArray1::from_vec(py, lost),
-        PyArray1::from_vec(py, lost_at),
-        summaries,
-    ))
+    Ok((arrays, lost, lost_at))
 }
 
 /// Splits `[n, ROW_WIDTH]` rows into one contiguous column block per field.
@@ -184,16 +188,16 @@ fn summarize<'py>(
 ) -> PyResult<Summaries<'py>> {
     let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
     let method: Method = method.parse().map_err(value_error)?;
-    let summaries = py.detach(|| -> PyResult<Vec<bn_sim::metrics::TrialSummary>> {
+    let summaries = py.detach(|| -> PyResult<Vec<TrialSummary>> {
         let models = models_for(weights.as_deref())?;
         on_pool(threads, || {
             summarize_trials(&scenario, method, &models, truth_probability, &indices)
                 .map_err(value_error)
         })?
     })?;
-    let column = |f: fn(&bn_sim::metrics::TrialSummary) -> f64| {
-        PyArray1::from_vec(py, summaries.iter().map(f).collect())
-    };
+    let (lost, lost_at) = lost_columns(py, &summaries);
+    let column =
+        |f: fn(&TrialSummary) -> f64| PyArray1::from_vec(py, summaries.iter().map(f).collect());
     Ok((
         [
             column(|s| s.control.whole),
@@ -202,14 +206,8 @@ fn summarize<'py>(
             column(|s| s.estimation.last),
             column(|s| s.mean_target_speed),
         ],
-        PyArray1::from_vec(py, summaries.iter().map(|s| s.lost).collect()),
-        PyArray1::from_vec(
-            py,
-            summaries
-                .iter()
-                .map(|s| s.lost_at_step.map_or(-1, i64::from))
-                .collect(),
-        ),
+        lost,
+        lost_at,
     ))
 }
 

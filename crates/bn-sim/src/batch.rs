@@ -24,13 +24,12 @@
 
 use alloc::vec::Vec;
 
-use crate::agent::SingleIntegrator;
 use crate::episode::trial_target;
 use crate::metrics::{TrialMeans, TrialSummary};
 use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
 use crate::sensor::BearingSensor;
-use crate::target::{NonholonomicLanes, Target};
+use crate::target::{Nonholonomic, NonholonomicLanes, Target};
 
 /// Trials per lock-step group.
 pub const LANES: usize = 8;
@@ -145,9 +144,8 @@ impl<'s> Group<'s> {
                 scenario.trials,
                 each[l].position(),
             );
-            let agent = SingleIntegrator::new(start);
-            ax[l] = agent.position.x;
-            ay[l] = agent.position.y;
+            ax[l] = start.x;
+            ay[l] = start.y;
         }
         let sensors = (scenario.noise.input_std > 0.0).then(|| {
             lanes.map(|i| {
@@ -292,21 +290,21 @@ enum Targets {
 
 impl Targets {
     fn new(each: [Target; LANES]) -> Self {
-        let lanes = each.iter().all(|t| matches!(t, Target::Nonholonomic(_)));
-        if lanes {
-            let refs: [Option<&crate::target::Nonholonomic>; LANES] =
-                core::array::from_fn(|l| match &each[l] {
-                    Target::Nonholonomic(t) => Some(t),
-                    _ => None,
-                });
-            if let Some(refs) = refs.iter().copied().collect::<Option<Vec<_>>>()
-                && let Ok(refs) = <[&crate::target::Nonholonomic; LANES]>::try_from(refs)
-                && let Some(soa) = NonholonomicLanes::new(refs)
-            {
-                return Self::Nonholonomic(soa);
-            }
+        let nonholonomic: Vec<&Nonholonomic> = each
+            .iter()
+            .filter_map(|t| match t {
+                Target::Nonholonomic(n) => Some(n),
+                _ => None,
+            })
+            .collect();
+        // All lanes nonholonomic (a scenario has one target model).
+        let soa = <[&Nonholonomic; LANES]>::try_from(nonholonomic)
+            .ok()
+            .and_then(NonholonomicLanes::new);
+        match soa {
+            Some(soa) => Self::Nonholonomic(soa),
+            None => Self::Each(each),
         }
-        Self::Each(each)
     }
 
     /// Positions and velocities at the current step.
@@ -487,6 +485,16 @@ mod tests {
             &preset("nonholonomic", 40, 300),
             &[33, 2, 17, 5, 39, 0, 21, 8, 30],
         );
+    }
+
+    #[test]
+    fn nonholonomic_lanes_take_the_structure_of_arrays() {
+        let s = preset("nonholonomic", 8, 10);
+        let each = core::array::from_fn(|i| trial_target(&s, i));
+        assert!(matches!(Targets::new(each), Targets::Nonholonomic(_)));
+        let c = preset("circle", 8, 10);
+        let each = core::array::from_fn(|i| trial_target(&c, i));
+        assert!(matches!(Targets::new(each), Targets::Each(_)));
     }
 
     #[test]

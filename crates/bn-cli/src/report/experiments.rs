@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use bn_sim::eval::EvalReport;
 use bn_sim::record::{MethodRun, record_methods};
 use bn_sim::{Method, Models, Scenario};
 use serde::{Deserialize, Serialize};
@@ -69,8 +68,22 @@ pub struct TrajectorySpec {
     pub runs: Vec<(String, Scenario, Method, Option<&'static str>)>,
     /// The trial index (the same for every run).
     pub trial: usize,
-    /// Write an MCAP recording too (only when every run shares one scenario).
-    pub mcap: bool,
+}
+
+impl TrajectorySpec {
+    /// Whether the runs fit one MCAP recording: its topics are per method,
+    /// so every run must be a different method.
+    pub fn fits_mcap(&self) -> bool {
+        distinct(&self.runs.iter().map(|r| r.2).collect::<Vec<_>>())
+    }
+}
+
+/// True when no method appears twice.
+pub fn distinct(methods: &[Method]) -> bool {
+    methods
+        .iter()
+        .enumerate()
+        .all(|(i, m)| !methods[..i].contains(m))
 }
 
 /// A recorded trial: per run, the paths and errors at every step, in `f32`.
@@ -267,7 +280,6 @@ pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>> {
         title: "Constant velocity, v = 9 m/s".into(),
         runs: per_method(&cv, WEIGHTS_MAIN),
         trial: 8,
-        mcap: true,
     });
     let circle = preset("circle", seed)?;
     out.push(TrajectorySpec {
@@ -275,7 +287,6 @@ pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>> {
         title: "Circle, ω = 0.4 rad/s, r = 20 m".into(),
         runs: per_method(&circle, WEIGHTS_MAIN),
         trial: 14,
-        mcap: true,
     });
     let mut nh = preset("nonholonomic", seed)?;
     nh.trials = 1;
@@ -284,7 +295,6 @@ pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>> {
         title: format!("Nonholonomic target, trial 0 (seed {seed})"),
         runs: per_method(&nh, WEIGHTS_MAIN),
         trial: 0,
-        mcap: true,
     });
     // Fig. 9: the LSTM at each noise level on the v = 15 m/s constant-velocity
     // case over 250 steps.
@@ -300,7 +310,6 @@ pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>> {
         title: "Input noise: the LSTM per σ, constant velocity v = 15 m/s, 250 steps".into(),
         runs: noisy,
         trial: 14,
-        mcap: false,
     });
     let fast = preset("fast-constant-velocity", seed)?;
     out.push(TrajectorySpec {
@@ -308,7 +317,6 @@ pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>> {
         title: "Fast target: constant velocity v = 24 m/s, k_t = 25, k_r = 4".into(),
         runs: per_method(&fast, WEIGHTS_FAST),
         trial: 14,
-        mcap: true,
     });
     Ok(out)
 }
@@ -364,9 +372,4 @@ pub fn record(spec: &TrajectorySpec, dir: &Path) -> Result<(Trajectory, Vec<Meth
         },
         recorded,
     ))
-}
-
-/// True when a saved report is the result of `experiment`.
-pub fn matches(report: &EvalReport, experiment: &Experiment) -> bool {
-    report.scenario == experiment.scenario && report.methods == experiment.methods
 }

@@ -241,10 +241,7 @@ fn with_strip<DB: DrawingBackend>(area: &Area<DB>) -> (Area<DB>, Area<DB>) {
 /// Series colours: by method when the runs are distinct methods, else by
 /// position.
 fn colors(methods: &[Method]) -> Vec<RGBColor> {
-    let distinct = methods
-        .iter()
-        .enumerate()
-        .all(|(i, m)| !methods[..i].contains(m));
+    let distinct = super::experiments::distinct(methods);
     methods
         .iter()
         .enumerate()

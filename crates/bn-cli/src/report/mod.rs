@@ -191,10 +191,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let reused: Vec<Option<EvalReport>> = plan
         .iter()
         .zip(&keys)
-        .map(|(e, key)| {
-            reusable::<EvalReport>(&args.out, &index, &e.id, key)
-                .filter(|r| experiments::matches(r, e))
-        })
+        .map(|(e, key)| reusable::<EvalReport>(&args.out, &index, &e.id, key))
         .collect();
     let traj_keys: Vec<Value> = specs
         .iter()
@@ -300,7 +297,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 let (t, recorded) = pool
                     .install(|| experiments::record(spec, &weights_dir))
                     .with_context(|| format!("figure `{}`", spec.id))?;
-                if spec.mcap {
+                if spec.fits_mcap() {
                     let mut buffer = Cursor::new(Vec::new());
                     write_mcap(&mut buffer, &recorded, t.d_star, t.dt)
                         .with_context(|| format!("the MCAP recording of `{}`", spec.id))?;

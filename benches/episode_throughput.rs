@@ -29,7 +29,7 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("episode_throughput");
     group.throughput(Throughput::Elements(trial_steps));
     group.sample_size(20);
-    for method in [Method::Deghat, Method::Sui, Method::Oracle] {
+    for method in [Method::DEGHAT, Method::SUI, Method::ORACLE] {
         for (label, pool) in [
             ("one-thread".to_string(), &one),
             (format!("parallel-{threads}"), &all),
@@ -68,7 +68,7 @@ fn bench_deghat_runner(c: &mut Criterion) {
         b.iter(|| {
             for &i in &indices {
                 black_box(
-                    Method::Deghat
+                    Method::DEGHAT
                         .run_trial(&scenario, &Models::default(), i, &mut ())
                         .expect("valid scenario"),
                 );
@@ -112,7 +112,7 @@ fn bench_lstm(c: &mut Criterion) {
         };
         group.bench_function(BenchmarkId::new("windows", label), |b| {
             b.iter(|| {
-                black_box(evaluate(&scenario, &[Method::Lstm], &models, &|_| {}).expect("runs"))
+                black_box(evaluate(&scenario, &[Method::LSTM], &models, &|_| {}).expect("runs"))
             })
         });
     }

@@ -13,7 +13,7 @@ fn main() -> Result<(), SimError> {
     scenario.trials = 100;
     scenario.validate()?;
 
-    let methods = [Method::Deghat, Method::Sui, Method::Oracle];
+    let methods = [Method::DEGHAT, Method::SUI, Method::ORACLE];
     let report = evaluate(&scenario, &methods, &Models::default(), &|_| {})?;
     println!("{} trials of {} steps", scenario.trials, scenario.steps);
     for m in &report.summary {
@@ -30,7 +30,7 @@ fn main() -> Result<(), SimError> {
 
     // One trial, every step: positions, estimate and errors.
     let mut trace: Vec<StepRecord> = Vec::new();
-    Method::Sui.run_trial(&scenario, &Models::default(), 0, &mut trace)?;
+    Method::SUI.run_trial(&scenario, &Models::default(), 0, &mut trace)?;
     println!(
         "\nstep  target (m)          agent (m)           estimate (m)        ctrl err  est err"
     );

@@ -149,7 +149,7 @@ fn recorded_trials_cut_the_same_windows_as_collection() {
     };
     let indices = [1, 3, 4];
     let collected = collect_windows(&s, &models, &enc, &c, &indices).unwrap();
-    let rec = record_trials(&s, Method::Lstm, &models, Some(0.4), &indices).unwrap();
+    let rec = record_trials(&s, Method::LSTM, &models, Some(0.4), &indices).unwrap();
     assert_eq!(rec.rows.len(), 3 * 200 * ROW_WIDTH);
     let cut = rec.windows(&enc, 40, 3).unwrap();
     assert_eq!(cut, collected);
@@ -171,13 +171,13 @@ fn recorded_trials_cut_the_same_windows_as_collection() {
     assert_eq!(nonzero, 3 * 140);
 
     // Chunks of trial indices recorded separately concatenate to one call.
-    let a = record_trials(&s, Method::Lstm, &models, Some(0.4), &[1]).unwrap();
-    let b = record_trials(&s, Method::Lstm, &models, Some(0.4), &[3, 4]).unwrap();
+    let a = record_trials(&s, Method::LSTM, &models, Some(0.4), &[1]).unwrap();
+    let b = record_trials(&s, Method::LSTM, &models, Some(0.4), &[3, 4]).unwrap();
     let joined: Vec<f32> = a.rows.iter().chain(&b.rows).copied().collect();
     assert_eq!(joined, rec.rows);
     // Without mixing the recording agrees with the evaluation's summaries.
-    let plain = record_trials(&s, Method::Deghat, &Models::default(), None, &[2]).unwrap();
-    let summary = Method::Deghat
+    let plain = record_trials(&s, Method::DEGHAT, &Models::default(), None, &[2]).unwrap();
+    let summary = Method::DEGHAT
         .run_trial(&s, &Models::default(), 2, &mut ())
         .unwrap();
     assert_eq!(plain.summaries[0], summary);

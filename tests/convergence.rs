@@ -29,7 +29,7 @@ fn estimation_errors(method: Method, s: &Scenario) -> Vec<f64> {
 
 #[test]
 fn deghat_converges_for_a_static_target() {
-    let e = estimation_errors(Method::Deghat, &constant_velocity(0.0, 0.0, 1500));
+    let e = estimation_errors(Method::DEGHAT, &constant_velocity(0.0, 0.0, 1500));
     assert!((e[0] - 5.0).abs() < 1e-6, "starts 5 m off");
     assert!(e[500] < 1e-2, "after 10 s: {}", e[500]);
     assert!(e[1499] < 1e-4, "after 30 s: {}", e[1499]);
@@ -37,7 +37,7 @@ fn deghat_converges_for_a_static_target() {
 
 #[test]
 fn deghat_does_not_converge_for_a_moving_target() {
-    let e = estimation_errors(Method::Deghat, &constant_velocity(5.0, 0.0, 1000));
+    let e = estimation_errors(Method::DEGHAT, &constant_velocity(5.0, 0.0, 1000));
     let tail = e[750..].iter().sum::<f64>() / 250.0;
     assert!(tail > 0.5, "a moving target leaves a lag: {tail}");
 }
@@ -45,7 +45,7 @@ fn deghat_does_not_converge_for_a_moving_target() {
 #[test]
 fn sui_converges_for_constant_velocity_targets() {
     for (speed, heading) in [(0.0, 0.0), (5.0, 0.0), (12.0, 2.0), (15.0, -1.0)] {
-        let e = estimation_errors(Method::Sui, &constant_velocity(speed, heading, 1500));
+        let e = estimation_errors(Method::SUI, &constant_velocity(speed, heading, 1500));
         assert!(
             e[1499] < 1e-3,
             "v = {speed}, heading {heading}: {}",
@@ -59,7 +59,7 @@ fn sweep_shows_sui_exact_and_deghat_growing_with_speed() {
     let s = Scenario::preset("constant-velocity").unwrap();
     let report = evaluate(
         &s,
-        &[Method::Deghat, Method::Sui],
+        &[Method::DEGHAT, Method::SUI],
         &Models::default(),
         &|_| {},
     )
@@ -91,7 +91,7 @@ fn oracle_floor_carries_the_euler_offset() {
     // about 0.35 m outside the orbit: the explicit-Euler offset of spec §2.
     let s = constant_velocity(3.0, 0.0, 1000);
     let mut trace: Vec<StepRecord> = Vec::new();
-    Method::Oracle
+    Method::ORACLE
         .run_trial(&s, &Models::default(), 0, &mut trace)
         .unwrap();
     let tail = trace[750..].iter().map(|r| r.errors.control).sum::<f64>() / 250.0;

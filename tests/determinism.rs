@@ -78,7 +78,7 @@ fn lockstep_lstm_does_not_depend_on_threads() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| evaluate(&s, &[Method::Lstm, Method::Deghat], &lockstep, &|_| {}))
+        pool.install(|| evaluate(&s, &[Method::LSTM, Method::DEGHAT], &lockstep, &|_| {}))
             .unwrap()
     };
     let one = run(1);

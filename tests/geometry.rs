@@ -113,7 +113,7 @@ fn agent_first_moves_in_plus_y_and_circles_counter_clockwise() {
         cv.speed = Param::Fixed(0.0);
     }
     let mut trace: Vec<StepRecord> = Vec::new();
-    Method::Deghat
+    Method::DEGHAT
         .run_trial(&s, &Models::default(), 0, &mut trace)
         .unwrap();
     let first = &trace[0];

@@ -15,7 +15,7 @@ fn table_one_baselines() {
     assert_eq!((s.trials, s.steps), (1000, 1000));
     let report = evaluate(
         &s,
-        &[Method::Deghat, Method::Sui, Method::Oracle],
+        &[Method::DEGHAT, Method::SUI, Method::ORACLE],
         &Models::default(),
         &|_| {},
     )

@@ -47,7 +47,7 @@ fn shipped_model_beats_both_baselines_on_nonholonomic_trials() {
     let mut scenario = Scenario::preset("nonholonomic").unwrap();
     scenario.trials = 24;
     scenario.seed = 5;
-    let methods = [Method::Deghat, Method::Sui, Method::Lstm, Method::Oracle];
+    let methods = [Method::DEGHAT, Method::SUI, Method::LSTM, Method::ORACLE];
     let report = evaluate(&scenario, &methods, &models, &|_| {}).unwrap();
     let [deghat, sui, lstm, oracle] = [0, 1, 2, 3].map(|i| &report.summary[i]);
     assert_eq!(lstm.lost, 0);

@@ -57,8 +57,16 @@ def presets() -> list:
 
 
 def methods() -> list:
-    """The method names: ``deghat``, ``sui``, ``sui-plain``, ``oracle``, ``lstm``."""
+    """The named methods (generated from the registry; any
+    ``ESTIMATOR+CONTROLLER`` pair such as ``oracle+sui-t-pi`` is accepted too):
+
+    {METHODS}"""
     return list(_native.methods())
+
+
+def _method_needs_weights(method: str) -> bool:
+    """Checks a method name against the registry; True if it needs weights."""
+    return _native.method_info(method)[1]
 
 
 def fields() -> Dict[str, Tuple[int, str]]:
@@ -138,8 +146,8 @@ def generate(
         same format as ``bn-cli eval``. Extra keyword arguments override its
         fields (``target={"omega": 0.3}``, ``noise={"input_std": 0.1}``).
     method:
-        ``deghat``, ``sui``, ``sui-plain``, ``oracle`` or ``lstm`` (needs
-        ``weights``).
+        A method name (see :func:`methods`) or ``ESTIMATOR+CONTROLLER``;
+        those with the LSTM need ``weights``.
     trials, steps, seed:
         Override the scenario's trial count, trial length and seed.
     indices:
@@ -210,8 +218,7 @@ def _prepare(scenario, method, trials, steps, seed, indices, weights, truth_prob
     """Checks :func:`generate`'s arguments; returns what the native calls take."""
     if not isinstance(method, str):
         raise TypeError(f"method must be a str, not {type(method).__name__}")
-    if method not in methods():
-        raise ValueError(f"unknown method `{method}`; known: {', '.join(methods())}")
+    needs_weights = _method_needs_weights(method)
     over = dict(overrides)
     if trials is not None:
         over["trials"] = _count("trials", trials, 1)
@@ -239,8 +246,8 @@ def _prepare(scenario, method, trials, steps, seed, indices, weights, truth_prob
         truth_probability = float(truth_probability)
         if not 0.0 <= truth_probability <= 1.0:
             raise ValueError(f"truth_probability must lie in [0, 1], got {truth_probability}")
-    if method == "lstm" and weights is None:
-        raise ValueError("method `lstm` needs weights=PATH (the project's safetensors format)")
+    if needs_weights and weights is None:
+        raise ValueError(f"method `{method}` needs weights=PATH (the project's safetensors format)")
     return doc, chosen, _weights_path(weights), truth_probability, threads
 
 
@@ -275,10 +282,10 @@ def record_mcap(
         methods = [methods]
     names = list(methods)
     for m in names:
-        if m not in _native.methods():
-            raise ValueError(f"unknown method `{m}`; known: {', '.join(_native.methods())}")
-    if "lstm" in names and weights is None:
-        raise ValueError("method `lstm` needs weights=PATH")
+        if not isinstance(m, str):
+            raise TypeError(f"method must be a str, not {type(m).__name__}")
+        if _method_needs_weights(m) and weights is None:
+            raise ValueError(f"method `{m}` needs weights=PATH")
     over = dict(overrides)
     if steps is not None:
         over["steps"] = _count("steps", steps, 1)
@@ -364,3 +371,9 @@ def lstm_forward(weights: Union[str, "os.PathLike[str]"], inputs: np.ndarray) ->
     if a.ndim != 3 or a.shape[2] != 4:
         raise ValueError(f"inputs must be [N, l, 4], got shape {a.shape}")
     return _native.lstm_forward(path, a)
+
+
+if methods.__doc__:
+    methods.__doc__ = methods.__doc__.replace(
+        "{METHODS}", "\n    ".join(_native.describe_methods().splitlines())
+    )

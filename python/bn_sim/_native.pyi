@@ -49,7 +49,13 @@ def presets() -> List[str]:
     """The preset scenario names."""
 
 def methods() -> List[str]:
-    """The method names."""
+    """The named methods of the registry."""
+
+def describe_methods() -> str:
+    """Every method, estimator and controller, one line each."""
+
+def method_info(name: str) -> Tuple[str, bool]:
+    """``(name, needs_weights)`` of a method; ``ValueError`` if unknown."""
 
 def weights_config(path: str) -> str:
     """The encoding stored in a weights file (JSON)."""

@@ -12,6 +12,7 @@ use alloc::sync::Arc;
 use std::path::Path;
 
 use bn_estimators::lstm::{Frame, LoadedModel, ModelConfig, Normalization};
+use bn_sim::method::Registry;
 use bn_sim::metrics::TrialSummary;
 use bn_sim::record::{self, FIELDS, ROW_WIDTH, Recording, record_trials, summarize_trials};
 use bn_sim::{Method, Models, Scenario, SimError};
@@ -191,8 +192,15 @@ fn summarize<'py>(
     let summaries = py.detach(|| -> PyResult<Vec<TrialSummary>> {
         let models = models_for(weights.as_deref())?;
         on_pool(threads, || {
-            summarize_trials(&scenario, method, &models, truth_probability, &indices)
-                .map_err(value_error)
+            summarize_trials(
+                &scenario,
+                method,
+                &models,
+                truth_probability,
+                &indices,
+                &|_| {},
+            )
+            .map_err(value_error)
         })?
     })?;
     let (lost, lost_at) = lost_columns(py, &summaries);
@@ -226,10 +234,26 @@ fn presets() -> Vec<&'static str> {
     bn_sim::scenario::PRESETS.to_vec()
 }
 
-/// The method names.
+/// The named methods of the registry (any `ESTIMATOR+CONTROLLER` pair is
+/// accepted too).
 #[pyfunction]
-fn methods() -> Vec<&'static str> {
-    Method::ALL.iter().map(|m| m.name()).collect()
+fn methods() -> Vec<String> {
+    Registry::builtin().method_names()
+}
+
+/// Every method, estimator and controller with one line each, from the
+/// registry.
+#[pyfunction]
+fn describe_methods() -> String {
+    Registry::builtin().describe()
+}
+
+/// `(name, needs_weights)` of method `name` (a named method or
+/// `ESTIMATOR+CONTROLLER`); `ValueError` naming the known ones otherwise.
+#[pyfunction]
+fn method_info(name: &str) -> PyResult<(String, bool)> {
+    let m = Registry::builtin().method(name).map_err(value_error)?;
+    Ok((m.name().into_owned(), m.needs_lstm()))
 }
 
 /// The encoding (window length, frame, normalisation, gains) stored in a
@@ -444,6 +468,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fields, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;
+    m.add_function(wrap_pyfunction!(describe_methods, m)?)?;
+    m.add_function(wrap_pyfunction!(method_info, m)?)?;
     m.add_function(wrap_pyfunction!(weights_config, m)?)?;
     m.add_function(wrap_pyfunction!(windows, m)?)?;
     m.add_function(wrap_pyfunction!(lstm_forward, m)?)?;

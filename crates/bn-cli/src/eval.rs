@@ -4,7 +4,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use bn_sim::eval::{EvalReport, evaluate};
+use bn_sim::eval::evaluate;
+use bn_sim::method::Registry;
 use bn_sim::{Method, Models, Scenario};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -27,10 +28,10 @@ pub struct EvalArgs {
     /// Seed of every random stream. Default: the scenario's (0 for presets).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Comma-separated methods: deghat, sui, sui-plain, lstm, oracle.
+    /// Comma-separated methods, each a named method or ESTIMATOR+CONTROLLER.
     /// Default: deghat,sui,lstm,oracle (lstm left out, with a note, when the
     /// weights do not fit the scenario's gains).
-    #[arg(long)]
+    #[arg(long, long_help = methods_help())]
     pub methods: Option<String>,
     /// LSTM weights (the project's safetensors format), for method `lstm`.
     /// Default: the shipped model, weights/lstm-h64.safetensors.
@@ -88,6 +89,18 @@ pub const DEFAULT_WEIGHTS: &str = concat!(
     "/../../weights/lstm-h64.safetensors"
 );
 
+/// `--methods`' long help: the list of methods, estimators and controllers,
+/// generated from the registry.
+pub fn methods_help() -> String {
+    format!(
+        "Comma-separated methods, each a named method or ESTIMATOR+CONTROLLER \
+         (e.g. oracle+sui-t-pi). Default: {DEFAULT_METHODS} (lstm left out, with a note, \
+         when the weights do not fit the scenario's gains). Parameters come from the \
+         scenario's [estimators.NAME] and [controllers.NAME] tables.\n\n{}",
+        Registry::builtin().describe()
+    )
+}
+
 /// The methods run when `--methods` is not given.
 pub const DEFAULT_METHODS: &str = "deghat,sui,lstm,oracle";
 
@@ -101,29 +114,35 @@ pub fn methods_and_models(
 ) -> Result<(Vec<Method>, Models)> {
     let explicit = (methods.is_some(), weights.is_some());
     let weights = weights.map_or_else(|| PathBuf::from(DEFAULT_WEIGHTS), Path::to_path_buf);
-    let mut methods = Method::parse_list(methods.unwrap_or(DEFAULT_METHODS))?;
+    let registry = Registry::builtin();
+    let mut methods = registry.methods(methods.unwrap_or(DEFAULT_METHODS))?;
     if !methods.iter().any(|m| m.needs_lstm()) {
+        registry.check_tables(scenario, &Models::default())?;
         return Ok((methods, Models::default()));
     }
     let loaded = Models::with_lstm_file(&weights).and_then(|m| {
         m.check_lstm(scenario)?;
         Ok(m)
     });
-    match loaded {
-        Ok(models) => Ok((methods, models)),
+    let (methods, models) = match loaded {
+        Ok(models) => (methods, models),
         Err(e) if explicit == (false, false) => {
             eprintln!(
                 "note: leaving out `lstm`: the shipped weights do not apply here ({e}); \
                  pass --weights PATH for a model trained for this scenario"
             );
             methods.retain(|m| !m.needs_lstm());
-            Ok((methods, Models::default()))
+            (methods, Models::default())
         }
-        Err(e) => Err(anyhow::Error::new(e).context(format!(
-            "method `lstm` cannot use the weights `{}`",
-            weights.display()
-        ))),
-    }
+        Err(e) => {
+            return Err(anyhow::Error::new(e).context(format!(
+                "method `lstm` cannot use the weights `{}` (pass --weights PATH)",
+                weights.display()
+            )));
+        }
+    };
+    registry.check_tables(scenario, &models)?;
+    Ok((methods, models))
 }
 
 /// Runs `bn-cli eval`.
@@ -145,8 +164,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .num_threads(args.threads)
         .build()
         .context("cannot start the worker threads")?;
-    let progress =
-        ProgressBar::with_draw_target(Some(scenario.trials as u64), ProgressDrawTarget::stderr());
+    let runs = (scenario.trials * methods.len()) as u64;
+    let progress = ProgressBar::with_draw_target(Some(runs), ProgressDrawTarget::stderr());
     progress.set_style(
         ProgressStyle::with_template(
             "{spinner} {msg} [{bar:40}] {pos}/{len} trial-method runs, {elapsed} elapsed, eta {eta}",
@@ -175,42 +194,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         file.commit(text.as_bytes())?;
     }
     if let Some(file) = csv {
-        file.commit(csv_of(&report)?.as_bytes())?;
+        file.commit(report.to_csv()?.as_bytes())?;
     }
     Ok(())
-}
-
-/// Per-trial, per-method rows.
-pub fn csv_of(report: &EvalReport) -> Result<String> {
-    use core::fmt::Write;
-    let mut out = String::from(
-        "trial,sweep_value,method,control_whole,control_last,estimation_whole,estimation_last,lost,lost_at_step,mean_target_speed\n",
-    );
-    for trial in &report.trials {
-        if trial.results.len() != report.methods.len() {
-            bail!(
-                "trial {} has {} results for {} methods",
-                trial.index,
-                trial.results.len(),
-                report.methods.len()
-            );
-        }
-        for (method, r) in report.methods.iter().zip(&trial.results) {
-            writeln!(
-                out,
-                "{},{},{},{},{},{},{},{},{},{}",
-                trial.index,
-                trial.sweep_value.map(|v| v.to_string()).unwrap_or_default(),
-                method,
-                r.control.whole,
-                r.control.last,
-                r.estimation.whole,
-                r.estimation.last,
-                r.lost,
-                r.lost_at_step.map(|k| k.to_string()).unwrap_or_default(),
-                r.mean_target_speed,
-            )?;
-        }
-    }
-    Ok(out)
 }

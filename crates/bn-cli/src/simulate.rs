@@ -26,7 +26,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub steps: Option<usize>,
     /// Comma-separated methods. Default: deghat,sui,lstm,oracle (as `eval`).
-    #[arg(long)]
+    #[arg(long, long_help = crate::eval::methods_help())]
     pub methods: Option<String>,
     /// LSTM weights. Default: the shipped model.
     #[arg(long, value_name = "PATH")]

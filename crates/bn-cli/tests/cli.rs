@@ -665,6 +665,25 @@ fn tiny_config() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tiny.toml")
 }
 
+/// Without the `train` feature, `train` says how to get it and fails.
+#[cfg(not(feature = "train"))]
+#[test]
+fn train_without_the_feature_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bn_cli([
+        OsStr::new("train"),
+        OsStr::new("--config"),
+        tiny_config().as_os_str(),
+        OsStr::new("--out"),
+        dir.path().join("m.safetensors").as_os_str(),
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--features train"), "{stderr}");
+    assert!(!dir.path().join("m.safetensors").exists());
+}
+
+#[cfg(feature = "train")]
 #[test]
 fn train_writes_model_log_and_summary_and_eval_runs_the_model() {
     let dir = TempDir::new().unwrap();
@@ -735,6 +754,7 @@ fn train_writes_model_log_and_summary_and_eval_runs_the_model() {
     assert_eq!(read_json(&json)["methods"][0], "lstm");
 }
 
+#[cfg(feature = "train")]
 #[test]
 fn train_rejects_bad_configs_and_paths_without_writing_anything() {
     let dir = TempDir::new().unwrap();

@@ -11,7 +11,7 @@ pub struct ControlInput {
     /// The measured unit bearing `φ(k)` from the agent to the target.
     pub bearing: Vec2,
     /// The estimate that applies at step `k` (see
-    /// [`Estimator::update`](bn_estimators::Estimator::update)).
+    /// [`Estimator::step`](bn_estimators::Estimator::step)).
     pub estimate: Estimate,
 }
 

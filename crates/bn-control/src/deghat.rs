@@ -1,6 +1,6 @@
 //! Deghat's variable-speed circumnavigation law (IEEE TAC 2014).
 
-use bn_estimators::math::{Vec2, perp_clockwise};
+use bn_estimators::math::Vec2;
 
 use crate::controller::{ControlInput, Controller};
 use crate::error::ControlError;
@@ -24,12 +24,33 @@ impl DeghatController {
     }
 }
 
+/// Deghat's law on scalars, the law's only home:
+/// `k_r (‖d̂‖ − d*) φ + k_t φ̄` from the bearing `φ` and the estimate
+/// `d̂`. [`DeghatController`] calls it, and so does the simulator's lane
+/// runner (a loop over lanes that calls it vectorises).
+#[inline(always)]
+pub fn command(
+    bearing_x: f32,
+    bearing_y: f32,
+    estimate_x: f32,
+    estimate_y: f32,
+    gains: &Gains,
+) -> (f32, f32) {
+    let range_error = (estimate_x * estimate_x + estimate_y * estimate_y).sqrt() - gains.d_star;
+    let radial = gains.k_r * range_error;
+    // `φ · radial + φ̄ · k_t` with `φ̄ = [φ_y, −φ_x]`.
+    (
+        bearing_x * radial + bearing_y * gains.k_t,
+        bearing_y * radial + -bearing_x * gains.k_t,
+    )
+}
+
 impl Controller for DeghatController {
     #[inline]
     fn control(&mut self, input: &ControlInput) -> Vec2 {
-        let g = &self.gains;
-        let range_error = input.estimate.range() - g.d_star;
-        input.bearing * (g.k_r * range_error) + perp_clockwise(&input.bearing) * g.k_t
+        let (b, d) = (&input.bearing, &input.estimate.relative_position);
+        let (x, y) = command(b.x, b.y, d.x, d.y, &self.gains);
+        Vec2::new(x, y)
     }
 
     fn reset(&mut self) {}

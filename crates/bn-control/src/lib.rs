@@ -20,10 +20,7 @@
 //! let u = ctrl.control(&ControlInput {
 //!     step: 0,
 //!     bearing: Vec2::new(-1.0, 0.0),
-//!     estimate: Estimate {
-//!         relative_position: Vec2::new(-10.0, 0.0),
-//!         target_velocity: Vec2::zeros(),
-//!     },
+//!     estimate: Estimate::new(Vec2::new(-10.0, 0.0), Vec2::zeros()),
 //! });
 //! assert_eq!(u, Vec2::new(0.0, 60.0)); // on the orbit: tangential only
 //! ```

@@ -31,10 +31,7 @@ pub enum SuiVariant {
 /// let u = ctrl.control(&ControlInput {
 ///     step: 0,
 ///     bearing: Vec2::new(-1.0, 0.0),
-///     estimate: Estimate {
-///         relative_position: Vec2::new(-10.0, 0.0),
-///         target_velocity: Vec2::new(0.0, 5.0),
-///     },
+///     estimate: Estimate::new(Vec2::new(-10.0, 0.0), Vec2::new(0.0, 5.0)),
 /// });
 /// // Ground-frame tangential speed stays k_t = 60 whatever v̂ says.
 /// assert_eq!(u, Vec2::new(0.0, 60.0));
@@ -108,10 +105,7 @@ mod tests {
         let input = ControlInput {
             step: 0,
             bearing: Vec2::new(1.0, 0.0),
-            estimate: Estimate {
-                relative_position: Vec2::new(12.0, 0.0),
-                target_velocity: Vec2::zeros(),
-            },
+            estimate: Estimate::new(Vec2::new(12.0, 0.0), Vec2::zeros()),
         };
         ctrl.control(&input);
         let u = ctrl.control(&input);

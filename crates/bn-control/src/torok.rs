@@ -24,10 +24,7 @@ use crate::gains::Gains;
 /// let input = |step| ControlInput {
 ///     step,
 ///     bearing: Vec2::new(-1.0, 0.0),
-///     estimate: Estimate {
-///         relative_position: Vec2::new(-15.0, 0.0),
-///         target_velocity: Vec2::zeros(),
-///     },
+///     estimate: Estimate::new(Vec2::new(-15.0, 0.0), Vec2::zeros()),
 /// };
 /// assert_eq!(ctrl.control(&input(59)), Vec2::new(0.0, 60.0));
 /// assert_eq!(ctrl.control(&input(60)), Vec2::new(-50.0, 60.0));

@@ -3,7 +3,7 @@
 
 use crate::error::{EstimatorError, check_dt, check_gain};
 use crate::estimator::Estimator;
-use crate::math::{Vec2, is_finite, project_across};
+use crate::math::{Vec2, is_finite, select};
 use crate::observation::{Estimate, Observation};
 
 /// Deghat's target position observer (spec §1),
@@ -57,18 +57,41 @@ impl Deghat {
     }
 }
 
+/// One Euler step of Deghat's observer on scalars, the law's only home:
+/// `p̂ + (k dt) Q(φ) (p_A − p̂)`, or `p̂` unchanged when the bearing is not
+/// finite (no measurement).
+///
+/// [`Deghat::step`] calls it, and so does the simulator's lane runner
+/// (eight trials at a time), which is why it takes scalars and selects
+/// without a branch: a loop over lanes that calls it vectorises.
+#[inline(always)]
+pub fn position_step(
+    px: f32,
+    py: f32,
+    bearing_x: f32,
+    bearing_y: f32,
+    agent_x: f32,
+    agent_y: f32,
+    gain_dt: f32,
+) -> (f32, f32) {
+    let (xx, xy) = (agent_x - px, agent_y - py);
+    let dot = bearing_x * xx + bearing_y * xy;
+    let (cx, cy) = (xx - bearing_x * dot, xy - bearing_y * dot);
+    let finite = bearing_x.is_finite() && bearing_y.is_finite();
+    (
+        select(finite, px + cx * gain_dt, px),
+        select(finite, py + cy * gain_dt, py),
+    )
+}
+
 impl Estimator for Deghat {
     #[inline]
-    fn update(&mut self, obs: &Observation) -> Estimate {
+    fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         let prior = self.position;
-        if is_finite(&obs.bearing) {
-            let correction = project_across(&obs.bearing, &(obs.agent_position - prior));
-            self.position = prior + correction * (self.gain * self.dt);
-        }
-        Estimate {
-            relative_position: prior - obs.agent_position,
-            target_velocity: Vec2::zeros(),
-        }
+        let (b, a) = (&obs.bearing, &obs.agent_position);
+        let (x, y) = position_step(prior.x, prior.y, b.x, b.y, a.x, a.y, self.gain * self.dt);
+        self.position = Vec2::new(x, y);
+        Ok(Estimate::new(prior - obs.agent_position, Vec2::zeros()))
     }
 
     fn reset(&mut self) {

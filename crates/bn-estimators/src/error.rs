@@ -6,8 +6,13 @@
 
 use core::fmt;
 
-/// A bad estimator configuration. The per-step update never fails.
+/// Why an estimator could not be built, or could not take a step.
+///
+/// Configuration errors come from the constructors;
+/// [`NumericalFailure`](Self::NumericalFailure) from a fallible
+/// [`Estimator::step`](crate::Estimator::step). New variants may be added.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub enum EstimatorError {
     /// A gain is negative, zero where it must be positive, or not finite.
     BadGain {
@@ -20,6 +25,9 @@ pub enum EstimatorError {
     BadTimeStep(f32),
     /// An initial state component is NaN or infinite.
     NonFiniteInitialState(&'static str),
+    /// A step could not be computed: the named quantity became singular,
+    /// indefinite or non-finite (a filter's innovation covariance, say).
+    NumericalFailure(&'static str),
 }
 
 impl fmt::Display for EstimatorError {
@@ -35,6 +43,12 @@ impl fmt::Display for EstimatorError {
                 write!(f, "time step dt must be finite and positive, got {dt}")
             }
             Self::NonFiniteInitialState(what) => write!(f, "initial `{what}` must be finite"),
+            Self::NumericalFailure(what) => {
+                write!(
+                    f,
+                    "estimator step failed: `{what}` is singular or not finite"
+                )
+            }
         }
     }
 }

@@ -5,20 +5,25 @@
 //!
 //! * `no_std` by default-capable (`default-features = false`), `f32`,
 //!   [nalgebra](https://nalgebra.org) with `libm`.
-//! * No heap allocation and no panics in any per-step [`Estimator::update`].
+//! * No heap allocation and no panics in any per-step [`Estimator::step`].
 //! * Builds for `thumbv7em-none-eabihf`.
 //!
 //! Every estimator consumes one [`Observation`] per control step (the unit
 //! bearing to the target, the agent velocity applied over the previous step
 //! and the agent position) and returns an [`Estimate`] (the estimated
-//! agent-to-target vector `d̂` and target velocity `v̂_T`).
+//! agent-to-target vector `d̂` and target velocity `v̂_T`, with a
+//! [`Covariance`] where the estimator has one). [`Estimator::step`] is
+//! fallible (a filter can fail numerically); [`Estimator::update`] is the
+//! convenience that never fails.
+//!
+//! Ground truth ("oracle" floors) is not an estimator a vehicle can run: it
+//! lives in the simulator (`bn_sim::truth`).
 //!
 //! | estimator | state | source |
 //! |---|---|---|
 //! | [`Deghat`] | `p̂_T` | Deghat, Shames, Anderson, Yu, IEEE TAC 2014 |
 //! | [`Sui`] | `p̂_T`, `v̂_T` | Sui & Deghat 2024 ("unbiased" estimator) |
-//! | [`Oracle`] | truth | ground truth handed in by a simulator, for floors |
-//! | [`WindowedLstm`] | last `l` observations | Torok, Deghat, Song (the paper's LSTM) |
+//! //! | [`WindowedLstm`] | last `l` observations | Torok, Deghat, Song (the paper's LSTM) |
 //!
 //! ```
 //! use bn_estimators::{Deghat, Estimator, Observation, math::Vec2};
@@ -46,13 +51,11 @@ pub mod estimator;
 pub mod lstm;
 pub mod math;
 pub mod observation;
-pub mod oracle;
 pub mod sui;
 
 pub use deghat::Deghat;
 pub use error::EstimatorError;
 pub use estimator::Estimator;
 pub use lstm::{LstmModel, WindowedLstm};
-pub use observation::{Estimate, Observation};
-pub use oracle::Oracle;
+pub use observation::{Covariance, Estimate, Observation};
 pub use sui::Sui;

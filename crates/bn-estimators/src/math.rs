@@ -30,6 +30,20 @@ pub fn project_across(bearing: &Vec2, x: &Vec2) -> Vec2 {
     x - bearing * bearing.dot(x)
 }
 
+/// `if c { a } else { b }` on the bits, without a branch: the same result,
+/// in a form a loop over lanes vectorises as a blend.
+///
+/// ```
+/// use bn_estimators::math::select;
+/// assert_eq!(select(true, 1.0, 2.0), 1.0);
+/// assert!(select(false, 1.0, f32::NAN).is_nan());
+/// ```
+#[inline(always)]
+pub fn select(c: bool, a: f32, b: f32) -> f32 {
+    let m = u32::from(c).wrapping_neg();
+    f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
+}
+
 /// True when both components are finite (neither NaN nor infinite).
 #[inline]
 pub fn is_finite(v: &Vec2) -> bool {

@@ -1,6 +1,6 @@
 //! What an estimator sees each step, and what it returns.
 
-use crate::math::Vec2;
+use crate::math::{Real, Vec2};
 
 /// One step's measurements, as the vehicle has them.
 ///
@@ -20,16 +20,58 @@ pub struct Observation {
     pub agent_position: Vec2,
 }
 
+/// The covariance of an estimate's state `[d̂_x, d̂_y, v̂_x, v̂_y]` (m², m²/s,
+/// m²/s²), for estimators that track one (Bayesian filters).
+pub type Covariance = nalgebra::Matrix4<Real>;
+
 /// An estimate of the target's state relative to the agent.
+///
+/// Build one with [`Estimate::new`] (and [`with_covariance`](Self::with_covariance)
+/// for a filter), so that adding a field later breaks no caller.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
     /// Estimated agent-to-target vector `d̂ = p̂_T − p_A`.
     pub relative_position: Vec2,
     /// Estimated target velocity `v̂_T` in the world frame.
     pub target_velocity: Vec2,
+    /// The covariance of `[d̂, v̂_T]`, where the estimator has one
+    /// (`None` for the deterministic observers and the LSTM).
+    pub covariance: Option<Covariance>,
 }
 
 impl Estimate {
+    /// An estimate without a covariance.
+    #[inline]
+    pub const fn new(relative_position: Vec2, target_velocity: Vec2) -> Self {
+        Self {
+            relative_position,
+            target_velocity,
+            covariance: None,
+        }
+    }
+
+    /// The same estimate with the covariance `covariance` of `[d̂, v̂_T]`.
+    #[inline]
+    pub const fn with_covariance(mut self, covariance: Covariance) -> Self {
+        self.covariance = Some(covariance);
+        self
+    }
+
+    /// "No estimate": every component NaN. What
+    /// [`Estimator::update`](crate::Estimator::update) returns when the
+    /// fallible [`step`](crate::Estimator::step) fails.
+    pub const UNAVAILABLE: Self = Self::new(
+        Vec2::new(Real::NAN, Real::NAN),
+        Vec2::new(Real::NAN, Real::NAN),
+    );
+
+    /// True when the position and velocity are finite.
+    #[inline]
+    pub fn is_finite(&self) -> bool {
+        crate::math::is_finite(&self.relative_position)
+            && crate::math::is_finite(&self.target_velocity)
+    }
+
     /// The estimated target position `p̂_T = p_A + d̂`.
     #[inline]
     pub fn target_position(&self, agent_position: &Vec2) -> Vec2 {

@@ -78,7 +78,7 @@ impl Sui {
 
 impl Estimator for Sui {
     #[inline]
-    fn update(&mut self, obs: &Observation) -> Estimate {
+    fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         let prior = self.position;
         let correction = if is_finite(&obs.bearing) {
             project_across(&obs.bearing, &(obs.agent_position - prior))
@@ -87,10 +87,7 @@ impl Estimator for Sui {
         };
         self.position = prior + (correction * self.position_gain + self.velocity) * self.dt;
         self.velocity += correction * (self.velocity_gain * self.dt);
-        Estimate {
-            relative_position: prior - obs.agent_position,
-            target_velocity: self.velocity,
-        }
+        Ok(Estimate::new(prior - obs.agent_position, self.velocity))
     }
 
     fn reset(&mut self) {

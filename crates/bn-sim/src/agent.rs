@@ -24,7 +24,17 @@ impl SingleIntegrator {
     /// `p_A(k+1) = p_A(k) + dt u(k)`.
     #[inline]
     pub fn step(&mut self, velocity: Vec2, dt: f64) {
-        self.position += velocity * dt;
+        self.position = Vec2::new(
+            integrate(self.position.x, velocity.x, dt),
+            integrate(self.position.y, velocity.y, dt),
+        );
         self.last_velocity = velocity;
     }
+}
+
+/// The agent's law on one coordinate, its only home: `p + u dt` (explicit
+/// Euler). [`SingleIntegrator::step`] and the lane runner call it.
+#[inline(always)]
+pub fn integrate(position: f64, velocity: f64, dt: f64) -> f64 {
+    position + velocity * dt
 }

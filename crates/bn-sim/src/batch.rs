@@ -24,24 +24,40 @@
 
 use alloc::vec::Vec;
 
+use bn_control::deghat::command;
+use bn_estimators::deghat::position_step;
+
+use crate::agent::integrate;
 use crate::episode::trial_target;
-use crate::metrics::{TrialMeans, TrialSummary};
+use crate::error::SimError;
+use crate::math::Vec2;
+use crate::method::Setup;
+use crate::method::builtin::{DEGHAT, DeghatParams};
+use crate::metrics::{LaneAccumulator, StepErrors, TrialSummary};
+use crate::models::Models;
 use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
-use crate::sensor::BearingSensor;
+use crate::sensor::{BearingSensor, bearing_or_last};
 use crate::target::{Nonholonomic, NonholonomicLanes, Target};
 
 /// Trials per lock-step group.
 pub const LANES: usize = 8;
 
-/// Runs trials `indices` of `scenario` with [`Method::Deghat`](crate::Method::Deghat)
-/// and returns their summaries, in order. The scenario must be valid.
-pub fn deghat_summaries(scenario: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
+/// Runs trials `indices` of `scenario` with [`Method::DEGHAT`](crate::Method::DEGHAT)
+/// and returns their summaries, in order. The scenario must be valid; the
+/// estimator's gain comes from `[estimators.deghat]`.
+pub fn deghat_summaries(
+    scenario: &Scenario,
+    indices: &[usize],
+) -> Result<Vec<TrialSummary>, SimError> {
+    // Deghat's estimator computes `gain * dt` in f32 at every step.
+    let gain_dt =
+        DeghatParams::gain_dt(&Setup::for_estimator(scenario, &Models::default(), &DEGHAT))?;
     #[cfg(target_arch = "x86_64")]
-    if let Some(out) = dispatch::deghat_summaries(scenario, indices) {
-        return out;
+    if let Some(out) = dispatch::deghat_summaries(scenario, gain_dt, indices) {
+        return Ok(out);
     }
-    deghat_summaries_portable(scenario, indices)
+    Ok(deghat_summaries_portable(scenario, gain_dt, indices))
 }
 
 /// The lane loops compiled for wider vectors. Only plain IEEE operations
@@ -52,26 +68,27 @@ mod dispatch {
     use super::{Scenario, TrialSummary, Vec};
 
     #[target_feature(enable = "avx2")]
-    fn avx2(scenario: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
-        super::deghat_summaries_portable(scenario, indices)
+    fn avx2(scenario: &Scenario, gain_dt: f32, indices: &[usize]) -> Vec<TrialSummary> {
+        super::deghat_summaries_portable(scenario, gain_dt, indices)
     }
 
     #[target_feature(enable = "avx512f,avx2")]
-    fn avx512(scenario: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
-        super::deghat_summaries_portable(scenario, indices)
+    fn avx512(scenario: &Scenario, gain_dt: f32, indices: &[usize]) -> Vec<TrialSummary> {
+        super::deghat_summaries_portable(scenario, gain_dt, indices)
     }
 
     /// `None` when the CPU has neither AVX2 nor AVX-512F.
     pub(super) fn deghat_summaries(
         scenario: &Scenario,
+        gain_dt: f32,
         indices: &[usize],
     ) -> Option<Vec<TrialSummary>> {
         if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx2") {
             // SAFETY: `avx512` needs AVX-512F and AVX2, just checked.
-            Some(unsafe { avx512(scenario, indices) })
+            Some(unsafe { avx512(scenario, gain_dt, indices) })
         } else if std::is_x86_feature_detected!("avx2") {
             // SAFETY: `avx2` needs AVX2, just checked.
-            Some(unsafe { avx2(scenario, indices) })
+            Some(unsafe { avx2(scenario, gain_dt, indices) })
         } else {
             None
         }
@@ -80,7 +97,11 @@ mod dispatch {
 
 /// [`deghat_summaries`] for any CPU (inlined into the dispatch variants).
 #[inline(always)]
-fn deghat_summaries_portable(scenario: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
+fn deghat_summaries_portable(
+    scenario: &Scenario,
+    gain_dt: f32,
+    indices: &[usize],
+) -> Vec<TrialSummary> {
     let mut out = Vec::with_capacity(indices.len());
     for chunk in indices.chunks(LANES) {
         let mut lanes = [0usize; LANES];
@@ -88,25 +109,10 @@ fn deghat_summaries_portable(scenario: &Scenario, indices: &[usize]) -> Vec<Tria
             // Short groups repeat their last trial; the copies are dropped.
             *lane = chunk[i.min(chunk.len() - 1)];
         }
-        let summaries = Group::new(scenario, &lanes).run();
+        let summaries = Group::new(scenario, gain_dt, &lanes).run();
         out.extend_from_slice(&summaries[..chunk.len()]);
     }
     out
-}
-
-/// `if c { a } else { b }` as bit masks: the same bits, but a form the
-/// vectoriser turns into a blend instead of a branch per lane.
-#[inline(always)]
-fn pick(c: bool, a: f64, b: f64) -> f64 {
-    let m = u64::from(c).wrapping_neg();
-    f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
-}
-
-/// [`pick`] for `f32`.
-#[inline(always)]
-fn pick32(c: bool, a: f32, b: f32) -> f32 {
-    let m = u32::from(c).wrapping_neg();
-    f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
 }
 
 type F64s = [f64; LANES];
@@ -115,9 +121,11 @@ type F32s = [f32; LANES];
 /// One group of lanes.
 struct Group<'s> {
     scenario: &'s Scenario,
+    // Deghat's `k dt` (f32).
+    gain_dt: f32,
     targets: Targets,
     sensors: Option<[BearingSensor; LANES]>,
-    sums: Sums,
+    sums: LaneAccumulator<LANES>,
     // Agent position and last velocity (f64, the world).
     ax: F64s,
     ay: F64s,
@@ -133,7 +141,7 @@ struct Group<'s> {
 
 impl<'s> Group<'s> {
     #[inline(always)]
-    fn new(scenario: &'s Scenario, lanes: &[usize; LANES]) -> Self {
+    fn new(scenario: &'s Scenario, gain_dt: f32, lanes: &[usize; LANES]) -> Self {
         let each = lanes.map(|i| trial_target(scenario, i));
         let mut ax = [0.0; LANES];
         let mut ay = [0.0; LANES];
@@ -158,9 +166,14 @@ impl<'s> Group<'s> {
         let p0 = scenario.initial_estimate();
         Self {
             scenario,
+            gain_dt,
             targets: Targets::new(each),
             sensors,
-            sums: Sums::default(),
+            sums: LaneAccumulator::new(
+                scenario.steps,
+                scenario.metric.last_steps,
+                scenario.track_loss,
+            ),
             ax,
             ay,
             vx: [0.0; LANES],
@@ -178,8 +191,7 @@ impl<'s> Group<'s> {
         let dt = s.dt;
         let d_star = s.control.d_star;
         let gains = s.gains();
-        // Deghat's estimator computes `gain * dt` in f32 at every step.
-        let g = (s.deghat.gain as f32) * (dt as f32);
+        let g = self.gain_dt;
         let mut tx = [0.0; LANES];
         let mut ty = [0.0; LANES];
         let mut tvx = [0.0; LANES];
@@ -193,19 +205,18 @@ impl<'s> Group<'s> {
         let mut control = [0.0; LANES];
         let mut estimation = [0.0; LANES];
         let mut speed = [0.0; LANES];
-        let last_from = s.steps.saturating_sub(s.metric.last_steps) as u32;
         self.targets.state(&mut tx, &mut ty, &mut tvx, &mut tvy);
-        for k in 0..s.steps as u32 {
+        for _ in 0..s.steps {
             // (1) Measure φ(k); keep the last bearing where the range is 0.
             for l in 0..LANES {
-                let dx = tx[l] - self.ax[l];
-                let dy = ty[l] - self.ay[l];
-                let r = (dx * dx + dy * dy).sqrt();
-                // Both quotients first, then a select (no branch per lane).
-                let (qx, qy) = (dx / r, dy / r);
-                let valid = r > 1e-9;
-                self.bx[l] = pick(valid, qx, self.bx[l]);
-                self.by[l] = pick(valid, qy, self.by[l]);
+                let (bx, by, r) = bearing_or_last(
+                    tx[l] - self.ax[l],
+                    ty[l] - self.ay[l],
+                    self.bx[l],
+                    self.by[l],
+                );
+                self.bx[l] = bx;
+                self.by[l] = by;
                 range[l] = r;
             }
             match &mut self.sensors {
@@ -220,9 +231,9 @@ impl<'s> Group<'s> {
                 Some(sensors) => {
                     for l in 0..LANES {
                         let o = sensors[l].observe(
-                            &crate::math::Vec2::new(self.bx[l], self.by[l]),
-                            &crate::math::Vec2::new(self.vx[l], self.vy[l]),
-                            &crate::math::Vec2::new(self.ax[l], self.ay[l]),
+                            &Vec2::new(self.bx[l], self.by[l]),
+                            &Vec2::new(self.vx[l], self.vy[l]),
+                            &Vec2::new(self.ax[l], self.ay[l]),
                         );
                         ox[l] = o.bearing.x;
                         oy[l] = o.bearing.y;
@@ -232,48 +243,35 @@ impl<'s> Group<'s> {
                 }
             }
             // Deghat's update, its estimate, the errors, the controller and
-            // the agent: the per-trial runner's operations, lane by lane.
+            // the agent: each law from its one home, lane by lane.
             for l in 0..LANES {
                 let (prx, pry) = (self.px[l], self.py[l]);
-                let finite = ox[l].is_finite() && oy[l].is_finite();
-                let xx = oax[l] - prx;
-                let xy = oay[l] - pry;
-                let dot = ox[l] * xx + oy[l] * xy;
-                let cx = xx - ox[l] * dot;
-                let cy = xy - oy[l] * dot;
-                self.px[l] = pick32(finite, prx + cx * g, prx);
-                self.py[l] = pick32(finite, pry + cy * g, pry);
+                (self.px[l], self.py[l]) = position_step(prx, pry, ox[l], oy[l], oax[l], oay[l], g);
+                // The estimate that applies at k: d̂ = p̂(k) − p_A.
                 let rx = prx - oax[l];
                 let ry = pry - oay[l];
-                let ex = tx[l] - (self.ax[l] + f64::from(rx));
-                let ey = ty[l] - (self.ay[l] + f64::from(ry));
-                control[l] = (range[l] - d_star).abs();
-                estimation[l] = (ex * ex + ey * ey).sqrt();
+                let errors = StepErrors::of(
+                    range[l],
+                    d_star,
+                    tx[l] - (self.ax[l] + f64::from(rx)),
+                    ty[l] - (self.ay[l] + f64::from(ry)),
+                );
+                control[l] = errors.control;
+                estimation[l] = errors.estimation;
                 speed[l] = (tvx[l] * tvx[l] + tvy[l] * tvy[l]).sqrt();
                 // Deghat's controller sees the true bearing in f32.
-                let (cbx, cby) = (self.bx[l] as f32, self.by[l] as f32);
-                let range_error = (rx * rx + ry * ry).sqrt() - gains.d_star;
-                let radial = gains.k_r * range_error;
-                let ux = f64::from(cbx * radial + cby * gains.k_t);
-                let uy = f64::from(cby * radial + -cbx * gains.k_t);
-                self.ax[l] += ux * dt;
-                self.ay[l] += uy * dt;
+                let (ux, uy) = command(self.bx[l] as f32, self.by[l] as f32, rx, ry, &gains);
+                let (ux, uy) = (f64::from(ux), f64::from(uy));
+                self.ax[l] = integrate(self.ax[l], ux, dt);
+                self.ay[l] = integrate(self.ay[l], uy, dt);
                 self.vx[l] = ux;
                 self.vy[l] = uy;
             }
-            self.sums.push(
-                k,
-                &control,
-                &estimation,
-                &range,
-                &speed,
-                &s.track_loss,
-                last_from,
-            );
+            self.sums.push(&control, &estimation, &range, &speed);
             self.targets.advance();
             self.targets.state(&mut tx, &mut ty, &mut tvx, &mut tvy);
         }
-        self.sums.finish(s.steps, last_from)
+        self.sums.finish()
     }
 }
 
@@ -338,105 +336,16 @@ impl Targets {
     }
 }
 
-/// The error sums and the loss-of-track test of
-/// [`TrialAccumulator`](crate::metrics::TrialAccumulator), per lane.
-struct Sums {
-    control: F64s,
-    estimation: F64s,
-    control_last: F64s,
-    estimation_last: F64s,
-    speed: F64s,
-    run: [u32; LANES],
-    lost_at: [u32; LANES],
-}
-
-const NOT_LOST: u32 = u32::MAX;
-
-impl Default for Sums {
-    fn default() -> Self {
-        Self {
-            control: [0.0; LANES],
-            estimation: [0.0; LANES],
-            control_last: [0.0; LANES],
-            estimation_last: [0.0; LANES],
-            speed: [0.0; LANES],
-            run: [0; LANES],
-            lost_at: [NOT_LOST; LANES],
-        }
-    }
-}
-
-impl Sums {
-    #[expect(clippy::too_many_arguments, reason = "one step's arrays")]
-    #[inline(always)]
-    fn push(
-        &mut self,
-        k: u32,
-        control: &F64s,
-        estimation: &F64s,
-        range: &F64s,
-        speed: &F64s,
-        loss: &crate::scenario::TrackLossSpec,
-        last_from: u32,
-    ) {
-        for l in 0..LANES {
-            self.control[l] += control[l];
-            self.estimation[l] += estimation[l];
-            self.speed[l] += speed[l];
-        }
-        if k >= last_from {
-            for l in 0..LANES {
-                self.control_last[l] += control[l];
-                self.estimation_last[l] += estimation[l];
-            }
-        }
-        if k > loss.after_step {
-            for l in 0..LANES {
-                let active = self.lost_at[l] == NOT_LOST;
-                // A non-finite range (a diverged loop) counts as out of range.
-                let out = range[l].is_nan() || range[l] > loss.max_range;
-                let run = (self.run[l] + 1) & u32::from(out).wrapping_neg();
-                let keep = u32::from(active).wrapping_neg();
-                self.run[l] = (run & keep) | (self.run[l] & !keep);
-                let lost = u32::from(active && out && run >= loss.consecutive_steps);
-                let m = lost.wrapping_neg();
-                self.lost_at[l] = (k & m) | (self.lost_at[l] & !m);
-            }
-        }
-    }
-
-    fn finish(&self, steps: usize, last_from: u32) -> [TrialSummary; LANES] {
-        let n = steps.max(1) as f64;
-        let n_last = steps.saturating_sub(last_from as usize).max(1) as f64;
-        core::array::from_fn(|l| {
-            let lost_at = (self.lost_at[l] != NOT_LOST).then_some(self.lost_at[l]);
-            TrialSummary {
-                control: TrialMeans {
-                    whole: self.control[l] / n,
-                    last: self.control_last[l] / n_last,
-                },
-                estimation: TrialMeans {
-                    whole: self.estimation[l] / n,
-                    last: self.estimation_last[l] / n_last,
-                },
-                lost: lost_at.is_some(),
-                lost_at_step: lost_at,
-                mean_target_speed: self.speed[l] / n,
-            }
-        })
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Method, Models};
+    use crate::Method;
 
     fn per_trial(s: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
         indices
             .iter()
             .map(|&i| {
-                Method::Deghat
+                Method::DEGHAT
                     .run_trial(s, &Models::default(), i, &mut ())
                     .unwrap()
             })
@@ -445,9 +354,9 @@ mod tests {
 
     fn check(s: &Scenario, indices: &[usize]) {
         s.validate().unwrap();
-        let batched = deghat_summaries(s, indices);
+        let batched = deghat_summaries(s, indices).unwrap();
         // The dispatched (vector) and portable builds give the same bits.
-        assert_eq!(batched, deghat_summaries_portable(s, indices));
+        assert_eq!(batched, deghat_summaries_portable(s, 12.0 * 0.02, indices));
         let single = per_trial(s, indices);
         assert_eq!(batched.len(), indices.len());
         for (k, (b, p)) in batched.iter().zip(&single).enumerate() {
@@ -512,7 +421,7 @@ mod tests {
 
         // Deghat loses the fastest fast-target trials.
         let fast = preset("fast-constant-velocity", 15, 500);
-        let summaries = deghat_summaries(&fast, &(0..15).collect::<Vec<_>>());
+        let summaries = deghat_summaries(&fast, &(0..15).collect::<Vec<_>>()).unwrap();
         assert!(summaries.iter().any(|t| t.lost), "no lost trial to compare");
         check(&fast, &(0..15).collect::<Vec<_>>());
     }

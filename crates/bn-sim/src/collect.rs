@@ -12,10 +12,9 @@
 use bn_control::TorokController;
 use bn_estimators::lstm::{INPUT_SIZE, ModelConfig, OUTPUT_SIZE, ObservationWindow};
 
-use crate::episode::Episode;
+use crate::episode::{Episode, Mixing};
 use crate::error::{SimError, invalid};
 use crate::models::Models;
-use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
 
 /// How windows are collected.
@@ -136,7 +135,7 @@ pub fn collect_windows(
     } else {
         None
     };
-    let per_trial = crate::eval::par_map(indices.to_vec(), |index| {
+    let per_trial = crate::runner::par_map(indices.to_vec(), |index| {
         collect_trial(
             scenario,
             model.map(|m| &m.model),
@@ -169,7 +168,7 @@ fn collect_trial(
     let mut window = ObservationWindow::new(*encoding, scenario.initial_estimate())?;
     let mut ring = vec![0.0f32; ObservationWindow::ring_len(l)];
     let mut controller = TorokController::new(scenario.gains(), scenario.warmup_steps)?;
-    let mut mixing = CounterRng::new(scenario.seed, index as u64, Stream::Mixing);
+    let mut mixing = Mixing::new(scenario, index, s);
     let mut network_inputs = vec![[0.0f32; INPUT_SIZE]; l];
     let mut scratch = vec![0.0f32; model.map_or(0, |m| m.scratch_len())];
     let mut out = Windows {
@@ -186,7 +185,7 @@ fn collect_trial(
         {
             out.cut(&window, &ring, &m.truth, index, k);
         }
-        let use_truth = mixing.uniform01() < s;
+        let use_truth = mixing.use_truth();
         let estimate = match (use_truth, model, ready) {
             (true, _, _) => m.truth,
             (false, Some(model), true) => {

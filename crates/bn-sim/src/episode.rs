@@ -2,14 +2,17 @@
 //! order of spec §6.
 
 use bn_control::{ControlInput, Controller};
-use bn_estimators::{Estimate, Estimator, Observation};
+use bn_estimators::{Estimate, Observation};
 
 use crate::agent::SingleIntegrator;
+use crate::error::SimError;
+pub use crate::estimator::Measurement;
+use crate::estimator::TrialEstimator;
 use crate::math::{Vec2, to_f32, to_f64};
 use crate::metrics::{StepErrors, TrialAccumulator, TrialSummary};
 use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
-use crate::sensor::BearingSensor;
+use crate::sensor::{BearingSensor, bearing_or_last};
 use crate::target::Target;
 
 /// Everything that happened in one step, for recorders.
@@ -89,21 +92,6 @@ pub struct Episode<'s> {
     step: usize,
 }
 
-/// What [`Episode::measure`] saw at the current step.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Measurement {
-    /// The true bearing `φ(k)` (what the controller sees).
-    pub bearing: Vec2,
-    /// The estimator's observation `O(k) = [φ(k), u(k−1)]` (noisy if asked)
-    /// with the agent position.
-    pub observation: Observation,
-    /// The true `d(k)` and `v_T(k)`, for oracles and training targets.
-    pub truth: Estimate,
-    target_position: Vec2,
-    target_velocity: Vec2,
-    range: f64,
-}
-
 impl<'s> Episode<'s> {
     /// The start of trial `index` of `scenario`.
     pub fn new(scenario: &'s Scenario, index: usize) -> Self {
@@ -148,12 +136,8 @@ impl<'s> Episode<'s> {
         let p_t = self.target.position();
         let v_t = self.target.velocity();
         let d = p_t - self.agent.position;
-        let range = d.norm();
-        let bearing = if range > 1e-9 {
-            d / range
-        } else {
-            self.last_bearing
-        };
+        let (bx, by, range) = bearing_or_last(d.x, d.y, self.last_bearing.x, self.last_bearing.y);
+        let bearing = Vec2::new(bx, by);
         self.last_bearing = bearing;
         let observation =
             self.sensor
@@ -161,10 +145,7 @@ impl<'s> Episode<'s> {
         Measurement {
             bearing,
             observation,
-            truth: Estimate {
-                relative_position: to_f32(&d),
-                target_velocity: to_f32(&v_t),
-            },
+            truth: Estimate::new(to_f32(&d), to_f32(&v_t)),
             target_position: p_t,
             target_velocity: v_t,
             range,
@@ -206,11 +187,14 @@ impl<'s> Episode<'s> {
         let dt = self.scenario.dt;
         let k = self.step;
         let estimate_position = self.agent.position + to_f64(&estimate.relative_position);
-        let errors = StepErrors {
-            control: (m.range - self.scenario.control.d_star).abs(),
-            estimation: (m.target_position - estimate_position).norm(),
-        };
+        let error = m.target_position - estimate_position;
+        let errors = StepErrors::of(m.range, self.scenario.control.d_star, error.x, error.y);
         self.acc.push(&errors, m.range, m.target_velocity.norm());
+        if estimate.covariance.is_some()
+            && let Some(v) = crate::metrics::nees(&estimate, &m.truth)
+        {
+            self.acc.push_nees(v);
+        }
         let command = to_f64(&controller.control(&ControlInput {
             step: k as u32,
             bearing: to_f32(&m.bearing),
@@ -256,9 +240,9 @@ pub fn run_episode<E, C, R>(
     estimator: &mut E,
     controller: &mut C,
     recorder: &mut R,
-) -> TrialSummary
+) -> Result<TrialSummary, SimError>
 where
-    E: Estimator + ?Sized,
+    E: TrialEstimator + ?Sized,
     C: Controller + ?Sized,
     R: StepRecorder + ?Sized,
 {
@@ -280,15 +264,14 @@ pub fn run_episode_mixed<E, C, R>(
     controller: &mut C,
     truth_probability: f64,
     recorder: &mut R,
-) -> TrialSummary
+) -> Result<TrialSummary, SimError>
 where
-    E: Estimator + ?Sized,
+    E: TrialEstimator + ?Sized,
     C: Controller + ?Sized,
     R: StepRecorder + ?Sized,
 {
-    let s = truth_probability.clamp(0.0, 1.0);
-    let mut mixing = CounterRng::new(scenario.seed, index as u64, Stream::Mixing);
-    let choose = |m: &Measurement| (mixing.uniform01() < s).then_some(m.truth);
+    let mut mixing = Mixing::new(scenario, index, truth_probability);
+    let choose = |m: &Measurement| mixing.use_truth().then_some(m.truth);
     drive(scenario, index, estimator, controller, choose, recorder)
 }
 
@@ -303,19 +286,52 @@ fn drive<E, C, R>(
     controller: &mut C,
     mut control: impl FnMut(&Measurement) -> Option<Estimate>,
     recorder: &mut R,
-) -> TrialSummary
+) -> Result<TrialSummary, SimError>
 where
-    E: Estimator + ?Sized,
+    E: TrialEstimator + ?Sized,
     C: Controller + ?Sized,
     R: StepRecorder + ?Sized,
 {
     let mut episode = Episode::new(scenario, index);
     while !episode.is_done() {
         let m = episode.measure();
-        estimator.observe_truth(&m.truth);
-        let estimate = estimator.update(&m.observation);
+        let estimate = estimator
+            .estimate(&m)
+            .map_err(|source| SimError::EstimatorStep {
+                trial: index,
+                step: episode.step(),
+                source,
+            })?;
         let control = control(&m);
         episode.act_on(&m, estimate, control, controller, recorder);
     }
-    episode.summary()
+    Ok(episode.summary())
+}
+
+/// The training schedule's mixing (seed §II-C): at every step a uniform `r`
+/// is drawn from the trial's own mixing stream, and the controller acts on
+/// the ground truth when `r < s`. Shared by [`run_episode_mixed`] and
+/// [`collect_windows`](crate::collect::collect_windows), so the same `s`
+/// gives the same choices.
+#[derive(Debug, Clone)]
+pub struct Mixing {
+    rng: CounterRng,
+    truth_probability: f64,
+}
+
+impl Mixing {
+    /// The mixing of trial `index`, with `s = truth_probability` clamped to
+    /// `[0, 1]`.
+    pub fn new(scenario: &Scenario, index: usize, truth_probability: f64) -> Self {
+        Self {
+            rng: CounterRng::new(scenario.seed, index as u64, Stream::Mixing),
+            truth_probability: truth_probability.clamp(0.0, 1.0),
+        }
+    }
+
+    /// Draws this step's choice: true when the controller uses the truth.
+    #[inline]
+    pub fn use_truth(&mut self) -> bool {
+        self.rng.uniform01() < self.truth_probability
+    }
 }

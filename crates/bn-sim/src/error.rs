@@ -23,6 +23,38 @@ pub enum SimError {
         /// The method names, comma separated.
         known: String,
     },
+    /// An estimator name that is not in the registry.
+    #[error("unknown estimator `{name}`; expected one of: {known}")]
+    UnknownEstimator {
+        /// The name given.
+        name: String,
+        /// The estimator names, comma separated.
+        known: String,
+    },
+    /// A controller name that is not in the registry.
+    #[error("unknown controller `{name}`; expected one of: {known}")]
+    UnknownController {
+        /// The name given.
+        name: String,
+        /// The controller names, comma separated.
+        known: String,
+    },
+    /// A registry entry's name is empty or not `[a-z0-9-]+`.
+    #[error("registry entry name `{0}` must be non-empty lowercase letters, digits and `-`")]
+    BadEntryName(String),
+    /// A registry entry's name is already taken.
+    #[error("registry already has an entry named `{0}`")]
+    DuplicateEntry(String),
+    /// An estimator failed at a step of a trial.
+    #[error("trial {trial}, step {step}: {source}")]
+    EstimatorStep {
+        /// Trial index.
+        trial: usize,
+        /// Step index.
+        step: usize,
+        /// What the estimator reported.
+        source: EstimatorError,
+    },
     /// A scenario field is out of range.
     #[error("invalid scenario: `{field}` {problem}")]
     InvalidScenario {
@@ -57,7 +89,7 @@ pub enum SimError {
     #[error("no methods to evaluate")]
     NoMethods,
     /// A method needs LSTM weights and none were given.
-    #[error("method `lstm` needs LSTM weights (bn-cli: --weights PATH)")]
+    #[error("estimator `lstm` needs LSTM weights, and none were loaded")]
     MissingWeights,
     /// A weights file could not be read.
     #[error("cannot read weights file `{path}`")]

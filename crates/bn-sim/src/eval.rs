@@ -33,10 +33,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
-use crate::lockstep::LstmLockstep;
 use crate::method::Method;
 use crate::metrics::{Stats, TrialSummary};
 use crate::models::Models;
+use crate::runner::{check_request, summarize_trials};
 use crate::scenario::{Average, Scenario};
 
 /// Version of the report's JSON shape.
@@ -51,6 +51,18 @@ pub struct TrialRecord {
     pub sweep_value: Option<f64>,
     /// One summary per method, in the report's method order.
     pub results: Vec<TrialSummary>,
+}
+
+impl TrialRecord {
+    /// The record of trial `index` of `scenario` with `results` (one per
+    /// method).
+    pub fn new(scenario: &Scenario, index: usize, results: Vec<TrialSummary>) -> Self {
+        Self {
+            index,
+            sweep_value: scenario.sweep_value(index),
+            results,
+        }
+    }
 }
 
 /// Across-trial statistics of one method.
@@ -70,6 +82,10 @@ pub struct MethodSummary {
     pub control_common: Stats,
     /// Estimation error over the trials that no method lost.
     pub estimation_common: Stats,
+    /// Mean NEES per trial, over the trials where the estimator reported a
+    /// covariance (absent for estimators without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nees: Option<Stats>,
 }
 
 /// Everything an evaluation produced.
@@ -93,6 +109,61 @@ pub struct EvalReport {
     pub common_trials: usize,
 }
 
+/// The columns of [`EvalReport::to_csv`], in order.
+pub const CSV_COLUMNS: [&str; 10] = [
+    "trial",
+    "sweep_value",
+    "method",
+    "control_whole",
+    "control_last",
+    "estimation_whole",
+    "estimation_last",
+    "lost",
+    "lost_at_step",
+    "mean_target_speed",
+];
+
+impl EvalReport {
+    /// One CSV row per (trial, method) with the columns [`CSV_COLUMNS`]
+    /// (a header first). Missing values (no sweep, not lost) are empty; a
+    /// non-finite mean is written as `NaN` or `inf`.
+    pub fn to_csv(&self) -> Result<String, SimError> {
+        use core::fmt::Write;
+        let mut out = CSV_COLUMNS.join(",");
+        out.push('\n');
+        for trial in &self.trials {
+            if trial.results.len() != self.methods.len() {
+                return Err(crate::error::invalid(
+                    "report.trials",
+                    format!(
+                        "trial {} has {} results for {} methods",
+                        trial.index,
+                        trial.results.len(),
+                        self.methods.len()
+                    ),
+                ));
+            }
+            for (method, r) in self.methods.iter().zip(&trial.results) {
+                let _ = writeln!(
+                    out,
+                    "{},{},{},{},{},{},{},{},{},{}",
+                    trial.index,
+                    trial.sweep_value.map(|v| v.to_string()).unwrap_or_default(),
+                    method,
+                    r.control.whole,
+                    r.control.last,
+                    r.estimation.whole,
+                    r.estimation.last,
+                    r.lost,
+                    r.lost_at_step.map(|k| k.to_string()).unwrap_or_default(),
+                    r.mean_target_speed,
+                );
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// Runs one trial for every method.
 pub fn run_trial(
     scenario: &Scenario,
@@ -104,25 +175,7 @@ pub fn run_trial(
         .iter()
         .map(|m| m.run_trial(scenario, models, index, &mut ()))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(scenario.trial_record(index, results))
-}
-
-/// Maps `f` over `items` in order, in parallel with the `parallel` feature.
-pub(crate) fn par_map<T, R, F>(items: Vec<T>, f: F) -> Result<Vec<R>, SimError>
-where
-    T: Send,
-    R: Send,
-    F: Fn(T) -> Result<R, SimError> + Sync + Send,
-{
-    #[cfg(feature = "parallel")]
-    {
-        use rayon::prelude::*;
-        items.into_par_iter().with_min_len(1).map(f).collect()
-    }
-    #[cfg(not(feature = "parallel"))]
-    {
-        items.into_iter().map(f).collect()
-    }
+    Ok(TrialRecord::new(scenario, index, results))
 }
 
 /// Runs every trial of `scenario` for every method and summarises.
@@ -132,9 +185,9 @@ where
 /// trial depends only on `(seed, index)` and results are gathered in index
 /// order, so the report is the same for any thread count.
 ///
-/// [`Method::Lstm`] runs trial by trial, or in lock step over chunks of
-/// trials (one batched network call per step and chunk), as
-/// [`Models::effective_lockstep_batch`] says.
+/// Each method runs through [`summarize_trials`], the runner the wheel
+/// uses too: Deghat in lanes, the LSTM trial by trial or in lock step as
+/// [`Models::effective_lockstep_batch`] says (see [`crate::runner`]).
 ///
 /// `on_progress(n)` is called from worker threads as `n` more (trial, method)
 /// runs finish; they add up to `trials × methods.len()`.
@@ -148,66 +201,22 @@ pub fn evaluate(
     if methods.is_empty() {
         return Err(SimError::NoMethods);
     }
-    let lstm_position = methods.iter().position(|m| m.needs_lstm());
-    let loaded = match lstm_position {
-        Some(_) => Some(models.check_lstm(scenario)?),
-        None => None,
-    };
-    let batch = models.effective_lockstep_batch();
-    let lockstep = loaded.filter(|_| batch > 1);
-    // Deghat runs in lock-step groups (`batch`), bit-identical to per trial.
-    let deghat_position = methods.iter().position(|m| *m == Method::Deghat);
-    let per_trial: Vec<Method> = methods
-        .iter()
-        .copied()
-        .filter(|m| !(lockstep.is_some() && m.needs_lstm()) && *m != Method::Deghat)
-        .collect();
-
     let indices: Vec<usize> = (0..scenario.trials).collect();
-    let mut results = par_map(indices.clone(), |index| {
-        let r = per_trial
-            .iter()
-            .map(|m| m.run_trial(scenario, models, index, &mut ()))
-            .collect::<Result<Vec<_>, _>>();
-        on_progress(per_trial.len());
-        r
-    })?;
-
-    if let Some(position) = deghat_position {
-        let chunks: Vec<&[usize]> = indices.chunks(crate::batch::LANES).collect();
-        let deghat = par_map(chunks, |chunk| {
-            let r = crate::batch::deghat_summaries(scenario, chunk);
-            on_progress(chunk.len());
-            Ok(r)
-        })?;
-        // Methods before Deghat in `methods` that run later (the lock-step
-        // LSTM) are inserted after it, so count only those already in place.
-        let before = methods[..position]
-            .iter()
-            .filter(|m| !(lockstep.is_some() && m.needs_lstm()))
-            .count();
-        for (trial, summary) in results.iter_mut().zip(deghat.into_iter().flatten()) {
-            trial.insert(before, summary);
-        }
+    // Bad parameters or missing weights fail before any trial runs.
+    for &method in methods {
+        check_request(scenario, method, models, None, &indices[..0])?;
     }
-
-    if let (Some(loaded), Some(position)) = (lockstep, lstm_position) {
-        let runner = LstmLockstep::new(loaded);
-        let chunks: Vec<&[usize]> = indices.chunks(batch).collect();
-        let lstm = par_map(chunks, |chunk| {
-            let r = runner.run::<()>(scenario, chunk, None);
-            on_progress(chunk.len());
-            r
-        })?;
-        for (trial, summary) in results.iter_mut().zip(lstm.into_iter().flatten()) {
-            trial.insert(position, summary);
-        }
-    }
-
-    let trials = results
-        .into_iter()
-        .enumerate()
-        .map(|(index, results)| scenario.trial_record(index, results))
+    let per_method = methods
+        .iter()
+        .map(|&method| summarize_trials(scenario, method, models, None, &indices, on_progress))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut columns: Vec<_> = per_method.into_iter().map(Vec::into_iter).collect();
+    let trials = indices
+        .iter()
+        .map(|&index| {
+            let results = columns.iter_mut().filter_map(Iterator::next).collect();
+            TrialRecord::new(scenario, index, results)
+        })
         .collect();
     Ok(summarise(scenario.clone(), methods.to_vec(), trials))
 }
@@ -240,6 +249,10 @@ pub fn summarise(scenario: Scenario, methods: Vec<Method>, trials: Vec<TrialReco
                 estimation: Stats::of(results().map(|r| r.estimation.get(average))),
                 control_common: Stats::of(common_results().map(|r| r.control.get(average))),
                 estimation_common: Stats::of(common_results().map(|r| r.estimation.get(average))),
+                nees: {
+                    let with = || results().filter_map(|r| r.mean_nees);
+                    with().next().is_some().then(|| Stats::of(with()))
+                },
             }
         })
         .collect();

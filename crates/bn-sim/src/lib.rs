@@ -1,15 +1,40 @@
 //! # bn-sim
 //!
 //! The closed-loop simulator of bearing-nav: target models, the bearing
-//! sensor, the single-integrator agent, the episode runner and the metrics.
+//! sensor, the single-integrator agent, the episode loop, the metrics, the
+//! registry of methods and the runners.
 //!
 //! The data path of one step (spec §6) is a straight line:
 //! target → [`sensor`] → estimator (`bn-estimators`) → controller
-//! (`bn-control`) → [`agent`] → [`metrics`]. [`episode::run_episode`] runs
-//! it for one (trial, method) pair; [`eval::evaluate`] runs a whole
-//! [`Scenario`] for several [`Method`]s, in parallel and deterministically;
-//! it runs Deghat's method through [`batch`], eight trials in lock step with
-//! bit-identical results.
+//! (`bn-control`) → [`agent`] → [`metrics`]. [`episode::Episode`] steps the
+//! world; [`episode::run_episode`] runs it for one (trial, method) pair;
+//! [`runner::summarize_trials`] runs many trials of one method by the one
+//! execution policy (Deghat through the lane runner [`batch`], the LSTM in
+//! [`lockstep`] for large models, everything else trial by trial), and
+//! [`eval::evaluate`] runs a whole [`Scenario`] for several [`Method`]s
+//! with it, in parallel and deterministically.
+//!
+//! A [`Method`] is an estimator paired with a controller, both chosen by
+//! name from the [`method::Registry`]; their parameters come from the
+//! scenario's `[estimators.NAME]` and `[controllers.NAME]` tables. See
+//! [`method`] for picking a pair and adding an estimator.
+//!
+//! Every law (estimator, controller, agent, bearing, errors, loss of track,
+//! target motion) has one home, written on scalars or over a lane count, so
+//! that the lane runner calls the same code as the per-trial runner and
+//! stays bit-identical to it.
+//!
+//! The modules form layers, and imports only go down
+//! (`tests/module_graph.rs` checks it):
+//!
+//! | layer | modules |
+//! |---|---|
+//! | basics | [`error`], [`math`], [`rng`], [`param`] |
+//! | world | [`target`], [`sensor`], [`agent`], [`scenario`], [`models`] |
+//! | loop | [`estimator`], [`truth`], [`metrics`], [`episode`] |
+//! | methods | [`method`] |
+//! | runners | [`batch`], [`lockstep`], [`collect`], [`runner`] |
+//! | outputs | [`eval`], [`record`], `mcap_log` (feature `mcap`), [`experiments`] |
 //!
 //! The world is simulated in `f64`; estimators and controllers run in `f32`,
 //! as they would on a vehicle.
@@ -20,8 +45,10 @@
 //! let mut scenario = Scenario::preset("nonholonomic").unwrap();
 //! scenario.trials = 4;
 //! scenario.steps = 200;
-//! let report = evaluate(&scenario, &[Method::Deghat, Method::Sui], &Models::default(), &|_| {}).unwrap();
+//! let methods = bn_sim::method::Registry::builtin().methods("deghat,oracle+sui-t-pi").unwrap();
+//! let report = evaluate(&scenario, &methods, &Models::default(), &|_| {}).unwrap();
 //! assert_eq!(report.trials.len(), 4);
+//! assert_eq!(report.methods[1].name(), "oracle+sui-t-pi");
 //! ```
 
 extern crate alloc;
@@ -31,7 +58,9 @@ pub mod batch;
 pub mod collect;
 pub mod episode;
 pub mod error;
+pub mod estimator;
 pub mod eval;
+pub mod experiments;
 pub mod lockstep;
 pub mod math;
 #[cfg(feature = "mcap")]
@@ -42,9 +71,11 @@ pub mod models;
 pub mod param;
 pub mod record;
 pub mod rng;
+pub mod runner;
 pub mod scenario;
 pub mod sensor;
 pub mod target;
+pub mod truth;
 
 pub use error::SimError;
 pub use method::Method;

@@ -119,15 +119,9 @@ fn truth_schema() -> Value {
     })
 }
 
-/// Method colours (RGBA), in [`Method::ALL`] order.
+/// A method's colour (RGBA), from its registry entry (the figures' too).
 fn color(method: Method) -> Value {
-    let (r, g, b) = match method {
-        Method::Deghat => (0.90, 0.40, 0.10),
-        Method::Sui => (0.20, 0.45, 0.90),
-        Method::SuiPlain => (0.45, 0.65, 0.95),
-        Method::Oracle => (0.55, 0.55, 0.55),
-        Method::Lstm => (0.15, 0.70, 0.30),
-    };
+    let [r, g, b] = method.colour().unit();
     json!({"r": r, "g": g, "b": b, "a": 1.0})
 }
 

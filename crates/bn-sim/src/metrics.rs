@@ -15,6 +15,18 @@ pub struct StepErrors {
     pub estimation: f64,
 }
 
+impl StepErrors {
+    /// The errors' only home: from the true range `‖d‖`, the orbit radius
+    /// `d*` and the estimate's position error `p_T − p̂_T`.
+    #[inline(always)]
+    pub fn of(range: f64, d_star: f64, error_x: f64, error_y: f64) -> Self {
+        Self {
+            control: (range - d_star).abs(),
+            estimation: (error_x * error_x + error_y * error_y).sqrt(),
+        }
+    }
+}
+
 /// A per-trial average of one error, over the whole trial and over its last
 /// N steps.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -52,107 +64,200 @@ pub struct TrialSummary {
     /// `‖v_T‖ / k_t`.
     #[serde(with = "non_finite_as_null")]
     pub mean_target_speed: f64,
+    /// Mean NEES over the steps whose estimate had a covariance (see
+    /// [`nees`]); absent for estimators without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_nees: Option<f64>,
 }
 
-/// Accumulates per-step errors into a [`TrialSummary`].
+/// The normalised estimation error squared of `estimate` against `truth`:
+/// `eᵀ P⁻¹ e` with `e = [d̂ − d, v̂_T − v_T]` and `P` the estimate's
+/// covariance, in `f64`. For a consistent filter its mean is 4 (the state's
+/// dimension). `None` when the estimate has no covariance or `P` is not
+/// positive definite.
+///
+/// ```
+/// use bn_sim::metrics::nees;
+/// use bn_estimators::{Covariance, Estimate, math::Vec2};
+/// let truth = Estimate::new(Vec2::new(10.0, 0.0), Vec2::zeros());
+/// let est = Estimate::new(Vec2::new(12.0, 0.0), Vec2::zeros())
+///     .with_covariance(Covariance::identity() * 4.0);
+/// assert_eq!(nees(&est, &truth), Some(1.0));
+/// assert_eq!(nees(&truth, &truth), None);
+/// ```
+pub fn nees(estimate: &bn_estimators::Estimate, truth: &bn_estimators::Estimate) -> Option<f64> {
+    let p = estimate.covariance?.cast::<f64>();
+    let d = estimate.relative_position - truth.relative_position;
+    let v = estimate.target_velocity - truth.target_velocity;
+    let e = nalgebra::Vector4::new(
+        f64::from(d.x),
+        f64::from(d.y),
+        f64::from(v.x),
+        f64::from(v.y),
+    );
+    let chol = p.cholesky()?;
+    let value = e.dot(&chol.solve(&e));
+    value.is_finite().then_some(value)
+}
+
+/// Accumulates per-step errors into a [`TrialSummary`]: one trial, the
+/// per-trial runner's view of [`LaneAccumulator`].
 #[derive(Debug, Clone)]
 pub struct TrialAccumulator {
-    steps: usize,
-    last_from: usize,
-    sum: [f64; 2],
-    sum_last: [f64; 2],
-    sum_speed: f64,
-    loss: TrackLossDetector,
+    lane: LaneAccumulator<1>,
+    nees_sum: f64,
+    nees_steps: usize,
 }
 
 impl TrialAccumulator {
     /// For a trial of `steps` steps, with a last-N window of `last_steps`.
     pub fn new(steps: usize, last_steps: usize, loss: TrackLossSpec) -> Self {
         Self {
-            steps: 0,
-            last_from: steps.saturating_sub(last_steps),
-            sum: [0.0; 2],
-            sum_last: [0.0; 2],
-            sum_speed: 0.0,
-            loss: TrackLossDetector::new(loss),
+            lane: LaneAccumulator::new(steps, last_steps, loss),
+            nees_sum: 0.0,
+            nees_steps: 0,
         }
     }
 
-    /// Adds step `k` (steps must come in order from 0).
+    /// Adds the next step (steps must come in order from 0).
     #[inline]
     pub fn push(&mut self, errors: &StepErrors, range: f64, target_speed: f64) {
-        let k = self.steps;
-        self.sum[0] += errors.control;
-        self.sum[1] += errors.estimation;
-        if k >= self.last_from {
-            self.sum_last[0] += errors.control;
-            self.sum_last[1] += errors.estimation;
-        }
-        self.sum_speed += target_speed;
-        self.loss.push(k as u32, range);
-        self.steps += 1;
+        self.lane.push(
+            &[errors.control],
+            &[errors.estimation],
+            &[range],
+            &[target_speed],
+        );
+    }
+
+    /// Adds one step's NEES (for estimates with a covariance).
+    #[inline]
+    pub fn push_nees(&mut self, nees: f64) {
+        self.nees_sum += nees;
+        self.nees_steps += 1;
     }
 
     /// The trial's summary.
     pub fn finish(&self) -> TrialSummary {
-        let n = self.steps.max(1) as f64;
-        let n_last = self.steps.saturating_sub(self.last_from).max(1) as f64;
-        TrialSummary {
-            control: TrialMeans {
-                whole: self.sum[0] / n,
-                last: self.sum_last[0] / n_last,
-            },
-            estimation: TrialMeans {
-                whole: self.sum[1] / n,
-                last: self.sum_last[1] / n_last,
-            },
-            lost: self.loss.lost_at().is_some(),
-            lost_at_step: self.loss.lost_at(),
-            mean_target_speed: self.sum_speed / n,
-        }
+        let [mut summary] = self.lane.finish();
+        summary.mean_nees = (self.nees_steps > 0).then(|| self.nees_sum / self.nees_steps as f64);
+        summary
     }
 }
 
-/// The loss-of-track test: the true range exceeds `max_range` for
-/// `consecutive_steps` consecutive steps `k > after_step`.
-#[derive(Debug, Clone, Copy)]
-pub struct TrackLossDetector {
-    spec: TrackLossSpec,
-    run: u32,
-    lost_at: Option<u32>,
+/// The error sums and the loss-of-track test of `N` trials stepped
+/// together, the metrics' only home: [`TrialAccumulator`] is `N = 1`, the
+/// lane runner `N = 8`. Every lane adds exactly what a single trial would,
+/// in the same order, and the loss test is branch-free, so a lane loop
+/// vectorises and gives the per-trial bits.
+#[derive(Debug, Clone)]
+pub struct LaneAccumulator<const N: usize> {
+    step: u32,
+    last_from: u32,
+    loss: TrackLossSpec,
+    control: [f64; N],
+    estimation: [f64; N],
+    control_last: [f64; N],
+    estimation_last: [f64; N],
+    speed: [f64; N],
+    run: [u32; N],
+    lost_at: [u32; N],
 }
 
-impl TrackLossDetector {
-    /// A detector that has seen nothing yet.
-    pub fn new(spec: TrackLossSpec) -> Self {
+/// `lost_at` of a lane that has not lost track.
+const NOT_LOST: u32 = u32::MAX;
+
+impl<const N: usize> LaneAccumulator<N> {
+    /// For trials of `steps` steps, with a last-N window of `last_steps`.
+    pub fn new(steps: usize, last_steps: usize, loss: TrackLossSpec) -> Self {
         Self {
-            spec,
-            run: 0,
-            lost_at: None,
+            step: 0,
+            last_from: u32::try_from(steps.saturating_sub(last_steps)).unwrap_or(u32::MAX),
+            loss,
+            control: [0.0; N],
+            estimation: [0.0; N],
+            control_last: [0.0; N],
+            estimation_last: [0.0; N],
+            speed: [0.0; N],
+            run: [0; N],
+            lost_at: [NOT_LOST; N],
         }
     }
 
-    /// Feeds the true range of step `k`.
-    #[inline]
-    pub fn push(&mut self, k: u32, range: f64) {
-        if k <= self.spec.after_step || self.lost_at.is_some() {
-            return;
+    /// Adds the next step of every lane: its errors, the true range and the
+    /// target speed.
+    #[inline(always)]
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "lane loops index several arrays in step, which is what vectorises"
+    )]
+    pub fn push(
+        &mut self,
+        control: &[f64; N],
+        estimation: &[f64; N],
+        range: &[f64; N],
+        speed: &[f64; N],
+    ) {
+        let k = self.step;
+        for l in 0..N {
+            self.control[l] += control[l];
+            self.estimation[l] += estimation[l];
+            self.speed[l] += speed[l];
         }
-        // A non-finite range (a diverged loop) counts as out of range.
-        if range.is_nan() || range > self.spec.max_range {
-            self.run += 1;
-            if self.run >= self.spec.consecutive_steps {
-                self.lost_at = Some(k);
+        if k >= self.last_from {
+            for l in 0..N {
+                self.control_last[l] += control[l];
+                self.estimation_last[l] += estimation[l];
             }
-        } else {
-            self.run = 0;
         }
+        if k > self.loss.after_step {
+            for l in 0..N {
+                (self.run[l], self.lost_at[l]) =
+                    track_loss_step(&self.loss, k, range[l], self.run[l], self.lost_at[l]);
+            }
+        }
+        self.step += 1;
     }
 
-    /// The step at which the trial was declared lost, if it was.
-    pub fn lost_at(&self) -> Option<u32> {
-        self.lost_at
+    /// Every lane's summary.
+    pub fn finish(&self) -> [TrialSummary; N] {
+        let steps = self.step as usize;
+        let n = steps.max(1) as f64;
+        let n_last = steps.saturating_sub(self.last_from as usize).max(1) as f64;
+        core::array::from_fn(|l| {
+            let lost_at = (self.lost_at[l] != NOT_LOST).then_some(self.lost_at[l]);
+            TrialSummary {
+                control: TrialMeans {
+                    whole: self.control[l] / n,
+                    last: self.control_last[l] / n_last,
+                },
+                estimation: TrialMeans {
+                    whole: self.estimation[l] / n,
+                    last: self.estimation_last[l] / n_last,
+                },
+                lost: lost_at.is_some(),
+                lost_at_step: lost_at,
+                mean_target_speed: self.speed[l] / n,
+                mean_nees: None,
+            }
+        })
     }
+}
+
+/// The loss-of-track test for one step `k > after_step`, its only home:
+/// from the run of out-of-range steps and the step it was lost at
+/// ([`NOT_LOST`] while tracked), the new pair. A trial is lost when the
+/// true range exceeds `max_range` (or is NaN, a diverged loop) for
+/// `consecutive_steps` consecutive steps; once lost it stays lost.
+#[inline(always)]
+fn track_loss_step(spec: &TrackLossSpec, k: u32, range: f64, run: u32, lost_at: u32) -> (u32, u32) {
+    let active = lost_at == NOT_LOST;
+    let out = range.is_nan() || range > spec.max_range;
+    let next = (run + 1) & u32::from(out).wrapping_neg();
+    let keep = u32::from(active).wrapping_neg();
+    let run = (next & keep) | (run & !keep);
+    let lost = u32::from(active && out && next >= spec.consecutive_steps).wrapping_neg();
+    (run, (k & lost) | (lost_at & !lost))
 }
 
 /// JSON has no NaN or infinity: such a value is written as `null` (as
@@ -241,20 +346,70 @@ mod tests {
     #[test]
     fn loss_needs_consecutive_steps_after_the_grace_period() {
         let spec = TrackLossSpec::default();
-        let mut d = TrackLossDetector::new(spec);
-        for k in 0..=100 {
-            d.push(k, 100.0);
+        let mut acc = TrialAccumulator::new(200, 50, spec);
+        let errors = StepErrors {
+            control: 0.0,
+            estimation: 0.0,
+        };
+        let mut push_range = |range: f64| acc.push(&errors, range, 0.0);
+        for _ in 0..=100 {
+            push_range(100.0);
         }
-        assert_eq!(d.lost_at(), None, "steps up to 100 never count");
-        for k in 101..130 {
-            d.push(k, 41.0);
+        for _ in 101..130 {
+            push_range(41.0);
         }
-        assert_eq!(d.lost_at(), None, "29 steps are not enough");
-        d.push(130, 39.0);
-        for k in 131..161 {
-            d.push(k, 41.0);
+        push_range(39.0);
+        for _ in 131..161 {
+            push_range(41.0);
         }
-        assert_eq!(d.lost_at(), Some(160));
+        let s = acc.finish();
+        assert_eq!(
+            s.lost_at_step,
+            Some(160),
+            "steps up to 100 never count, 29 are not enough"
+        );
+        // Once lost, a trial stays lost at that step.
+        let mut acc2 = TrialAccumulator::new(300, 50, spec);
+        for k in 0..300 {
+            let range = if k > 100 && k < 140 { f64::NAN } else { 5.0 };
+            acc2.push(&errors, range, 0.0);
+        }
+        assert_eq!(acc2.finish().lost_at_step, Some(130));
+    }
+
+    #[test]
+    fn lanes_match_single_trials() {
+        let spec = TrackLossSpec::default();
+        let mut lanes = LaneAccumulator::<3>::new(400, 100, spec);
+        let mut single: [TrialAccumulator; 3] =
+            core::array::from_fn(|_| TrialAccumulator::new(400, 100, spec));
+        for k in 0..400 {
+            let x = k as f64;
+            let c = [x.sin().abs(), 0.1 * x, 1.0 / (1.0 + x)];
+            let e = [x.cos().abs(), 0.2 * x, 3.0];
+            let r = [
+                45.0 * (x / 50.0).sin().abs(),
+                10.0,
+                if k % 7 == 0 { 50.0 } else { 41.0 },
+            ];
+            let v = [1.0, x, 2.0];
+            lanes.push(&c, &e, &r, &v);
+            for l in 0..3 {
+                single[l].push(
+                    &StepErrors {
+                        control: c[l],
+                        estimation: e[l],
+                    },
+                    r[l],
+                    v[l],
+                );
+            }
+        }
+        let got = lanes.finish();
+        for l in 0..3 {
+            assert_eq!(got[l], single[l].finish(), "lane {l}");
+        }
+        assert!(got[2].lost && !got[1].lost);
     }
 
     #[test]

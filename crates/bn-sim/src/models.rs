@@ -17,7 +17,7 @@ use crate::scenario::Scenario;
 /// ```
 #[derive(Debug, Clone, Default)]
 pub struct Models {
-    /// Weights for [`Method::Lstm`](crate::Method::Lstm).
+    /// Weights for [`Method::LSTM`](crate::Method::LSTM).
     pub lstm: Option<Arc<LoadedModel>>,
     /// Trials stepped in lock step per batched LSTM call in
     /// [`evaluate`](crate::eval::evaluate): `1` runs each trial on its own

@@ -13,7 +13,7 @@
 //!
 //! let mut scenario = Scenario::preset("circle").unwrap();
 //! scenario.steps = 100;
-//! let rec = record_trials(&scenario, Method::Sui, &Models::default(), None, &[0, 1, 2]).unwrap();
+//! let rec = record_trials(&scenario, Method::SUI, &Models::default(), None, &[0, 1, 2]).unwrap();
 //! let bearing = field("bearing").unwrap();
 //! let row = rec.row(1, 10);
 //! let phi = &row[bearing.offset..bearing.offset + bearing.width];
@@ -32,6 +32,7 @@ use crate::math::Vec2;
 use crate::method::Method;
 use crate::metrics::TrialSummary;
 use crate::models::Models;
+pub use crate::runner::summarize_trials;
 use crate::scenario::Scenario;
 
 /// One named column group of a recorded row.
@@ -202,16 +203,16 @@ impl Recording {
                 };
                 let ready = window.push(&mut ring, &observation);
                 if ready && k >= first_step && (k - first_step).is_multiple_of(stride) {
-                    let truth = Estimate {
-                        relative_position: bn_estimators::math::Vec2::new(
+                    let truth = Estimate::new(
+                        bn_estimators::math::Vec2::new(
                             row[RELATIVE_POSITION],
                             row[RELATIVE_POSITION + 1],
                         ),
-                        target_velocity: bn_estimators::math::Vec2::new(
+                        bn_estimators::math::Vec2::new(
                             row[TARGET_VELOCITY],
                             row[TARGET_VELOCITY + 1],
                         ),
-                    };
+                    );
                     out.cut(&window, &ring, &truth, index, k);
                 }
             }
@@ -264,7 +265,7 @@ impl StepRecorder for RowWriter<'_> {
 ///
 /// With `truth_probability = Some(s)` the controller acts on the ground
 /// truth with probability `s` at each step (the training schedule's
-/// mixing); errors are always the estimator's. [`Method::Lstm`] needs
+/// mixing); errors are always the estimator's. [`Method::LSTM`] needs
 /// `models.lstm`, trained for the scenario's gains.
 pub fn record_trials(
     scenario: &Scenario,
@@ -273,7 +274,7 @@ pub fn record_trials(
     truth_probability: Option<f64>,
     indices: &[usize],
 ) -> Result<Recording, SimError> {
-    check_request(scenario, method, models, truth_probability, indices)?;
+    crate::runner::check_request(scenario, method, models, truth_probability, indices)?;
     let steps = scenario.steps;
     let per_trial = steps
         .checked_mul(ROW_WIDTH)
@@ -285,7 +286,7 @@ pub fn record_trials(
         .copied()
         .zip(rows.chunks_mut((steps * ROW_WIDTH).max(1)))
         .collect();
-    let summaries = crate::eval::par_map(chunks, |(index, chunk)| {
+    let summaries = crate::runner::par_map(chunks, |(index, chunk)| {
         let mut writer = RowWriter {
             rows: chunk,
             step: 0,
@@ -297,55 +298,6 @@ pub fn record_trials(
         steps,
         rows,
         summaries,
-    })
-}
-
-/// The checks shared by [`record_trials`] and [`summarize_trials`].
-fn check_request(
-    scenario: &Scenario,
-    method: Method,
-    models: &Models,
-    truth_probability: Option<f64>,
-    indices: &[usize],
-) -> Result<(), SimError> {
-    scenario.validate()?;
-    if let Some(s) = truth_probability
-        && !s.is_finite()
-    {
-        return Err(invalid("truth_probability", "must be finite"));
-    }
-    if let Some(&bad) = indices.iter().find(|&&i| i >= scenario.trials) {
-        return Err(invalid(
-            "trial index",
-            alloc::format!("{bad} is not below trials = {}", scenario.trials),
-        ));
-    }
-    if method.needs_lstm() {
-        models.check_lstm(scenario)?;
-    }
-    Ok(())
-}
-
-/// Like [`record_trials`] without the per-step rows: only each trial's
-/// summary (what `bn-cli eval` reports per trial).
-pub fn summarize_trials(
-    scenario: &Scenario,
-    method: Method,
-    models: &Models,
-    truth_probability: Option<f64>,
-    indices: &[usize],
-) -> Result<Vec<TrialSummary>, SimError> {
-    check_request(scenario, method, models, truth_probability, indices)?;
-    if method == Method::Deghat && truth_probability.is_none() {
-        // Lock-step groups, bit-identical to the per-trial runner.
-        let chunks: Vec<&[usize]> = indices.chunks(crate::batch::LANES).collect();
-        let groups = crate::eval::par_map(chunks, |chunk| {
-            Ok(crate::batch::deghat_summaries(scenario, chunk))
-        })?;
-        return Ok(groups.into_iter().flatten().collect());
-    }
-    crate::eval::par_map(indices.to_vec(), |index| {
-        method.run_trial_mixed(scenario, models, index, truth_probability, &mut ())
     })
 }
 

@@ -54,10 +54,12 @@ pub struct Scenario {
     /// Window length `l` of the LSTM method: its controller is tangential
     /// only while `k < l`, and its estimate is held at `p̂_T(0)` until then.
     pub warmup_steps: u32,
-    /// Deghat's estimator.
-    pub deghat: DeghatParams,
-    /// Sui's estimator and controller.
-    pub sui: SuiParams,
+    /// Parameters of estimators by name (`[estimators.deghat] gain = 12`);
+    /// an estimator without a table runs with its defaults. See
+    /// [`method::builtin`](crate::method::builtin) for the built-in ones.
+    pub estimators: ParamTables,
+    /// Parameters of controllers by name (`[controllers.sui-t-pi]`).
+    pub controllers: ParamTables,
     /// Input noise on the estimators' observations.
     pub noise: NoiseParams,
     /// Which per-trial average the tables report.
@@ -157,41 +159,9 @@ impl Default for ControlParams {
     }
 }
 
-/// Deghat's estimator gain.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DeghatParams {
-    /// Position gain (the paper: 12).
-    pub gain: f64,
-}
-
-impl Default for DeghatParams {
-    fn default() -> Self {
-        Self { gain: 12.0 }
-    }
-}
-
-/// Sui's estimator gains and the integral of its Sui-T-PI controller.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SuiParams {
-    /// Position gain `k_p` (the paper: 12).
-    pub position_gain: f64,
-    /// Velocity gain `k_v` (the paper: 6).
-    pub velocity_gain: f64,
-    /// The integral adds `dt · integral_rate · ê` per step (code lineage: 50).
-    pub integral_rate: f64,
-}
-
-impl Default for SuiParams {
-    fn default() -> Self {
-        Self {
-            position_gain: 12.0,
-            velocity_gain: 6.0,
-            integral_rate: 50.0,
-        }
-    }
-}
+/// Parameter tables by entry name, as in `[estimators.NAME]`; each entry
+/// reads its own table (see [`Setup::params`](crate::method::Setup::params)).
+pub type ParamTables = alloc::collections::BTreeMap<String, serde_json::Value>;
 
 /// I.i.d. Gaussian noise added to each component of the estimators'
 /// observation `O = [φ, v_A]` (spec §4d). The controller's `φ` stays clean
@@ -270,8 +240,8 @@ impl Default for Scenario {
             initial: InitialState::default(),
             control: ControlParams::default(),
             warmup_steps: 60,
-            deghat: DeghatParams::default(),
-            sui: SuiParams::default(),
+            estimators: ParamTables::new(),
+            controllers: ParamTables::new(),
             noise: NoiseParams::default(),
             metric: MetricSpec::default(),
             track_loss: TrackLossSpec::default(),
@@ -428,6 +398,19 @@ impl Scenario {
                 return Err(parse_error(format!("`base` must be a string, got {other}")));
             }
         };
+        for (legacy, now) in [
+            ("deghat", "[estimators.deghat] gain"),
+            (
+                "sui",
+                "[estimators.sui] position_gain, velocity_gain and [controllers.sui-t-pi] integral_rate",
+            ),
+        ] {
+            if overrides.contains_key(legacy) {
+                return Err(parse_error(format!(
+                    "the `[{legacy}]` table has moved: use {now}"
+                )));
+            }
+        }
         let base = Self::preset(&base_name)?;
         let mut merged = serde_json::to_value(&base).map_err(|e| parse_error(e.to_string()))?;
         merge(&mut merged, serde_json::Value::Object(overrides));
@@ -479,10 +462,14 @@ impl Scenario {
         positive("control.k_t", self.control.k_t)?;
         positive("control.k_r", self.control.k_r)?;
         positive("control.d_star", self.control.d_star)?;
-        positive("deghat.gain", self.deghat.gain)?;
-        positive("sui.position_gain", self.sui.position_gain)?;
-        positive("sui.velocity_gain", self.sui.velocity_gain)?;
-        positive("sui.integral_rate", self.sui.integral_rate)?;
+        for (kind, tables) in [
+            ("estimators", &self.estimators),
+            ("controllers", &self.controllers),
+        ] {
+            if let Some((name, _)) = tables.iter().find(|(_, t)| !t.is_object()) {
+                return Err(invalid(format!("{kind}.{name}"), "must be a table"));
+            }
+        }
         if !(self.noise.input_std.is_finite() && self.noise.input_std >= 0.0) {
             return Err(invalid("noise.input_std", "must be finite and >= 0"));
         }
@@ -533,18 +520,10 @@ impl Scenario {
         bn_estimators::math::Vec2::new(x as f32, y as f32)
     }
 
-    /// A [`TrialRecord`](crate::eval::TrialRecord) for trial `index` with
-    /// `results` (one per method).
-    pub(crate) fn trial_record(
-        &self,
-        index: usize,
-        results: Vec<crate::metrics::TrialSummary>,
-    ) -> crate::eval::TrialRecord {
-        crate::eval::TrialRecord {
-            index,
-            sweep_value: self.target.sweep(index, self.trials).map(|(_, v)| v),
-            results,
-        }
+    /// The swept parameter's value in trial `index`, if the scenario is a
+    /// sweep.
+    pub fn sweep_value(&self, index: usize) -> Option<f64> {
+        self.target.sweep(index, self.trials).map(|(_, v)| v)
     }
 
     /// The label of the swept parameter, if the scenario is a sweep.

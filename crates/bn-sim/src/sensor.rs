@@ -17,8 +17,28 @@ use crate::rng::CounterRng;
 #[inline]
 pub fn bearing(target: &Vec2, agent: &Vec2) -> Option<Vec2> {
     let d = target - agent;
-    let range = d.norm();
-    (range > 1e-9).then(|| d / range)
+    let (x, y, range) = bearing_or_last(d.x, d.y, f64::NAN, f64::NAN);
+    (range > MIN_RANGE).then(|| Vec2::new(x, y))
+}
+
+/// Below this range (m) the bearing is undefined.
+pub const MIN_RANGE: f64 = 1e-9;
+
+/// The bearing rule on scalars, its only home: from `d = p_T − p_A`,
+/// returns `(φ_x, φ_y, ‖d‖)` with `φ = d / ‖d‖`, or the last bearing where
+/// `‖d‖ ≤` [`MIN_RANGE`]. Branch-free, so the lane runner's loop over
+/// lanes that calls it vectorises.
+#[inline(always)]
+pub fn bearing_or_last(dx: f64, dy: f64, last_x: f64, last_y: f64) -> (f64, f64, f64) {
+    let range = (dx * dx + dy * dy).sqrt();
+    // Both quotients first, then a select (no branch).
+    let (qx, qy) = (dx / range, dy / range);
+    let valid = range > MIN_RANGE;
+    (
+        crate::math::select(valid, qx, last_x),
+        crate::math::select(valid, qy, last_y),
+        range,
+    )
 }
 
 /// `φ̄`: the bearing rotated clockwise by π/2, `[φ_y, −φ_x]`.

@@ -136,3 +136,87 @@ impl TrainHistory {
         out
     }
 }
+
+/// The run summary written beside a trained model (`*.train.json`): the
+/// config, the encoding, the selected iteration, timings and the history.
+/// Its shape is this struct's serde form; `scripts/train_table.py` and the
+/// model cards read it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// The configuration as run.
+    pub config: crate::TrainConfig,
+    /// The model's encoding and the gains it is trained for.
+    pub encoding: EncodingSummary,
+    /// The iteration whose model was kept.
+    pub selected_iteration: usize,
+    /// Time spent per phase (s).
+    pub seconds: PhaseSeconds,
+    /// Windows passed through the network in training, all epochs.
+    pub window_passes: usize,
+    /// Every iteration.
+    pub history: TrainHistory,
+}
+
+/// The encoding block of a [`RunSummary`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EncodingSummary {
+    /// Hidden size `H`.
+    pub hidden_size: usize,
+    /// Window length `l`.
+    pub horizon: usize,
+    /// The frame's name (`world`, `latest-bearing`).
+    pub frame: String,
+    /// Tangential gain `k_t` the model was trained for.
+    pub k_t: f32,
+    /// Radial gain `k_r`.
+    pub k_r: f32,
+    /// Orbit radius `d*`.
+    pub d_star: f32,
+    /// Control period `dt`.
+    pub dt: f32,
+}
+
+/// The timing block of a [`RunSummary`] (s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PhaseSeconds {
+    /// Collecting datasets.
+    pub collect: f64,
+    /// Training (Burn).
+    pub train: f64,
+    /// Validating.
+    pub validate: f64,
+    /// Wall time of the process that wrote the summary.
+    pub this_process: f64,
+}
+
+impl RunSummary {
+    /// The summary of a run of `config` that ended in `outcome`.
+    pub fn new(
+        config: &crate::TrainConfig,
+        encoding: &bn_estimators::lstm::ModelConfig,
+        outcome: &crate::TrainOutcome,
+    ) -> Self {
+        let (collect, train, validate) = outcome.history.seconds();
+        Self {
+            config: config.clone(),
+            encoding: EncodingSummary {
+                hidden_size: encoding.hidden_size,
+                horizon: encoding.horizon,
+                frame: encoding.frame.name().to_string(),
+                k_t: encoding.k_t,
+                k_r: encoding.k_r,
+                d_star: encoding.d_star,
+                dt: encoding.dt,
+            },
+            selected_iteration: outcome.selected_iteration,
+            seconds: PhaseSeconds {
+                collect,
+                train,
+                validate,
+                this_process: outcome.seconds,
+            },
+            window_passes: outcome.history.window_passes(),
+            history: outcome.history.clone(),
+        }
+    }
+}

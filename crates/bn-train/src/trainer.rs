@@ -397,7 +397,7 @@ fn validate(plan: &Plan, model: &LoadedModel) -> Result<ValidationRecord, TrainE
         lstm: Some(Arc::new(model.clone())),
         ..Models::default()
     };
-    let report = bn_sim::eval::evaluate(scenario, &[Method::Lstm], &models, &|_| {})?;
+    let report = bn_sim::eval::evaluate(scenario, &[Method::LSTM], &models, &|_| {})?;
     let summary = report
         .summary
         .first()

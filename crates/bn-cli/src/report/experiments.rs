@@ -1,325 +1,14 @@
-//! The paper's experiments as `eval` runs: what each one runs, with which
-//! weights, and the single recorded trials behind the trajectory figures.
+//! Where the report's weights come from, and how each experiment's models
+//! are loaded; the plan itself is `bn_sim::experiments`.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
-use bn_sim::record::{MethodRun, record_methods};
+use anyhow::{Result, bail};
+use bn_sim::experiments::{Trajectory, TrajectorySpec};
+use bn_sim::record::MethodRun;
 use bn_sim::{Method, Models, Scenario};
-use serde::{Deserialize, Serialize};
 
 use crate::eval::methods_and_models;
-
-/// The shipped model (k_t = 60, k_r = 10, no noise).
-pub const WEIGHTS_MAIN: &str = "lstm-h64.safetensors";
-/// The fast-target model (k_t = 25, k_r = 4).
-pub const WEIGHTS_FAST: &str = "lstm-h64-fast.safetensors";
-
-/// Table II's noise levels, each with its scenario file and model.
-pub const NOISE_LEVELS: [(f64, &str, &str); 4] = [
-    (
-        0.0,
-        include_str!("../../../../configs/eval/table2-sigma00.toml"),
-        WEIGHTS_MAIN,
-    ),
-    (
-        0.1,
-        include_str!("../../../../configs/eval/table2-sigma01.toml"),
-        "lstm-h64-noise01.safetensors",
-    ),
-    (
-        0.2,
-        include_str!("../../../../configs/eval/table2-sigma02.toml"),
-        "lstm-h64-noise02.safetensors",
-    ),
-    (
-        0.3,
-        include_str!("../../../../configs/eval/table2-sigma03.toml"),
-        "lstm-h64-noise03.safetensors",
-    ),
-];
-
-/// The three fast-target patterns (spec §4(e)).
-pub const FAST_PRESETS: [&str; 3] = ["fast-constant-velocity", "fast-circle", "fast-nonholonomic"];
-
-/// One `eval` run of the report.
-#[derive(Debug, Clone)]
-pub struct Experiment {
-    /// File stem of its JSON (`data/<id>.json`).
-    pub id: String,
-    /// The scenario exactly as run.
-    pub scenario: Scenario,
-    /// Methods, in column order.
-    pub methods: Vec<Method>,
-    /// The LSTM weights' file name in the weights directory, if it runs `lstm`.
-    pub weights: Option<&'static str>,
-    /// The equivalent `bn-cli eval` command, for the report.
-    pub command: String,
-}
-
-/// One recorded trial of several runs, for a trajectory figure.
-#[derive(Debug, Clone)]
-pub struct TrajectorySpec {
-    /// File stem of its JSON and figure.
-    pub id: String,
-    /// A title for the figure.
-    pub title: String,
-    /// The runs: a label, the scenario, the method and its weights.
-    pub runs: Vec<(String, Scenario, Method, Option<&'static str>)>,
-    /// The trial index (the same for every run).
-    pub trial: usize,
-}
-
-impl TrajectorySpec {
-    /// Whether the runs fit one MCAP recording: its topics are per method,
-    /// so every run must be a different method.
-    pub fn fits_mcap(&self) -> bool {
-        distinct(&self.runs.iter().map(|r| r.2).collect::<Vec<_>>())
-    }
-}
-
-/// True when no method appears twice.
-pub fn distinct(methods: &[Method]) -> bool {
-    methods
-        .iter()
-        .enumerate()
-        .all(|(i, m)| !methods[..i].contains(m))
-}
-
-/// A recorded trial: per run, the paths and errors at every step, in `f32`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Trajectory {
-    /// As in [`TrajectorySpec::id`].
-    pub id: String,
-    /// As in [`TrajectorySpec::title`].
-    pub title: String,
-    /// Control period (s).
-    pub dt: f64,
-    /// Desired orbit radius (m).
-    pub d_star: f64,
-    /// One entry per run.
-    pub runs: Vec<TrajectoryRun>,
-}
-
-/// One run of a [`Trajectory`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrajectoryRun {
-    /// Legend label.
-    pub label: String,
-    /// The method.
-    pub method: Method,
-    /// Target position per step (m).
-    pub target: Vec<[f32; 2]>,
-    /// Agent position per step (m).
-    pub agent: Vec<[f32; 2]>,
-    /// Estimated target position per step (m).
-    pub estimate: Vec<[f32; 2]>,
-    /// Control error per step (m).
-    pub control: Vec<f32>,
-    /// Estimation error per step (m).
-    pub estimation: Vec<f32>,
-}
-
-impl TrajectoryRun {
-    fn from_run(label: String, run: &MethodRun) -> Self {
-        let xy = |v: &bn_sim::math::Vec2| [v.x as f32, v.y as f32];
-        Self {
-            label,
-            method: run.method,
-            target: run.steps.iter().map(|s| xy(&s.target_position)).collect(),
-            agent: run.steps.iter().map(|s| xy(&s.agent_position)).collect(),
-            estimate: run.steps.iter().map(|s| xy(&s.estimate_position)).collect(),
-            control: run.steps.iter().map(|s| s.errors.control as f32).collect(),
-            estimation: run
-                .steps
-                .iter()
-                .map(|s| s.errors.estimation as f32)
-                .collect(),
-        }
-    }
-}
-
-/// Trial counts of the report: the paper's, or a quick run's.
-#[derive(Debug, Clone, Copy)]
-pub struct Size {
-    /// Table I trials (1000 in the paper).
-    pub table1_trials: usize,
-    /// Table II trials per σ (500 per the paper's text).
-    pub table2_trials: usize,
-    /// Table II trials per σ under the caption's 1000-step protocol (1000).
-    pub table2_caption_trials: usize,
-}
-
-impl Size {
-    /// The paper's protocol.
-    pub const FULL: Self = Self {
-        table1_trials: 1000,
-        table2_trials: 500,
-        table2_caption_trials: 1000,
-    };
-    /// A quick run for the tests: everything else is unchanged (the sweeps
-    /// and the fast-target sets are small already).
-    pub const QUICK: Self = Self {
-        table1_trials: 50,
-        table2_trials: 25,
-        table2_caption_trials: 25,
-    };
-}
-
-fn preset(name: &str, seed: u64) -> Result<Scenario> {
-    let mut s = Scenario::preset(name)?;
-    s.seed = seed;
-    Ok(s)
-}
-
-fn eval_command(scenario: &str, s: &Scenario, methods: &str, weights: Option<&str>) -> String {
-    let mut c = format!(
-        "cargo run --release -p bn-cli -- eval {scenario} --trials {} --seed {}",
-        s.trials, s.seed
-    );
-    c.push_str(&format!(" --methods {methods}"));
-    if let Some(w) = weights {
-        c.push_str(&format!(" --weights weights/{w}"));
-    }
-    c
-}
-
-/// The report's `eval` runs, in report order.
-pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>> {
-    let all = "deghat,sui,lstm,oracle";
-    let methods = Method::parse_list(all)?;
-    let mut out = Vec::new();
-    for (id, name) in [
-        ("fig4-constant-velocity", "constant-velocity"),
-        ("fig6-circle", "circle"),
-    ] {
-        let scenario = preset(name, seed)?;
-        out.push(Experiment {
-            id: id.into(),
-            command: eval_command(name, &scenario, all, Some(WEIGHTS_MAIN)),
-            scenario,
-            methods: methods.clone(),
-            weights: Some(WEIGHTS_MAIN),
-        });
-    }
-    let mut table1 = preset("nonholonomic", seed)?;
-    table1.trials = size.table1_trials;
-    out.push(Experiment {
-        id: "table1-nonholonomic".into(),
-        command: eval_command("nonholonomic", &table1, all, Some(WEIGHTS_MAIN)),
-        scenario: table1,
-        methods: methods.clone(),
-        weights: Some(WEIGHTS_MAIN),
-    });
-    for (sigma, doc, weights) in NOISE_LEVELS {
-        let mut scenario = noise_scenario(doc)?;
-        scenario.seed = seed;
-        scenario.trials = size.table2_trials;
-        let file = format!("configs/eval/table2-sigma{}.toml", sigma_tag(sigma));
-        out.push(Experiment {
-            id: format!("table2-sigma{}", sigma_tag(sigma)),
-            command: eval_command(&file, &scenario, "lstm", Some(weights)),
-            scenario: scenario.clone(),
-            methods: vec![Method::Lstm],
-            weights: Some(weights),
-        });
-        // The caption's protocol (1000 × 1000), for comparison.
-        scenario.trials = size.table2_caption_trials;
-        scenario.steps = 1000;
-        let mut command = eval_command(&file, &scenario, "lstm", Some(weights));
-        command.push_str(" --steps 1000");
-        out.push(Experiment {
-            id: format!("table2c-sigma{}", sigma_tag(sigma)),
-            command,
-            scenario,
-            methods: vec![Method::Lstm],
-            weights: Some(weights),
-        });
-    }
-    for name in FAST_PRESETS {
-        let scenario = preset(name, seed)?;
-        out.push(Experiment {
-            id: format!("fig11-{name}"),
-            command: eval_command(name, &scenario, all, Some(WEIGHTS_FAST)),
-            scenario,
-            methods: methods.clone(),
-            weights: Some(WEIGHTS_FAST),
-        });
-    }
-    Ok(out)
-}
-
-/// `0.1` → `"01"`, the file-name form of a noise level.
-pub fn sigma_tag(sigma: f64) -> String {
-    format!("{:02}", (sigma * 10.0).round() as u32)
-}
-
-fn noise_scenario(doc: &str) -> Result<Scenario> {
-    let value: serde_json::Value =
-        toml::from_str(doc).context("a Table II scenario file does not parse")?;
-    Ok(Scenario::from_value(value)?)
-}
-
-/// The trajectory figures (the paper's Figs. 3, 5, 7, 9 and 12).
-pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>> {
-    let methods = [Method::Deghat, Method::Sui, Method::Lstm, Method::Oracle];
-    let per_method = |scenario: &Scenario, weights: &'static str| {
-        methods
-            .iter()
-            .map(|&m| {
-                let w = m.needs_lstm().then_some(weights);
-                (m.label().to_string(), scenario.clone(), m, w)
-            })
-            .collect::<Vec<_>>()
-    };
-    let mut out = Vec::new();
-
-    let cv = preset("constant-velocity", seed)?;
-    out.push(TrajectorySpec {
-        id: "fig3-constant-velocity-trajectory".into(),
-        title: "Constant velocity, v = 9 m/s".into(),
-        runs: per_method(&cv, WEIGHTS_MAIN),
-        trial: 8,
-    });
-    let circle = preset("circle", seed)?;
-    out.push(TrajectorySpec {
-        id: "fig5-circle-trajectory".into(),
-        title: "Circle, ω = 0.4 rad/s, r = 20 m".into(),
-        runs: per_method(&circle, WEIGHTS_MAIN),
-        trial: 14,
-    });
-    let mut nh = preset("nonholonomic", seed)?;
-    nh.trials = 1;
-    out.push(TrajectorySpec {
-        id: "fig7-nonholonomic-trajectory".into(),
-        title: format!("Nonholonomic target, trial 0 (seed {seed})"),
-        runs: per_method(&nh, WEIGHTS_MAIN),
-        trial: 0,
-    });
-    // Fig. 9: the LSTM at each noise level on the v = 15 m/s constant-velocity
-    // case over 250 steps.
-    let mut noisy = Vec::new();
-    for (sigma, _, weights) in NOISE_LEVELS {
-        let mut s = preset("constant-velocity", seed)?;
-        s.steps = 250;
-        s.noise.input_std = sigma;
-        noisy.push((format!("LSTM, σ = {sigma}"), s, Method::Lstm, Some(weights)));
-    }
-    out.push(TrajectorySpec {
-        id: "fig9-noise-trajectory".into(),
-        title: "Input noise: the LSTM per σ, constant velocity v = 15 m/s, 250 steps".into(),
-        runs: noisy,
-        trial: 14,
-    });
-    let fast = preset("fast-constant-velocity", seed)?;
-    out.push(TrajectorySpec {
-        id: "fig12-fast-trajectory".into(),
-        title: "Fast target: constant velocity v = 24 m/s, k_t = 25, k_r = 4".into(),
-        runs: per_method(&fast, WEIGHTS_FAST),
-        trial: 14,
-    });
-    Ok(out)
-}
 
 /// The weights file `name` in `dir`, which must exist.
 pub fn weights_path(dir: &Path, name: &str) -> Result<PathBuf> {
@@ -327,7 +16,7 @@ pub fn weights_path(dir: &Path, name: &str) -> Result<PathBuf> {
     if !path.is_file() {
         bail!(
             "the report needs the weights `{}`, which do not exist; train them with \
-             `cargo run --release -p bn-cli -- train --config configs/{}.toml --out weights/{name}` \
+             `cargo run --release -p bn-cli --features train -- train --config configs/{}.toml --out weights/{name}` \
              or pass --weights-dir",
             path.display(),
             name.trim_end_matches(".safetensors")
@@ -344,32 +33,15 @@ pub fn load(
     weights: Option<&str>,
     dir: &Path,
 ) -> Result<(Vec<Method>, Models)> {
-    let names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
+    let names: Vec<_> = methods.iter().map(|m| m.name()).collect();
     let path = weights.map(|w| weights_path(dir, w)).transpose()?;
     methods_and_models(Some(&names.join(",")), path.as_deref(), scenario)
 }
 
-/// Records a trajectory spec's runs.
+/// Records a trajectory spec's runs with weights from `dir`.
 pub fn record(spec: &TrajectorySpec, dir: &Path) -> Result<(Trajectory, Vec<MethodRun>)> {
-    let mut runs = Vec::new();
-    let mut recorded = Vec::new();
-    for (label, scenario, method, weights) in &spec.runs {
-        let (_, models) = load(scenario, &[*method], *weights, dir)?;
-        let mut run = record_methods(scenario, &[*method], &models, spec.trial)
-            .with_context(|| format!("recording `{}` ({label})", spec.id))?;
-        let run = run.remove(0);
-        runs.push(TrajectoryRun::from_run(label.clone(), &run));
-        recorded.push(run);
-    }
-    let first = &spec.runs[0].1;
-    Ok((
-        Trajectory {
-            id: spec.id.clone(),
-            title: spec.title.clone(),
-            dt: first.dt,
-            d_star: first.control.d_star,
-            runs,
-        },
-        recorded,
-    ))
+    bn_sim::experiments::record(spec, |scenario, method, weights| {
+        load(scenario, &[method], weights, dir).map(|(_, models)| models)
+    })
+    .map_err(|e: anyhow::Error| e.context(format!("recording `{}`", spec.id)))
 }

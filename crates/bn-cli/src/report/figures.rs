@@ -15,7 +15,7 @@ use bn_sim::scenario::Average;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::experiments::Trajectory;
+use bn_sim::experiments::Trajectory;
 
 const FONT: &str = "sans-serif";
 const FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
@@ -31,15 +31,10 @@ fn register_font() -> Result<()> {
     result
 }
 
-/// A method's colour (the same as in the MCAP scene).
+/// A method's colour, from its registry entry (the MCAP scene's too).
 pub fn method_color(method: Method) -> RGBColor {
-    match method {
-        Method::Deghat => RGBColor(230, 102, 25),
-        Method::Sui => RGBColor(51, 115, 230),
-        Method::SuiPlain => RGBColor(115, 166, 242),
-        Method::Oracle => RGBColor(120, 120, 120),
-        Method::Lstm => RGBColor(38, 160, 77),
-    }
+    let c = method.colour();
+    RGBColor(c.0, c.1, c.2)
 }
 
 /// Colours for series that are not methods (noise levels).
@@ -241,7 +236,7 @@ fn with_strip<DB: DrawingBackend>(area: &Area<DB>) -> (Area<DB>, Area<DB>) {
 /// Series colours: by method when the runs are distinct methods, else by
 /// position.
 fn colors(methods: &[Method]) -> Vec<RGBColor> {
-    let distinct = super::experiments::distinct(methods);
+    let distinct = bn_sim::experiments::distinct(methods);
     methods
         .iter()
         .enumerate()

@@ -7,12 +7,12 @@ use bn_sim::Method;
 use bn_sim::eval::{EvalReport, MethodSummary};
 use bn_sim::metrics::Stats;
 
-use super::experiments::Experiment;
 use super::paper::{self, Published};
+use bn_sim::experiments::Experiment;
 
 /// Everything the report shows.
 pub struct Inputs<'a> {
-    /// Every experiment with its report, in [`super::experiments::experiments`] order.
+    /// Every experiment with its report, in [`bn_sim::experiments::experiments`] order.
     pub runs: &'a [(Experiment, EvalReport)],
     /// Quick mode (few trials).
     pub quick: bool,
@@ -158,8 +158,8 @@ fn table1(out: &mut String, inputs: &Inputs<'_>) {
         out,
         "\n### Where Table I differs, and why (as far as is known)\n"
     );
-    if let Some(m) = summary(r, Method::Deghat)
-        && let Some((c, est)) = paper::table1(Method::Deghat)
+    if let Some(m) = summary(r, Method::DEGHAT)
+        && let Some((c, est)) = paper::table1(Method::DEGHAT)
     {
         let _ = writeln!(
             out,
@@ -171,8 +171,8 @@ fn table1(out: &mut String, inputs: &Inputs<'_>) {
             delta(&m.estimation, &est)
         );
     }
-    if let Some(m) = summary(r, Method::Sui)
-        && let Some((c, est)) = paper::table1(Method::Sui)
+    if let Some(m) = summary(r, Method::SUI)
+        && let Some((c, est)) = paper::table1(Method::SUI)
     {
         let _ = writeln!(
             out,
@@ -188,8 +188,8 @@ fn table1(out: &mut String, inputs: &Inputs<'_>) {
             delta(&m.estimation_common, &est)
         );
     }
-    if let Some(m) = summary(r, Method::Lstm)
-        && let Some((c, est)) = paper::table1(Method::Lstm)
+    if let Some(m) = summary(r, Method::LSTM)
+        && let Some((c, est)) = paper::table1(Method::LSTM)
     {
         let _ = writeln!(
             out,
@@ -203,7 +203,7 @@ fn table1(out: &mut String, inputs: &Inputs<'_>) {
             delta(&m.estimation, &est)
         );
     }
-    if let Some(m) = summary(r, Method::Oracle) {
+    if let Some(m) = summary(r, Method::ORACLE) {
         let _ = writeln!(
             out,
             "- **Oracle** (not in the paper): the true relative position and velocity through \
@@ -289,7 +289,7 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
 fn noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)], with_weights: bool) {
     for (e, r) in rows {
         let sigma = r.scenario.noise.input_std;
-        let Some(m) = summary(r, Method::Lstm) else {
+        let Some(m) = summary(r, Method::LSTM) else {
             continue;
         };
         let (pc, pe, dc, de) = paper::table2(sigma).map_or(
@@ -386,9 +386,9 @@ fn sweeps(out: &mut String, inputs: &Inputs<'_>) {
         let best = |pick: fn(&MethodSummary) -> f64| {
             r.summary
                 .iter()
-                .filter(|m| m.method != Method::Oracle)
+                .filter(|m| m.method != Method::ORACLE)
                 .min_by(|a, b| pick(a).total_cmp(&pick(b)))
-                .map_or("-", |m| m.method.label())
+                .map_or("-".into(), |m| m.method.label())
         };
         let _ = writeln!(
             out,
@@ -455,7 +455,7 @@ fn fast(out: &mut String, inputs: &Inputs<'_>) {
     );
     let sui_lost: usize = rows
         .iter()
-        .filter_map(|(_, r)| summary(r, Method::Sui).map(|m| m.lost))
+        .filter_map(|(_, r)| summary(r, Method::SUI).map(|m| m.lost))
         .sum();
     let trials: usize = rows.iter().map(|(_, r)| r.scenario.trials).sum();
     let _ = writeln!(

@@ -18,7 +18,6 @@ mod figures;
 mod markdown;
 mod paper;
 
-use alloc::collections::BTreeMap;
 use std::fs;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
@@ -29,9 +28,9 @@ use bn_sim::eval::{EvalReport, evaluate};
 use bn_sim::mcap_log::write_mcap;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde_json::{Value, json};
+use serde_json::Value;
 
-use experiments::{Experiment, Size, Trajectory, TrajectorySpec};
+use bn_sim::experiments::{Experiment, ReuseIndex, Size, Trajectory};
 use figures::{Figure, Histogram, method_color, palette};
 
 /// Arguments of `bn-cli report`.
@@ -61,60 +60,6 @@ pub struct ReportArgs {
 
 /// The shipped weights directory.
 const DEFAULT_WEIGHTS_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../weights");
-
-/// 64-bit FNV-1a of a file, to notice changed weights on `--reuse`.
-fn fingerprint(path: &Path) -> Option<String> {
-    let bytes = fs::read(path).ok()?;
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    Some(format!("{h:016x}"))
-}
-
-fn weights_key(dir: &Path, weights: Option<&str>) -> Value {
-    match weights {
-        Some(w) => json!({ "file": w, "fnv1a": fingerprint(&dir.join(w)) }),
-        None => Value::Null,
-    }
-}
-
-fn experiment_key(e: &Experiment, dir: &Path) -> Value {
-    json!({
-        "scenario": e.scenario,
-        "methods": e.methods,
-        "weights": weights_key(dir, e.weights),
-    })
-}
-
-fn trajectory_key(t: &TrajectorySpec, dir: &Path) -> Value {
-    json!({
-        "trial": t.trial,
-        "title": t.title,
-        "runs": t.runs.iter().map(|(label, scenario, method, weights)| json!({
-            "label": label,
-            "scenario": scenario,
-            "method": method,
-            "weights": weights_key(dir, *weights),
-        })).collect::<Vec<_>>(),
-    })
-}
-
-/// Reads `data/<id>.json` of an earlier report if `index.json` says it was
-/// made with `key`.
-fn reusable<T: serde::de::DeserializeOwned>(
-    out: &Path,
-    index: &BTreeMap<String, Value>,
-    id: &str,
-    key: &Value,
-) -> Option<T> {
-    if index.get(id) != Some(key) {
-        return None;
-    }
-    let text = fs::read_to_string(out.join("data").join(format!("{id}.json"))).ok()?;
-    serde_json::from_str(&text).ok()
-}
 
 fn write(stage: &Path, rel: &str, bytes: &[u8]) -> Result<()> {
     let path = stage.join(rel);
@@ -158,8 +103,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         .weights_dir
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_WEIGHTS_DIR));
-    let plan = experiments::experiments(size, args.seed)?;
-    let specs = experiments::trajectories(args.seed)?;
+    let plan = bn_sim::experiments::experiments(size, args.seed)?;
+    let specs = bn_sim::experiments::trajectories(args.seed)?;
 
     if args.out.exists() && !args.out.is_dir() {
         bail!(
@@ -173,34 +118,25 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             args.out.display()
         )
     })?;
-    let index: BTreeMap<String, Value> = if args.reuse {
-        fs::read_to_string(args.out.join("data/index.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_default()
+    let index = if args.reuse {
+        ReuseIndex::read(&args.out)
     } else {
-        BTreeMap::new()
+        ReuseIndex::default()
     };
 
     // What runs and what is reused; the weights of everything that runs
     // must exist before the first run starts.
-    let keys: Vec<Value> = plan
-        .iter()
-        .map(|e| experiment_key(e, &weights_dir))
-        .collect();
+    let keys: Vec<Value> = plan.iter().map(|e| e.key(&weights_dir)).collect();
     let reused: Vec<Option<EvalReport>> = plan
         .iter()
         .zip(&keys)
-        .map(|(e, key)| reusable::<EvalReport>(&args.out, &index, &e.id, key))
+        .map(|(e, key)| index.reusable::<EvalReport>(&args.out, &e.id, key))
         .collect();
-    let traj_keys: Vec<Value> = specs
-        .iter()
-        .map(|t| trajectory_key(t, &weights_dir))
-        .collect();
+    let traj_keys: Vec<Value> = specs.iter().map(|t| t.key(&weights_dir)).collect();
     let traj_reused: Vec<Option<Trajectory>> = specs
         .iter()
         .zip(&traj_keys)
-        .map(|(t, key)| reusable(&args.out, &index, &t.id, key))
+        .map(|(t, key)| index.reusable(&args.out, &t.id, key))
         .collect();
     for (e, r) in plan.iter().zip(&reused) {
         if r.is_none()
@@ -249,7 +185,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             progress.println(line);
         }
     };
-    let mut new_index = BTreeMap::new();
+    let mut new_index = ReuseIndex::default();
     let mut runs: Vec<(Experiment, EvalReport)> = Vec::new();
     for ((e, key), old) in plan.into_iter().zip(keys).zip(reused) {
         let report = match old {
@@ -284,7 +220,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             &format!("data/{}.json", e.id),
             serde_json::to_string_pretty(&report)?.as_bytes(),
         )?;
-        new_index.insert(e.id.clone(), key);
+        new_index.insert(&e.id, key);
         runs.push((e, report));
     }
     progress.finish_and_clear();
@@ -315,7 +251,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             &format!("data/{}.json", spec.id),
             serde_json::to_string(&t)?.as_bytes(),
         )?;
-        new_index.insert(spec.id.clone(), key);
+        new_index.insert(&spec.id, key);
         trajectories.push(t);
     }
     write(
@@ -402,7 +338,7 @@ fn draw_figures(
         let r = report(runs, id)?;
         Figure::Sweep { report: r, title }.write(&dir.join(stem), (1500, 560))?;
     }
-    let fast: Vec<(&str, &EvalReport)> = experiments::FAST_PRESETS
+    let fast: Vec<(&str, &EvalReport)> = bn_sim::experiments::FAST_PRESETS
         .iter()
         .map(|name| Ok((*name, report(runs, &format!("fig11-{name}"))?)))
         .collect::<Result<_>>()?;

@@ -19,11 +19,14 @@ const fn p(mean: f64, std: f64) -> Published {
 /// Table I (nonholonomic target, 1000 trials × 1000 steps): control and
 /// estimation error per method. The oracle is the project's, not the paper's.
 pub fn table1(method: Method) -> Option<(Published, Published)> {
-    match method {
-        Method::Deghat => Some((p(2.406, 1.440), p(2.401, 1.516))),
-        Method::Sui => Some((p(1.658, 1.092), p(1.531, 1.128))),
-        Method::Lstm => Some((p(0.819, 0.236), p(0.524, 0.101))),
-        Method::SuiPlain | Method::Oracle => None,
+    if method == Method::DEGHAT {
+        Some((p(2.406, 1.440), p(2.401, 1.516)))
+    } else if method == Method::SUI {
+        Some((p(1.658, 1.092), p(1.531, 1.128)))
+    } else if method == Method::LSTM {
+        Some((p(0.819, 0.236), p(0.524, 0.101)))
+    } else {
+        None
     }
 }
 

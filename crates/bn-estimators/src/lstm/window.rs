@@ -131,10 +131,7 @@ impl ObservationWindow {
     /// The estimate held while the window fills: `p̂_T(0) − p_A`, `v̂_T = 0`.
     #[inline]
     pub fn held(&self, agent_position: &Vec2) -> Estimate {
-        Estimate {
-            relative_position: self.held_position - agent_position,
-            target_velocity: Vec2::zeros(),
-        }
+        Estimate::new(self.held_position - agent_position, Vec2::zeros())
     }
 
     /// Writes the window held in `ring`, oldest first, rotated into the
@@ -174,10 +171,7 @@ impl ObservationWindow {
         }
         let (dx, dy) = rotation.apply_inverse(y[0], y[1]);
         let (vx, vy) = rotation.apply_inverse(y[2], y[3]);
-        Estimate {
-            relative_position: Vec2::new(dx, dy),
-            target_velocity: Vec2::new(vx, vy),
-        }
+        Estimate::new(Vec2::new(dx, dy), Vec2::new(vx, vy))
     }
 
     /// The training target for `truth` (`d`, `v_T` in the world frame) as the
@@ -229,10 +223,7 @@ mod tests {
         };
         let window = ObservationWindow::new(config, Vec2::zeros()).unwrap();
         let rotation = Rotation::for_frame(Frame::LatestBearing, &Vec2::new(0.6, -0.8));
-        let truth = Estimate {
-            relative_position: Vec2::new(-3.0, 7.5),
-            target_velocity: Vec2::new(12.0, -1.0),
-        };
+        let truth = Estimate::new(Vec2::new(-3.0, 7.5), Vec2::new(12.0, -1.0));
         let back = window.finish(&window.encode_target(&truth, rotation), rotation);
         assert!((back.relative_position - truth.relative_position).norm() < 1e-5);
         assert!((back.target_velocity - truth.target_velocity).norm() < 1e-5);

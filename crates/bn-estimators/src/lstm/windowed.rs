@@ -1,6 +1,7 @@
 //! The paper's windowed LSTM estimator: the last `l` observations, re-run
 //! from a zero state at every step.
 
+use crate::error::EstimatorError;
 use crate::estimator::Estimator;
 use crate::math::Vec2;
 use crate::observation::{Estimate, Observation};
@@ -81,23 +82,23 @@ impl<W: AsRef<[f32]>, B: AsRef<[f32]> + AsMut<[f32]>> WindowedLstm<W, B> {
 }
 
 impl<W: AsRef<[f32]>, B: AsRef<[f32]> + AsMut<[f32]>> Estimator for WindowedLstm<W, B> {
-    fn update(&mut self, obs: &Observation) -> Estimate {
+    fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         let ring_len = ObservationWindow::ring_len(self.window.config().horizon);
         let Some((ring, rest)) = self.buffer.as_mut().split_at_mut_checked(ring_len) else {
-            return self.window.held(&obs.agent_position);
+            return Ok(self.window.held(&obs.agent_position));
         };
         if !self.window.push(ring, obs) {
-            return self.window.held(&obs.agent_position);
+            return Ok(self.window.held(&obs.agent_position));
         }
         let Some((inputs, scratch)) = rest.split_at_mut_checked(ring_len) else {
-            return self.window.held(&obs.agent_position);
+            return Ok(self.window.held(&obs.agent_position));
         };
         let (inputs, _) = inputs.as_chunks_mut::<INPUT_SIZE>();
         let rotation = self.window.write_inputs(ring, inputs);
-        match self.model.forward(inputs, scratch) {
+        Ok(match self.model.forward(inputs, scratch) {
             Ok(raw) => self.window.finish(&raw, rotation),
             Err(_) => self.window.held(&obs.agent_position),
-        }
+        })
     }
 
     fn reset(&mut self) {

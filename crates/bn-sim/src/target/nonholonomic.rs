@@ -106,25 +106,30 @@ impl NonholonomicSpec {
         let speed = self.initial_speed.value(index, trials, &mut rng);
         let heading = self.initial_heading.value(index, trials, &mut rng);
         let yaw_rate = self.initial_yaw_rate.value(index, trials, &mut rng);
+        let (sin, cos) = heading.sin_cos();
         Nonholonomic {
-            position: start,
-            heading,
-            direction: unit(heading),
-            speed,
-            yaw_rate,
-            accel: 0.0,
-            angular_accel: 0.0,
-            step: 0,
-            dt,
-            spec: NonholonomicLimits {
-                speed_limits: self.speed_limits,
-                max_yaw_rate: self.max_yaw_rate,
-                accel: self.accel,
-                angular_accel: self.angular_accel,
-                resample_every: self.resample_every,
-                reset_yaw_rate: self.reset_yaw_rate,
+            lane: NonholonomicLanes {
+                x: [start.x],
+                y: [start.y],
+                heading: [heading],
+                cos: [cos],
+                sin: [sin],
+                speed: [speed],
+                yaw_rate: [yaw_rate],
+                accel: [0.0],
+                angular_accel: [0.0],
+                rng: [rng],
+                step: 0,
+                dt,
+                spec: NonholonomicLimits {
+                    speed_limits: self.speed_limits,
+                    max_yaw_rate: self.max_yaw_rate,
+                    accel: self.accel,
+                    angular_accel: self.angular_accel,
+                    resample_every: self.resample_every,
+                    reset_yaw_rate: self.reset_yaw_rate,
+                },
             },
-            rng,
         }
     }
 }
@@ -139,80 +144,49 @@ struct NonholonomicLimits {
     reset_yaw_rate: bool,
 }
 
-#[inline]
-fn unit(angle: f64) -> Vec2 {
-    let (s, c) = angle.sin_cos();
-    Vec2::new(c, s)
-}
-
 /// The nonholonomic target's state for one trial.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Nonholonomic {
-    position: Vec2,
-    heading: f64,
-    /// `[cos θ, sin θ]`, kept in step with `heading`.
-    direction: Vec2,
-    speed: f64,
-    yaw_rate: f64,
-    accel: f64,
-    angular_accel: f64,
-    step: u32,
-    dt: f64,
-    spec: NonholonomicLimits,
-    rng: CounterRng,
+    /// The target as one lane: its law lives in [`NonholonomicLanes`] only.
+    lane: NonholonomicLanes<1>,
 }
 
 impl Nonholonomic {
     /// Position at the current step.
     #[inline]
     pub fn position(&self) -> Vec2 {
-        self.position
+        Vec2::new(self.lane.x[0], self.lane.y[0])
     }
 
     /// Velocity `v [cos θ, sin θ]` at the current step.
     #[inline]
     pub fn velocity(&self) -> Vec2 {
-        self.direction * self.speed
+        Vec2::new(
+            self.lane.cos[0] * self.lane.speed[0],
+            self.lane.sin[0] * self.lane.speed[0],
+        )
     }
 
     /// Current speed `v` (m/s).
     pub fn speed(&self) -> f64 {
-        self.speed
+        self.lane.speed[0]
     }
 
     /// Current yaw rate `ω` (rad/s).
     pub fn yaw_rate(&self) -> f64 {
-        self.yaw_rate
+        self.lane.yaw_rate[0]
     }
 
     /// Current inputs `(a, α)`.
     pub fn inputs(&self) -> (f64, f64) {
-        (self.accel, self.angular_accel)
+        (self.lane.accel[0], self.lane.angular_accel[0])
     }
 
     /// Moves to the next step: re-draws the inputs when due, then one
     /// explicit Euler step of the whole state, then clips `v` and `ω`.
     #[inline(always)]
     pub fn advance(&mut self) {
-        let spec = &self.spec;
-        if self.step.is_multiple_of(spec.resample_every) {
-            self.accel = self.rng.uniform(spec.accel[0], spec.accel[1]);
-            self.angular_accel = self
-                .rng
-                .uniform(spec.angular_accel[0], spec.angular_accel[1]);
-            if spec.reset_yaw_rate {
-                self.yaw_rate = 0.0;
-            }
-        }
-        let dt = self.dt;
-        self.position += self.velocity() * dt;
-        self.heading += self.yaw_rate * dt;
-        self.direction = unit(self.heading);
-        self.speed =
-            (self.speed + self.accel * dt).clamp(spec.speed_limits[0], spec.speed_limits[1]);
-        self.yaw_rate =
-            (self.yaw_rate + self.angular_accel * dt).clamp(-spec.max_yaw_rate, spec.max_yaw_rate);
-        self.step = self.step.wrapping_add(1);
+        self.lane.advance();
     }
 }
 
@@ -221,7 +195,7 @@ impl Nonholonomic {
 /// the operations of [`Nonholonomic::advance`], in the same order, so its
 /// trajectory is bit-identical; the trigonometry stays one scalar
 /// `sin_cos` per lane.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub(crate) struct NonholonomicLanes<const N: usize> {
     x: [f64; N],
     y: [f64; N],
@@ -243,23 +217,24 @@ impl<const N: usize> NonholonomicLanes<N> {
     /// and limits (targets of one scenario at one step always do).
     pub(crate) fn new(targets: [&Nonholonomic; N]) -> Option<Self> {
         let first = targets.first()?;
-        if targets
-            .iter()
-            .any(|t| t.step != first.step || t.dt != first.dt || t.spec != first.spec)
-        {
+        let first = &first.lane;
+        if targets.iter().any(|t| {
+            let t = &t.lane;
+            t.step != first.step || t.dt != first.dt || t.spec != first.spec
+        }) {
             return None;
         }
         Some(Self {
-            x: targets.map(|t| t.position.x),
-            y: targets.map(|t| t.position.y),
-            heading: targets.map(|t| t.heading),
-            cos: targets.map(|t| t.direction.x),
-            sin: targets.map(|t| t.direction.y),
-            speed: targets.map(|t| t.speed),
-            yaw_rate: targets.map(|t| t.yaw_rate),
-            accel: targets.map(|t| t.accel),
-            angular_accel: targets.map(|t| t.angular_accel),
-            rng: targets.map(|t| t.rng.clone()),
+            x: targets.map(|t| t.lane.x[0]),
+            y: targets.map(|t| t.lane.y[0]),
+            heading: targets.map(|t| t.lane.heading[0]),
+            cos: targets.map(|t| t.lane.cos[0]),
+            sin: targets.map(|t| t.lane.sin[0]),
+            speed: targets.map(|t| t.lane.speed[0]),
+            yaw_rate: targets.map(|t| t.lane.yaw_rate[0]),
+            accel: targets.map(|t| t.lane.accel[0]),
+            angular_accel: targets.map(|t| t.lane.angular_accel[0]),
+            rng: targets.map(|t| t.lane.rng[0].clone()),
             step: first.step,
             dt: first.dt,
             spec: first.spec.clone(),

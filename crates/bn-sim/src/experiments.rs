@@ -1,0 +1,445 @@
+//! The paper's experiments as `eval` runs: what each one runs, with which
+//! weights, the single recorded trials behind the trajectory figures, and
+//! the cache that lets a report reuse the data of an earlier one
+//! ([`ReuseIndex`]). `bn-cli report` runs this plan; tests and other front
+//! ends can run it too.
+
+use alloc::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+use crate::error::SimError;
+use crate::method::Method;
+use crate::models::Models;
+use crate::record::{MethodRun, record_methods};
+use crate::scenario::Scenario;
+
+/// The shipped model (k_t = 60, k_r = 10, no noise).
+pub const WEIGHTS_MAIN: &str = "lstm-h64.safetensors";
+/// The fast-target model (k_t = 25, k_r = 4).
+pub const WEIGHTS_FAST: &str = "lstm-h64-fast.safetensors";
+
+/// Table II's noise levels, each with its scenario file and model.
+pub const NOISE_LEVELS: [(f64, &str, &str); 4] = [
+    (
+        0.0,
+        include_str!("../../../configs/eval/table2-sigma00.toml"),
+        WEIGHTS_MAIN,
+    ),
+    (
+        0.1,
+        include_str!("../../../configs/eval/table2-sigma01.toml"),
+        "lstm-h64-noise01.safetensors",
+    ),
+    (
+        0.2,
+        include_str!("../../../configs/eval/table2-sigma02.toml"),
+        "lstm-h64-noise02.safetensors",
+    ),
+    (
+        0.3,
+        include_str!("../../../configs/eval/table2-sigma03.toml"),
+        "lstm-h64-noise03.safetensors",
+    ),
+];
+
+/// The three fast-target patterns (spec §4(e)).
+pub const FAST_PRESETS: [&str; 3] = ["fast-constant-velocity", "fast-circle", "fast-nonholonomic"];
+
+/// One `eval` run of the report.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// File stem of its JSON (`data/<id>.json`).
+    pub id: String,
+    /// The scenario exactly as run.
+    pub scenario: Scenario,
+    /// Methods, in column order.
+    pub methods: Vec<Method>,
+    /// The LSTM weights' file name in the weights directory, if it runs `lstm`.
+    pub weights: Option<&'static str>,
+    /// The equivalent `bn-cli eval` command, for the report.
+    pub command: String,
+}
+
+/// One recorded trial of several runs, for a trajectory figure.
+#[derive(Debug, Clone)]
+pub struct TrajectorySpec {
+    /// File stem of its JSON and figure.
+    pub id: String,
+    /// A title for the figure.
+    pub title: String,
+    /// The runs: a label, the scenario, the method and its weights.
+    pub runs: Vec<(String, Scenario, Method, Option<&'static str>)>,
+    /// The trial index (the same for every run).
+    pub trial: usize,
+}
+
+impl TrajectorySpec {
+    /// Whether the runs fit one MCAP recording: its topics are per method,
+    /// so every run must be a different method.
+    pub fn fits_mcap(&self) -> bool {
+        distinct(&self.runs.iter().map(|r| r.2).collect::<Vec<_>>())
+    }
+}
+
+/// True when no method appears twice.
+pub fn distinct(methods: &[Method]) -> bool {
+    methods
+        .iter()
+        .enumerate()
+        .all(|(i, m)| !methods[..i].contains(m))
+}
+
+/// A recorded trial: per run, the paths and errors at every step, in `f32`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// As in [`TrajectorySpec::id`].
+    pub id: String,
+    /// As in [`TrajectorySpec::title`].
+    pub title: String,
+    /// Control period (s).
+    pub dt: f64,
+    /// Desired orbit radius (m).
+    pub d_star: f64,
+    /// One entry per run.
+    pub runs: Vec<TrajectoryRun>,
+}
+
+/// One run of a [`Trajectory`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryRun {
+    /// Legend label.
+    pub label: String,
+    /// The method.
+    pub method: Method,
+    /// Target position per step (m).
+    pub target: Vec<[f32; 2]>,
+    /// Agent position per step (m).
+    pub agent: Vec<[f32; 2]>,
+    /// Estimated target position per step (m).
+    pub estimate: Vec<[f32; 2]>,
+    /// Control error per step (m).
+    pub control: Vec<f32>,
+    /// Estimation error per step (m).
+    pub estimation: Vec<f32>,
+}
+
+impl TrajectoryRun {
+    /// The figure's view of a recorded run.
+    pub fn from_run(label: String, run: &MethodRun) -> Self {
+        let xy = |v: &crate::math::Vec2| [v.x as f32, v.y as f32];
+        Self {
+            label,
+            method: run.method,
+            target: run.steps.iter().map(|s| xy(&s.target_position)).collect(),
+            agent: run.steps.iter().map(|s| xy(&s.agent_position)).collect(),
+            estimate: run.steps.iter().map(|s| xy(&s.estimate_position)).collect(),
+            control: run.steps.iter().map(|s| s.errors.control as f32).collect(),
+            estimation: run
+                .steps
+                .iter()
+                .map(|s| s.errors.estimation as f32)
+                .collect(),
+        }
+    }
+}
+
+/// Trial counts of the report: the paper's, or a quick run's.
+#[derive(Debug, Clone, Copy)]
+pub struct Size {
+    /// Table I trials (1000 in the paper).
+    pub table1_trials: usize,
+    /// Table II trials per σ (500 per the paper's text).
+    pub table2_trials: usize,
+    /// Table II trials per σ under the caption's 1000-step protocol (1000).
+    pub table2_caption_trials: usize,
+}
+
+impl Size {
+    /// The paper's protocol.
+    pub const FULL: Self = Self {
+        table1_trials: 1000,
+        table2_trials: 500,
+        table2_caption_trials: 1000,
+    };
+    /// A quick run for the tests: everything else is unchanged (the sweeps
+    /// and the fast-target sets are small already).
+    pub const QUICK: Self = Self {
+        table1_trials: 50,
+        table2_trials: 25,
+        table2_caption_trials: 25,
+    };
+}
+
+fn preset(name: &str, seed: u64) -> Result<Scenario, SimError> {
+    let mut s = Scenario::preset(name)?;
+    s.seed = seed;
+    Ok(s)
+}
+
+fn eval_command(scenario: &str, s: &Scenario, methods: &str, weights: Option<&str>) -> String {
+    let mut c = format!(
+        "cargo run --release -p bn-cli -- eval {scenario} --trials {} --seed {}",
+        s.trials, s.seed
+    );
+    c.push_str(&format!(" --methods {methods}"));
+    if let Some(w) = weights {
+        c.push_str(&format!(" --weights weights/{w}"));
+    }
+    c
+}
+
+/// The report's `eval` runs, in report order.
+pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
+    let all = "deghat,sui,lstm,oracle";
+    let methods = Method::parse_list(all)?;
+    let mut out = Vec::new();
+    for (id, name) in [
+        ("fig4-constant-velocity", "constant-velocity"),
+        ("fig6-circle", "circle"),
+    ] {
+        let scenario = preset(name, seed)?;
+        out.push(Experiment {
+            id: id.into(),
+            command: eval_command(name, &scenario, all, Some(WEIGHTS_MAIN)),
+            scenario,
+            methods: methods.clone(),
+            weights: Some(WEIGHTS_MAIN),
+        });
+    }
+    let mut table1 = preset("nonholonomic", seed)?;
+    table1.trials = size.table1_trials;
+    out.push(Experiment {
+        id: "table1-nonholonomic".into(),
+        command: eval_command("nonholonomic", &table1, all, Some(WEIGHTS_MAIN)),
+        scenario: table1,
+        methods: methods.clone(),
+        weights: Some(WEIGHTS_MAIN),
+    });
+    for (sigma, doc, weights) in NOISE_LEVELS {
+        let mut scenario = noise_scenario(doc)?;
+        scenario.seed = seed;
+        scenario.trials = size.table2_trials;
+        let file = format!("configs/eval/table2-sigma{}.toml", sigma_tag(sigma));
+        out.push(Experiment {
+            id: format!("table2-sigma{}", sigma_tag(sigma)),
+            command: eval_command(&file, &scenario, "lstm", Some(weights)),
+            scenario: scenario.clone(),
+            methods: vec![Method::LSTM],
+            weights: Some(weights),
+        });
+        // The caption's protocol (1000 × 1000), for comparison.
+        scenario.trials = size.table2_caption_trials;
+        scenario.steps = 1000;
+        let mut command = eval_command(&file, &scenario, "lstm", Some(weights));
+        command.push_str(" --steps 1000");
+        out.push(Experiment {
+            id: format!("table2c-sigma{}", sigma_tag(sigma)),
+            command,
+            scenario,
+            methods: vec![Method::LSTM],
+            weights: Some(weights),
+        });
+    }
+    for name in FAST_PRESETS {
+        let scenario = preset(name, seed)?;
+        out.push(Experiment {
+            id: format!("fig11-{name}"),
+            command: eval_command(name, &scenario, all, Some(WEIGHTS_FAST)),
+            scenario,
+            methods: methods.clone(),
+            weights: Some(WEIGHTS_FAST),
+        });
+    }
+    Ok(out)
+}
+
+/// `0.1` → `"01"`, the file-name form of a noise level.
+pub fn sigma_tag(sigma: f64) -> String {
+    format!("{:02}", (sigma * 10.0).round() as u32)
+}
+
+fn noise_scenario(doc: &str) -> Result<Scenario, SimError> {
+    let value: serde_json::Value = toml::from_str(doc).map_err(|e| SimError::Parse {
+        path: "configs/eval/table2-sigma*.toml (embedded)".into(),
+        message: e.to_string(),
+    })?;
+    Scenario::from_value(value)
+}
+
+/// The trajectory figures (the paper's Figs. 3, 5, 7, 9 and 12).
+pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>, SimError> {
+    let methods = [Method::DEGHAT, Method::SUI, Method::LSTM, Method::ORACLE];
+    let per_method = |scenario: &Scenario, weights: &'static str| {
+        methods
+            .iter()
+            .map(|&m| {
+                let w = m.needs_lstm().then_some(weights);
+                (m.label().to_string(), scenario.clone(), m, w)
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut out = Vec::new();
+
+    let cv = preset("constant-velocity", seed)?;
+    out.push(TrajectorySpec {
+        id: "fig3-constant-velocity-trajectory".into(),
+        title: "Constant velocity, v = 9 m/s".into(),
+        runs: per_method(&cv, WEIGHTS_MAIN),
+        trial: 8,
+    });
+    let circle = preset("circle", seed)?;
+    out.push(TrajectorySpec {
+        id: "fig5-circle-trajectory".into(),
+        title: "Circle, ω = 0.4 rad/s, r = 20 m".into(),
+        runs: per_method(&circle, WEIGHTS_MAIN),
+        trial: 14,
+    });
+    let mut nh = preset("nonholonomic", seed)?;
+    nh.trials = 1;
+    out.push(TrajectorySpec {
+        id: "fig7-nonholonomic-trajectory".into(),
+        title: format!("Nonholonomic target, trial 0 (seed {seed})"),
+        runs: per_method(&nh, WEIGHTS_MAIN),
+        trial: 0,
+    });
+    // Fig. 9: the LSTM at each noise level on the v = 15 m/s constant-velocity
+    // case over 250 steps.
+    let mut noisy = Vec::new();
+    for (sigma, _, weights) in NOISE_LEVELS {
+        let mut s = preset("constant-velocity", seed)?;
+        s.steps = 250;
+        s.noise.input_std = sigma;
+        noisy.push((format!("LSTM, σ = {sigma}"), s, Method::LSTM, Some(weights)));
+    }
+    out.push(TrajectorySpec {
+        id: "fig9-noise-trajectory".into(),
+        title: "Input noise: the LSTM per σ, constant velocity v = 15 m/s, 250 steps".into(),
+        runs: noisy,
+        trial: 14,
+    });
+    let fast = preset("fast-constant-velocity", seed)?;
+    out.push(TrajectorySpec {
+        id: "fig12-fast-trajectory".into(),
+        title: "Fast target: constant velocity v = 24 m/s, k_t = 25, k_r = 4".into(),
+        runs: per_method(&fast, WEIGHTS_FAST),
+        trial: 14,
+    });
+    Ok(out)
+}
+
+/// Records a trajectory spec's runs; `models(scenario, method, weights)`
+/// supplies each run's models (the front end knows where weights live).
+pub fn record<E: From<SimError>>(
+    spec: &TrajectorySpec,
+    models: impl Fn(&Scenario, Method, Option<&str>) -> Result<Models, E>,
+) -> Result<(Trajectory, Vec<MethodRun>), E> {
+    let mut runs = Vec::new();
+    let mut recorded = Vec::new();
+    for (label, scenario, method, weights) in &spec.runs {
+        let m = models(scenario, *method, *weights)?;
+        let mut run = record_methods(scenario, &[*method], &m, spec.trial)?;
+        let run = run.remove(0);
+        runs.push(TrajectoryRun::from_run(label.clone(), &run));
+        recorded.push(run);
+    }
+    let (dt, d_star) = spec
+        .runs
+        .first()
+        .map_or((0.0, 0.0), |r| (r.1.dt, r.1.control.d_star));
+    Ok((
+        Trajectory {
+            id: spec.id.clone(),
+            title: spec.title.clone(),
+            dt,
+            d_star,
+            runs,
+        },
+        recorded,
+    ))
+}
+
+/// 64-bit FNV-1a of a file, to notice changed weights on reuse.
+fn fingerprint(path: &Path) -> Option<String> {
+    let bytes = std::fs::read(path).ok()?;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    Some(format!("{h:016x}"))
+}
+
+fn weights_key(dir: &Path, weights: Option<&str>) -> Value {
+    match weights {
+        Some(w) => json!({ "file": w, "fnv1a": fingerprint(&dir.join(w)) }),
+        None => Value::Null,
+    }
+}
+
+impl Experiment {
+    /// What produced this experiment's data: scenario, methods and the
+    /// weights' fingerprint in `weights_dir`.
+    pub fn key(&self, weights_dir: &Path) -> Value {
+        json!({
+            "scenario": self.scenario,
+            "methods": self.methods,
+            "weights": weights_key(weights_dir, self.weights),
+        })
+    }
+}
+
+impl TrajectorySpec {
+    /// What produced this figure's data (as [`Experiment::key`]).
+    pub fn key(&self, weights_dir: &Path) -> Value {
+        json!({
+            "trial": self.trial,
+            "title": self.title,
+            "runs": self.runs.iter().map(|(label, scenario, method, weights)| json!({
+                "label": label,
+                "scenario": scenario,
+                "method": method,
+                "weights": weights_key(weights_dir, *weights),
+            })).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// A report's `data/index.json`: the key of what produced each data file,
+/// so that a later report reuses a file only when its key is unchanged.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct ReuseIndex(pub BTreeMap<String, Value>);
+
+impl ReuseIndex {
+    /// The index in `dir/data/index.json`, or an empty one (none there, or
+    /// unreadable: nothing is reused).
+    pub fn read(dir: &Path) -> Self {
+        std::fs::read_to_string(dir.join("data/index.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default()
+    }
+
+    /// `dir/data/<id>.json`, if this index says it was made with `key` and
+    /// it reads back.
+    pub fn reusable<T: serde::de::DeserializeOwned>(
+        &self,
+        dir: &Path,
+        id: &str,
+        key: &Value,
+    ) -> Option<T> {
+        if self.0.get(id) != Some(key) {
+            return None;
+        }
+        let text = std::fs::read_to_string(dir.join("data").join(format!("{id}.json"))).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    /// Records that `id` was made with `key`.
+    pub fn insert(&mut self, id: &str, key: Value) {
+        self.0.insert(id.to_string(), key);
+    }
+}

@@ -1,0 +1,274 @@
+//! The project's estimators and controllers, with their parameters and
+//! today's defaults (the paper's settings).
+//!
+//! | table | field | default |
+//! |---|---|---|
+//! | `[estimators.deghat]` | `gain` | 12 |
+//! | `[estimators.sui]` | `position_gain`, `velocity_gain` | 12, 6 |
+//! | `[estimators.oracle]` | `hold_steps` | the scenario's `warmup_steps` |
+//! | `[controllers.sui-t-pi]` | `integral_rate` | 50 (each step adds `ê`) |
+//!
+//! The LSTM takes its weights from [`Models::lstm`](crate::Models::lstm) and
+//! its window length from them; `deghat`, `sui-p` and `torok` have no
+//! parameters beyond the scenario's `[control]` gains (and `torok` its
+//! `warmup_steps`).
+
+use alloc::boxed::Box;
+use alloc::vec;
+
+use bn_control::{Controller, DeghatController, SuiController, SuiVariant, TorokController};
+use bn_estimators::{Deghat, Sui, WindowedLstm};
+use serde::{Deserialize, Serialize};
+
+use super::registry::{ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup};
+use crate::error::SimError;
+use crate::estimator::TrialEstimator;
+use crate::truth::Oracle;
+
+/// `[estimators.deghat]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeghatParams {
+    /// Position gain (the paper: 12).
+    pub gain: f64,
+}
+
+impl Default for DeghatParams {
+    fn default() -> Self {
+        Self { gain: 12.0 }
+    }
+}
+
+impl DeghatParams {
+    /// The parameters of `setup`'s table, checked; returns `k dt` in `f32`
+    /// as the estimator computes it.
+    pub fn gain_dt(setup: &Setup<'_>) -> Result<f32, SimError> {
+        let p: Self = setup.params()?;
+        Ok(setup.positive("gain", p.gain)? * setup.dt())
+    }
+}
+
+/// `[estimators.sui]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SuiParams {
+    /// Position gain `k_p` (the paper: 12).
+    pub position_gain: f64,
+    /// Velocity gain `k_v` (the paper: 6).
+    pub velocity_gain: f64,
+}
+
+impl Default for SuiParams {
+    fn default() -> Self {
+        Self {
+            position_gain: 12.0,
+            velocity_gain: 6.0,
+        }
+    }
+}
+
+/// `[estimators.oracle]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct OracleParams {
+    /// Steps for which `p̂_T(0)` is held (default: the scenario's
+    /// `warmup_steps`, as the LSTM's window fills).
+    pub hold_steps: Option<u32>,
+}
+
+/// `[controllers.sui-t-pi]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SuiTpiParams {
+    /// The integral adds `dt · integral_rate · ê` per step (code lineage: 50).
+    pub integral_rate: f64,
+}
+
+impl Default for SuiTpiParams {
+    fn default() -> Self {
+        Self {
+            integral_rate: 50.0,
+        }
+    }
+}
+
+/// No parameters (an empty table is accepted, anything in it is an error).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct NoParams {}
+
+fn build_deghat<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+    let p: DeghatParams = setup.params()?;
+    let gain = setup.positive("gain", p.gain)?;
+    Ok(Box::new(Deghat::new(
+        gain,
+        setup.dt(),
+        setup.initial_estimate(),
+    )?))
+}
+
+fn build_sui<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+    let p: SuiParams = setup.params()?;
+    Ok(Box::new(Sui::new(
+        setup.positive("position_gain", p.position_gain)?,
+        setup.positive("velocity_gain", p.velocity_gain)?,
+        setup.dt(),
+        setup.initial_estimate(),
+    )?))
+}
+
+fn build_oracle<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+    let p: OracleParams = setup.params()?;
+    let hold = p.hold_steps.unwrap_or(setup.scenario.warmup_steps);
+    Ok(Box::new(Oracle::new(hold, setup.initial_estimate())?))
+}
+
+fn build_lstm<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+    let _: NoParams = setup.params()?;
+    let loaded = setup.models.check_lstm(setup.scenario)?;
+    let c = &loaded.config;
+    let buffer =
+        vec![
+            0.0f32;
+            WindowedLstm::<&[f32], alloc::vec::Vec<f32>>::buffer_len(c.hidden_size, c.horizon)
+        ];
+    Ok(Box::new(WindowedLstm::new(
+        loaded.model.view(),
+        *c,
+        buffer,
+        setup.initial_estimate(),
+    )?))
+}
+
+fn build_deghat_controller(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
+    let _: NoParams = setup.params()?;
+    Ok(Box::new(DeghatController::new(setup.gains())?))
+}
+
+fn build_sui_t_pi(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
+    let p: SuiTpiParams = setup.params()?;
+    let rate = setup.positive("integral_rate", p.integral_rate)?;
+    Ok(Box::new(SuiController::new(
+        setup.gains(),
+        SuiVariant::TangentialPi,
+        setup.dt(),
+        rate,
+    )?))
+}
+
+fn build_sui_p(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
+    let _: NoParams = setup.params()?;
+    // The plain law has no integral; the rate is only checked.
+    let rate = SuiTpiParams::default().integral_rate as f32;
+    Ok(Box::new(SuiController::new(
+        setup.gains(),
+        SuiVariant::PlainP,
+        setup.dt(),
+        rate,
+    )?))
+}
+
+fn build_torok(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
+    let _: NoParams = setup.params()?;
+    Ok(Box::new(TorokController::new(
+        setup.gains(),
+        setup.scenario.warmup_steps,
+    )?))
+}
+
+/// The paper's windowed LSTM estimator (Torok, Deghat, Song).
+pub static LSTM: EstimatorEntry = EstimatorEntry {
+    name: "lstm",
+    label: "LSTM (Torok et al.)",
+    about: "the paper's windowed LSTM estimator (needs weights)",
+    colour: Rgb(38, 160, 77),
+    needs_weights: true,
+    controller: "torok",
+    build: build_lstm,
+};
+
+/// Deghat, Shames, Anderson, Yu 2014: the position observer.
+pub static DEGHAT: EstimatorEntry = EstimatorEntry {
+    name: "deghat",
+    label: "Deghat 2014",
+    about: "Deghat 2014 position observer, gain `gain`",
+    colour: Rgb(230, 102, 25),
+    needs_weights: false,
+    controller: "deghat",
+    build: build_deghat,
+};
+
+/// Sui & Deghat 2024: position and velocity observer.
+pub static SUI: EstimatorEntry = EstimatorEntry {
+    name: "sui",
+    label: "Sui 2024 (T-PI)",
+    about: "Sui 2024 position and velocity observer",
+    colour: Rgb(51, 115, 230),
+    needs_weights: false,
+    controller: "sui-t-pi",
+    build: build_sui,
+};
+
+/// Ground truth, held at `p̂_T(0)` while the LSTM's window fills.
+pub static ORACLE: EstimatorEntry = EstimatorEntry {
+    name: "oracle",
+    label: "Oracle + LSTM ctrl",
+    about: "ground truth (held for `hold_steps`), the floor of a controller",
+    colour: Rgb(120, 120, 120),
+    needs_weights: false,
+    controller: "torok",
+    build: build_oracle,
+};
+
+/// Deghat's variable-speed law.
+pub static DEGHAT_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "deghat",
+    label: "Deghat ctrl",
+    about: "Deghat 2014: k_r (|d|-d*) phi + k_t phi_bar",
+    build: build_deghat_controller,
+};
+
+/// Sui's law with the tangential PI correction of the code lineage.
+pub static SUI_T_PI_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "sui-t-pi",
+    label: "Sui T-PI ctrl",
+    about: "Sui 2024 with integral and tangential-speed correction",
+    build: build_sui_t_pi,
+};
+
+/// Sui's plain proportional law.
+pub static SUI_P_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "sui-p",
+    label: "Sui plain-P ctrl",
+    about: "Sui 2024 plain proportional law with velocity feed-forward",
+    build: build_sui_p,
+};
+
+/// The paper's law: tangential only for the first `warmup_steps`.
+pub static TOROK_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "torok",
+    label: "LSTM ctrl",
+    about: "the paper's law (tangential only while k < warmup_steps)",
+    build: build_torok,
+};
+
+/// `sui-plain` = Sui's estimator with the plain proportional controller.
+pub static SUI_PLAIN: MethodAlias = MethodAlias {
+    name: "sui-plain",
+    label: "Sui 2024 (plain P)",
+    colour: Rgb(115, 166, 242),
+    estimator: "sui",
+    controller: "sui-p",
+};
+
+/// The built-in estimators, in table order.
+pub static ESTIMATORS: [&EstimatorEntry; 4] = [&LSTM, &DEGHAT, &SUI, &ORACLE];
+/// The built-in controllers.
+pub static CONTROLLERS: [&ControllerEntry; 4] = [
+    &TOROK_CONTROLLER,
+    &DEGHAT_CONTROLLER,
+    &SUI_T_PI_CONTROLLER,
+    &SUI_P_CONTROLLER,
+];
+/// The built-in named pairs.
+pub static ALIASES: [&MethodAlias; 1] = [&SUI_PLAIN];

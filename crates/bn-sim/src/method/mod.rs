@@ -1,0 +1,305 @@
+//! Methods: an estimator paired with a controller, both chosen by name from
+//! one [`Registry`].
+//!
+//! `deghat`, `sui`, `lstm` and `oracle` are estimators with the controller
+//! they were published with; `sui-plain` is Sui's estimator with the plain
+//! proportional controller; `ESTIMATOR+CONTROLLER` (say `oracle+sui-t-pi`)
+//! selects any pair.
+//!
+//! ```
+//! use bn_sim::method::{Method, Registry};
+//! let registry = Registry::builtin();
+//! let m = registry.method("oracle+sui-t-pi").unwrap();
+//! assert_eq!(m.estimator().name, "oracle");
+//! assert_eq!(m.controller().name, "sui-t-pi");
+//! assert_eq!(registry.method("sui+sui-p").unwrap(), Method::SUI_PLAIN);
+//! assert_eq!(Method::SUI_PLAIN.name(), "sui-plain");
+//! ```
+//!
+//! ## Adding an estimator
+//!
+//! One type implementing [`bn_estimators::Estimator`] (or
+//! [`TrialEstimator`] to read the simulator's truth), one constructor and
+//! one `static` [`EstimatorEntry`], registered with
+//! [`Registry::with_estimator`]. The entry's parameters are read from the
+//! scenario's `[estimators.NAME]` table through [`Setup::params`];
+//! `examples/custom_estimator.rs` shows a full one.
+//!
+//! ```
+//! use bn_estimators::Deghat;
+//! use bn_sim::estimator::TrialEstimator;
+//! use bn_sim::method::{EstimatorEntry, Registry, Rgb, Setup};
+//! use bn_sim::{Models, Scenario, SimError, eval::evaluate};
+//!
+//! fn build<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+//!     Ok(Box::new(Deghat::new(24.0, setup.dt(), setup.initial_estimate())?))
+//! }
+//!
+//! static DEGHAT_24: EstimatorEntry = EstimatorEntry {
+//!     name: "deghat-24",
+//!     label: "Deghat, k = 24",
+//!     about: "Deghat's observer with gain 24",
+//!     colour: Rgb(170, 60, 160),
+//!     needs_weights: false,
+//!     controller: "deghat",
+//!     build,
+//! };
+//!
+//! let registry = Registry::builtin().with_estimator(&DEGHAT_24)?;
+//! let methods = registry.methods("deghat,deghat-24,deghat-24+torok")?;
+//! let mut scenario = Scenario::preset("nonholonomic")?;
+//! scenario.trials = 2;
+//! scenario.steps = 100;
+//! let report = evaluate(&scenario, &methods, &Models::default(), &|_| {})?;
+//! assert_eq!(report.summary[2].method.name(), "deghat-24+torok");
+//! # Ok::<(), SimError>(())
+//! ```
+
+pub mod builtin;
+pub mod registry;
+
+use alloc::borrow::Cow;
+use alloc::format;
+use alloc::vec::Vec;
+use core::fmt;
+use core::hash::{Hash, Hasher};
+use core::str::FromStr;
+
+use bn_control::Controller;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use crate::episode::{StepRecorder, run_episode, run_episode_mixed};
+use crate::error::SimError;
+use crate::estimator::TrialEstimator;
+use crate::metrics::TrialSummary;
+use crate::models::Models;
+use crate::scenario::Scenario;
+
+pub use registry::{
+    BuildController, BuildEstimator, ControllerEntry, EstimatorEntry, MethodAlias, Registry, Rgb,
+    Setup,
+};
+
+/// An estimator + controller pair.
+#[derive(Clone, Copy)]
+pub struct Method {
+    estimator: &'static EstimatorEntry,
+    controller: &'static ControllerEntry,
+}
+
+impl Method {
+    /// The paper's method: the windowed LSTM with the paper's controller.
+    pub const LSTM: Self = Self::new(&builtin::LSTM, &builtin::TOROK_CONTROLLER);
+    /// Deghat 2014: estimator and controller.
+    pub const DEGHAT: Self = Self::new(&builtin::DEGHAT, &builtin::DEGHAT_CONTROLLER);
+    /// Sui 2024: estimator with the Sui-T-PI controller of the code lineage.
+    pub const SUI: Self = Self::new(&builtin::SUI, &builtin::SUI_T_PI_CONTROLLER);
+    /// Sui's estimator with the plain proportional controller.
+    pub const SUI_PLAIN: Self = Self::new(&builtin::SUI, &builtin::SUI_P_CONTROLLER);
+    /// Ground truth through the LSTM method's controller, held at `p̂_T(0)`
+    /// for the first `warmup_steps` steps like the LSTM.
+    pub const ORACLE: Self = Self::new(&builtin::ORACLE, &builtin::TOROK_CONTROLLER);
+
+    /// The project's named methods, in table order.
+    pub const ALL: [Self; 5] = [
+        Self::LSTM,
+        Self::DEGHAT,
+        Self::SUI,
+        Self::SUI_PLAIN,
+        Self::ORACLE,
+    ];
+
+    /// The pair `estimator + controller`.
+    pub const fn new(
+        estimator: &'static EstimatorEntry,
+        controller: &'static ControllerEntry,
+    ) -> Self {
+        Self {
+            estimator,
+            controller,
+        }
+    }
+
+    /// The estimator's registry entry.
+    pub fn estimator(self) -> &'static EstimatorEntry {
+        self.estimator
+    }
+
+    /// The controller's registry entry.
+    pub fn controller(self) -> &'static ControllerEntry {
+        self.controller
+    }
+
+    fn alias(self) -> Option<&'static MethodAlias> {
+        Registry::alias_of(self.estimator.name, self.controller.name)
+    }
+
+    fn is_own_pair(self) -> bool {
+        self.estimator.controller == self.controller.name
+    }
+
+    /// True if the method needs [`Models::lstm`].
+    pub fn needs_lstm(self) -> bool {
+        self.estimator.needs_weights
+    }
+
+    /// The name used on the command line and in outputs: the estimator's
+    /// name with its own controller, a named pair's name, else
+    /// `ESTIMATOR+CONTROLLER`.
+    pub fn name(self) -> Cow<'static, str> {
+        let named = if self.is_own_pair() {
+            Some(self.estimator.name)
+        } else {
+            self.alias().map(|a| a.name)
+        };
+        registry::owned_or(named, || {
+            format!("{}+{}", self.estimator.name, self.controller.name)
+        })
+    }
+
+    /// A label for tables.
+    pub fn label(self) -> Cow<'static, str> {
+        let named = if self.is_own_pair() {
+            Some(self.estimator.label)
+        } else {
+            self.alias().map(|a| a.label)
+        };
+        registry::owned_or(named, || {
+            format!("{} + {}", self.estimator.name, self.controller.label)
+        })
+    }
+
+    /// The colour in figures and MCAP scenes (a named pair's own, else the
+    /// estimator's).
+    pub fn colour(self) -> Rgb {
+        match (self.is_own_pair(), self.alias()) {
+            (false, Some(a)) => a.colour,
+            _ => self.estimator.colour,
+        }
+    }
+
+    /// Parses a comma-separated list such as `deghat,sui` with the built-in
+    /// registry (see [`Registry::methods`]).
+    pub fn parse_list(list: &str) -> Result<Vec<Self>, SimError> {
+        Registry::builtin().methods(list)
+    }
+
+    /// The method's estimator for one trial, built from the scenario's
+    /// `[estimators.NAME]` table.
+    pub fn build_estimator<'a>(
+        self,
+        scenario: &'a Scenario,
+        models: &'a Models,
+    ) -> Result<alloc::boxed::Box<dyn TrialEstimator + 'a>, SimError> {
+        (self.estimator.build)(&Setup::for_estimator(scenario, models, self.estimator))
+    }
+
+    /// The method's controller for one trial, built from the scenario's
+    /// `[controllers.NAME]` table.
+    pub fn build_controller(
+        self,
+        scenario: &Scenario,
+        models: &Models,
+    ) -> Result<alloc::boxed::Box<dyn Controller>, SimError> {
+        (self.controller.build)(&Setup::for_controller(scenario, models, self.controller))
+    }
+
+    /// Builds the estimator and controller once, so that bad parameters or
+    /// missing weights fail before any trial runs.
+    pub fn check(self, scenario: &Scenario, models: &Models) -> Result<(), SimError> {
+        self.build_estimator(scenario, models)?;
+        self.build_controller(scenario, models)?;
+        Ok(())
+    }
+
+    /// Runs trial `index` of `scenario` with this method, feeding every step
+    /// to `recorder`. `models` supplies the LSTM weights.
+    pub fn run_trial<R: StepRecorder + ?Sized>(
+        self,
+        scenario: &Scenario,
+        models: &Models,
+        index: usize,
+        recorder: &mut R,
+    ) -> Result<TrialSummary, SimError> {
+        self.run_trial_mixed(scenario, models, index, None, recorder)
+    }
+
+    /// [`run_trial`](Self::run_trial) where, with `truth_probability =
+    /// Some(s)`, the controller acts on the ground truth with probability
+    /// `s` at each step (the training schedule's mixing, see
+    /// [`run_episode_mixed`]).
+    pub fn run_trial_mixed<R: StepRecorder + ?Sized>(
+        self,
+        scenario: &Scenario,
+        models: &Models,
+        index: usize,
+        truth_probability: Option<f64>,
+        recorder: &mut R,
+    ) -> Result<TrialSummary, SimError> {
+        let mut estimator = self.build_estimator(scenario, models)?;
+        let mut controller = self.build_controller(scenario, models)?;
+        match truth_probability {
+            None => run_episode(scenario, index, &mut *estimator, &mut *controller, recorder),
+            Some(s) => run_episode_mixed(
+                scenario,
+                index,
+                &mut *estimator,
+                &mut *controller,
+                s,
+                recorder,
+            ),
+        }
+    }
+}
+
+impl PartialEq for Method {
+    fn eq(&self, other: &Self) -> bool {
+        self.estimator.name == other.estimator.name && self.controller.name == other.controller.name
+    }
+}
+
+impl Eq for Method {}
+
+impl Hash for Method {
+    fn hash<H: Hasher>(&self, state: &mut H) {
+        self.estimator.name.hash(state);
+        self.controller.name.hash(state);
+    }
+}
+
+impl fmt::Debug for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Method({})", self.name())
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = SimError;
+
+    /// Parses a method name with the built-in registry.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Registry::builtin().method(s)
+    }
+}
+
+impl Serialize for Method {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Method {
+    /// Reads a method name with the built-in registry (methods of a
+    /// user's registry are written as names but read back only through
+    /// that registry).
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = alloc::string::String::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
+}

@@ -16,9 +16,8 @@
 //!    another.
 
 use bearing_nav::estimators::{Deghat, Estimate, Estimator, EstimatorError, Observation};
-use bearing_nav::sim::estimator::TrialEstimator;
 use bearing_nav::sim::eval::evaluate;
-use bearing_nav::sim::method::{EstimatorEntry, Registry, Rgb, Setup};
+use bearing_nav::sim::method::{BuiltEstimator, EstimatorEntry, Registry, Rgb, Setup};
 use bearing_nav::sim::{Models, Scenario, SimError};
 use serde::Deserialize;
 
@@ -50,11 +49,11 @@ impl Default for Params {
     }
 }
 
-fn build<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+fn build<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let p: Params = setup.params()?;
     let gain = setup.positive("gain", p.gain)?;
     let inner = Deghat::new(gain, setup.dt(), setup.initial_estimate())?;
-    Ok(Box::new(DeghatWithGain { inner }))
+    Ok(BuiltEstimator::boxed(DeghatWithGain { inner }))
 }
 
 /// The registry entry: everything the front ends need to know.

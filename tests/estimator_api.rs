@@ -9,7 +9,7 @@ use bearing_nav::estimators::{
 };
 use bearing_nav::sim::estimator::{Measurement, TrialEstimator};
 use bearing_nav::sim::eval::evaluate;
-use bearing_nav::sim::method::{EstimatorEntry, Registry, Rgb, Setup};
+use bearing_nav::sim::method::{BuiltEstimator, EstimatorEntry, Registry, Rgb, Setup};
 use bearing_nav::sim::{Method, Models, Scenario, SimError};
 
 /// The truth plus 2 m along x, with covariance 4 I: NEES exactly 1 per step.
@@ -42,12 +42,12 @@ impl Estimator for FailsAtFive {
     }
 }
 
-fn build_offset<'a>(_: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
-    Ok(Box::new(OffsetTruth))
+fn build_offset<'a>(_: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    Ok(BuiltEstimator::boxed(OffsetTruth))
 }
 
-fn build_failing<'a>(_: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
-    Ok(Box::new(FailsAtFive(0)))
+fn build_failing<'a>(_: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    Ok(BuiltEstimator::boxed(FailsAtFive(0)))
 }
 
 static OFFSET: EstimatorEntry = EstimatorEntry {

@@ -46,7 +46,7 @@ pub fn command(
 }
 
 impl Controller for DeghatController {
-    #[inline]
+    #[inline(always)]
     fn control(&mut self, input: &ControlInput) -> Vec2 {
         let (b, d) = (&input.bearing, &input.estimate.relative_position);
         let (x, y) = command(b.x, b.y, d.x, d.y, &self.gains);

@@ -70,7 +70,7 @@ impl SuiController {
 }
 
 impl Controller for SuiController {
-    #[inline]
+    #[inline(always)]
     fn control(&mut self, input: &ControlInput) -> Vec2 {
         let g = &self.gains;
         let phi = &input.bearing;

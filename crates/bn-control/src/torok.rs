@@ -47,7 +47,7 @@ impl TorokController {
 }
 
 impl Controller for TorokController {
-    #[inline]
+    #[inline(always)]
     fn control(&mut self, input: &ControlInput) -> Vec2 {
         let g = &self.gains;
         let tangential = perp_clockwise(&input.bearing) * g.k_t;

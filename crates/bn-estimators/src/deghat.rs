@@ -85,7 +85,7 @@ pub fn position_step(
 }
 
 impl Estimator for Deghat {
-    #[inline]
+    #[inline(always)]
     fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         let prior = self.position;
         let (b, a) = (&obs.bearing, &obs.agent_position);

@@ -77,7 +77,7 @@ impl Sui {
 }
 
 impl Estimator for Sui {
-    #[inline]
+    #[inline(always)]
     fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         let prior = self.position;
         let correction = if is_finite(&obs.bearing) {

@@ -131,7 +131,7 @@ impl<'s> Episode<'s> {
     /// Step (1) of spec §6: measures `φ(k)` from the true positions and forms
     /// the observation. Where agent and target coincide the bearing is
     /// undefined and the last one is kept.
-    #[inline]
+    #[inline(always)]
     pub fn measure(&mut self) -> Measurement {
         let p_t = self.target.position();
         let v_t = self.target.velocity();
@@ -172,7 +172,7 @@ impl<'s> Episode<'s> {
     /// Like [`act`](Self::act), but the controller acts on `control`
     /// when it is `Some` (the ground truth, under the training schedule's
     /// mixing) while the errors are still those of `estimate`.
-    #[inline]
+    #[inline(always)]
     pub fn act_on<C, R>(
         &mut self,
         m: &Measurement,

@@ -34,7 +34,7 @@ pub trait TrialEstimator {
 }
 
 impl<E: Estimator + ?Sized> TrialEstimator for E {
-    #[inline]
+    #[inline(always)]
     fn estimate(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError> {
         self.step(&m.observation)
     }

@@ -133,3 +133,108 @@ pub fn summarize_trials(
         }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use alloc::sync::Arc;
+
+    use bn_estimators::LstmModel;
+    use bn_estimators::lstm::{LoadedModel, ModelConfig};
+
+    use std::path::Path;
+
+    use super::*;
+
+    /// The shipped H = 64 model embedded in H = 256: the extra units have
+    /// zero weights and biases (their cell stays 0, their output 0) and the
+    /// head ignores them, so the network computes the trained estimator —
+    /// a closed loop that behaves like the shipped one — with H = 256 work.
+    fn model_h256() -> LoadedModel {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../weights/lstm-h64.safetensors"
+        );
+        let small = LoadedModel::from_safetensors(&std::fs::read(path).unwrap()).unwrap();
+        let (h0, h) = (small.model.hidden_size(), 256);
+        let (w_ih, w_hh) = small.model.gate_weights_pytorch();
+        let [_, _, b_ih, b_hh, head_w, head_b] = small.model.tensors();
+        let (mut ih, mut hh) = (vec![0.0; 4 * h * 4], vec![0.0; 4 * h * h]);
+        let (mut bi, mut bh, mut head) = (vec![0.0; 4 * h], vec![0.0; 4 * h], vec![0.0; 4 * h]);
+        for q in 0..4 {
+            for j in 0..h0 {
+                let (old, new) = (q * h0 + j, q * h + j);
+                ih[new * 4..new * 4 + 4].copy_from_slice(&w_ih[old * 4..old * 4 + 4]);
+                hh[new * h..new * h + h0].copy_from_slice(&w_hh[old * h0..old * h0 + h0]);
+                bi[new] = b_ih[old];
+                bh[new] = b_hh[old];
+            }
+            head[q * h..q * h + h0].copy_from_slice(&head_w[q * h0..q * h0 + h0]);
+        }
+        let model = LstmModel::from_pytorch(h, &ih, &hh, bi, bh, head, head_b.to_vec()).unwrap();
+        LoadedModel {
+            model,
+            config: ModelConfig {
+                hidden_size: h,
+                ..small.config
+            },
+            training_config: String::new(),
+        }
+    }
+
+    /// The lock-step runner (one batched GEMM per step) and the per-trial
+    /// batch-1 kernel compute the same estimator but sum in different
+    /// orders: they agree to rounding per window, which the closed loop can
+    /// amplify. At H = 256 (where `evaluate` and the wheel switch to lock
+    /// step) the per-trial means agree within 1e-4 relative.
+    #[test]
+    fn lockstep_agrees_with_the_per_trial_lstm_at_h256() {
+        let mut scenario = Scenario::preset("nonholonomic").unwrap();
+        scenario.trials = 6;
+        scenario.steps = 300;
+        let loaded = Arc::new(model_h256());
+        let per_trial = Models {
+            lstm: Some(loaded.clone()),
+            lockstep_batch: 1,
+        };
+        let auto = Models {
+            lstm: Some(loaded),
+            lockstep_batch: 0,
+        };
+        assert_eq!(
+            runner_for(Method::LSTM, &auto, None),
+            RunnerKind::Lockstep(crate::models::AUTO_LOCKSTEP_BATCH)
+        );
+        let indices: Vec<usize> = (0..6).collect();
+        let a =
+            summarize_trials(&scenario, Method::LSTM, &per_trial, None, &indices, &|_| {}).unwrap();
+        let b = summarize_trials(&scenario, Method::LSTM, &auto, None, &indices, &|_| {}).unwrap();
+        let mut worst = 0.0f64;
+        for (x, y) in a.iter().zip(&b) {
+            for (p, q) in [
+                (x.control.whole, y.control.whole),
+                (x.estimation.whole, y.estimation.whole),
+                (x.control.last, y.control.last),
+                (x.estimation.last, y.estimation.last),
+            ] {
+                assert!(p.is_finite() && q.is_finite());
+                worst = worst.max((p - q).abs() / p.abs().max(1e-3));
+            }
+            assert_eq!(x.lost, y.lost);
+        }
+        std::eprintln!("lock step vs per trial at H = 256: {worst:e} relative at worst");
+        assert!(worst < 1e-4, "lock step vs per trial: {worst:e} relative");
+        // The embedded model is the shipped estimator: it tracks (the loop
+        // would not behave otherwise) within rounding of the H = 64 run.
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../weights/lstm-h64.safetensors"
+        );
+        let small = Models::with_lstm_file(Path::new(path)).unwrap();
+        let c = summarize_trials(&scenario, Method::LSTM, &small, None, &indices, &|_| {}).unwrap();
+        for (x, y) in a.iter().zip(&c) {
+            assert!(x.control.last < 2.0, "the loop tracks: {}", x.control.last);
+            let rel = (x.estimation.whole - y.estimation.whole).abs() / y.estimation.whole;
+            assert!(rel < 1e-3, "H = 256 embedding vs H = 64: {rel:e}");
+        }
+    }
+}

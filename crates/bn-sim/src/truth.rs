@@ -36,7 +36,7 @@ impl Oracle {
 }
 
 impl TrialEstimator for Oracle {
-    #[inline]
+    #[inline(always)]
     fn estimate(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError> {
         let holding = self.steps_seen < self.hold_steps;
         self.steps_seen = self.steps_seen.saturating_add(1);

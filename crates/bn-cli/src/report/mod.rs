@@ -30,7 +30,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::Value;
 
-use bn_sim::experiments::{Experiment, ReuseIndex, Size, Trajectory};
+use bn_sim::experiments::{Experiment, ReuseIndex, Size, Trajectory, TrajectorySpec};
 use figures::{Figure, Histogram, method_color, palette};
 
 /// Arguments of `bn-cli report`.
@@ -95,17 +95,219 @@ fn publish(stage: &Path, out: &Path) -> Result<Vec<PathBuf>> {
     Ok(moved)
 }
 
+/// One planned item (an experiment or a trajectory figure) with its reuse
+/// key and, if an earlier report's data is still valid, that data.
+struct Planned<P, D> {
+    item: P,
+    key: Value,
+    reused: Option<D>,
+}
+
+/// What the report will do: the plan, what each item's data key is, and
+/// what an earlier report in `--out` already holds (with `--reuse`).
+struct Plan {
+    experiments: Vec<Planned<Experiment, EvalReport>>,
+    trajectories: Vec<Planned<TrajectorySpec, Trajectory>>,
+}
+
+impl Plan {
+    /// The paper's plan for `args`; fails if anything that must run needs
+    /// weights that `weights_dir` lacks.
+    fn new(args: &ReportArgs, weights_dir: &Path) -> Result<Self> {
+        let size = if args.quick { Size::QUICK } else { Size::FULL };
+        let index = if args.reuse {
+            ReuseIndex::read(&args.out)
+        } else {
+            ReuseIndex::default()
+        };
+        let experiments: Vec<_> = bn_sim::experiments::experiments(size, args.seed)?
+            .into_iter()
+            .map(|e| {
+                let key = e.key(weights_dir);
+                let reused = index.reusable(&args.out, &e.id, &key);
+                Planned {
+                    item: e,
+                    key,
+                    reused,
+                }
+            })
+            .collect();
+        let trajectories: Vec<_> = bn_sim::experiments::trajectories(args.seed)?
+            .into_iter()
+            .map(|t| {
+                let key = t.key(weights_dir);
+                let reused = index.reusable(&args.out, &t.id, &key);
+                Planned {
+                    item: t,
+                    key,
+                    reused,
+                }
+            })
+            .collect();
+        // The weights of everything that runs must exist before the first
+        // run starts.
+        let needed = experiments
+            .iter()
+            .filter(|p| p.reused.is_none())
+            .filter_map(|p| p.item.weights)
+            .chain(
+                trajectories
+                    .iter()
+                    .filter(|p| p.reused.is_none())
+                    .flat_map(|p| p.item.runs.iter().filter_map(|r| r.3)),
+            );
+        for w in needed {
+            experiments::weights_path(weights_dir, w)?;
+        }
+        Ok(Self {
+            experiments,
+            trajectories,
+        })
+    }
+
+    /// Trial-method runs still to do (the progress bar's length).
+    fn runs_to_do(&self) -> u64 {
+        self.experiments
+            .iter()
+            .filter(|p| p.reused.is_none())
+            .map(|p| (p.item.scenario.trials * p.item.methods.len()) as u64)
+            .sum()
+    }
+}
+
+/// A progress bar over the experiments' trial-method runs, with a line per
+/// experiment above it (plain lines when stderr is no terminal).
+fn progress_bar(len: u64) -> ProgressBar {
+    let progress = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
+    progress.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg:28} [{bar:40}] {pos}/{len} trial-method runs, {elapsed} elapsed, eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    progress
+}
+
+fn say(progress: &ProgressBar, line: String) {
+    if progress.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        progress.println(line);
+    }
+}
+
+/// Runs (or reuses) every experiment; writes its data into `stage` and its
+/// key into `index`.
+fn run_experiments(
+    planned: Vec<Planned<Experiment, EvalReport>>,
+    weights_dir: &Path,
+    pool: &rayon::ThreadPool,
+    progress: &ProgressBar,
+    stage: &Path,
+    index: &mut ReuseIndex,
+) -> Result<Vec<(Experiment, EvalReport)>> {
+    let mut runs = Vec::new();
+    for Planned {
+        item: e,
+        key,
+        reused,
+    } in planned
+    {
+        let report = match reused {
+            Some(report) => {
+                say(progress, format!("{}: reused data/{}.json", e.id, e.id));
+                report
+            }
+            None => {
+                progress.set_message(e.id.clone());
+                let (methods, models) =
+                    experiments::load(&e.scenario, &e.methods, e.weights, weights_dir)
+                        .with_context(|| format!("experiment `{}`", e.id))?;
+                let t0 = Instant::now();
+                let report = pool
+                    .install(|| {
+                        evaluate(&e.scenario, &methods, &models, &|n| progress.inc(n as u64))
+                    })
+                    .with_context(|| format!("experiment `{}`", e.id))?;
+                say(
+                    progress,
+                    format!(
+                        "{}: {} trials × {} steps × {} method(s) in {:.1} s",
+                        e.id,
+                        e.scenario.trials,
+                        e.scenario.steps,
+                        methods.len(),
+                        t0.elapsed().as_secs_f64()
+                    ),
+                );
+                report
+            }
+        };
+        write(
+            stage,
+            &format!("data/{}.json", e.id),
+            serde_json::to_string_pretty(&report)?.as_bytes(),
+        )?;
+        index.insert(&e.id, key);
+        runs.push((e, report));
+    }
+    Ok(runs)
+}
+
+/// Records (or reuses) every trajectory figure's trial; writes its data
+/// and MCAP recording into `stage` and its key into `index`.
+fn record_trajectories(
+    planned: Vec<Planned<TrajectorySpec, Trajectory>>,
+    weights_dir: &Path,
+    pool: &rayon::ThreadPool,
+    stage: &Path,
+    index: &mut ReuseIndex,
+) -> Result<Vec<Trajectory>> {
+    let mut trajectories = Vec::new();
+    for Planned {
+        item: spec,
+        key,
+        reused,
+    } in planned
+    {
+        let t = match reused {
+            Some(t) => t,
+            None => {
+                let (t, recorded) = pool
+                    .install(|| experiments::record(&spec, weights_dir))
+                    .with_context(|| format!("figure `{}`", spec.id))?;
+                if spec.fits_mcap() {
+                    let mut buffer = Cursor::new(Vec::new());
+                    write_mcap(&mut buffer, &recorded, t.d_star, t.dt)
+                        .with_context(|| format!("the MCAP recording of `{}`", spec.id))?;
+                    write(
+                        stage,
+                        &format!("mcap/{}.mcap", spec.id),
+                        &buffer.into_inner(),
+                    )?;
+                }
+                t
+            }
+        };
+        write(
+            stage,
+            &format!("data/{}.json", spec.id),
+            serde_json::to_string(&t)?.as_bytes(),
+        )?;
+        index.insert(&spec.id, key);
+        trajectories.push(t);
+    }
+    Ok(trajectories)
+}
+
 /// Runs `bn-cli report`.
 pub fn run(args: &ReportArgs) -> Result<()> {
     let started = Instant::now();
-    let size = if args.quick { Size::QUICK } else { Size::FULL };
     let weights_dir = args
         .weights_dir
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_WEIGHTS_DIR));
-    let plan = bn_sim::experiments::experiments(size, args.seed)?;
-    let specs = bn_sim::experiments::trajectories(args.seed)?;
-
     if args.out.exists() && !args.out.is_dir() {
         bail!(
             "--out `{}` exists and is not a directory",
@@ -118,40 +320,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             args.out.display()
         )
     })?;
-    let index = if args.reuse {
-        ReuseIndex::read(&args.out)
-    } else {
-        ReuseIndex::default()
-    };
-
-    // What runs and what is reused; the weights of everything that runs
-    // must exist before the first run starts.
-    let keys: Vec<Value> = plan.iter().map(|e| e.key(&weights_dir)).collect();
-    let reused: Vec<Option<EvalReport>> = plan
-        .iter()
-        .zip(&keys)
-        .map(|(e, key)| index.reusable::<EvalReport>(&args.out, &e.id, key))
-        .collect();
-    let traj_keys: Vec<Value> = specs.iter().map(|t| t.key(&weights_dir)).collect();
-    let traj_reused: Vec<Option<Trajectory>> = specs
-        .iter()
-        .zip(&traj_keys)
-        .map(|(t, key)| index.reusable(&args.out, &t.id, key))
-        .collect();
-    for (e, r) in plan.iter().zip(&reused) {
-        if r.is_none()
-            && let Some(w) = e.weights
-        {
-            experiments::weights_path(&weights_dir, w)?;
-        }
-    }
-    for (t, r) in specs.iter().zip(&traj_reused) {
-        if r.is_none() {
-            for w in t.runs.iter().filter_map(|r| r.3) {
-                experiments::weights_path(&weights_dir, w)?;
-            }
-        }
-    }
+    let plan = Plan::new(args, &weights_dir)?;
 
     let stage = tempfile::Builder::new()
         .prefix(".bn-report-")
@@ -161,105 +330,29 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         .num_threads(args.threads)
         .build()
         .context("cannot start the worker threads")?;
-
-    let to_run: u64 = plan
-        .iter()
-        .zip(&reused)
-        .filter(|(_, r)| r.is_none())
-        .map(|(e, _)| (e.scenario.trials * e.methods.len()) as u64)
-        .sum();
-    let progress = ProgressBar::with_draw_target(Some(to_run), ProgressDrawTarget::stderr());
-    progress.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {msg:28} [{bar:40}] {pos}/{len} trial-method runs, {elapsed} elapsed, eta {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-
-    // A line per experiment, above the bar (or plain when it is hidden).
-    let say = |line: String| {
-        if progress.is_hidden() {
-            eprintln!("{line}");
-        } else {
-            progress.println(line);
-        }
-    };
-    let mut new_index = ReuseIndex::default();
-    let mut runs: Vec<(Experiment, EvalReport)> = Vec::new();
-    for ((e, key), old) in plan.into_iter().zip(keys).zip(reused) {
-        let report = match old {
-            Some(report) => {
-                say(format!("{}: reused data/{}.json", e.id, e.id));
-                report
-            }
-            None => {
-                progress.set_message(e.id.clone());
-                let (methods, models) =
-                    experiments::load(&e.scenario, &e.methods, e.weights, &weights_dir)
-                        .with_context(|| format!("experiment `{}`", e.id))?;
-                let t0 = Instant::now();
-                let report = pool
-                    .install(|| {
-                        evaluate(&e.scenario, &methods, &models, &|n| progress.inc(n as u64))
-                    })
-                    .with_context(|| format!("experiment `{}`", e.id))?;
-                say(format!(
-                    "{}: {} trials × {} steps × {} method(s) in {:.1} s",
-                    e.id,
-                    e.scenario.trials,
-                    e.scenario.steps,
-                    methods.len(),
-                    t0.elapsed().as_secs_f64()
-                ));
-                report
-            }
-        };
-        write(
-            stage.path(),
-            &format!("data/{}.json", e.id),
-            serde_json::to_string_pretty(&report)?.as_bytes(),
-        )?;
-        new_index.insert(&e.id, key);
-        runs.push((e, report));
-    }
+    let progress = progress_bar(plan.runs_to_do());
+    let mut index = ReuseIndex::default();
+    let runs = run_experiments(
+        plan.experiments,
+        &weights_dir,
+        &pool,
+        &progress,
+        stage.path(),
+        &mut index,
+    )?;
     progress.finish_and_clear();
-
-    let mut trajectories = Vec::new();
-    for ((spec, key), old) in specs.iter().zip(traj_keys).zip(traj_reused) {
-        let t = match old {
-            Some(t) => t,
-            None => {
-                let (t, recorded) = pool
-                    .install(|| experiments::record(spec, &weights_dir))
-                    .with_context(|| format!("figure `{}`", spec.id))?;
-                if spec.fits_mcap() {
-                    let mut buffer = Cursor::new(Vec::new());
-                    write_mcap(&mut buffer, &recorded, t.d_star, t.dt)
-                        .with_context(|| format!("the MCAP recording of `{}`", spec.id))?;
-                    write(
-                        stage.path(),
-                        &format!("mcap/{}.mcap", spec.id),
-                        &buffer.into_inner(),
-                    )?;
-                }
-                t
-            }
-        };
-        write(
-            stage.path(),
-            &format!("data/{}.json", spec.id),
-            serde_json::to_string(&t)?.as_bytes(),
-        )?;
-        new_index.insert(&spec.id, key);
-        trajectories.push(t);
-    }
+    let trajectories = record_trajectories(
+        plan.trajectories,
+        &weights_dir,
+        &pool,
+        stage.path(),
+        &mut index,
+    )?;
     write(
         stage.path(),
         "data/index.json",
-        serde_json::to_string_pretty(&new_index)?.as_bytes(),
+        serde_json::to_string_pretty(&index)?.as_bytes(),
     )?;
-
     draw_figures(stage.path(), &runs, &trajectories)?;
 
     let command = core::iter::once("bn-cli".to_string())

@@ -13,16 +13,15 @@
 //! parameters beyond the scenario's `[control]` gains (and `torok` its
 //! `warmup_steps`).
 
-use alloc::boxed::Box;
 use alloc::vec;
 
-use bn_control::{Controller, DeghatController, SuiController, SuiVariant, TorokController};
+use bn_control::{DeghatController, SuiController, SuiVariant, TorokController};
 use bn_estimators::{Deghat, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
 
+use super::built::{BuiltController, BuiltEstimator};
 use super::registry::{ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup};
 use crate::error::SimError;
-use crate::estimator::TrialEstimator;
 use crate::truth::Oracle;
 
 /// `[estimators.deghat]`.
@@ -97,19 +96,19 @@ impl Default for SuiTpiParams {
 #[serde(default, deny_unknown_fields)]
 pub struct NoParams {}
 
-fn build_deghat<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+fn build_deghat<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let p: DeghatParams = setup.params()?;
     let gain = setup.positive("gain", p.gain)?;
-    Ok(Box::new(Deghat::new(
+    Ok(BuiltEstimator::from(Deghat::new(
         gain,
         setup.dt(),
         setup.initial_estimate(),
     )?))
 }
 
-fn build_sui<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+fn build_sui<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let p: SuiParams = setup.params()?;
-    Ok(Box::new(Sui::new(
+    Ok(BuiltEstimator::from(Sui::new(
         setup.positive("position_gain", p.position_gain)?,
         setup.positive("velocity_gain", p.velocity_gain)?,
         setup.dt(),
@@ -117,13 +116,16 @@ fn build_sui<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimE
     )?))
 }
 
-fn build_oracle<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+fn build_oracle<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let p: OracleParams = setup.params()?;
     let hold = p.hold_steps.unwrap_or(setup.scenario.warmup_steps);
-    Ok(Box::new(Oracle::new(hold, setup.initial_estimate())?))
+    Ok(BuiltEstimator::from(Oracle::new(
+        hold,
+        setup.initial_estimate(),
+    )?))
 }
 
-fn build_lstm<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
+fn build_lstm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let _: NoParams = setup.params()?;
     let loaded = setup.models.check_lstm(setup.scenario)?;
     let c = &loaded.config;
@@ -132,7 +134,7 @@ fn build_lstm<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, Sim
             0.0f32;
             WindowedLstm::<&[f32], alloc::vec::Vec<f32>>::buffer_len(c.hidden_size, c.horizon)
         ];
-    Ok(Box::new(WindowedLstm::new(
+    Ok(BuiltEstimator::from(WindowedLstm::new(
         loaded.model.view(),
         *c,
         buffer,
@@ -140,15 +142,15 @@ fn build_lstm<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, Sim
     )?))
 }
 
-fn build_deghat_controller(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
+fn build_deghat_controller(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     let _: NoParams = setup.params()?;
-    Ok(Box::new(DeghatController::new(setup.gains())?))
+    Ok(BuiltController::from(DeghatController::new(setup.gains())?))
 }
 
-fn build_sui_t_pi(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
+fn build_sui_t_pi(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     let p: SuiTpiParams = setup.params()?;
     let rate = setup.positive("integral_rate", p.integral_rate)?;
-    Ok(Box::new(SuiController::new(
+    Ok(BuiltController::from(SuiController::new(
         setup.gains(),
         SuiVariant::TangentialPi,
         setup.dt(),
@@ -156,11 +158,11 @@ fn build_sui_t_pi(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
     )?))
 }
 
-fn build_sui_p(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
+fn build_sui_p(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     let _: NoParams = setup.params()?;
     // The plain law has no integral; the rate is only checked.
     let rate = SuiTpiParams::default().integral_rate as f32;
-    Ok(Box::new(SuiController::new(
+    Ok(BuiltController::from(SuiController::new(
         setup.gains(),
         SuiVariant::PlainP,
         setup.dt(),
@@ -168,9 +170,9 @@ fn build_sui_p(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
     )?))
 }
 
-fn build_torok(setup: &Setup<'_>) -> Result<Box<dyn Controller>, SimError> {
+fn build_torok(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     let _: NoParams = setup.params()?;
-    Ok(Box::new(TorokController::new(
+    Ok(BuiltController::from(TorokController::new(
         setup.gains(),
         setup.scenario.warmup_steps,
     )?))

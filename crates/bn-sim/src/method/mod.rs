@@ -27,12 +27,12 @@
 //!
 //! ```
 //! use bn_estimators::Deghat;
-//! use bn_sim::estimator::TrialEstimator;
-//! use bn_sim::method::{EstimatorEntry, Registry, Rgb, Setup};
+//! use bn_sim::method::{BuiltEstimator, EstimatorEntry, Registry, Rgb, Setup};
 //! use bn_sim::{Models, Scenario, SimError, eval::evaluate};
 //!
-//! fn build<'a>(setup: &Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError> {
-//!     Ok(Box::new(Deghat::new(24.0, setup.dt(), setup.initial_estimate())?))
+//! fn build<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+//!     let deghat = Deghat::new(24.0, setup.dt(), setup.initial_estimate())?;
+//!     Ok(BuiltEstimator::boxed(deghat))
 //! }
 //!
 //! static DEGHAT_24: EstimatorEntry = EstimatorEntry {
@@ -55,6 +55,7 @@
 //! # Ok::<(), SimError>(())
 //! ```
 
+pub mod built;
 pub mod builtin;
 pub mod registry;
 
@@ -65,16 +66,15 @@ use core::fmt;
 use core::hash::{Hash, Hasher};
 use core::str::FromStr;
 
-use bn_control::Controller;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::episode::{StepRecorder, run_episode, run_episode_mixed};
 use crate::error::SimError;
-use crate::estimator::TrialEstimator;
 use crate::metrics::TrialSummary;
 use crate::models::Models;
 use crate::scenario::Scenario;
 
+pub use built::{BuiltController, BuiltEstimator, PairVisitor};
 pub use registry::{
     BuildController, BuildEstimator, ControllerEntry, EstimatorEntry, MethodAlias, Registry, Rgb,
     Setup,
@@ -190,7 +190,7 @@ impl Method {
         self,
         scenario: &'a Scenario,
         models: &'a Models,
-    ) -> Result<alloc::boxed::Box<dyn TrialEstimator + 'a>, SimError> {
+    ) -> Result<BuiltEstimator<'a>, SimError> {
         (self.estimator.build)(&Setup::for_estimator(scenario, models, self.estimator))
     }
 
@@ -200,7 +200,7 @@ impl Method {
         self,
         scenario: &Scenario,
         models: &Models,
-    ) -> Result<alloc::boxed::Box<dyn Controller>, SimError> {
+    ) -> Result<BuiltController, SimError> {
         (self.controller.build)(&Setup::for_controller(scenario, models, self.controller))
     }
 
@@ -238,16 +238,39 @@ impl Method {
     ) -> Result<TrialSummary, SimError> {
         let mut estimator = self.build_estimator(scenario, models)?;
         let mut controller = self.build_controller(scenario, models)?;
-        match truth_probability {
-            None => run_episode(scenario, index, &mut *estimator, &mut *controller, recorder),
-            Some(s) => run_episode_mixed(
+        estimator.visit_pair(
+            &mut controller,
+            Episode {
                 scenario,
                 index,
-                &mut *estimator,
-                &mut *controller,
-                s,
+                truth_probability,
                 recorder,
-            ),
+            },
+        )
+    }
+}
+
+/// One trial's episode as a [`PairVisitor`], so that each built-in pair
+/// runs its own monomorphic loop.
+struct Episode<'a, R: ?Sized> {
+    scenario: &'a Scenario,
+    index: usize,
+    truth_probability: Option<f64>,
+    recorder: &'a mut R,
+}
+
+impl<R: StepRecorder + ?Sized> PairVisitor for Episode<'_, R> {
+    type Output = Result<TrialSummary, SimError>;
+
+    fn visit<E, C>(self, estimator: &mut E, controller: &mut C) -> Self::Output
+    where
+        E: crate::estimator::TrialEstimator + ?Sized,
+        C: bn_control::Controller + ?Sized,
+    {
+        let (scenario, index, recorder) = (self.scenario, self.index, self.recorder);
+        match self.truth_probability {
+            None => run_episode(scenario, index, estimator, controller, recorder),
+            Some(s) => run_episode_mixed(scenario, index, estimator, controller, s, recorder),
         }
     }
 }

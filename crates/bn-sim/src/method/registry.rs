@@ -12,21 +12,20 @@
 //! `examples/custom_estimator.rs`.
 
 use alloc::borrow::Cow;
-use alloc::boxed::Box;
 use alloc::format;
 use alloc::string::{String, ToString};
 use alloc::vec::Vec;
 
-use bn_control::{Controller, Gains};
+use bn_control::Gains;
 use bn_estimators::math::Vec2;
 use serde::de::DeserializeOwned;
 
 use crate::error::{SimError, invalid};
-use crate::estimator::TrialEstimator;
 use crate::models::Models;
 use crate::scenario::Scenario;
 
 use super::Method;
+use super::built::{BuiltController, BuiltEstimator};
 
 /// An sRGB colour, the same in figures and in MCAP scenes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -39,12 +38,14 @@ impl Rgb {
     }
 }
 
-/// Builds an entry's estimator for one trial. The estimator may borrow from
-/// the [`Setup`]'s models (the LSTM's weights).
-pub type BuildEstimator = for<'a> fn(&Setup<'a>) -> Result<Box<dyn TrialEstimator + 'a>, SimError>;
+/// Builds an entry's estimator for one trial (a built-in by value, any
+/// other with [`BuiltEstimator::boxed`]). It may borrow from the
+/// [`Setup`]'s models (the LSTM's weights).
+pub type BuildEstimator = for<'a> fn(&Setup<'a>) -> Result<BuiltEstimator<'a>, SimError>;
 
-/// Builds an entry's controller for one trial.
-pub type BuildController = fn(&Setup<'_>) -> Result<Box<dyn Controller>, SimError>;
+/// Builds an entry's controller for one trial (any other than the
+/// built-ins with [`BuiltController::boxed`]).
+pub type BuildController = fn(&Setup<'_>) -> Result<BuiltController, SimError>;
 
 /// One estimator of the registry.
 #[derive(Debug, Clone, Copy)]

@@ -223,3 +223,22 @@ def test_summarize_agrees_with_the_recorded_steps():
     assert np.array_equal(summary["lost"], data["lost"])
     part = bn_sim.summarize("circle", "deghat", indices=[3, 4], **kw)
     assert np.array_equal(part["estimation_whole"], summary["estimation_whole"][3:])
+
+
+def test_methods_come_from_the_registry_and_pairs_are_accepted():
+    names = bn_sim.methods()
+    for name in ("lstm", "deghat", "sui", "sui-plain", "oracle"):
+        assert name in names
+    # The docstring lists every method, estimator and controller.
+    assert "sui-t-pi" in bn_sim.methods.__doc__ and "{METHODS}" not in bn_sim.methods.__doc__
+    pair = bn_sim.generate("nonholonomic", method="oracle+sui-t-pi", trials=2, steps=80)
+    own = bn_sim.generate("nonholonomic", method="oracle", trials=2, steps=80)
+    assert pair["agent_position"].shape == own["agent_position"].shape
+    # Another controller, another closed loop; the same target.
+    assert not np.array_equal(pair["agent_position"], own["agent_position"])
+    np.testing.assert_array_equal(pair["target_position"], own["target_position"])
+    # A pair with the LSTM needs weights, like `lstm` itself.
+    with pytest.raises(ValueError, match="weights"):
+        bn_sim.generate("nonholonomic", method="lstm+sui-t-pi", trials=1, steps=10)
+    with pytest.raises(ValueError, match="expected one of"):
+        bn_sim.generate("nonholonomic", method="oracle+pid", trials=1, steps=10)

@@ -27,7 +27,7 @@ pub struct Measurement {
 /// [`Oracle`](crate::truth::Oracle) fit beside real estimators.
 ///
 /// Every vehicle-side [`Estimator`] of `bn-estimators` is one: it reads only
-/// the measurement's [`Observation`](bn_estimators::Observation).
+/// the measurement's [`Observation`].
 pub trait TrialEstimator {
     /// The estimate that applies at the measured step.
     fn estimate(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError>;

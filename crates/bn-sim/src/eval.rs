@@ -7,7 +7,7 @@
 //! {
 //!   "format_version": 1,
 //!   "scenario": { ...the full Scenario, every field... },
-//!   "methods": ["deghat", "sui"],
+//!   "methods": ["deghat", "sui", "oracle+sui-t-pi"],   // names from the registry
 //!   "average": "whole" | "last",          // the per-trial average the summary uses
 //!   "sweep_label": "speed (m/s)" | null,
 //!   "trials": [
@@ -15,13 +15,15 @@
 //!       "results": [                         // one per method, in `methods` order
 //!         { "control": {"whole": .., "last": ..},
 //!           "estimation": {"whole": .., "last": ..},
-//!           "lost": false, "lost_at_step": null, "mean_target_speed": .. } ] } ],
+//!           "lost": false, "lost_at_step": null, "mean_target_speed": ..,
+//!           "mean_nees": ..  } ] } ],          // only for estimators with a covariance
 //!   "summary": [                             // one per method, in `methods` order
 //!     { "method": "deghat", "lost": 0, "lost_fraction": 0.0,
 //!       "control": {"mean": .., "std": .., "count": ..},
 //!       "estimation": {..},
 //!       "control_common": {..},              // over trials that no method lost
-//!       "estimation_common": {..} } ],
+//!       "estimation_common": {..},
+//!       "nees": {..} } ],                    // only for estimators with a covariance
 //!   "common_trials": 1000
 //! }
 //! ```

@@ -274,10 +274,22 @@ impl TrainConfig {
 
     /// Checks every value and builds the scenarios.
     pub fn plan(&self) -> Result<Plan, TrainError> {
-        let bad = |field: &str, message: String| TrainError::Invalid {
-            field: field.to_string(),
-            message,
-        };
+        let frame = self.check_model()?;
+        self.check_schedule()?;
+        let families = self.family_scenarios()?;
+        let reference = &families[0];
+        let encoding = self.encoding(frame, reference)?;
+        let validation = self.validation_scenario(reference)?;
+        Ok(Plan {
+            config: self.clone(),
+            encoding,
+            families,
+            validation,
+        })
+    }
+
+    /// The model's sizes; returns its frame.
+    fn check_model(&self) -> Result<Frame, TrainError> {
         let m = &self.model;
         if m.hidden_size == 0 || m.hidden_size > 4096 {
             return Err(bad(
@@ -291,12 +303,16 @@ impl TrainConfig {
                 format!("must be in 1..=10000, got {}", m.horizon),
             ));
         }
-        let frame = Frame::from_name(&m.frame).ok_or_else(|| {
+        Frame::from_name(&m.frame).ok_or_else(|| {
             bad(
                 "model.frame",
                 format!("`{}` is not `latest-bearing` or `world`", m.frame),
             )
-        })?;
+        })
+    }
+
+    /// The schedule: counts, learning rate and its decay, selection.
+    fn check_schedule(&self) -> Result<(), TrainError> {
         let s = &self.schedule;
         for (field, v) in [
             ("schedule.iterations", s.iterations),
@@ -336,7 +352,13 @@ impl TrainConfig {
                 "`best-validation` needs a [validation] section (or use `last`)".into(),
             ));
         }
-        let c = &self.collection;
+        Ok(())
+    }
+
+    /// One scenario per collection family (trials for every iteration, the
+    /// collection's steps, a seed per family), all with the first's gains.
+    fn family_scenarios(&self) -> Result<Vec<Scenario>, TrainError> {
+        let (c, m, s) = (&self.collection, &self.model, &self.schedule);
         if c.stride == 0 {
             return Err(bad("collection.stride", "must be >= 1".into()));
         }
@@ -385,6 +407,12 @@ impl TrainConfig {
                 ));
             }
         }
+        Ok(families)
+    }
+
+    /// The model's encoding for the gains and period of `reference`.
+    fn encoding(&self, frame: Frame, reference: &Scenario) -> Result<ModelConfig, TrainError> {
+        let m = &self.model;
         let gains = reference.gains();
         let normalization = match m.normalization.as_str() {
             "gains" => Normalization::for_gains(gains.k_t, gains.d_star),
@@ -409,37 +437,35 @@ impl TrainConfig {
         encoding
             .validate()
             .map_err(|e| bad("model", e.to_string()))?;
-        let validation = match &self.validation {
-            None => None,
-            Some(v) => {
-                let mut scenario = Scenario::parse_value(v.scenario.clone())
-                    .map_err(|e| bad("validation.scenario", e.to_string()))?;
-                if v.trials == 0 {
-                    return Err(bad("validation.trials", "must be >= 1".into()));
-                }
-                scenario.trials = v.trials;
-                scenario.seed = v.seed;
-                if let Some(steps) = v.steps {
-                    scenario.steps = steps;
-                }
-                scenario
-                    .validate()
-                    .map_err(|e| bad("validation.scenario", e.to_string()))?;
-                if scenario.control != reference.control || scenario.dt != reference.dt {
-                    return Err(bad(
-                        "validation.scenario",
-                        "needs the same gains (control) and dt as the collection".into(),
-                    ));
-                }
-                Some(scenario)
-            }
+        Ok(encoding)
+    }
+
+    /// The validation scenario, if any, with the gains and period of
+    /// `reference`.
+    fn validation_scenario(&self, reference: &Scenario) -> Result<Option<Scenario>, TrainError> {
+        let Some(v) = &self.validation else {
+            return Ok(None);
         };
-        Ok(Plan {
-            config: self.clone(),
-            encoding,
-            families,
-            validation,
-        })
+        let mut scenario = Scenario::parse_value(v.scenario.clone())
+            .map_err(|e| bad("validation.scenario", e.to_string()))?;
+        if v.trials == 0 {
+            return Err(bad("validation.trials", "must be >= 1".into()));
+        }
+        scenario.trials = v.trials;
+        scenario.seed = v.seed;
+        if let Some(steps) = v.steps {
+            scenario.steps = steps;
+        }
+        scenario
+            .validate()
+            .map_err(|e| bad("validation.scenario", e.to_string()))?;
+        if scenario.control != reference.control || scenario.dt != reference.dt {
+            return Err(bad(
+                "validation.scenario",
+                "needs the same gains (control) and dt as the collection".into(),
+            ));
+        }
+        Ok(Some(scenario))
     }
 }
 
@@ -448,6 +474,14 @@ impl TrainConfig {
 fn family_seed(seed: u64, f: usize) -> u64 {
     seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
         .wrapping_add(0x2545_F491_4F6C_DD1D_u64.wrapping_mul(f as u64 + 1))
+}
+
+/// A config field that is out of range.
+fn bad(field: &str, message: String) -> TrainError {
+    TrainError::Invalid {
+        field: field.to_string(),
+        message,
+    }
 }
 
 #[cfg(test)]

@@ -132,67 +132,33 @@ pub fn train(
     let checkpoints = options.checkpoints.as_ref().map(CheckpointDir::new);
     let schedule = &config.schedule;
     let mut kept = KeptData::new(schedule.keep_datasets, config.model.horizon);
-    let mut optimizer = AdamConfig::new().with_epsilon(1e-8).init();
+    let optimizer = AdamConfig::new().with_epsilon(1e-8).init();
 
     // `latest`: the newest model in the project's format (exported after each
     // iteration, or the checkpoint resumed from). It collects the next
     // dataset and is the output when the last iteration is selected.
-    let (mut model, mut latest, mut history, first) = match (&checkpoints, options.resume) {
-        (Some(dir), true) => {
-            let state = dir.load_state()?;
-            if state.config != *config {
-                return Err(TrainError::Resume {
-                    path: dir.path().display().to_string(),
-                    message: "its config differs from this one (resume with the same config)"
-                        .into(),
-                });
-            }
-            if state.completed == 0 || state.completed > schedule.iterations {
-                return Err(TrainError::Resume {
-                    path: dir.path().display().to_string(),
-                    message: format!("state.json says {} iterations done", state.completed),
-                });
-            }
-            let last = dir.load_model(state.completed - 1)?;
-            let model = from_loaded_model(&last, &device);
-            let bytes = dir.load_optimizer()?;
-            optimizer = optimizer
-                .from_bytes(Bytes::from_bytes_vec(bytes))
-                .map_err(|e| TrainError::Backend(format!("loading the optimiser state: {e}")))?;
-            // The union of the next iteration still holds these datasets.
-            let from = (state.completed + 1).saturating_sub(schedule.keep_datasets);
-            for j in from..state.completed {
-                let collector = match j {
-                    0 => None,
-                    _ => Some(dir.load_model(j - 1)?),
-                };
-                kept.push(collect_iteration(&plan, j, collector.as_ref())?);
-            }
-            (model, Some(last), state.history, state.completed)
-        }
-        (None, true) => {
-            return Err(TrainError::Resume {
-                path: String::new(),
-                message: "resuming needs a checkpoint directory".into(),
-            });
-        }
-        _ => {
-            let model = LstmConfig {
-                hidden_size: config.model.hidden_size,
-                horizon: config.model.horizon,
-            }
-            .init_seeded(config.seed, &device);
-            (model, None, TrainHistory::default(), 0)
-        }
-    };
+    let (start, resumed) = start(
+        config,
+        &plan,
+        checkpoints.as_ref(),
+        options.resume,
+        &device,
+        optimizer,
+        &mut kept,
+    )?;
+    let mut optimizer = resumed;
+    let Start {
+        mut model,
+        mut latest,
+        mut history,
+        first,
+    } = start;
     on_event(&TrainEvent::Started {
         first_iteration: first,
         iterations: schedule.iterations,
         epochs: schedule.epochs,
     });
 
-    let mut inputs = Vec::new();
-    let mut targets = Vec::new();
     let end = match options.stop_after {
         Some(n) => schedule.iterations.min(first.saturating_add(n)),
         None => schedule.iterations,
@@ -207,44 +173,229 @@ pub fn train(
         });
 
         let t0 = Instant::now();
-        let collector = match (s < 1.0, &latest) {
-            (false, _) => None,
-            (true, Some(m)) => Some(m),
+        if s < 1.0 && latest.is_none() {
             // Only a schedule with s < 1 at iteration 0 gets here.
-            (true, None) => {
-                latest = Some(export(&model, &plan, &training_config)?);
-                latest.as_ref()
-            }
-        };
-        let dataset = collect_iteration(&plan, iteration, collector)?;
-        kept.push(dataset);
+            latest = Some(export(&model, &plan, &training_config)?);
+        }
+        let collector = latest.as_ref().filter(|_| s < 1.0);
+        kept.push(collect_iteration(&plan, iteration, collector)?);
         let collect_seconds = t0.elapsed().as_secs_f64();
         let per_epoch = match schedule.epoch_size {
             EpochSize::Newest => kept.newest_len(),
             EpochSize::All => kept.len(),
         };
-        let batches = per_epoch.div_ceil(schedule.batch_size);
         on_event(&TrainEvent::Collected {
             iteration,
             windows: kept.newest_len(),
             kept_windows: kept.len(),
-            batches,
+            batches: per_epoch.div_ceil(schedule.batch_size),
         });
 
         let t1 = Instant::now();
+        let epochs = Epochs {
+            config,
+            device: &device,
+            kept: &kept,
+            per_epoch,
+            iteration,
+            learning_rate: lr,
+        };
+        let (trained, loss) = epochs.run(model, &mut optimizer, &mut history, on_event)?;
+        model = trained;
+        let train_seconds = t1.elapsed().as_secs_f64();
+
+        let t2 = Instant::now();
+        let exported = export(&model, &plan, &training_config)?;
+        let validation = match &plan.validation {
+            Some(_) => Some(validate(&plan, &exported)?),
+            None => None,
+        };
+        let record = IterationRecord {
+            iteration,
+            truth_probability: s,
+            learning_rate: lr,
+            collected_windows: kept.newest_len(),
+            kept_windows: kept.len(),
+            loss,
+            validation,
+            collect_seconds,
+            train_seconds,
+            validate_seconds: t2.elapsed().as_secs_f64(),
+        };
+        history.iterations.push(record.clone());
+        if let Some(dir) = &checkpoints {
+            save_checkpoint(dir, config, iteration, &exported, &optimizer, &history)?;
+        }
+        latest = Some(exported);
+        on_event(&TrainEvent::Iteration(record));
+    }
+
+    let finished = end == schedule.iterations;
+    let last = history.iterations.len().saturating_sub(1);
+    let selected = if finished {
+        select(config, &history)
+    } else {
+        last
+    };
+    let model = match latest {
+        Some(m) if selected == last => m,
+        _ if selected == last => export(&model, &plan, &training_config)?,
+        _ => earlier_model(checkpoints.as_ref(), selected, training_config)?,
+    };
+    Ok(TrainOutcome {
+        model,
+        selected_iteration: selected,
+        history,
+        seconds: started.elapsed().as_secs_f64(),
+        finished,
+    })
+}
+
+/// The model of iteration `selected` (not the last) from the checkpoints.
+fn earlier_model(
+    checkpoints: Option<&CheckpointDir>,
+    selected: usize,
+    training_config: String,
+) -> Result<LoadedModel, TrainError> {
+    let dir = checkpoints.ok_or_else(|| {
+        TrainError::Backend(
+            "best-validation selection of an earlier iteration needs a checkpoint directory".into(),
+        )
+    })?;
+    let mut m = dir.load_model(selected)?;
+    m.training_config = training_config;
+    Ok(m)
+}
+
+/// Where a run starts: its model, the newest exported model, the history
+/// so far and the first iteration to run.
+struct Start {
+    model: LstmEstimator,
+    latest: Option<LoadedModel>,
+    history: TrainHistory,
+    first: usize,
+}
+
+/// The start of a run: a fresh model from the config's seed, or (with
+/// `resume`) the state of the checkpoint directory `checkpoints`.
+fn start(
+    config: &TrainConfig,
+    plan: &Plan,
+    checkpoints: Option<&CheckpointDir>,
+    resume: bool,
+    device: &Device,
+    optimizer: burn::optim::ModuleOptimizer,
+    kept: &mut KeptData,
+) -> Result<(Start, burn::optim::ModuleOptimizer), TrainError> {
+    match (checkpoints, resume) {
+        (Some(dir), true) => self::resume(config, plan, dir, device, optimizer, kept),
+        (None, true) => Err(TrainError::Resume {
+            path: String::new(),
+            message: "resuming needs a checkpoint directory".into(),
+        }),
+        _ => {
+            let model = LstmConfig {
+                hidden_size: config.model.hidden_size,
+                horizon: config.model.horizon,
+            }
+            .init_seeded(config.seed, device);
+            let start = Start {
+                model,
+                latest: None,
+                history: TrainHistory::default(),
+                first: 0,
+            };
+            Ok((start, optimizer))
+        }
+    }
+}
+
+/// Continues the run in `dir`: the last checkpoint's model and `optimizer`
+/// with its saved state, and the kept datasets recollected (collection is
+/// deterministic).
+fn resume(
+    config: &TrainConfig,
+    plan: &Plan,
+    dir: &CheckpointDir,
+    device: &Device,
+    optimizer: burn::optim::ModuleOptimizer,
+    kept: &mut KeptData,
+) -> Result<(Start, burn::optim::ModuleOptimizer), TrainError> {
+    let schedule = &config.schedule;
+    let state = dir.load_state()?;
+    if state.config != *config {
+        return Err(TrainError::Resume {
+            path: dir.path().display().to_string(),
+            message: "its config differs from this one (resume with the same config)".into(),
+        });
+    }
+    if state.completed == 0 || state.completed > schedule.iterations {
+        return Err(TrainError::Resume {
+            path: dir.path().display().to_string(),
+            message: format!("state.json says {} iterations done", state.completed),
+        });
+    }
+    let last = dir.load_model(state.completed - 1)?;
+    let model = from_loaded_model(&last, device);
+    let bytes = dir.load_optimizer()?;
+    let optimizer = optimizer
+        .from_bytes(Bytes::from_bytes_vec(bytes))
+        .map_err(|e| TrainError::Backend(format!("loading the optimiser state: {e}")))?;
+    // The union of the next iteration still holds these datasets.
+    let from = (state.completed + 1).saturating_sub(schedule.keep_datasets);
+    for j in from..state.completed {
+        let collector = match j {
+            0 => None,
+            _ => Some(dir.load_model(j - 1)?),
+        };
+        kept.push(collect_iteration(plan, j, collector.as_ref())?);
+    }
+    let start = Start {
+        model,
+        latest: Some(last),
+        history: state.history,
+        first: state.completed,
+    };
+    Ok((start, optimizer))
+}
+
+/// One iteration's epochs over the kept datasets.
+struct Epochs<'a> {
+    config: &'a TrainConfig,
+    device: &'a Device,
+    kept: &'a KeptData,
+    per_epoch: usize,
+    iteration: usize,
+    learning_rate: f64,
+}
+
+impl Epochs<'_> {
+    /// Trains `model` for the schedule's epochs; returns it and the last
+    /// epoch's mean loss, recording every epoch in `history`.
+    fn run(
+        &self,
+        mut model: LstmEstimator,
+        optimizer: &mut burn::optim::ModuleOptimizer,
+        history: &mut TrainHistory,
+        on_event: &mut dyn FnMut(&TrainEvent),
+    ) -> Result<(LstmEstimator, f64), TrainError> {
+        let (config, iteration) = (self.config, self.iteration);
+        let schedule = &config.schedule;
+        let mut inputs = Vec::new();
+        let mut targets = Vec::new();
         let mut loss = f64::NAN;
         for epoch in 0..schedule.epochs {
             let te = Instant::now();
             let key = (iteration as u64) << 32 | epoch as u64;
-            let order = kept.epoch_order(per_epoch, config.seed, key);
+            let order = self.kept.epoch_order(self.per_epoch, config.seed, key);
             let mut sum = 0.0f64;
             for (batch, picks) in order.chunks(schedule.batch_size).enumerate() {
-                kept.gather(picks, &mut inputs, &mut targets);
+                self.kept.gather(picks, &mut inputs, &mut targets);
                 let (next, value) = step(
                     model,
-                    &mut optimizer,
-                    lr,
-                    &device,
+                    optimizer,
+                    self.learning_rate,
+                    self.device,
                     (&inputs, &targets, picks.len()),
                     config.model.horizon,
                 )?;
@@ -268,7 +419,7 @@ pub fn train(
             let record = EpochRecord {
                 iteration,
                 epoch,
-                learning_rate: lr,
+                learning_rate: self.learning_rate,
                 loss,
                 windows: order.len(),
                 seconds: te.elapsed().as_secs_f64(),
@@ -276,75 +427,31 @@ pub fn train(
             on_event(&TrainEvent::Epoch(record.clone()));
             history.epochs.push(record);
         }
-        let train_seconds = t1.elapsed().as_secs_f64();
-
-        let t2 = Instant::now();
-        let exported = export(&model, &plan, &training_config)?;
-        let validation = match &plan.validation {
-            Some(_) => Some(validate(&plan, &exported)?),
-            None => None,
-        };
-        let record = IterationRecord {
-            iteration,
-            truth_probability: s,
-            learning_rate: lr,
-            collected_windows: kept.newest_len(),
-            kept_windows: kept.len(),
-            loss,
-            validation,
-            collect_seconds,
-            train_seconds,
-            validate_seconds: t2.elapsed().as_secs_f64(),
-        };
-        history.iterations.push(record.clone());
-        if let Some(dir) = &checkpoints {
-            let optimizer_bytes = optimizer
-                .into_bytes()
-                .map_err(|e| TrainError::Backend(format!("saving the optimiser state: {e}")))?;
-            let state = CheckpointState {
-                format: STATE_FORMAT.into(),
-                version: STATE_VERSION,
-                config: config.clone(),
-                completed: iteration + 1,
-                history: history.clone(),
-            };
-            dir.save(iteration, &exported, &optimizer_bytes, &state)?;
-        }
-        latest = Some(exported);
-        on_event(&TrainEvent::Iteration(record));
+        Ok((model, loss))
     }
+}
 
-    let finished = end == schedule.iterations;
-    let last = history.iterations.len().saturating_sub(1);
-    let selected = if finished {
-        select(config, &history)
-    } else {
-        last
+/// Saves iteration `iteration`'s model, the optimiser state and the run's
+/// state into `dir`.
+fn save_checkpoint(
+    dir: &CheckpointDir,
+    config: &TrainConfig,
+    iteration: usize,
+    exported: &LoadedModel,
+    optimizer: &burn::optim::ModuleOptimizer,
+    history: &TrainHistory,
+) -> Result<(), TrainError> {
+    let optimizer_bytes = optimizer
+        .into_bytes()
+        .map_err(|e| TrainError::Backend(format!("saving the optimiser state: {e}")))?;
+    let state = CheckpointState {
+        format: STATE_FORMAT.into(),
+        version: STATE_VERSION,
+        config: config.clone(),
+        completed: iteration + 1,
+        history: history.clone(),
     };
-    let model = match (selected == last, &checkpoints) {
-        (true, _) => match latest {
-            Some(m) => m,
-            None => export(&model, &plan, &training_config)?,
-        },
-        (false, Some(dir)) => {
-            let mut m = dir.load_model(selected)?;
-            m.training_config = training_config;
-            m
-        }
-        (false, None) => {
-            return Err(TrainError::Backend(
-                "best-validation selection of an earlier iteration needs a checkpoint directory"
-                    .into(),
-            ));
-        }
-    };
-    Ok(TrainOutcome {
-        model,
-        selected_iteration: selected,
-        history,
-        seconds: started.elapsed().as_secs_f64(),
-        finished,
-    })
+    dir.save(iteration, exported, &optimizer_bytes, &state)
 }
 
 /// One Adam step on a minibatch; returns the updated model and the batch's

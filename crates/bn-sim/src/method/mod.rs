@@ -19,7 +19,7 @@
 //! ## Adding an estimator
 //!
 //! One type implementing [`bn_estimators::Estimator`] (or
-//! [`TrialEstimator`] to read the simulator's truth), one constructor and
+//! [`TrialEstimator`](crate::estimator::TrialEstimator) to read the simulator's truth), one constructor and
 //! one `static` [`EstimatorEntry`], registered with
 //! [`Registry::with_estimator`]. The entry's parameters are read from the
 //! scenario's `[estimators.NAME]` table through [`Setup::params`];

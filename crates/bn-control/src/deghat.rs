@@ -36,7 +36,8 @@ pub fn command(
     estimate_y: f32,
     gains: &Gains,
 ) -> (f32, f32) {
-    let range_error = (estimate_x * estimate_x + estimate_y * estimate_y).sqrt() - gains.d_star;
+    // ‖d̂‖ as `Estimate::range` computes it (nalgebra's norm, `libm` in no_std).
+    let range_error = Vec2::new(estimate_x, estimate_y).norm() - gains.d_star;
     let radial = gains.k_r * range_error;
     // `φ · radial + φ̄ · k_t` with `φ̄ = [φ_y, −φ_x]`.
     (

@@ -268,12 +268,7 @@ impl Registry {
             .find(|e| e.name.eq_ignore_ascii_case(name))
             .ok_or_else(|| SimError::UnknownEstimator {
                 name: name.into(),
-                known: self
-                    .estimators
-                    .iter()
-                    .map(|e| e.name)
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                known: self.estimator_names(),
             })
     }
 
@@ -285,12 +280,7 @@ impl Registry {
             .find(|c| c.name.eq_ignore_ascii_case(name))
             .ok_or_else(|| SimError::UnknownController {
                 name: name.into(),
-                known: self
-                    .controllers
-                    .iter()
-                    .map(|c| c.name)
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                known: self.controller_names(),
             })
     }
 
@@ -358,7 +348,7 @@ impl Registry {
             let entry = self.estimator(name).map_err(|_| {
                 invalid(
                     format!("estimators.{name}"),
-                    format!("is not an estimator; known: {}", self.names_of_estimators()),
+                    format!("is not an estimator; known: {}", self.estimator_names()),
                 )
             })?;
             if !entry.needs_weights || models.lstm.is_some() {
@@ -369,14 +359,7 @@ impl Registry {
             let entry = self.controller(name).map_err(|_| {
                 invalid(
                     format!("controllers.{name}"),
-                    format!(
-                        "is not a controller; known: {}",
-                        self.controllers
-                            .iter()
-                            .map(|c| c.name)
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
+                    format!("is not a controller; known: {}", self.controller_names()),
                 )
             })?;
             (entry.build)(&Setup::for_controller(scenario, models, entry))?;
@@ -384,10 +367,18 @@ impl Registry {
         Ok(())
     }
 
-    fn names_of_estimators(&self) -> String {
+    fn estimator_names(&self) -> String {
         self.estimators
             .iter()
             .map(|e| e.name)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    fn controller_names(&self) -> String {
+        self.controllers
+            .iter()
+            .map(|c| c.name)
             .collect::<Vec<_>>()
             .join(", ")
     }

@@ -4,10 +4,14 @@
 //! The per-trial runner ([`run_episode`](crate::episode::run_episode))
 //! does about 100 dependent floating-point operations per step; with two
 //! hardware threads on one core it is bound by the instruction count, not
-//! by latency. Here the sensor, Deghat's estimator and controller, the
-//! agent and the error sums run lane by lane in straight-line loops that
-//! the compiler vectorises, while each lane's target (its own random
-//! stream and trigonometry) and input noise stay the scalar code.
+//! by latency. Here the world steps as [`EpisodeLanes`] (the episode loop
+//! over a lane count: sensor, agents, errors, loss of track, targets) and
+//! Deghat's estimator and controller run lane by lane between its
+//! `measure` and `act`, in straight-line loops that the compiler
+//! vectorises; each lane's target (its own random stream and trigonometry)
+//! and input noise stay the scalar code. Every law comes from its one home
+//! ([`position_step`], [`command_law`], `agent::integrate`,
+//! `sensor::bearing_or_last`, `metrics::LaneAccumulator`).
 //!
 //! Every lane performs exactly the IEEE operations of the per-trial
 //! runner, in the same order (no fused multiply-add, no reassociation),
@@ -24,21 +28,16 @@
 
 use alloc::vec::Vec;
 
-use bn_control::deghat::command;
+use bn_control::deghat::command as command_law;
 use bn_estimators::deghat::position_step;
 
-use crate::agent::integrate;
-use crate::episode::trial_target;
+use crate::episode::{EpisodeLanes, LaneCommands, LaneEstimates};
 use crate::error::SimError;
-use crate::math::Vec2;
 use crate::method::Setup;
 use crate::method::builtin::{DEGHAT, DeghatParams};
-use crate::metrics::{LaneAccumulator, StepErrors, TrialSummary};
+use crate::metrics::TrialSummary;
 use crate::models::Models;
-use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
-use crate::sensor::{BearingSensor, bearing_or_last};
-use crate::target::{Nonholonomic, NonholonomicLanes, Target};
 
 /// Trials per lock-step group.
 pub const LANES: usize = 8;
@@ -115,25 +114,13 @@ fn deghat_summaries_portable(
     out
 }
 
-type F64s = [f64; LANES];
 type F32s = [f32; LANES];
 
-/// One group of lanes.
+/// One group of lanes: the world ([`EpisodeLanes`]) and Deghat's estimate.
 struct Group<'s> {
-    scenario: &'s Scenario,
+    world: EpisodeLanes<'s, LANES>,
     // Deghat's `k dt` (f32).
     gain_dt: f32,
-    targets: Targets,
-    sensors: Option<[BearingSensor; LANES]>,
-    sums: LaneAccumulator<LANES>,
-    // Agent position and last velocity (f64, the world).
-    ax: F64s,
-    ay: F64s,
-    vx: F64s,
-    vy: F64s,
-    // The last valid bearing.
-    bx: F64s,
-    by: F64s,
     // Deghat's estimate p̂_T (f32, the estimator).
     px: F32s,
     py: F32s,
@@ -142,44 +129,10 @@ struct Group<'s> {
 impl<'s> Group<'s> {
     #[inline(always)]
     fn new(scenario: &'s Scenario, gain_dt: f32, lanes: &[usize; LANES]) -> Self {
-        let each = lanes.map(|i| trial_target(scenario, i));
-        let mut ax = [0.0; LANES];
-        let mut ay = [0.0; LANES];
-        for l in 0..LANES {
-            let start = scenario.initial.agent_start(
-                scenario.seed,
-                lanes[l],
-                scenario.trials,
-                each[l].position(),
-            );
-            ax[l] = start.x;
-            ay[l] = start.y;
-        }
-        let sensors = (scenario.noise.input_std > 0.0).then(|| {
-            lanes.map(|i| {
-                BearingSensor::new(
-                    scenario.noise.input_std,
-                    CounterRng::new(scenario.seed, i as u64, Stream::SensorNoise),
-                )
-            })
-        });
         let p0 = scenario.initial_estimate();
         Self {
-            scenario,
+            world: EpisodeLanes::new(scenario, lanes),
             gain_dt,
-            targets: Targets::new(each),
-            sensors,
-            sums: LaneAccumulator::new(
-                scenario.steps,
-                scenario.metric.last_steps,
-                scenario.track_loss,
-            ),
-            ax,
-            ay,
-            vx: [0.0; LANES],
-            vy: [0.0; LANES],
-            bx: [1.0; LANES],
-            by: [0.0; LANES],
             px: [p0.x; LANES],
             py: [p0.y; LANES],
         }
@@ -187,152 +140,33 @@ impl<'s> Group<'s> {
 
     #[inline(always)]
     fn run(mut self) -> [TrialSummary; LANES] {
-        let s = self.scenario;
-        let dt = s.dt;
-        let d_star = s.control.d_star;
-        let gains = s.gains();
+        let gains = self.world.scenario().gains();
         let g = self.gain_dt;
-        let mut tx = [0.0; LANES];
-        let mut ty = [0.0; LANES];
-        let mut tvx = [0.0; LANES];
-        let mut tvy = [0.0; LANES];
-        let mut range = [0.0; LANES];
-        // The estimator's observation (f32): bearing and agent position.
-        let mut ox = [0.0f32; LANES];
-        let mut oy = [0.0f32; LANES];
-        let mut oax = [0.0f32; LANES];
-        let mut oay = [0.0f32; LANES];
-        let mut control = [0.0; LANES];
-        let mut estimation = [0.0; LANES];
-        let mut speed = [0.0; LANES];
-        self.targets.state(&mut tx, &mut ty, &mut tvx, &mut tvy);
-        for _ in 0..s.steps {
-            // (1) Measure φ(k); keep the last bearing where the range is 0.
-            for l in 0..LANES {
-                let (bx, by, r) = bearing_or_last(
-                    tx[l] - self.ax[l],
-                    ty[l] - self.ay[l],
-                    self.bx[l],
-                    self.by[l],
-                );
-                self.bx[l] = bx;
-                self.by[l] = by;
-                range[l] = r;
-            }
-            match &mut self.sensors {
-                None => {
-                    for l in 0..LANES {
-                        ox[l] = self.bx[l] as f32;
-                        oy[l] = self.by[l] as f32;
-                        oax[l] = self.ax[l] as f32;
-                        oay[l] = self.ay[l] as f32;
-                    }
-                }
-                Some(sensors) => {
-                    for l in 0..LANES {
-                        let o = sensors[l].observe(
-                            &Vec2::new(self.bx[l], self.by[l]),
-                            &Vec2::new(self.vx[l], self.vy[l]),
-                            &Vec2::new(self.ax[l], self.ay[l]),
-                        );
-                        ox[l] = o.bearing.x;
-                        oy[l] = o.bearing.y;
-                        oax[l] = o.agent_position.x;
-                        oay[l] = o.agent_position.y;
-                    }
-                }
-            }
-            // Deghat's update, its estimate, the errors, the controller and
-            // the agent: each law from its one home, lane by lane.
+        let mut estimate = LaneEstimates::default();
+        let mut command = LaneCommands::default();
+        while !self.world.is_done() {
+            let m = self.world.measure();
+            // Deghat's update, its estimate and its controller (which sees
+            // the true bearing in f32): each law from its one home.
             for l in 0..LANES {
                 let (prx, pry) = (self.px[l], self.py[l]);
-                (self.px[l], self.py[l]) = position_step(prx, pry, ox[l], oy[l], oax[l], oay[l], g);
+                let (ox, oy, ax, ay) = (m.bearing_x[l], m.bearing_y[l], m.agent_x[l], m.agent_y[l]);
+                (self.px[l], self.py[l]) = position_step(prx, pry, ox, oy, ax, ay, g);
                 // The estimate that applies at k: d̂ = p̂(k) − p_A.
-                let rx = prx - oax[l];
-                let ry = pry - oay[l];
-                let errors = StepErrors::of(
-                    range[l],
-                    d_star,
-                    tx[l] - (self.ax[l] + f64::from(rx)),
-                    ty[l] - (self.ay[l] + f64::from(ry)),
+                let (rx, ry) = (prx - ax, pry - ay);
+                estimate.x[l] = rx;
+                estimate.y[l] = ry;
+                (command.x[l], command.y[l]) = command_law(
+                    m.true_bearing_x[l] as f32,
+                    m.true_bearing_y[l] as f32,
+                    rx,
+                    ry,
+                    &gains,
                 );
-                control[l] = errors.control;
-                estimation[l] = errors.estimation;
-                speed[l] = (tvx[l] * tvx[l] + tvy[l] * tvy[l]).sqrt();
-                // Deghat's controller sees the true bearing in f32.
-                let (ux, uy) = command(self.bx[l] as f32, self.by[l] as f32, rx, ry, &gains);
-                let (ux, uy) = (f64::from(ux), f64::from(uy));
-                self.ax[l] = integrate(self.ax[l], ux, dt);
-                self.ay[l] = integrate(self.ay[l], uy, dt);
-                self.vx[l] = ux;
-                self.vy[l] = uy;
             }
-            self.sums.push(&control, &estimation, &range, &speed);
-            self.targets.advance();
-            self.targets.state(&mut tx, &mut ty, &mut tvx, &mut tvy);
+            self.world.act(&estimate, &command);
         }
-        self.sums.finish()
-    }
-}
-
-/// The lanes' targets: nonholonomic ones as a structure of arrays, any
-/// other model one by one.
-#[allow(
-    clippy::large_enum_variant,
-    reason = "one per lane group, on the stack; boxing would add a load to every step"
-)]
-enum Targets {
-    Nonholonomic(NonholonomicLanes<LANES>),
-    Each([Target; LANES]),
-}
-
-impl Targets {
-    fn new(each: [Target; LANES]) -> Self {
-        let nonholonomic: Vec<&Nonholonomic> = each
-            .iter()
-            .filter_map(|t| match t {
-                Target::Nonholonomic(n) => Some(n),
-                _ => None,
-            })
-            .collect();
-        // All lanes nonholonomic (a scenario has one target model).
-        let soa = <[&Nonholonomic; LANES]>::try_from(nonholonomic)
-            .ok()
-            .and_then(NonholonomicLanes::new);
-        match soa {
-            Some(soa) => Self::Nonholonomic(soa),
-            None => Self::Each(each),
-        }
-    }
-
-    /// Positions and velocities at the current step.
-    #[inline(always)]
-    fn state(&self, tx: &mut F64s, ty: &mut F64s, tvx: &mut F64s, tvy: &mut F64s) {
-        match self {
-            Self::Nonholonomic(soa) => soa.state(tx, ty, tvx, tvy),
-            Self::Each(targets) => {
-                for l in 0..LANES {
-                    let p = targets[l].position();
-                    let v = targets[l].velocity();
-                    tx[l] = p.x;
-                    ty[l] = p.y;
-                    tvx[l] = v.x;
-                    tvy[l] = v.y;
-                }
-            }
-        }
-    }
-
-    #[inline(always)]
-    fn advance(&mut self) {
-        match self {
-            Self::Nonholonomic(soa) => soa.advance(),
-            Self::Each(targets) => {
-                for t in targets {
-                    t.advance();
-                }
-            }
-        }
+        self.world.summaries()
     }
 }
 
@@ -340,6 +174,8 @@ impl Targets {
 mod tests {
     use super::*;
     use crate::Method;
+    use crate::episode::trial_target;
+    use crate::target::TargetLanes;
 
     fn per_trial(s: &Scenario, indices: &[usize]) -> Vec<TrialSummary> {
         indices
@@ -400,10 +236,16 @@ mod tests {
     fn nonholonomic_lanes_take_the_structure_of_arrays() {
         let s = preset("nonholonomic", 8, 10);
         let each = core::array::from_fn(|i| trial_target(&s, i));
-        assert!(matches!(Targets::new(each), Targets::Nonholonomic(_)));
+        assert!(matches!(
+            TargetLanes::<LANES>::new(each),
+            TargetLanes::Nonholonomic(_)
+        ));
         let c = preset("circle", 8, 10);
         let each = core::array::from_fn(|i| trial_target(&c, i));
-        assert!(matches!(Targets::new(each), Targets::Each(_)));
+        assert!(matches!(
+            TargetLanes::<LANES>::new(each),
+            TargetLanes::Each(_)
+        ));
     }
 
     #[test]

@@ -225,6 +225,244 @@ impl<'s> Episode<'s> {
     }
 }
 
+/// Where the lanes' estimators put their estimates `d̂` (f32), one per lane,
+/// for [`EpisodeLanes::act`].
+#[derive(Debug, Clone, Copy)]
+pub struct LaneEstimates<const N: usize> {
+    /// `d̂_x` per lane.
+    pub x: [f32; N],
+    /// `d̂_y` per lane.
+    pub y: [f32; N],
+}
+
+/// The lanes' velocity commands `u(k)` (f32), for [`EpisodeLanes::act`].
+pub type LaneCommands<const N: usize> = LaneEstimates<N>;
+
+impl<const N: usize> Default for LaneEstimates<N> {
+    fn default() -> Self {
+        Self {
+            x: [0.0; N],
+            y: [0.0; N],
+        }
+    }
+}
+
+/// What [`EpisodeLanes::measure`] saw at the current step, lane by lane:
+/// the true bearing (what controllers see) and the estimators' observation
+/// (noisy if asked), as a structure of arrays.
+#[derive(Debug, Clone, Copy)]
+pub struct LaneMeasurement<const N: usize> {
+    /// True bearing `φ(k)`, x.
+    pub true_bearing_x: [f64; N],
+    /// True bearing `φ(k)`, y.
+    pub true_bearing_y: [f64; N],
+    /// Observed bearing (f32), x.
+    pub bearing_x: [f32; N],
+    /// Observed bearing (f32), y.
+    pub bearing_y: [f32; N],
+    /// Observed agent velocity `u(k−1)` (f32), x.
+    pub velocity_x: [f32; N],
+    /// Observed agent velocity `u(k−1)` (f32), y.
+    pub velocity_y: [f32; N],
+    /// Agent position `p_A(k)` (f32), x.
+    pub agent_x: [f32; N],
+    /// Agent position `p_A(k)` (f32), y.
+    pub agent_y: [f32; N],
+}
+
+/// `N` trials of a scenario stepped together, as a structure of arrays: the
+/// lane runners' [`Episode`]. It owns the world (targets, sensor, agents,
+/// metrics) and applies the same laws in the same order as [`Episode`], so
+/// a lane gives the per-trial bits; a runner supplies each step's estimates
+/// and commands between [`measure`](Self::measure) and [`act`](Self::act).
+#[derive(Debug)]
+pub struct EpisodeLanes<'s, const N: usize> {
+    scenario: &'s Scenario,
+    targets: crate::target::TargetLanes<N>,
+    sensors: Option<[BearingSensor; N]>,
+    acc: crate::metrics::LaneAccumulator<N>,
+    // Agent position and last velocity (f64, the world).
+    ax: [f64; N],
+    ay: [f64; N],
+    vx: [f64; N],
+    vy: [f64; N],
+    // The last valid bearing.
+    bx: [f64; N],
+    by: [f64; N],
+    // The targets at the current step.
+    tx: [f64; N],
+    ty: [f64; N],
+    tvx: [f64; N],
+    tvy: [f64; N],
+    range: [f64; N],
+    measurement: LaneMeasurement<N>,
+    step: usize,
+}
+
+#[allow(
+    clippy::needless_range_loop,
+    reason = "lane loops index several arrays in step, which is what vectorises"
+)]
+impl<'s, const N: usize> EpisodeLanes<'s, N> {
+    /// The start of trials `lanes` of `scenario` (a trial may repeat).
+    #[inline(always)]
+    pub fn new(scenario: &'s Scenario, lanes: &[usize; N]) -> Self {
+        let each = lanes.map(|i| trial_target(scenario, i));
+        let mut ax = [0.0; N];
+        let mut ay = [0.0; N];
+        for l in 0..N {
+            let start = scenario.initial.agent_start(
+                scenario.seed,
+                lanes[l],
+                scenario.trials,
+                each[l].position(),
+            );
+            ax[l] = start.x;
+            ay[l] = start.y;
+        }
+        let sensors = (scenario.noise.input_std > 0.0).then(|| {
+            lanes.map(|i| {
+                BearingSensor::new(
+                    scenario.noise.input_std,
+                    CounterRng::new(scenario.seed, i as u64, Stream::SensorNoise),
+                )
+            })
+        });
+        let targets = crate::target::TargetLanes::new(each);
+        let (mut tx, mut ty, mut tvx, mut tvy) = ([0.0; N], [0.0; N], [0.0; N], [0.0; N]);
+        targets.state(&mut tx, &mut ty, &mut tvx, &mut tvy);
+        Self {
+            scenario,
+            targets,
+            sensors,
+            acc: crate::metrics::LaneAccumulator::new(
+                scenario.steps,
+                scenario.metric.last_steps,
+                scenario.track_loss,
+            ),
+            ax,
+            ay,
+            vx: [0.0; N],
+            vy: [0.0; N],
+            bx: [1.0; N],
+            by: [0.0; N],
+            tx,
+            ty,
+            tvx,
+            tvy,
+            range: [0.0; N],
+            measurement: LaneMeasurement {
+                true_bearing_x: [0.0; N],
+                true_bearing_y: [0.0; N],
+                bearing_x: [0.0; N],
+                bearing_y: [0.0; N],
+                velocity_x: [0.0; N],
+                velocity_y: [0.0; N],
+                agent_x: [0.0; N],
+                agent_y: [0.0; N],
+            },
+            step: 0,
+        }
+    }
+
+    /// The scenario being run.
+    pub fn scenario(&self) -> &'s Scenario {
+        self.scenario
+    }
+
+    /// True once every step of the scenario has run.
+    pub fn is_done(&self) -> bool {
+        self.step >= self.scenario.steps
+    }
+
+    /// Step (1) of spec §6 for every lane: measures `φ(k)` from the true
+    /// positions (keeping the last bearing where the range is 0) and forms
+    /// the observations.
+    #[inline(always)]
+    pub fn measure(&mut self) -> &LaneMeasurement<N> {
+        let m = &mut self.measurement;
+        for l in 0..N {
+            let (bx, by, r) = bearing_or_last(
+                self.tx[l] - self.ax[l],
+                self.ty[l] - self.ay[l],
+                self.bx[l],
+                self.by[l],
+            );
+            self.bx[l] = bx;
+            self.by[l] = by;
+            self.range[l] = r;
+            m.true_bearing_x[l] = bx;
+            m.true_bearing_y[l] = by;
+        }
+        match &mut self.sensors {
+            None => {
+                for l in 0..N {
+                    m.bearing_x[l] = self.bx[l] as f32;
+                    m.bearing_y[l] = self.by[l] as f32;
+                    m.velocity_x[l] = self.vx[l] as f32;
+                    m.velocity_y[l] = self.vy[l] as f32;
+                    m.agent_x[l] = self.ax[l] as f32;
+                    m.agent_y[l] = self.ay[l] as f32;
+                }
+            }
+            Some(sensors) => {
+                for l in 0..N {
+                    let o = sensors[l].observe(
+                        &Vec2::new(self.bx[l], self.by[l]),
+                        &Vec2::new(self.vx[l], self.vy[l]),
+                        &Vec2::new(self.ax[l], self.ay[l]),
+                    );
+                    m.bearing_x[l] = o.bearing.x;
+                    m.bearing_y[l] = o.bearing.y;
+                    m.velocity_x[l] = o.agent_velocity.x;
+                    m.velocity_y[l] = o.agent_velocity.y;
+                    m.agent_x[l] = o.agent_position.x;
+                    m.agent_y[l] = o.agent_position.y;
+                }
+            }
+        }
+        &self.measurement
+    }
+
+    /// Steps (2)–(8) for every lane, as [`Episode::act`]: logs the errors
+    /// of `estimate` (`d̂` per lane), moves the agents by `command` and
+    /// advances the targets.
+    #[inline(always)]
+    pub fn act(&mut self, estimate: &LaneEstimates<N>, command: &LaneCommands<N>) {
+        let dt = self.scenario.dt;
+        let d_star = self.scenario.control.d_star;
+        let mut control = [0.0; N];
+        let mut estimation = [0.0; N];
+        let mut speed = [0.0; N];
+        for l in 0..N {
+            let errors = StepErrors::of(
+                self.range[l],
+                d_star,
+                self.tx[l] - (self.ax[l] + f64::from(estimate.x[l])),
+                self.ty[l] - (self.ay[l] + f64::from(estimate.y[l])),
+            );
+            control[l] = errors.control;
+            estimation[l] = errors.estimation;
+            speed[l] = (self.tvx[l] * self.tvx[l] + self.tvy[l] * self.tvy[l]).sqrt();
+            let (ux, uy) = (f64::from(command.x[l]), f64::from(command.y[l]));
+            self.ax[l] = crate::agent::integrate(self.ax[l], ux, dt);
+            self.ay[l] = crate::agent::integrate(self.ay[l], uy, dt);
+            self.vx[l] = ux;
+            self.vy[l] = uy;
+        }
+        self.acc.push(&control, &estimation, &self.range, &speed);
+        self.targets.advance();
+        self.targets
+            .state(&mut self.tx, &mut self.ty, &mut self.tvx, &mut self.tvy);
+        self.step += 1;
+    }
+
+    /// Every lane's summary (valid once [`is_done`](Self::is_done)).
+    pub fn summaries(&self) -> [TrialSummary; N] {
+        self.acc.finish()
+    }
+}
+
 /// Runs trial `index` of `scenario` with one estimator and controller.
 ///
 /// Per step `k` (spec §6): measure `φ(k)` from the true positions; form the

@@ -6,8 +6,12 @@
 //!
 //! The data path of one step (spec §6) is a straight line:
 //! target → [`sensor`] → estimator (`bn-estimators`) → controller
-//! (`bn-control`) → [`agent`] → [`metrics`]. [`episode::Episode`] steps the
-//! world; [`episode::run_episode`] runs it for one (trial, method) pair;
+//! (`bn-control`) → [`agent`] → [`metrics`]. The [`episode`] module alone
+//! steps the world: [`episode::Episode`] one trial, [`episode::EpisodeLanes`]
+//! several in lock step (the same laws, bit for bit); runners differ only in
+//! what they put between its `measure` and `act` (the estimator and
+//! controller, the training schedule's mixing, a recorder) and the batch
+//! width. [`episode::run_episode`] runs one (trial, method) pair;
 //! [`runner::summarize_trials`] runs many trials of one method by the one
 //! execution policy (Deghat through the lane runner [`batch`], the LSTM in
 //! [`lockstep`] for large models, everything else trial by trial), and

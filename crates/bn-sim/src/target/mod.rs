@@ -6,10 +6,12 @@
 
 mod circle;
 mod constant_velocity;
+mod lanes;
 mod nonholonomic;
 
 pub use circle::{Circle, CircleSpec};
 pub use constant_velocity::{ConstantVelocity, ConstantVelocitySpec};
+pub(crate) use lanes::TargetLanes;
 pub(crate) use nonholonomic::NonholonomicLanes;
 pub use nonholonomic::{Nonholonomic, NonholonomicSpec};
 

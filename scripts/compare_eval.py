@@ -18,15 +18,15 @@ def methods_of(report):
     out = {}
     for i, m in enumerate(report["methods"]):
         rows = [[t["index"], t["results"][i]] for t in trials]
-        summary = [s for s in report["summary"] if s["method"] == m][0]
-        out[m] = (rows, summary)
+        summary = [s for s in report.get("summary", []) if s["method"] == m]
+        out[m] = (rows, summary[0] if summary else None)
     return out
 
 
 def compare(a_path, b_path):
     a, b = json.load(open(a_path)), json.load(open(b_path))
-    if "trials" not in a or "methods" not in a:
-        return []
+    if not isinstance(a, dict) or "trials" not in a or "methods" not in a:
+        return None
     ma, mb = methods_of(a), methods_of(b)
     problems = []
     for m, v in ma.items():
@@ -34,6 +34,9 @@ def compare(a_path, b_path):
             problems.append(f"{b_path}: method {m} missing")
         elif mb[m] != v:
             problems.append(f"{b_path}: {m} differs")
+    for m in mb:
+        if m not in ma:
+            problems.append(f"{b_path}: method {m} is new")
     if a.get("common_trials") != b.get("common_trials"):
         problems.append(f"{b_path}: common_trials differs")
     return problems
@@ -44,6 +47,9 @@ def main(argv):
         before, after = map(pathlib.Path, argv[1:3])
         pairs = [(p, after / p.relative_to(before)) for p in sorted(before.rglob("*.json"))]
     else:
+        if not argv or len(argv) % 2:
+            print(__doc__)
+            return 2
         pairs = list(zip(argv[0::2], argv[1::2]))
     problems, n = [], 0
     for a, b in pairs:
@@ -51,6 +57,8 @@ def main(argv):
             problems.append(f"{b}: missing")
             continue
         found = compare(a, b)
+        if found is None:
+            continue  # not an eval report (an index, a trajectory)
         problems += found
         n += 1
     for p in problems:

@@ -6,7 +6,8 @@
 //!
 //! Each run takes a few trials of the full scenario (trial `i` depends only
 //! on `(seed, i)`), through `summarize_trials`, the runner `bn-cli eval`
-//! and the wheel use. The full runs are compared by `scripts/check-identity.sh`.
+//! and the wheel use. Whole `eval --json` outputs are compared with
+//! `scripts/compare_eval.py BEFORE.json AFTER.json`.
 
 use std::path::Path;
 

@@ -43,14 +43,19 @@ fn load_weights(path: &str) -> Result<LoadedModel, SimError> {
 }
 
 /// The models for an optional weights file.
-fn models_for(weights: Option<&str>) -> PyResult<Models> {
-    Ok(match weights {
+fn models_for(weights: Option<&str>, scenario: &Scenario) -> PyResult<Models> {
+    let models = match weights {
         Some(path) => Models {
             lstm: Some(Arc::new(load_weights(path).map_err(value_error)?)),
             ..Models::default()
         },
         None => Models::default(),
-    })
+    };
+    // A misspelt `estimators=` / `controllers=` table is an error, as in bn-cli.
+    Registry::builtin()
+        .check_tables(scenario, &models)
+        .map_err(value_error)?;
+    Ok(models)
 }
 
 /// Resolves a scenario to its full JSON document.
@@ -124,7 +129,7 @@ fn generate<'py>(
     let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
     let method: Method = method.parse().map_err(value_error)?;
     let recording: Recording = py.detach(|| -> PyResult<Recording> {
-        let models = models_for(weights.as_deref())?;
+        let models = models_for(weights.as_deref(), &scenario)?;
         on_pool(threads, || {
             record_trials(&scenario, method, &models, truth_probability, &indices)
                 .map_err(value_error)
@@ -190,7 +195,7 @@ fn summarize<'py>(
     let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
     let method: Method = method.parse().map_err(value_error)?;
     let summaries = py.detach(|| -> PyResult<Vec<TrialSummary>> {
-        let models = models_for(weights.as_deref())?;
+        let models = models_for(weights.as_deref(), &scenario)?;
         on_pool(threads, || {
             summarize_trials(
                 &scenario,
@@ -445,7 +450,7 @@ fn record_mcap(
     let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
     let methods = Method::parse_list(methods).map_err(value_error)?;
     py.detach(|| -> PyResult<_> {
-        let models = models_for(weights.as_deref())?;
+        let models = models_for(weights.as_deref(), &scenario)?;
         let runs = bn_sim::mcap_log::record_methods(&scenario, &methods, &models, index)
             .map_err(value_error)?;
         let mut buffer = std::io::Cursor::new(Vec::new());

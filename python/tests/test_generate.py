@@ -242,3 +242,19 @@ def test_methods_come_from_the_registry_and_pairs_are_accepted():
         bn_sim.generate("nonholonomic", method="lstm+sui-t-pi", trials=1, steps=10)
     with pytest.raises(ValueError, match="expected one of"):
         bn_sim.generate("nonholonomic", method="oracle+pid", trials=1, steps=10)
+
+
+def test_parameter_tables_are_checked():
+    base = bn_sim.generate("nonholonomic", method="deghat", trials=2, steps=150)
+    faster = bn_sim.generate(
+        "nonholonomic", method="deghat", trials=2, steps=150, estimators={"deghat": {"gain": 24.0}}
+    )
+    assert not np.array_equal(base["estimate_position"], faster["estimate_position"])
+    for tables, needle in [
+        ({"estimators": {"deghta": {}}}, "estimators.deghta"),
+        ({"estimators": {"Deghat": {"gain": 24.0}}}, "estimators.Deghat"),
+        ({"estimators": {"deghat": {"gian": 24.0}}}, "estimators.deghat"),
+        ({"controllers": {"sui-t-pi": {"integral_rate": -1.0}}}, "integral_rate"),
+    ]:
+        with pytest.raises(ValueError, match=needle):
+            bn_sim.generate("nonholonomic", method="sui", trials=1, steps=10, **tables)

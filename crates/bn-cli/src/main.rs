@@ -7,7 +7,7 @@
 //! bn-cli scenario circle > circle.toml            # a preset as a file to edit
 //! bn-cli simulate circle --trial 14 --mcap run.mcap   # a run for Foxglove
 //! bn-cli report --out report/                   # every experiment, figures, Markdown
-//! bn-cli train --config configs/lstm-h64.toml --out weights/lstm-h64.safetensors
+//! bn-cli train --config configs/lstm-h64.toml --out weights/lstm-h64.safetensors   # built with --features train
 //! ```
 
 extern crate alloc;
@@ -40,7 +40,8 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Run every experiment of the paper and write figures and a Markdown report.
     Report(report::ReportArgs),
-    /// Train the LSTM estimator by the paper's iterative on-policy scheme.
+    /// Train the LSTM estimator by the paper's iterative on-policy scheme (needs a build
+    /// with `--features train`).
     Train(train::TrainArgs),
     /// Print a preset scenario as TOML, to start a scenario file from.
     Scenario {

@@ -155,7 +155,7 @@ fn short_eval_prints_the_table_and_writes_json_and_csv() {
 
     // The JSON report.
     let report = read_json(&json);
-    assert_eq!(report["format_version"], 1);
+    assert_eq!(report["format_version"], 2);
     assert_eq!(report["scenario"]["trials"], 8);
     assert_eq!(report["scenario"]["steps"], 400);
     assert_eq!(

@@ -106,7 +106,7 @@ fn quick_report_writes_every_file_with_eval_numbers() {
     // Data: each experiment in eval --json's format, with its trials.
     for id in EXPERIMENTS {
         let v = read_json(&out.join("data").join(format!("{id}.json")));
-        assert_eq!(v["format_version"], 1, "{id}");
+        assert_eq!(v["format_version"], 2, "{id}");
         let trials = v["scenario"]["trials"].as_u64().expect("trials");
         assert_eq!(
             v["trials"].as_array().map(Vec::len),

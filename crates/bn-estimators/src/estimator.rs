@@ -11,7 +11,7 @@ use crate::observation::{Estimate, Observation};
 /// `bn_sim::truth`).
 ///
 /// # Timing convention
-/// `update` is called at step `k` with the observation of step `k` and
+/// `step` is called at step `k` with the observation of step `k` and
 /// returns the estimate the controller uses at step `k`. For the classical
 /// observers this follows the discretisation order of the code lineage
 /// (spec §6): the returned position is the prior `p̂(k)` (before this step's

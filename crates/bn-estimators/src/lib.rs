@@ -23,7 +23,7 @@
 //! |---|---|---|
 //! | [`Deghat`] | `p̂_T` | Deghat, Shames, Anderson, Yu, IEEE TAC 2014 |
 //! | [`Sui`] | `p̂_T`, `v̂_T` | Sui & Deghat 2024 ("unbiased" estimator) |
-//! //! | [`WindowedLstm`] | last `l` observations | Torok, Deghat, Song (the paper's LSTM) |
+//! | [`WindowedLstm`] | last `l` observations | Torok, Deghat, Song (the paper's LSTM) |
 //!
 //! ```
 //! use bn_estimators::{Deghat, Estimator, Observation, math::Vec2};

@@ -27,7 +27,7 @@ pub type Covariance = nalgebra::Matrix4<Real>;
 /// An estimate of the target's state relative to the agent.
 ///
 /// Build one with [`Estimate::new`] (and [`with_covariance`](Self::with_covariance)
-/// for a filter), so that adding a field later breaks no caller.
+/// for a filter) rather than a struct literal.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
     /// Estimated agent-to-target vector `d̂ = p̂_T − p_A`.

@@ -1,11 +1,15 @@
 //! Evaluation of several methods over all trials of a scenario, and the
 //! report's JSON shape.
 //!
-//! # JSON shape (`format_version` 1)
+//! # JSON shape (`format_version` 2)
+//!
+//! Version 2 (methods as registry pairs): the scenario holds `estimators`
+//! and `controllers` parameter tables instead of `deghat` and `sui`;
+//! results may carry NEES. Version 1 files do not read back.
 //!
 //! ```text
 //! {
-//!   "format_version": 1,
+//!   "format_version": 2,
 //!   "scenario": { ...the full Scenario, every field... },
 //!   "methods": ["deghat", "sui", "oracle+sui-t-pi"],   // names from the registry
 //!   "average": "whole" | "last",          // the per-trial average the summary uses
@@ -42,7 +46,7 @@ use crate::runner::{check_request, summarize_trials};
 use crate::scenario::{Average, Scenario};
 
 /// Version of the report's JSON shape.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// The results of one trial for every method.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -20,7 +20,8 @@ pub struct Models {
     /// Weights for [`Method::LSTM`](crate::Method::LSTM).
     pub lstm: Option<Arc<LoadedModel>>,
     /// Trials stepped in lock step per batched LSTM call in
-    /// [`evaluate`](crate::eval::evaluate): `1` runs each trial on its own
+    /// [`summarize_trials`](crate::runner::summarize_trials) (so `evaluate`
+    /// and the wheel's `summarize`): `1` runs each trial on its own
     /// (the batch-1 path, numerically identical to
     /// [`Method::run_trial`](crate::Method::run_trial) and the firmware);
     /// `0` (the default) chooses by hidden size, see
@@ -65,7 +66,7 @@ impl Models {
         })
     }
 
-    /// The chunk size [`evaluate`](crate::eval::evaluate) uses: 1 (per trial)
+    /// The chunk size [`summarize_trials`](crate::runner::summarize_trials) uses: 1 (per trial)
     /// or more (lock step). Lock step agrees with the per-trial path only to
     /// rounding, and its results depend on the chunk size (the GEMM kernel
     /// depends on the batch width), never on the thread count.

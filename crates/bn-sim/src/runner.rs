@@ -57,11 +57,12 @@ pub fn runner_for(method: Method, models: &Models, truth_probability: Option<f64
     if truth_probability.is_some() {
         return RunnerKind::PerTrial;
     }
-    if method == Method::DEGHAT {
+    // The built-in entries themselves, not entries that share their names.
+    if method.is(Method::DEGHAT) {
         return RunnerKind::Lanes;
     }
     let batch = models.effective_lockstep_batch();
-    if method == Method::LSTM && batch > 1 {
+    if method.is(Method::LSTM) && batch > 1 {
         return RunnerKind::Lockstep(batch);
     }
     RunnerKind::PerTrial
@@ -179,6 +180,17 @@ mod tests {
             },
             training_config: String::new(),
         }
+    }
+
+    #[test]
+    fn parsed_names_take_the_built_in_runners() {
+        let r = crate::method::Registry::builtin();
+        let models = Models::default();
+        let deghat = r.method("deghat").unwrap();
+        assert_eq!(runner_for(deghat, &models, None), RunnerKind::Lanes);
+        assert_eq!(runner_for(deghat, &models, Some(0.5)), RunnerKind::PerTrial);
+        let pair = r.method("deghat+torok").unwrap();
+        assert_eq!(runner_for(pair, &models, None), RunnerKind::PerTrial);
     }
 
     /// The lock-step runner (one batched GEMM per step) and the per-trial

@@ -469,6 +469,17 @@ impl Scenario {
             if let Some((name, _)) = tables.iter().find(|(_, t)| !t.is_object()) {
                 return Err(invalid(format!("{kind}.{name}"), "must be a table"));
             }
+            let entry_name = |n: &String| {
+                !n.is_empty()
+                    && n.bytes()
+                        .all(|b| matches!(b, b'a'..=b'z' | b'0'..=b'9' | b'-'))
+            };
+            if let Some(name) = tables.keys().find(|n| !entry_name(n)) {
+                return Err(invalid(
+                    format!("{kind}.{name}"),
+                    "is not an entry name (lowercase letters, digits and `-`)",
+                ));
+            }
         }
         if !(self.noise.input_std.is_finite() && self.noise.input_std >= 0.0) {
             return Err(invalid("noise.input_std", "must be finite and >= 0"));

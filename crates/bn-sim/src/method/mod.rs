@@ -97,7 +97,8 @@ impl Method {
     /// Sui's estimator with the plain proportional controller.
     pub const SUI_PLAIN: Self = Self::new(&builtin::SUI, &builtin::SUI_P_CONTROLLER);
     /// Ground truth through the LSTM method's controller, held at `p̂_T(0)`
-    /// for the first `warmup_steps` steps like the LSTM.
+    /// for `[estimators.oracle] hold_steps` steps (default `warmup_steps`,
+    /// like the LSTM).
     pub const ORACLE: Self = Self::new(&builtin::ORACLE, &builtin::TOROK_CONTROLLER);
 
     /// The project's named methods, in table order.
@@ -136,6 +137,13 @@ impl Method {
 
     fn is_own_pair(self) -> bool {
         self.estimator.controller == self.controller.name
+    }
+
+    /// True when both halves are the very same registry entries as
+    /// `other`'s (equality compares names only).
+    pub fn is(self, other: Self) -> bool {
+        core::ptr::eq(self.estimator, other.estimator)
+            && core::ptr::eq(self.controller, other.controller)
     }
 
     /// True if the method needs [`Models::lstm`].

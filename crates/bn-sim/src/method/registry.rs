@@ -232,6 +232,7 @@ impl Registry {
     /// (by an estimator or a named pair) or is not `[a-z0-9-]+`.
     pub fn with_estimator(mut self, entry: &'static EstimatorEntry) -> Result<Self, SimError> {
         check_name(entry.name)?;
+        check_name(entry.controller)?;
         if self.method_names().iter().any(|n| n == entry.name) {
             return Err(SimError::DuplicateEntry(entry.name.into()));
         }
@@ -345,7 +346,13 @@ impl Registry {
     /// parse (a misspelt table would otherwise be ignored).
     pub fn check_tables(&self, scenario: &Scenario, models: &Models) -> Result<(), SimError> {
         for name in scenario.estimators.keys() {
-            let entry = self.estimator(name).map_err(|_| {
+            // Tables are read by the entry's exact name.
+            let exact = self
+                .estimators
+                .iter()
+                .copied()
+                .find(|e| e.name == name.as_str());
+            let entry = exact.ok_or(()).map_err(|_| {
                 invalid(
                     format!("estimators.{name}"),
                     format!("is not an estimator; known: {}", self.estimator_names()),
@@ -356,7 +363,12 @@ impl Registry {
             }
         }
         for name in scenario.controllers.keys() {
-            let entry = self.controller(name).map_err(|_| {
+            let exact = self
+                .controllers
+                .iter()
+                .copied()
+                .find(|c| c.name == name.as_str());
+            let entry = exact.ok_or(()).map_err(|_| {
                 invalid(
                     format!("controllers.{name}"),
                     format!("is not a controller; known: {}", self.controller_names()),

@@ -42,7 +42,7 @@ use crate::error::SimError;
 use crate::method::Method;
 use crate::metrics::{Stats, TrialSummary};
 use crate::models::Models;
-use crate::runner::{check_request, summarize_trials};
+use crate::runner::{check_request, summarize_checked};
 use crate::scenario::{Average, Scenario};
 
 /// Version of the report's JSON shape.
@@ -191,7 +191,7 @@ pub fn run_trial(
 /// trial depends only on `(seed, index)` and results are gathered in index
 /// order, so the report is the same for any thread count.
 ///
-/// Each method runs through [`summarize_trials`], the runner the wheel
+/// Each method runs through [`summarize_trials`](crate::runner::summarize_trials), the runner the wheel
 /// uses too: Deghat in lanes, the LSTM trial by trial or in lock step as
 /// [`Models::effective_lockstep_batch`] says (see [`crate::runner`]).
 ///
@@ -214,7 +214,7 @@ pub fn evaluate(
     }
     let per_method = methods
         .iter()
-        .map(|&method| summarize_trials(scenario, method, models, None, &indices, on_progress))
+        .map(|&method| summarize_checked(scenario, method, models, None, &indices, on_progress))
         .collect::<Result<Vec<_>, _>>()?;
     let mut columns: Vec<_> = per_method.into_iter().map(Vec::into_iter).collect();
     let trials = indices

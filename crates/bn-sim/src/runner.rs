@@ -107,25 +107,44 @@ pub fn summarize_trials(
     on_progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<TrialSummary>, SimError> {
     check_request(scenario, method, models, truth_probability, indices)?;
+    summarize_checked(
+        scenario,
+        method,
+        models,
+        truth_probability,
+        indices,
+        on_progress,
+    )
+}
+
+/// A runner of one chunk of trials.
+type ChunkRun<'a> = dyn Fn(&[usize]) -> Result<Vec<TrialSummary>, SimError> + Sync + 'a;
+
+/// [`summarize_trials`] for a request [`check_request`] has accepted.
+pub(crate) fn summarize_checked(
+    scenario: &Scenario,
+    method: Method,
+    models: &Models,
+    truth_probability: Option<f64>,
+    indices: &[usize],
+    on_progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<TrialSummary>, SimError> {
+    // Chunks of `width` trials through `run`, in parallel, flattened in order.
+    let in_chunks = |width: usize, run: &ChunkRun<'_>| {
+        let groups = par_map(indices.chunks(width).collect(), |chunk: &[usize]| {
+            let r = run(chunk);
+            on_progress(chunk.len());
+            r
+        })?;
+        Ok(groups.into_iter().flatten().collect())
+    };
     match runner_for(method, models, truth_probability) {
-        RunnerKind::Lanes => {
-            let chunks: Vec<&[usize]> = indices.chunks(crate::batch::LANES).collect();
-            let groups = par_map(chunks, |chunk| {
-                let r = crate::batch::deghat_summaries(scenario, chunk);
-                on_progress(chunk.len());
-                r
-            })?;
-            Ok(groups.into_iter().flatten().collect())
-        }
+        RunnerKind::Lanes => in_chunks(crate::batch::LANES, &|chunk| {
+            crate::batch::deghat_summaries(scenario, chunk)
+        }),
         RunnerKind::Lockstep(batch) => {
             let runner = LstmLockstep::new(models.check_lstm(scenario)?);
-            let chunks: Vec<&[usize]> = indices.chunks(batch).collect();
-            let groups = par_map(chunks, |chunk| {
-                let r = runner.run::<()>(scenario, chunk, None);
-                on_progress(chunk.len());
-                r
-            })?;
-            Ok(groups.into_iter().flatten().collect())
+            in_chunks(batch, &|chunk| runner.run::<()>(scenario, chunk, None))
         }
         RunnerKind::PerTrial => par_map(indices.to_vec(), |index| {
             let r = method.run_trial_mixed(scenario, models, index, truth_probability, &mut ());

@@ -39,11 +39,15 @@ impl Default for DeghatParams {
 }
 
 impl DeghatParams {
-    /// The parameters of `setup`'s table, checked; returns `k dt` in `f32`
-    /// as the estimator computes it.
-    pub fn gain_dt(setup: &Setup<'_>) -> Result<f32, SimError> {
+    /// The gain `k` of `setup`'s table, checked, in `f32`.
+    pub fn gain(setup: &Setup<'_>) -> Result<f32, SimError> {
         let p: Self = setup.params()?;
-        Ok(setup.positive("gain", p.gain)? * setup.dt())
+        setup.positive("gain", p.gain)
+    }
+
+    /// `k dt` in `f32`, as the estimator computes it at every step.
+    pub fn gain_dt(setup: &Setup<'_>) -> Result<f32, SimError> {
+        Ok(Self::gain(setup)? * setup.dt())
     }
 }
 
@@ -97,8 +101,7 @@ impl Default for SuiTpiParams {
 pub struct NoParams {}
 
 fn build_deghat<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let p: DeghatParams = setup.params()?;
-    let gain = setup.positive("gain", p.gain)?;
+    let gain = DeghatParams::gain(setup)?;
     Ok(BuiltEstimator::from(Deghat::new(
         gain,
         setup.dt(),

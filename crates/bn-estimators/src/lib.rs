@@ -48,6 +48,7 @@ extern crate std;
 pub mod deghat;
 pub mod error;
 pub mod estimator;
+pub mod filter;
 pub mod lstm;
 pub mod math;
 pub mod observation;

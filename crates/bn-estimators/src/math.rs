@@ -50,6 +50,30 @@ pub fn is_finite(v: &Vec2) -> bool {
     v.x.is_finite() && v.y.is_finite()
 }
 
+/// `a` wrapped into `(−π, π]`, for angle differences (innovations).
+///
+/// ```
+/// use bn_estimators::math::wrap_angle;
+/// use core::f32::consts::PI;
+/// assert!((wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-6);
+/// assert_eq!(wrap_angle(0.25), 0.25);
+/// ```
+#[inline]
+pub fn wrap_angle(a: Real) -> Real {
+    use core::f32::consts::{PI, TAU};
+    if (-PI..=PI).contains(&a) {
+        return if a == -PI { PI } else { a };
+    }
+    let w = a - TAU * libm::floorf((a + PI) / TAU);
+    if w <= -PI {
+        w + TAU
+    } else if w > PI {
+        w - TAU
+    } else {
+        w
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,204 @@
+//! Pieces every Gaussian filter shares: the bearing measurement and its
+//! Jacobian, a wrap-safe innovation, a scalar Kalman update in Joseph form,
+//! and the positive-definiteness checks that turn a numerical failure into
+//! an error value.
+
+use super::config::{Matrix, State};
+use crate::error::EstimatorError;
+use crate::math::{Real, Vec2, wrap_angle};
+use crate::observation::{Estimate, Observation};
+
+/// A row of the measurement Jacobian (`1 × 4`).
+pub type Row = nalgebra::RowVector4<Real>;
+
+/// The bearing angle `atan2(d_y, d_x)` of the state's target seen from
+/// `agent_position`.
+#[inline]
+pub fn predicted_bearing(x: &State, agent_position: &Vec2) -> Real {
+    libm::atan2f(x[1] - agent_position.y, x[0] - agent_position.x)
+}
+
+/// The measured bearing angle of an observation, or `None` when it carries
+/// no measurement (a non-finite bearing).
+#[inline]
+pub fn measured_bearing(obs: &Observation) -> Option<Real> {
+    let b = obs.bearing;
+    if b.x.is_finite() && b.y.is_finite() && (b.x != 0.0 || b.y != 0.0) {
+        Some(libm::atan2f(b.y, b.x))
+    } else {
+        None
+    }
+}
+
+/// The Jacobian of the bearing angle with respect to the state,
+/// `[−d_y/r², d_x/r², 0, 0]`, or an error when the target estimate sits on
+/// the agent (`r = 0`).
+#[inline]
+pub fn bearing_jacobian(x: &State, agent_position: &Vec2) -> Result<Row, EstimatorError> {
+    let dx = x[0] - agent_position.x;
+    let dy = x[1] - agent_position.y;
+    let r2 = dx * dx + dy * dy;
+    if !(r2 > 0.0 && r2.is_finite()) {
+        return Err(EstimatorError::NumericalFailure("estimated range"));
+    }
+    Ok(Row::new(-dy / r2, dx / r2, 0.0, 0.0))
+}
+
+/// The Kalman update for one scalar measurement with Jacobian row `h`,
+/// innovation `nu` (already wrapped) and noise variance `r`, in Joseph form
+/// `P⁺ = (I − K h) P (I − K h)ᵀ + K r Kᵀ` (symmetric and positive
+/// semi-definite whatever the rounding). Returns the innovation variance
+/// `S` as well.
+///
+/// # Errors
+/// [`EstimatorError::NumericalFailure`] when `S` is not positive and finite.
+#[inline]
+pub fn scalar_update(
+    x: &mut State,
+    p: &mut Matrix,
+    h: &Row,
+    nu: Real,
+    r: Real,
+) -> Result<Real, EstimatorError> {
+    let ph = *p * h.transpose();
+    let s = (h * ph)[0] + r;
+    if !(s > 0.0 && s.is_finite()) {
+        return Err(EstimatorError::NumericalFailure("innovation variance"));
+    }
+    let k = ph / s;
+    *x += k * nu;
+    let a = Matrix::identity() - k * h;
+    *p = a * *p * a.transpose() + k * (r * k.transpose());
+    Ok(s)
+}
+
+/// The wrapped innovation `z − ẑ` in `(−π, π]`.
+#[inline]
+pub fn innovation(measured: Real, predicted: Real) -> Real {
+    wrap_angle(measured - predicted)
+}
+
+/// `(P + Pᵀ) / 2`.
+#[inline]
+pub fn symmetrised(p: &Matrix) -> Matrix {
+    (p + p.transpose()) * 0.5
+}
+
+/// The lower Cholesky factor `L` (`P = L Lᵀ`) of a symmetric 4 × 4 matrix,
+/// or `None` when it is not positive definite (or not finite).
+pub fn cholesky(p: &Matrix) -> Option<Matrix> {
+    let mut l = Matrix::zeros();
+    for j in 0..4 {
+        let mut d = p[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let d = libm::sqrtf(d);
+        l[(j, j)] = d;
+        for i in j + 1..4 {
+            let mut s = p[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / d;
+        }
+    }
+    Some(l)
+}
+
+/// Checks that `p` is a usable covariance (symmetric positive definite,
+/// finite), naming `what` otherwise.
+#[inline]
+pub fn check_covariance(p: &Matrix, what: &'static str) -> Result<(), EstimatorError> {
+    // LDLᵀ pivots of the (symmetric) matrix, cheaper than a full factor.
+    let mut a = *p;
+    for j in 0..4 {
+        let d = a[(j, j)];
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(EstimatorError::NumericalFailure(what));
+        }
+        for i in j + 1..4 {
+            let f = a[(i, j)] / d;
+            for k in j + 1..=i {
+                a[(i, k)] -= f * a[(k, j)];
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The estimate of a world-frame state `[p_T, v_T]` with covariance `p`,
+/// seen from `agent_position` (the agent position is known, so the
+/// covariance of `d̂ = p̂_T − p_A` is that of `p̂_T`).
+#[inline]
+pub fn estimate_of(x: &State, p: &Matrix, agent_position: &Vec2) -> Estimate {
+    Estimate::new(
+        Vec2::new(x[0] - agent_position.x, x[1] - agent_position.y),
+        Vec2::new(x[2], x[3]),
+    )
+    .with_covariance(*p)
+}
+
+/// Checks that every component of `x` is finite.
+#[inline]
+pub fn check_state(x: &State) -> Result<(), EstimatorError> {
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(EstimatorError::NumericalFailure("state"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_and_check_agree() {
+        let good = Matrix::new(
+            4.0, 0.5, 0.1, 0.2, 0.5, 3.0, 0.3, 0.1, 0.1, 0.3, 2.0, 0.4, 0.2, 0.1, 0.4, 1.0,
+        );
+        let l = cholesky(&good).unwrap();
+        assert!((l * l.transpose() - good).abs().max() < 1e-6);
+        assert!(check_covariance(&good, "p").is_ok());
+        let mut bad = good;
+        bad[(3, 3)] = -1.0;
+        assert!(cholesky(&bad).is_none());
+        assert!(check_covariance(&bad, "p").is_err());
+        let mut indefinite = good;
+        indefinite[(0, 1)] = 10.0;
+        indefinite[(1, 0)] = 10.0;
+        assert!(cholesky(&indefinite).is_none());
+        assert!(check_covariance(&indefinite, "p").is_err());
+        let mut nan = good;
+        nan[(2, 1)] = f32::NAN;
+        nan[(1, 2)] = f32::NAN;
+        assert!(check_covariance(&nan, "p").is_err());
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let x = State::new(3.0, 4.0, 1.0, -1.0);
+        let a = Vec2::new(-1.0, 0.5);
+        let h = bearing_jacobian(&x, &a).unwrap();
+        let eps = 1e-3;
+        for i in 0..2 {
+            let mut xp = x;
+            xp[i] += eps;
+            let mut xm = x;
+            xm[i] -= eps;
+            let fd = (predicted_bearing(&xp, &a) - predicted_bearing(&xm, &a)) / (2.0 * eps);
+            assert!((fd - h[i]).abs() < 1e-3, "{i}: {fd} vs {}", h[i]);
+        }
+        assert!(bearing_jacobian(&State::new(-1.0, 0.5, 0.0, 0.0), &a).is_err());
+    }
+
+    #[test]
+    fn innovation_wraps_across_pi() {
+        let nu = innovation(3.1, -3.1);
+        assert!((nu - (6.2 - 2.0 * core::f32::consts::PI)).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,46 @@
+//! Bayesian filters for bearing-only tracking: the estimators users of
+//! this field compare against (as in Stone Soup or FilterPy), on the same
+//! [`Estimator`](crate::Estimator) API as the observers and the LSTM.
+//!
+//! Every filter here:
+//! * tracks the target's world-frame state `[p_T, v_T]` (or an equivalent
+//!   parametrisation) with a covariance, returned in the
+//!   [`Estimate`](crate::Estimate);
+//! * takes its model, noise and prior from one [`FilterConfig`] (defaults
+//!   documented there);
+//! * treats a non-finite bearing as "no measurement" (predict only);
+//! * turns a non-positive-definite innovation variance or covariance into
+//!   [`EstimatorError::NumericalFailure`](crate::EstimatorError), never a
+//!   panic or a NaN estimate;
+//! * allocates nothing (the particle filter's particles are a const
+//!   generic array).
+//!
+//! | filter | type | source |
+//! |---|---|---|
+//! | EKF | [`Ekf`] | Bar-Shalom, Li, Kirubarajan 2001 |
+//! | UKF | [`Ukf`] | Julier & Uhlmann 1997; van der Merwe 2004 |
+//! | particle filter | [`ParticleFilter`] | Gordon, Salmond, Smith 1993 |
+//!
+//! # Conventions
+//! At step `k` a filter predicts from `k − 1` (not at the first step), then
+//! corrects with the bearing angle of step `k`; the estimate is the
+//! posterior at `k`. The motion model is [`ConstantVelocity`], the
+//! measurement the bearing angle `atan2(d_y, d_x)` with Gaussian noise.
+
+pub mod config;
+pub mod cv;
+pub mod ekf;
+pub mod gaussian;
+pub mod particle;
+pub mod rng;
+pub mod ukf;
+
+#[cfg(test)]
+pub(crate) mod testing;
+
+pub use config::{FilterConfig, Matrix, State};
+pub use cv::ConstantVelocity;
+pub use ekf::Ekf;
+pub use particle::{ParticleFilter, ParticleParams};
+pub use rng::SplitMix64;
+pub use ukf::{Ukf, UnscentedParams};

@@ -1,0 +1,378 @@
+//! The bootstrap (SIR) particle filter on the bearing angle.
+
+use super::config::{FilterConfig, Matrix, State};
+use super::gaussian::{cholesky, estimate_of, measured_bearing};
+use super::rng::SplitMix64;
+use crate::error::EstimatorError;
+use crate::estimator::Estimator;
+use crate::math::{Real, wrap_angle};
+use crate::observation::{Estimate, Observation};
+
+/// How the particle filter resamples, and its random stream.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParticleParams {
+    /// Resample (systematically) when the effective sample size
+    /// `1 / Σ wᵢ²` falls below this fraction of the particle count
+    /// (Stone Soup's `ESSResampler` default: 0.5).
+    pub resample_threshold: Real,
+    /// After each resampling, move every particle by a draw from a Gaussian
+    /// kernel of the particles' covariance scaled by Silverman's optimal
+    /// bandwidth (the regularised particle filter of Musso, Oudjane and
+    /// Le Gland 2001), against sample impoverishment. On by default: with
+    /// a vague prior and nearly noiseless bearings, plain SIR often loses
+    /// the velocity.
+    pub regularise: bool,
+    /// Seed of the filter's random stream (initial draw, process noise,
+    /// resampling, kernel). The same seed gives the same run.
+    pub seed: u64,
+}
+
+impl Default for ParticleParams {
+    fn default() -> Self {
+        Self {
+            resample_threshold: 0.5,
+            regularise: true,
+            seed: 0,
+        }
+    }
+}
+
+/// Four components per particle, stored as columns (structure of arrays).
+#[derive(Debug, Clone, PartialEq)]
+struct Cloud<const N: usize> {
+    px: [Real; N],
+    py: [Real; N],
+    vx: [Real; N],
+    vy: [Real; N],
+}
+
+impl<const N: usize> Cloud<N> {
+    const ZERO: Self = Self {
+        px: [0.0; N],
+        py: [0.0; N],
+        vx: [0.0; N],
+        vy: [0.0; N],
+    };
+}
+
+/// The bootstrap particle filter (Gordon, Salmond, Smith 1993) with `N`
+/// particles held inline (no heap; about `36 N` bytes):
+///
+/// * prior: `N` draws from the [`FilterConfig`]'s Gaussian prior;
+/// * predict: each particle moves by the constant-velocity model and a draw
+///   of its process noise;
+/// * correct: weights multiply by the bearing likelihood
+///   `exp(−ν² / 2σ_β²)`, `ν` the wrapped angle innovation;
+/// * resample: systematic, when the effective sample size drops below
+///   [`ParticleParams::resample_threshold`]` · N`; optionally regularised.
+///
+/// The estimate is the weighted mean, with the weighted covariance.
+/// Deterministic given [`ParticleParams::seed`].
+///
+/// ```
+/// use bn_estimators::filter::{FilterConfig, ParticleFilter, ParticleParams};
+/// use bn_estimators::{Estimator, Observation, math::Vec2};
+/// let cfg = FilterConfig::new(0.02, Vec2::new(5.0, 0.0));
+/// let mut pf = ParticleFilter::<256>::new(cfg, ParticleParams::default())?;
+/// let obs = Observation {
+///     bearing: Vec2::new(-1.0, 0.0),
+///     agent_velocity: Vec2::zeros(),
+///     agent_position: Vec2::new(15.0, 0.0),
+/// };
+/// let e = pf.step(&obs)?;
+/// assert!(e.is_finite() && e.covariance.is_some());
+/// # Ok::<(), bn_estimators::EstimatorError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParticleFilter<const N: usize> {
+    config: FilterConfig,
+    params: ParticleParams,
+    /// Per-axis factor of the process noise: `[l11, l21, l22]`.
+    noise: [Real; 3],
+    rng: SplitMix64,
+    cloud: Cloud<N>,
+    scratch: Cloud<N>,
+    weights: [Real; N],
+    started: bool,
+    resamples: u32,
+}
+
+impl<const N: usize> ParticleFilter<N> {
+    /// Builds the filter from a validated `config` and `params`, and draws
+    /// the initial cloud.
+    pub fn new(config: FilterConfig, params: ParticleParams) -> Result<Self, EstimatorError> {
+        let config = config.validated()?;
+        if N == 0 {
+            return Err(EstimatorError::BadGain {
+                name: "particle count",
+                value: 0.0,
+            });
+        }
+        let t = params.resample_threshold;
+        if !(t.is_finite() && (0.0..=1.0).contains(&t)) {
+            return Err(EstimatorError::BadGain {
+                name: "resample_threshold",
+                value: t,
+            });
+        }
+        let (dt, q) = (config.dt, config.accel_psd);
+        let (a, b, c) = (q * dt * dt * dt / 3.0, q * dt * dt / 2.0, q * dt);
+        let l11 = libm::sqrtf(a);
+        let l21 = if l11 > 0.0 { b / l11 } else { 0.0 };
+        let l22 = libm::sqrtf((c - l21 * l21).max(0.0));
+        let mut pf = Self {
+            config,
+            params,
+            noise: [l11, l21, l22],
+            rng: SplitMix64::new(params.seed),
+            cloud: Cloud::ZERO,
+            scratch: Cloud::ZERO,
+            weights: [1.0 / N as Real; N],
+            started: false,
+            resamples: 0,
+        };
+        pf.reset();
+        Ok(pf)
+    }
+
+    /// How many times the filter has resampled since it was built or reset.
+    pub fn resample_count(&self) -> u32 {
+        self.resamples
+    }
+
+    /// The effective sample size `1 / Σ wᵢ²` of the current weights.
+    pub fn effective_sample_size(&self) -> Real {
+        1.0 / self.weights.iter().map(|w| w * w).sum::<Real>()
+    }
+
+    /// Adds to every particle a draw of `N(0, L Lᵀ)`.
+    fn jitter(&mut self, l: &Matrix) {
+        let c = &mut self.cloud;
+        for i in 0..N {
+            let [n0, n1] = self.rng.normal_pair();
+            let [n2, n3] = self.rng.normal_pair();
+            let n = State::new(n0, n1, n2, n3);
+            let d = l * n;
+            c.px[i] += d[0];
+            c.py[i] += d[1];
+            c.vx[i] += d[2];
+            c.vy[i] += d[3];
+        }
+    }
+
+    fn predict(&mut self) {
+        let dt = self.config.dt;
+        let [l11, l21, l22] = self.noise;
+        let c = &mut self.cloud;
+        for i in 0..N {
+            let [n0, n1] = self.rng.normal_pair();
+            let [n2, n3] = self.rng.normal_pair();
+            c.px[i] += dt * c.vx[i] + l11 * n0;
+            c.vx[i] += l21 * n0 + l22 * n1;
+            c.py[i] += dt * c.vy[i] + l11 * n2;
+            c.vy[i] += l21 * n2 + l22 * n3;
+        }
+    }
+
+    /// Multiplies the weights by the bearing likelihood and normalises.
+    fn weigh(&mut self, z: Real, obs: &Observation) -> Result<(), EstimatorError> {
+        let half_inv_r = 0.5 / self.config.bearing_variance();
+        let (ax, ay) = (obs.agent_position.x, obs.agent_position.y);
+        let c = &self.cloud;
+        // Log-likelihoods into the scratch column, then the max for scaling.
+        let ll = &mut self.scratch.px;
+        let mut max = Real::NEG_INFINITY;
+        for i in 0..N {
+            let nu = wrap_angle(z - libm::atan2f(c.py[i] - ay, c.px[i] - ax));
+            let l = -half_inv_r * nu * nu;
+            ll[i] = l;
+            max = max.max(l);
+        }
+        if !max.is_finite() {
+            return Err(EstimatorError::NumericalFailure("particle likelihood"));
+        }
+        let mut sum = 0.0;
+        for i in 0..N {
+            let w = self.weights[i] * libm::expf(ll[i] - max);
+            self.weights[i] = w;
+            sum += w;
+        }
+        if !(sum > 0.0 && sum.is_finite()) {
+            return Err(EstimatorError::NumericalFailure("particle weights"));
+        }
+        let inv = 1.0 / sum;
+        for w in &mut self.weights {
+            *w *= inv;
+        }
+        Ok(())
+    }
+
+    /// The weighted mean and covariance of the cloud.
+    fn moments(&self) -> (State, Matrix) {
+        let c = &self.cloud;
+        let mut mean = State::zeros();
+        for i in 0..N {
+            let w = self.weights[i];
+            mean += State::new(c.px[i], c.py[i], c.vx[i], c.vy[i]) * w;
+        }
+        let mut cov = Matrix::zeros();
+        for i in 0..N {
+            let d = State::new(c.px[i], c.py[i], c.vx[i], c.vy[i]) - mean;
+            cov += d * (d.transpose() * self.weights[i]);
+        }
+        (mean, cov)
+    }
+
+    /// Systematic resampling: one uniform offset, `N` evenly spaced points
+    /// on the weights' cumulative sum.
+    fn resample(&mut self) {
+        let step = 1.0 / N as Real;
+        let mut u = self.rng.uniform() * step;
+        let mut cumulative = self.weights[0];
+        let mut j = 0;
+        for i in 0..N {
+            while u > cumulative && j + 1 < N {
+                j += 1;
+                cumulative += self.weights[j];
+            }
+            self.scratch.px[i] = self.cloud.px[j];
+            self.scratch.py[i] = self.cloud.py[j];
+            self.scratch.vx[i] = self.cloud.vx[j];
+            self.scratch.vy[i] = self.cloud.vy[j];
+            u += step;
+        }
+        core::mem::swap(&mut self.cloud, &mut self.scratch);
+        self.weights = [step; N];
+        self.resamples = self.resamples.saturating_add(1);
+    }
+}
+
+impl<const N: usize> Estimator for ParticleFilter<N> {
+    fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
+        if self.started {
+            self.predict();
+        }
+        self.started = true;
+        if let Some(z) = measured_bearing(obs) {
+            self.weigh(z, obs)?;
+            if self.effective_sample_size() < self.params.resample_threshold * N as Real {
+                let kernel = if self.params.regularise {
+                    let (_, cov) = self.moments();
+                    cholesky(&cov)
+                } else {
+                    None
+                };
+                self.resample();
+                if let Some(l) = kernel {
+                    // Silverman's bandwidth for a Gaussian kernel in 4 dimensions.
+                    let h = libm::powf(4.0 / 6.0, 0.125) * libm::powf(N as Real, -0.125);
+                    self.jitter(&(l * h));
+                }
+            }
+        }
+        let (mean, cov) = self.moments();
+        if !(mean.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())) {
+            return Err(EstimatorError::NumericalFailure("particle moments"));
+        }
+        Ok(estimate_of(&mean, &cov, &obs.agent_position))
+    }
+
+    fn reset(&mut self) {
+        self.rng = SplitMix64::new(self.params.seed);
+        self.weights = [1.0 / N as Real; N];
+        self.cloud = Cloud::ZERO;
+        self.started = false;
+        self.resamples = 0;
+        let x0 = self.config.initial_state();
+        let l0 = cholesky(&self.config.initial_covariance()).unwrap_or_else(Matrix::zeros);
+        for i in 0..N {
+            self.cloud.px[i] = x0[0];
+            self.cloud.py[i] = x0[1];
+            self.cloud.vx[i] = x0[2];
+            self.cloud.vy[i] = x0[3];
+        }
+        self.jitter(&l0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    extern crate std;
+    use crate::filter::testing::run_cv;
+    use crate::math::Vec2;
+    use std::boxed::Box;
+
+    fn config() -> FilterConfig {
+        FilterConfig {
+            accel_psd: 0.05,
+            bearing_std: 0.02,
+            position_std: 3.0,
+            velocity_std: 3.0,
+            ..FilterConfig::new(0.02, Vec2::new(5.0, 0.0))
+        }
+    }
+
+    #[test]
+    fn converges_on_a_constant_velocity_target() {
+        // Regularised (the default): plain SIR with 1000 particles and a
+        // vague prior often impoverishes (its velocity never converges).
+        for seed in 1..=4 {
+            let params = ParticleParams {
+                seed,
+                ..Default::default()
+            };
+            let mut pf = Box::new(ParticleFilter::<1000>::new(config(), params).unwrap());
+            let s = run_cv(&mut *pf, 1000, Vec2::new(2.0, 1.0), 0.02, seed);
+            assert!(s.final_position_error < 0.5, "{s:?}");
+            assert!(s.final_velocity_error < 0.5, "{s:?}");
+            assert!(pf.resample_count() > 0);
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_run() {
+        let params = ParticleParams {
+            seed: 9,
+            regularise: true,
+            ..Default::default()
+        };
+        let mut a = Box::new(ParticleFilter::<128>::new(config(), params).unwrap());
+        let mut b = a.clone();
+        let sa = run_cv(&mut *a, 200, Vec2::new(2.0, 1.0), 0.02, 3);
+        let sb = run_cv(&mut *b, 200, Vec2::new(2.0, 1.0), 0.02, 3);
+        assert_eq!(
+            sa.final_position_error.to_bits(),
+            sb.final_position_error.to_bits()
+        );
+        a.reset();
+        let sc = run_cv(&mut *a, 200, Vec2::new(2.0, 1.0), 0.02, 3);
+        assert_eq!(
+            sa.final_position_error.to_bits(),
+            sc.final_position_error.to_bits()
+        );
+    }
+
+    #[test]
+    fn weights_stay_normalised_and_missing_bearings_only_predict() {
+        let mut pf =
+            Box::new(ParticleFilter::<64>::new(config(), ParticleParams::default()).unwrap());
+        let obs = Observation {
+            bearing: Vec2::new(-1.0, 0.0),
+            agent_velocity: Vec2::zeros(),
+            agent_position: Vec2::new(15.0, 0.0),
+        };
+        pf.step(&obs).unwrap();
+        let sum: Real = pf.weights.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-4);
+        let w = pf.weights;
+        let e = pf
+            .step(&Observation {
+                bearing: Vec2::new(Real::INFINITY, 0.0),
+                ..obs
+            })
+            .unwrap();
+        assert_eq!(pf.weights, w);
+        assert!(e.is_finite());
+    }
+}

@@ -182,20 +182,18 @@ impl<const N: usize> ParticleFilter<N> {
         // Log-likelihoods into the scratch column, then the max for scaling.
         let ll = &mut self.scratch.px;
         let mut max = Real::NEG_INFINITY;
-        for i in 0..N {
-            let nu = wrap_angle(z - libm::atan2f(c.py[i] - ay, c.px[i] - ax));
-            let l = -half_inv_r * nu * nu;
-            ll[i] = l;
-            max = max.max(l);
+        for ((l, px), py) in ll.iter_mut().zip(&c.px).zip(&c.py) {
+            let nu = wrap_angle(z - libm::atan2f(py - ay, px - ax));
+            *l = -half_inv_r * nu * nu;
+            max = max.max(*l);
         }
         if !max.is_finite() {
             return Err(EstimatorError::NumericalFailure("particle likelihood"));
         }
         let mut sum = 0.0;
-        for i in 0..N {
-            let w = self.weights[i] * libm::expf(ll[i] - max);
-            self.weights[i] = w;
-            sum += w;
+        for (w, l) in self.weights.iter_mut().zip(ll.iter()) {
+            *w *= libm::expf(l - max);
+            sum += *w;
         }
         if !(sum > 0.0 && sum.is_finite()) {
             return Err(EstimatorError::NumericalFailure("particle weights"));

@@ -296,10 +296,10 @@ impl<const N: usize> Estimator for ParticleFilter<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    extern crate std;
+    extern crate alloc;
     use crate::filter::testing::run_cv;
     use crate::math::Vec2;
-    use std::boxed::Box;
+    use alloc::boxed::Box;
 
     fn config() -> FilterConfig {
         FilterConfig {

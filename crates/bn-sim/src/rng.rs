@@ -18,6 +18,8 @@ pub enum Stream {
     /// Shuffling of training windows (keyed by iteration and epoch instead
     /// of a trial).
     Shuffle = 5,
+    /// An estimator's own randomness (a particle filter's draws).
+    Estimator = 6,
 }
 
 const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;

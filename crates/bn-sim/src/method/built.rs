@@ -16,7 +16,10 @@ use alloc::vec::Vec;
 
 use bn_control::{ControlInput, Controller, DeghatController, SuiController, TorokController};
 use bn_estimators::math::Vec2;
+use bn_estimators::filter::{Ekf, ParticleFilter, Ukf};
 use bn_estimators::{Deghat, Estimate, EstimatorError, Sui, WindowedLstm};
+
+use super::filters::PARTICLES;
 
 use crate::estimator::{Measurement, TrialEstimator};
 use crate::truth::Oracle;
@@ -35,6 +38,13 @@ pub enum BuiltEstimator<'a> {
     Lstm(WindowedLstm<&'a [f32], Vec<f32>>),
     /// Ground truth.
     Oracle(Oracle),
+    /// The extended Kalman filter.
+    Ekf(Ekf),
+    /// The unscented Kalman filter.
+    Ukf(Ukf),
+    /// The particle filter (its particles on the heap, one allocation per
+    /// trial).
+    Particle(Box<ParticleFilter<PARTICLES>>),
     /// Any other estimator.
     Boxed(Box<dyn TrialEstimator + 'a>),
 }
@@ -71,6 +81,9 @@ impl<'a> BuiltEstimator<'a> {
             Self::Sui(e) => controller.visit_with(e, visitor),
             Self::Lstm(e) => controller.visit_with(e, visitor),
             Self::Oracle(e) => controller.visit_with(e, visitor),
+            Self::Ekf(e) => controller.visit_with(e, visitor),
+            Self::Ukf(e) => controller.visit_with(e, visitor),
+            Self::Particle(e) => controller.visit_with(&mut **e, visitor),
             Self::Boxed(e) => controller.visit_with(&mut **e, visitor),
         }
     }
@@ -84,6 +97,9 @@ impl TrialEstimator for BuiltEstimator<'_> {
             Self::Sui(e) => e.estimate(m),
             Self::Lstm(e) => e.estimate(m),
             Self::Oracle(e) => e.estimate(m),
+            Self::Ekf(e) => e.estimate(m),
+            Self::Ukf(e) => e.estimate(m),
+            Self::Particle(e) => e.estimate(m),
             Self::Boxed(e) => e.estimate(m),
         }
     }
@@ -110,6 +126,24 @@ impl<'a> From<WindowedLstm<&'a [f32], Vec<f32>>> for BuiltEstimator<'a> {
 impl From<Oracle> for BuiltEstimator<'_> {
     fn from(e: Oracle) -> Self {
         Self::Oracle(e)
+    }
+}
+
+impl From<Ekf> for BuiltEstimator<'_> {
+    fn from(e: Ekf) -> Self {
+        Self::Ekf(e)
+    }
+}
+
+impl From<Ukf> for BuiltEstimator<'_> {
+    fn from(e: Ukf) -> Self {
+        Self::Ukf(e)
+    }
+}
+
+impl From<Box<ParticleFilter<PARTICLES>>> for BuiltEstimator<'_> {
+    fn from(e: Box<ParticleFilter<PARTICLES>>) -> Self {
+        Self::Particle(e)
     }
 }
 

@@ -7,6 +7,7 @@
 //! | `[estimators.sui]` | `position_gain`, `velocity_gain` | 12, 6 |
 //! | `[estimators.oracle]` | `hold_steps` | the scenario's `warmup_steps` |
 //! | `[controllers.sui-t-pi]` | `integral_rate` | 50 (each step adds `ê`) |
+//! | `[estimators.ekf]`, `ukf`, `pf` | see [`filters`](super::filters) | |
 //!
 //! The LSTM takes its weights from [`Models::lstm`](crate::Models::lstm) and
 //! its window length from them; `deghat`, `sui-p` and `torok` have no
@@ -20,6 +21,7 @@ use bn_estimators::{Deghat, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
 
 use super::built::{BuiltController, BuiltEstimator};
+use super::filters;
 use super::registry::{ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup};
 use crate::error::SimError;
 use crate::truth::Oracle;
@@ -173,6 +175,11 @@ fn build_sui_p(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     )?))
 }
 
+fn build_torok_k0(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
+    let _: NoParams = setup.params()?;
+    Ok(BuiltController::from(TorokController::new(setup.gains(), 0)?))
+}
+
 fn build_torok(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     let _: NoParams = setup.params()?;
     Ok(BuiltController::from(TorokController::new(
@@ -257,6 +264,15 @@ pub static TOROK_CONTROLLER: ControllerEntry = ControllerEntry {
     build: build_torok,
 };
 
+/// The paper's law with every term from step 0 (for estimators that have
+/// an estimate from the first bearing on, such as the filters).
+pub static TOROK_K0_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "torok-k0",
+    label: "LSTM ctrl from k=0",
+    about: "the paper's law with the radial and feed-forward terms from step 0",
+    build: build_torok_k0,
+};
+
 /// `sui-plain` = Sui's estimator with the plain proportional controller.
 pub static SUI_PLAIN: MethodAlias = MethodAlias {
     name: "sui-plain",
@@ -267,10 +283,19 @@ pub static SUI_PLAIN: MethodAlias = MethodAlias {
 };
 
 /// The built-in estimators, in table order.
-pub static ESTIMATORS: [&EstimatorEntry; 4] = [&LSTM, &DEGHAT, &SUI, &ORACLE];
+pub static ESTIMATORS: [&EstimatorEntry; 7] = [
+    &LSTM,
+    &DEGHAT,
+    &SUI,
+    &ORACLE,
+    &filters::EKF,
+    &filters::UKF,
+    &filters::PF,
+];
 /// The built-in controllers.
-pub static CONTROLLERS: [&ControllerEntry; 4] = [
+pub static CONTROLLERS: [&ControllerEntry; 5] = [
     &TOROK_CONTROLLER,
+    &TOROK_K0_CONTROLLER,
     &DEGHAT_CONTROLLER,
     &SUI_T_PI_CONTROLLER,
     &SUI_P_CONTROLLER,

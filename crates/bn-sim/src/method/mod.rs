@@ -57,6 +57,7 @@
 
 pub mod built;
 pub mod builtin;
+pub mod filters;
 pub mod registry;
 
 use alloc::borrow::Cow;
@@ -100,6 +101,13 @@ impl Method {
     /// for `[estimators.oracle] hold_steps` steps (default `warmup_steps`,
     /// like the LSTM).
     pub const ORACLE: Self = Self::new(&builtin::ORACLE, &builtin::TOROK_CONTROLLER);
+
+    /// The extended Kalman filter with the paper's law from step 0.
+    pub const EKF: Self = Self::new(&filters::EKF, &builtin::TOROK_K0_CONTROLLER);
+    /// The unscented Kalman filter with the paper's law from step 0.
+    pub const UKF: Self = Self::new(&filters::UKF, &builtin::TOROK_K0_CONTROLLER);
+    /// The particle filter with the paper's law from step 0.
+    pub const PF: Self = Self::new(&filters::PF, &builtin::TOROK_K0_CONTROLLER);
 
     /// The project's named methods, in table order.
     pub const ALL: [Self; 5] = [
@@ -199,7 +207,18 @@ impl Method {
         scenario: &'a Scenario,
         models: &'a Models,
     ) -> Result<BuiltEstimator<'a>, SimError> {
-        (self.estimator.build)(&Setup::for_estimator(scenario, models, self.estimator))
+        self.build_estimator_for(scenario, models, 0)
+    }
+
+    /// The method's estimator for trial `index` (an estimator with its own
+    /// random stream seeds it from the scenario's seed and `index`).
+    pub fn build_estimator_for<'a>(
+        self,
+        scenario: &'a Scenario,
+        models: &'a Models,
+        index: usize,
+    ) -> Result<BuiltEstimator<'a>, SimError> {
+        (self.estimator.build)(&Setup::for_estimator(scenario, models, self.estimator).with_trial(index))
     }
 
     /// The method's controller for one trial, built from the scenario's
@@ -244,7 +263,7 @@ impl Method {
         truth_probability: Option<f64>,
         recorder: &mut R,
     ) -> Result<TrialSummary, SimError> {
-        let mut estimator = self.build_estimator(scenario, models)?;
+        let mut estimator = self.build_estimator_for(scenario, models, index)?;
         let mut controller = self.build_controller(scenario, models)?;
         estimator.visit_pair(
             &mut controller,

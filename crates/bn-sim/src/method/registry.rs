@@ -22,6 +22,7 @@ use serde::de::DeserializeOwned;
 
 use crate::error::{SimError, invalid};
 use crate::models::Models;
+use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
 
 use super::Method;
@@ -108,6 +109,7 @@ pub struct Setup<'a> {
     kind: &'static str,
     name: &'static str,
     table: Option<&'a serde_json::Value>,
+    trial: usize,
 }
 
 impl<'a> Setup<'a> {
@@ -123,7 +125,26 @@ impl<'a> Setup<'a> {
             kind: "estimators",
             name: entry.name,
             table: scenario.estimators.get(entry.name),
+            trial: 0,
         }
+    }
+
+    /// The same setup for trial `index` (default 0).
+    pub fn with_trial(mut self, index: usize) -> Self {
+        self.trial = index;
+        self
+    }
+
+    /// The trial index the estimator or controller is built for.
+    pub fn trial(&self) -> usize {
+        self.trial
+    }
+
+    /// A seed for the estimator's own random stream, a function of the
+    /// scenario's seed and the trial index alone (so results do not depend
+    /// on threads or chunking).
+    pub fn random_seed(&self) -> u64 {
+        CounterRng::new(self.scenario.seed, self.trial as u64, Stream::Estimator).next_u64()
     }
 
     /// The setup of controller `entry`.
@@ -138,6 +159,7 @@ impl<'a> Setup<'a> {
             kind: "controllers",
             name: entry.name,
             table: scenario.controllers.get(entry.name),
+            trial: 0,
         }
     }
 
@@ -158,6 +180,12 @@ impl<'a> Setup<'a> {
             };
             invalid(field, e.into_inner().to_string())
         })
+    }
+
+    /// Where the entry's parameters live: `estimators.NAME` or
+    /// `controllers.NAME`.
+    pub fn table_path(&self) -> String {
+        format!("{}.{}", self.kind, self.name)
     }
 
     /// Checks that parameter `field` is finite and positive, naming it as

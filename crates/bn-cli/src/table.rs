@@ -92,5 +92,33 @@ pub fn render(report: &EvalReport) -> String {
         s.track_loss.consecutive_steps,
         s.track_loss.after_step
     );
+    let with_nees: Vec<_> = report
+        .summary
+        .iter()
+        .filter_map(|m| m.nees.as_ref().map(|n| (m, n)))
+        .collect();
+    if !with_nees.is_empty() {
+        let _ = writeln!(
+            out,
+            "\nNEES of [d, v_T] (4 dof; mean ± std over trials of each trial's mean; a consistent filter averages 4):"
+        );
+        for (m, n) in with_nees {
+            let (lo, hi) = bn_sim::metrics::nees_band_95(4, n.count);
+            let verdict = if (lo..=hi).contains(&n.mean) {
+                "inside"
+            } else if n.mean < lo {
+                "below (conservative)"
+            } else {
+                "above (overconfident)"
+            };
+            let _ = writeln!(
+                out,
+                "  {:<20} {:>16}   95 % band for {} trials [{lo:.2}, {hi:.2}]: {verdict}",
+                m.method.label(),
+                pm(n),
+                n.count
+            );
+        }
+    }
     out
 }

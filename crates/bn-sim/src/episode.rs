@@ -12,7 +12,7 @@ use crate::math::{Vec2, to_f32, to_f64};
 use crate::metrics::{StepErrors, TrialAccumulator, TrialSummary};
 use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
-use crate::sensor::{BearingSensor, bearing_or_last};
+use crate::sensor::{BearingNoise, BearingSensor, bearing_or_last};
 use crate::target::Target;
 
 /// Everything that happened in one step, for recorders.
@@ -89,6 +89,7 @@ pub struct Episode<'s> {
     sensor: BearingSensor,
     acc: TrialAccumulator,
     last_bearing: Vec2,
+    bearing_noise: Option<BearingNoise>,
     step: usize,
 }
 
@@ -114,6 +115,7 @@ impl<'s> Episode<'s> {
                 scenario.track_loss,
             ),
             last_bearing: Vec2::new(1.0, 0.0),
+            bearing_noise: BearingNoise::of(scenario, index),
             step: 0,
         }
     }
@@ -137,8 +139,11 @@ impl<'s> Episode<'s> {
         let v_t = self.target.velocity();
         let d = p_t - self.agent.position;
         let (bx, by, range) = bearing_or_last(d.x, d.y, self.last_bearing.x, self.last_bearing.y);
-        let bearing = Vec2::new(bx, by);
+        let mut bearing = Vec2::new(bx, by);
         self.last_bearing = bearing;
+        if let Some(noise) = &mut self.bearing_noise {
+            bearing = noise.corrupt(&bearing);
+        }
         let observation =
             self.sensor
                 .observe(&bearing, &self.agent.last_velocity, &self.agent.position);

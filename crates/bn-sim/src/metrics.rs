@@ -100,6 +100,28 @@ pub fn nees(estimate: &bn_estimators::Estimate, truth: &bn_estimators::Estimate)
     value.is_finite().then_some(value)
 }
 
+/// The two-sided 95 % band of the average NEES of a consistent filter over
+/// `runs` independent runs, for a state of `dof` components: the average
+/// times `runs` is χ²-distributed with `dof · runs` degrees of freedom
+/// (Bar-Shalom, Li, Kirubarajan 2001, §5.4.2). Quantiles by the
+/// Wilson–Hilferty approximation (relative error below 1e-3 from 20
+/// degrees of freedom on).
+///
+/// ```
+/// let (lo, hi) = bn_sim::metrics::nees_band_95(4, 15);
+/// assert!((lo - 2.70).abs() < 0.02 && (hi - 5.55).abs() < 0.02);
+/// ```
+pub fn nees_band_95(dof: usize, runs: usize) -> (f64, f64) {
+    const Z: f64 = 1.959_963_984_540_054;
+    let n = (dof * runs.max(1)) as f64;
+    let quantile = |z: f64| {
+        let c = 2.0 / (9.0 * n);
+        n * (1.0 - c + z * c.sqrt()).powi(3)
+    };
+    let runs = runs.max(1) as f64;
+    (quantile(-Z) / runs, quantile(Z) / runs)
+}
+
 /// Accumulates per-step errors into a [`TrialSummary`]: one trial, the
 /// per-trial runner's view of [`LaneAccumulator`].
 #[derive(Debug, Clone)]

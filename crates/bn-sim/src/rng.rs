@@ -20,6 +20,8 @@ pub enum Stream {
     Shuffle = 5,
     /// An estimator's own randomness (a particle filter's draws).
     Estimator = 6,
+    /// Noise on the measured bearing angle (`[sensor] bearing_std`).
+    BearingNoise = 7,
 }
 
 const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;

@@ -53,12 +53,18 @@ pub enum RunnerKind {
 }
 
 /// The runner for `method`: see the module's rule.
-pub fn runner_for(method: Method, models: &Models, truth_probability: Option<f64>) -> RunnerKind {
+pub fn runner_for(
+    scenario: &Scenario,
+    method: Method,
+    models: &Models,
+    truth_probability: Option<f64>,
+) -> RunnerKind {
     if truth_probability.is_some() {
         return RunnerKind::PerTrial;
     }
     // The built-in entries themselves, not entries that share their names.
-    if method.is(Method::DEGHAT) {
+    // The lanes model an exact sensor only.
+    if method.is(Method::DEGHAT) && scenario.sensor.is_perfect() {
         return RunnerKind::Lanes;
     }
     let batch = models.effective_lockstep_batch();
@@ -138,7 +144,7 @@ pub(crate) fn summarize_checked(
         })?;
         Ok(groups.into_iter().flatten().collect())
     };
-    match runner_for(method, models, truth_probability) {
+    match runner_for(scenario, method, models, truth_probability) {
         RunnerKind::Lanes => in_chunks(crate::batch::LANES, &|chunk| {
             crate::batch::deghat_summaries(scenario, chunk)
         }),
@@ -205,11 +211,21 @@ mod tests {
     fn parsed_names_take_the_built_in_runners() {
         let r = crate::method::Registry::builtin();
         let models = Models::default();
+        let s = Scenario::preset("nonholonomic").unwrap();
         let deghat = r.method("deghat").unwrap();
-        assert_eq!(runner_for(deghat, &models, None), RunnerKind::Lanes);
-        assert_eq!(runner_for(deghat, &models, Some(0.5)), RunnerKind::PerTrial);
+        assert_eq!(runner_for(&s, deghat, &models, None), RunnerKind::Lanes);
+        let mut noisy = s.clone();
+        noisy.sensor.bearing_std = 0.01;
+        assert_eq!(
+            runner_for(&noisy, deghat, &models, None),
+            RunnerKind::PerTrial
+        );
+        assert_eq!(
+            runner_for(&s, deghat, &models, Some(0.5)),
+            RunnerKind::PerTrial
+        );
         let pair = r.method("deghat+torok").unwrap();
-        assert_eq!(runner_for(pair, &models, None), RunnerKind::PerTrial);
+        assert_eq!(runner_for(&s, pair, &models, None), RunnerKind::PerTrial);
     }
 
     /// The lock-step runner (one batched GEMM per step) and the per-trial
@@ -232,7 +248,7 @@ mod tests {
             lockstep_batch: 0,
         };
         assert_eq!(
-            runner_for(Method::LSTM, &auto, None),
+            runner_for(&scenario, Method::LSTM, &auto, None),
             RunnerKind::Lockstep(crate::models::AUTO_LOCKSTEP_BATCH)
         );
         let indices: Vec<usize> = (0..6).collect();

@@ -62,6 +62,10 @@ pub struct Scenario {
     pub controllers: ParamTables,
     /// Input noise on the estimators' observations.
     pub noise: NoiseParams,
+    /// The bearing sensor's own imperfections (default: a perfect sensor;
+    /// left out of the JSON then).
+    #[serde(skip_serializing_if = "SensorSpec::is_perfect")]
+    pub sensor: SensorSpec,
     /// Which per-trial average the tables report.
     pub metric: MetricSpec,
     /// Loss-of-track test (spec §5).
@@ -173,6 +177,24 @@ pub struct NoiseParams {
     pub input_std: f64,
 }
 
+/// `[sensor]`: what the bearing sensor gets wrong. Unlike
+/// [`NoiseParams`] (noise on the LSTM's inputs only), this is the
+/// measurement itself: every estimator and the controller see it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorSpec {
+    /// Standard deviation of Gaussian noise on the bearing angle (rad;
+    /// 0 = exact), drawn from the trial's own bearing-noise stream.
+    pub bearing_std: f64,
+}
+
+impl SensorSpec {
+    /// True for the default, exact sensor.
+    pub fn is_perfect(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
 /// Which per-trial average the tables report.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -243,6 +265,7 @@ impl Default for Scenario {
             estimators: ParamTables::new(),
             controllers: ParamTables::new(),
             noise: NoiseParams::default(),
+            sensor: SensorSpec::default(),
             metric: MetricSpec::default(),
             track_loss: TrackLossSpec::default(),
         }
@@ -483,6 +506,13 @@ impl Scenario {
         }
         if !(self.noise.input_std.is_finite() && self.noise.input_std >= 0.0) {
             return Err(invalid("noise.input_std", "must be finite and >= 0"));
+        }
+        if !(self.sensor.bearing_std.is_finite() && (0.0..=1.0).contains(&self.sensor.bearing_std))
+        {
+            return Err(invalid(
+                "sensor.bearing_std",
+                "must be finite, in [0, 1] rad",
+            ));
         }
         if self.metric.last_steps == 0 {
             return Err(invalid("metric.last_steps", "must be >= 1"));

@@ -3,7 +3,8 @@
 use bn_estimators::Observation;
 
 use crate::math::{Vec2, to_f32};
-use crate::rng::CounterRng;
+use crate::rng::{CounterRng, Stream};
+use crate::scenario::Scenario;
 
 /// The unit bearing `φ = d / ‖d‖` from the agent to the target, with
 /// `d = p_T − p_A`. Returns `None` when the two coincide (range below 1e-9 m),
@@ -50,6 +51,33 @@ pub fn bearing_or_last(dx: f64, dy: f64, last_x: f64, last_y: f64) -> (f64, f64,
 #[inline]
 pub fn perp_clockwise(v: &Vec2) -> Vec2 {
     Vec2::new(v.y, -v.x)
+}
+
+/// Gaussian noise on the bearing angle (`[sensor] bearing_std`): the
+/// measured unit bearing is the true one rotated by `σ n`, `n ~ N(0, 1)`
+/// from the trial's own stream ([`Stream::BearingNoise`]).
+#[derive(Debug, Clone)]
+pub struct BearingNoise {
+    std: f64,
+    rng: CounterRng,
+}
+
+impl BearingNoise {
+    /// The noise of trial `index`, or `None` for an exact sensor.
+    pub fn of(scenario: &Scenario, index: usize) -> Option<Self> {
+        let std = scenario.sensor.bearing_std;
+        (std > 0.0).then(|| Self {
+            std,
+            rng: CounterRng::new(scenario.seed, index as u64, Stream::BearingNoise),
+        })
+    }
+
+    /// `bearing` rotated by one draw of the noise.
+    #[inline]
+    pub fn corrupt(&mut self, bearing: &Vec2) -> Vec2 {
+        let (s, c) = (self.std * self.rng.standard_normal()).sin_cos();
+        Vec2::new(c * bearing.x - s * bearing.y, s * bearing.x + c * bearing.y)
+    }
 }
 
 /// Builds the estimators' observation, with optional i.i.d. Gaussian noise

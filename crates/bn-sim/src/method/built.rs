@@ -15,8 +15,8 @@ use alloc::boxed::Box;
 use alloc::vec::Vec;
 
 use bn_control::{ControlInput, Controller, DeghatController, SuiController, TorokController};
-use bn_estimators::math::Vec2;
 use bn_estimators::filter::{Ekf, ParticleFilter, Ukf};
+use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, EstimatorError, Sui, WindowedLstm};
 
 use super::filters::PARTICLES;

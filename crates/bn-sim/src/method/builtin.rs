@@ -177,7 +177,10 @@ fn build_sui_p(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
 
 fn build_torok_k0(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     let _: NoParams = setup.params()?;
-    Ok(BuiltController::from(TorokController::new(setup.gains(), 0)?))
+    Ok(BuiltController::from(TorokController::new(
+        setup.gains(),
+        0,
+    )?))
 }
 
 fn build_torok(setup: &Setup<'_>) -> Result<BuiltController, SimError> {

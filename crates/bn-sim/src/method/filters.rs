@@ -165,7 +165,8 @@ fn build_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 
 fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: UkfTable = setup.params()?;
-    let config = shared(t.accel_psd, t.bearing_std, t.position_std, t.velocity_std).config(setup)?;
+    let config =
+        shared(t.accel_psd, t.bearing_std, t.position_std, t.velocity_std).config(setup)?;
     let sigma = UnscentedParams {
         alpha: t.alpha as f32,
         beta: t.beta as f32,
@@ -176,7 +177,8 @@ fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 
 fn build_pf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: ParticleTable = setup.params()?;
-    let config = shared(t.accel_psd, t.bearing_std, t.position_std, t.velocity_std).config(setup)?;
+    let config =
+        shared(t.accel_psd, t.bearing_std, t.position_std, t.velocity_std).config(setup)?;
     let params = ParticleParams {
         resample_threshold: t.resample_threshold as f32,
         regularise: t.regularise,

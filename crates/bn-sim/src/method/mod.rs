@@ -218,7 +218,9 @@ impl Method {
         models: &'a Models,
         index: usize,
     ) -> Result<BuiltEstimator<'a>, SimError> {
-        (self.estimator.build)(&Setup::for_estimator(scenario, models, self.estimator).with_trial(index))
+        (self.estimator.build)(
+            &Setup::for_estimator(scenario, models, self.estimator).with_trial(index),
+        )
     }
 
     /// The method's controller for one trial, built from the scenario's

@@ -20,6 +20,9 @@
 //! | EKF | [`Ekf`] | Bar-Shalom, Li, Kirubarajan 2001 |
 //! | UKF | [`Ukf`] | Julier & Uhlmann 1997; van der Merwe 2004 |
 //! | particle filter | [`ParticleFilter`] | Gordon, Salmond, Smith 1993 |
+//! | modified-polar EKF | [`MpEkf`] | Aidala & Hammel 1983 |
+//! | pseudo-linear KF | [`Plkf`] ([`PlkfVariant::Plain`]) | Lingren & Gong 1978; Aidala 1979 |
+//! | bias-compensated PLKF | [`Plkf`] ([`PlkfVariant::BiasCompensated`]) | after Doğançay 2005 and Nguyen & Doğançay 2017 (first-order compensation derived in [`plkf`]) |
 //!
 //! # Conventions
 //! At step `k` a filter predicts from `k − 1` (not at the first step), then
@@ -31,7 +34,9 @@ pub mod config;
 pub mod cv;
 pub mod ekf;
 pub mod gaussian;
+pub mod mp_ekf;
 pub mod particle;
+pub mod plkf;
 pub mod rng;
 pub mod ukf;
 
@@ -41,6 +46,8 @@ pub(crate) mod testing;
 pub use config::{FilterConfig, Matrix, State};
 pub use cv::ConstantVelocity;
 pub use ekf::Ekf;
+pub use mp_ekf::MpEkf;
 pub use particle::{ParticleFilter, ParticleParams};
+pub use plkf::{Plkf, PlkfVariant};
 pub use rng::SplitMix64;
 pub use ukf::{Ukf, UnscentedParams};

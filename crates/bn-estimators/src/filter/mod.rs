@@ -20,17 +20,20 @@
 //! | EKF | [`Ekf`] | Bar-Shalom, Li, Kirubarajan 2001 |
 //! | UKF | [`Ukf`] | Julier & Uhlmann 1997; van der Merwe 2004 |
 //! | particle filter | [`ParticleFilter`] | Gordon, Salmond, Smith 1993 |
+//! | IMM (constant velocity + coordinated turn) | [`Imm`] | Blom & Bar-Shalom 1988; Bar-Shalom, Li, Kirubarajan 2001 §11.6–11.7 |
 //!
 //! # Conventions
 //! At step `k` a filter predicts from `k − 1` (not at the first step), then
 //! corrects with the bearing angle of step `k`; the estimate is the
-//! posterior at `k`. The motion model is [`ConstantVelocity`], the
-//! measurement the bearing angle `atan2(d_y, d_x)` with Gaussian noise.
+//! posterior at `k`. The motion model is [`ConstantVelocity`] (the IMM
+//! adds a [`CoordinatedTurn`] mode), the measurement the bearing angle
+//! `atan2(d_y, d_x)` with Gaussian noise.
 
 pub mod config;
 pub mod cv;
 pub mod ekf;
 pub mod gaussian;
+pub mod imm;
 pub mod particle;
 pub mod rng;
 pub mod ukf;
@@ -41,6 +44,7 @@ pub(crate) mod testing;
 pub use config::{FilterConfig, Matrix, State};
 pub use cv::ConstantVelocity;
 pub use ekf::Ekf;
+pub use imm::{CoordinatedTurn, CtMatrix, CtState, Imm, ImmParams};
 pub use particle::{ParticleFilter, ParticleParams};
 pub use rng::SplitMix64;
 pub use ukf::{Ukf, UnscentedParams};

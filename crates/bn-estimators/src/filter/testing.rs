@@ -99,3 +99,68 @@ pub(crate) fn run_noisy_cv<E: Estimator>(
     out.mean_nees = nees_sum / nees_n as f64;
     out
 }
+
+/// What a run on a turning target measured.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TurnStats {
+    /// Mean position error over the steps from `steps / 2` on (m).
+    pub mean_position_error: Real,
+    /// Mean velocity error over the steps from `steps / 2` on (m/s).
+    pub mean_velocity_error: Real,
+    /// Mean NEES over the steps from `steps / 2` on.
+    pub mean_nees: f64,
+}
+
+/// Runs `est` for `steps` steps of 0.02 s on a target that turns at the
+/// constant rate `turn_rate` (rad/s, counter-clockwise) on a circle of
+/// `radius` (m) from the origin, heading along `+x`; the agent starts at
+/// `[15, 0]` and circles the target at 10 m as in [`run_noisy_cv`], with
+/// bearing noise `bearing_std` (rad) drawn from `seed`.
+pub(crate) fn run_turning<E: Estimator>(
+    est: &mut E,
+    steps: usize,
+    radius: Real,
+    turn_rate: Real,
+    bearing_std: Real,
+    seed: u64,
+) -> TurnStats {
+    let dt = 0.02;
+    let mut rng = SplitMix64::new(seed);
+    let mut agent = Vec2::new(15.0, 0.0);
+    let mut last_u = Vec2::zeros();
+    let (mut pos_sum, mut vel_sum, mut nees_sum, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
+    for k in 0..steps {
+        let th = turn_rate * dt * k as Real;
+        let target = Vec2::new(radius * libm::sinf(th), radius * (1.0 - libm::cosf(th)));
+        let target_velocity = Vec2::new(libm::cosf(th), libm::sinf(th)) * (radius * turn_rate);
+        let d = target - agent;
+        let angle = libm::atan2f(d.y, d.x) + bearing_std * rng.normal_pair()[0];
+        let obs = Observation {
+            bearing: Vec2::new(libm::cosf(angle), libm::sinf(angle)),
+            agent_velocity: last_u,
+            agent_position: agent,
+        };
+        let e = est.step(&obs).expect("the filter steps");
+        if k >= steps / 2 {
+            let pos_err = e.target_position(&agent) - target;
+            let vel_err = e.target_velocity - target_velocity;
+            pos_sum += f64::from(pos_err.norm());
+            vel_sum += f64::from(vel_err.norm());
+            let p: Matrix = e.covariance.expect("a filter has a covariance");
+            let err = State::new(pos_err.x, pos_err.y, vel_err.x, vel_err.y).cast::<f64>();
+            nees_sum += err.dot(&(p.cast::<f64>().try_inverse().expect("invertible") * err));
+            n += 1;
+        }
+        let true_phi = d / d.norm();
+        let u = perp_clockwise(&true_phi) * 30.0
+            + true_phi * (5.0 * (d.norm() - 10.0))
+            + target_velocity;
+        agent += u * dt;
+        last_u = u;
+    }
+    TurnStats {
+        mean_position_error: (pos_sum / n as f64) as Real,
+        mean_velocity_error: (vel_sum / n as f64) as Real,
+        mean_nees: nees_sum / n as f64,
+    }
+}

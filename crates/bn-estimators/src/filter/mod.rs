@@ -23,17 +23,20 @@
 //! | modified-polar EKF | [`MpEkf`] | Aidala & Hammel 1983 |
 //! | pseudo-linear KF | [`Plkf`] ([`PlkfVariant::Plain`]) | Lingren & Gong 1978; Aidala 1979 |
 //! | bias-compensated PLKF | [`Plkf`] ([`PlkfVariant::BiasCompensated`]) | after Doğançay 2005 and Nguyen & Doğançay 2017 (first-order compensation derived in [`plkf`]) |
+//! | IMM (constant velocity + coordinated turn) | [`Imm`] | Blom & Bar-Shalom 1988; Bar-Shalom, Li, Kirubarajan 2001 §11.6–11.7 |
 //!
 //! # Conventions
 //! At step `k` a filter predicts from `k − 1` (not at the first step), then
 //! corrects with the bearing angle of step `k`; the estimate is the
-//! posterior at `k`. The motion model is [`ConstantVelocity`], the
-//! measurement the bearing angle `atan2(d_y, d_x)` with Gaussian noise.
+//! posterior at `k`. The motion model is [`ConstantVelocity`] (the IMM
+//! adds a [`CoordinatedTurn`] mode), the measurement the bearing angle
+//! `atan2(d_y, d_x)` with Gaussian noise.
 
 pub mod config;
 pub mod cv;
 pub mod ekf;
 pub mod gaussian;
+pub mod imm;
 pub mod mp_ekf;
 pub mod particle;
 pub mod plkf;
@@ -46,6 +49,7 @@ pub(crate) mod testing;
 pub use config::{FilterConfig, Matrix, State};
 pub use cv::ConstantVelocity;
 pub use ekf::Ekf;
+pub use imm::{CoordinatedTurn, CtMatrix, CtState, Imm, ImmParams};
 pub use mp_ekf::MpEkf;
 pub use particle::{ParticleFilter, ParticleParams};
 pub use plkf::{Plkf, PlkfVariant};

@@ -15,7 +15,7 @@ use alloc::boxed::Box;
 use alloc::vec::Vec;
 
 use bn_control::{ControlInput, Controller, DeghatController, SuiController, TorokController};
-use bn_estimators::filter::{Ekf, ParticleFilter, Ukf};
+use bn_estimators::filter::{Ekf, Imm, MpEkf, ParticleFilter, Plkf, Ukf};
 use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, EstimatorError, Sui, WindowedLstm};
 
@@ -42,6 +42,12 @@ pub enum BuiltEstimator<'a> {
     Ekf(Ekf),
     /// The unscented Kalman filter.
     Ukf(Ukf),
+    /// The modified-polar EKF.
+    MpEkf(MpEkf),
+    /// The pseudo-linear Kalman filter (plain or bias-compensated).
+    Plkf(Plkf),
+    /// The IMM.
+    Imm(Imm),
     /// The particle filter (its particles on the heap, one allocation per
     /// trial).
     Particle(Box<ParticleFilter<PARTICLES>>),
@@ -83,6 +89,9 @@ impl<'a> BuiltEstimator<'a> {
             Self::Oracle(e) => controller.visit_with(e, visitor),
             Self::Ekf(e) => controller.visit_with(e, visitor),
             Self::Ukf(e) => controller.visit_with(e, visitor),
+            Self::MpEkf(e) => controller.visit_with(e, visitor),
+            Self::Plkf(e) => controller.visit_with(e, visitor),
+            Self::Imm(e) => controller.visit_with(e, visitor),
             Self::Particle(e) => controller.visit_with(&mut **e, visitor),
             Self::Boxed(e) => controller.visit_with(&mut **e, visitor),
         }
@@ -99,6 +108,9 @@ impl TrialEstimator for BuiltEstimator<'_> {
             Self::Oracle(e) => e.estimate(m),
             Self::Ekf(e) => e.estimate(m),
             Self::Ukf(e) => e.estimate(m),
+            Self::MpEkf(e) => e.estimate(m),
+            Self::Plkf(e) => e.estimate(m),
+            Self::Imm(e) => e.estimate(m),
             Self::Particle(e) => e.estimate(m),
             Self::Boxed(e) => e.estimate(m),
         }
@@ -138,6 +150,24 @@ impl From<Ekf> for BuiltEstimator<'_> {
 impl From<Ukf> for BuiltEstimator<'_> {
     fn from(e: Ukf) -> Self {
         Self::Ukf(e)
+    }
+}
+
+impl From<MpEkf> for BuiltEstimator<'_> {
+    fn from(e: MpEkf) -> Self {
+        Self::MpEkf(e)
+    }
+}
+
+impl From<Plkf> for BuiltEstimator<'_> {
+    fn from(e: Plkf) -> Self {
+        Self::Plkf(e)
+    }
+}
+
+impl From<Imm> for BuiltEstimator<'_> {
+    fn from(e: Imm) -> Self {
+        Self::Imm(e)
     }
 }
 

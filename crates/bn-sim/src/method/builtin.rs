@@ -7,7 +7,7 @@
 //! | `[estimators.sui]` | `position_gain`, `velocity_gain` | 12, 6 |
 //! | `[estimators.oracle]` | `hold_steps` | the scenario's `warmup_steps` |
 //! | `[controllers.sui-t-pi]` | `integral_rate` | 50 (each step adds `ê`) |
-//! | `[estimators.ekf]`, `ukf`, `pf` | see [`filters`](super::filters) | |
+//! | `[estimators.ekf]`, `mp-ekf`, `ukf`, `pf`, `plkf`, `bc-plkf`, `imm` | see [`filters`](super::filters) | |
 //!
 //! The LSTM takes its weights from [`Models::lstm`](crate::Models::lstm) and
 //! its window length from them; `deghat`, `sui-p` and `torok` have no
@@ -286,14 +286,18 @@ pub static SUI_PLAIN: MethodAlias = MethodAlias {
 };
 
 /// The built-in estimators, in table order.
-pub static ESTIMATORS: [&EstimatorEntry; 7] = [
+pub static ESTIMATORS: [&EstimatorEntry; 11] = [
     &LSTM,
     &DEGHAT,
     &SUI,
     &ORACLE,
     &filters::EKF,
+    &filters::MP_EKF,
     &filters::UKF,
     &filters::PF,
+    &filters::PLKF,
+    &filters::BC_PLKF,
+    &filters::IMM,
 ];
 /// The built-in controllers.
 pub static CONTROLLERS: [&ControllerEntry; 5] = [

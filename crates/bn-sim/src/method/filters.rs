@@ -12,7 +12,11 @@
 //!
 //! `[estimators.ukf]` adds `alpha`, `beta`, `kappa` (0.5, 2, −1: Stone
 //! Soup's); `[estimators.pf]` adds `resample_threshold` (0.5) and
-//! `regularise` (true). The particle filter has 1000 particles and draws
+//! `regularise` (true); `[estimators.imm]` adds `ct_accel_psd` (0.5),
+//! `turn_rate_psd` (0.1 rad²/s³), `turn_rate_std` (0.5 rad/s),
+//! `switch_to_turn` and `switch_to_straight` (1/75 per step each), its
+//! constant-velocity mode using `accel_psd`. `mp-ekf`, `plkf` and
+//! `bc-plkf` take the shared fields only. The particle filter has 1000 particles and draws
 //! from the trial's own stream ([`Setup::random_seed`]).
 //!
 //! Each filter is paired with `torok-k0`: the paper's LSTM-method law with
@@ -22,7 +26,8 @@
 use alloc::boxed::Box;
 
 use bn_estimators::filter::{
-    Ekf, FilterConfig, ParticleFilter, ParticleParams, Ukf, UnscentedParams,
+    Ekf, FilterConfig, Imm, ImmParams, MpEkf, ParticleFilter, ParticleParams, Plkf, Ukf,
+    UnscentedParams,
 };
 use serde::{Deserialize, Serialize};
 
@@ -149,6 +154,48 @@ impl Default for ParticleTable {
     }
 }
 
+/// `[estimators.imm]`: the shared fields and the two-mode parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImmTable {
+    /// See [`FilterParams::accel_psd`] (the constant-velocity mode's).
+    pub accel_psd: f64,
+    /// See [`FilterParams::bearing_std`].
+    pub bearing_std: f64,
+    /// See [`FilterParams::position_std`].
+    pub position_std: f64,
+    /// See [`FilterParams::velocity_std`].
+    pub velocity_std: f64,
+    /// White-acceleration density of the coordinated-turn mode (m²/s³).
+    pub ct_accel_psd: f64,
+    /// Turn-rate random-walk density (rad²/s³).
+    pub turn_rate_psd: f64,
+    /// Prior turn-rate spread (rad/s).
+    pub turn_rate_std: f64,
+    /// Per-step probability of switching from straight to turning.
+    pub switch_to_turn: f64,
+    /// Per-step probability of switching from turning to straight.
+    pub switch_to_straight: f64,
+}
+
+impl Default for ImmTable {
+    fn default() -> Self {
+        let f = FilterParams::default();
+        let i = ImmParams::default();
+        Self {
+            accel_psd: f.accel_psd,
+            bearing_std: f.bearing_std,
+            position_std: f.position_std,
+            velocity_std: f.velocity_std,
+            ct_accel_psd: f64::from(i.ct_accel_psd),
+            turn_rate_psd: f64::from(i.turn_rate_psd),
+            turn_rate_std: f64::from(i.turn_rate_std),
+            switch_to_turn: f64::from(i.switch_to_turn),
+            switch_to_straight: f64::from(i.switch_to_straight),
+        }
+    }
+}
+
 fn shared(accel_psd: f64, bearing_std: f64, position_std: f64, velocity_std: f64) -> FilterParams {
     FilterParams {
         accel_psd,
@@ -188,6 +235,37 @@ fn build_pf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     Ok(BuiltEstimator::from(pf))
 }
 
+fn build_mp_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    let p: FilterParams = setup.params()?;
+    Ok(BuiltEstimator::from(MpEkf::new(p.config(setup)?)?))
+}
+
+fn build_plkf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    let p: FilterParams = setup.params()?;
+    Ok(BuiltEstimator::from(Plkf::plain(p.config(setup)?)?))
+}
+
+fn build_bc_plkf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    let p: FilterParams = setup.params()?;
+    Ok(BuiltEstimator::from(Plkf::bias_compensated(
+        p.config(setup)?,
+    )?))
+}
+
+fn build_imm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    let t: ImmTable = setup.params()?;
+    let config =
+        shared(t.accel_psd, t.bearing_std, t.position_std, t.velocity_std).config(setup)?;
+    let params = ImmParams {
+        ct_accel_psd: t.ct_accel_psd as f32,
+        turn_rate_psd: t.turn_rate_psd as f32,
+        turn_rate_std: t.turn_rate_std as f32,
+        switch_to_turn: t.switch_to_turn as f32,
+        switch_to_straight: t.switch_to_straight as f32,
+    };
+    Ok(BuiltEstimator::from(Imm::new(config, params)?))
+}
+
 /// The extended Kalman filter.
 pub static EKF: EstimatorEntry = EstimatorEntry {
     name: "ekf",
@@ -219,4 +297,48 @@ pub static PF: EstimatorEntry = EstimatorEntry {
     needs_weights: false,
     controller: "torok-k0",
     build: build_pf,
+};
+
+/// The modified-polar-coordinate EKF.
+pub static MP_EKF: EstimatorEntry = EstimatorEntry {
+    name: "mp-ekf",
+    label: "MP-EKF (CV)",
+    about: "modified-polar-coordinate EKF (Aidala & Hammel 1983), constant velocity",
+    colour: Rgb(90, 60, 200),
+    needs_weights: false,
+    controller: "torok-k0",
+    build: build_mp_ekf,
+};
+
+/// The pseudo-linear Kalman filter.
+pub static PLKF: EstimatorEntry = EstimatorEntry {
+    name: "plkf",
+    label: "PLKF (CV)",
+    about: "pseudo-linear Kalman filter, constant velocity",
+    colour: Rgb(20, 150, 150),
+    needs_weights: false,
+    controller: "torok-k0",
+    build: build_plkf,
+};
+
+/// The bias-compensated pseudo-linear Kalman filter.
+pub static BC_PLKF: EstimatorEntry = EstimatorEntry {
+    name: "bc-plkf",
+    label: "BC-PLKF (CV)",
+    about: "bias-compensated pseudo-linear Kalman filter, constant velocity",
+    colour: Rgb(60, 190, 170),
+    needs_weights: false,
+    controller: "torok-k0",
+    build: build_bc_plkf,
+};
+
+/// The IMM over constant velocity and coordinated turn.
+pub static IMM: EstimatorEntry = EstimatorEntry {
+    name: "imm",
+    label: "IMM (CV+CT)",
+    about: "interacting multiple models: constant velocity + coordinated turn EKFs",
+    colour: Rgb(200, 40, 40),
+    needs_weights: false,
+    controller: "torok-k0",
+    build: build_imm,
 };

@@ -108,6 +108,25 @@ impl Method {
     pub const UKF: Self = Self::new(&filters::UKF, &builtin::TOROK_K0_CONTROLLER);
     /// The particle filter with the paper's law from step 0.
     pub const PF: Self = Self::new(&filters::PF, &builtin::TOROK_K0_CONTROLLER);
+    /// The modified-polar EKF with the paper's law from step 0.
+    pub const MP_EKF: Self = Self::new(&filters::MP_EKF, &builtin::TOROK_K0_CONTROLLER);
+    /// The pseudo-linear KF with the paper's law from step 0.
+    pub const PLKF: Self = Self::new(&filters::PLKF, &builtin::TOROK_K0_CONTROLLER);
+    /// The bias-compensated pseudo-linear KF with the paper's law from step 0.
+    pub const BC_PLKF: Self = Self::new(&filters::BC_PLKF, &builtin::TOROK_K0_CONTROLLER);
+    /// The IMM with the paper's law from step 0.
+    pub const IMM: Self = Self::new(&filters::IMM, &builtin::TOROK_K0_CONTROLLER);
+
+    /// The Bayesian filters, each with the paper's law from step 0.
+    pub const FILTERS: [Self; 7] = [
+        Self::EKF,
+        Self::MP_EKF,
+        Self::UKF,
+        Self::PF,
+        Self::PLKF,
+        Self::BC_PLKF,
+        Self::IMM,
+    ];
 
     /// The project's named methods, in table order.
     pub const ALL: [Self; 5] = [

@@ -160,7 +160,7 @@ fn pairs_are_chosen_by_name_and_named_back() {
         r.method("deghat+deghat").expect("own pair").name(),
         "deghat"
     );
-    for name in ["kalman", "oracle+pid", "ekf+torok"] {
+    for name in ["kalman", "oracle+pid", "kf+torok"] {
         let e = r.method(name).expect_err("unknown");
         assert!(e.to_string().contains("expected one of"), "{e}");
     }

@@ -34,6 +34,7 @@ __all__ = [
     "methods",
     "presets",
     "record_mcap",
+    "replay",
     "scenario",
     "summarize",
     "weights_config",
@@ -371,6 +372,88 @@ def lstm_forward(weights: Union[str, "os.PathLike[str]"], inputs: np.ndarray) ->
     if a.ndim != 3 or a.shape[2] != 4:
         raise ValueError(f"inputs must be [N, l, 4], got shape {a.shape}")
     return _native.lstm_forward(path, a)
+
+
+def _per_trial(name: str, a: Any, *, angles_ok: bool) -> np.ndarray:
+    """``[N, T, 2]`` float32 from ``[T, 2]`` / ``[N, T, 2]`` (or bearing
+    angles ``[T]`` / ``[N, T]`` in radians when ``angles_ok``)."""
+    arr = np.asarray(a, dtype=np.float64)
+    if angles_ok and arr.ndim in (1, 2) and (arr.ndim == 1 or arr.shape[-1] != 2):
+        arr = np.stack([np.cos(arr), np.sin(arr)], axis=-1)
+    if arr.ndim == 2 and arr.shape[-1] == 2:
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[-1] != 2:
+        raise ValueError(f"{name} must be [T, 2] or [N, T, 2], got shape {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def replay(
+    estimator: str,
+    bearing: Any,
+    agent_velocity: Any,
+    agent_position: Any,
+    *,
+    params: Optional[Mapping[str, Any]] = None,
+    scenario: ScenarioSource = "nonholonomic",
+    seed: Optional[int] = None,
+    weights: Any = None,
+    threads: int = 0,
+    **overrides: Any,
+) -> Dict[str, np.ndarray]:
+    """Runs ``estimator`` open loop on recorded observations: a flight log,
+    or arrays from :func:`generate`.
+
+    ``bearing`` is the unit vector agent -> target, ``[T, 2]`` or
+    ``[N, T, 2]`` (or the bearing angle in radians, ``[T]`` or ``[N, T]``);
+    a non-finite bearing means no measurement that step. ``agent_velocity``
+    is the velocity applied over the previous step (zero at the first),
+    ``agent_position`` the agent's position, both ``[T, 2]`` or
+    ``[N, T, 2]`` in the same world frame.
+
+    ``estimator`` is a registry name (``ekf``, ``mp-ekf``, ``ukf``, ``pf``,
+    ``plkf``, ``bc-plkf``, ``imm``, ``deghat``, ``sui``, ``lstm``);
+    ``params`` its parameter table (as ``[estimators.NAME]`` in a scenario
+    file). The scenario supplies ``dt``, the prior ``p_hat_T(0)``
+    (``initial.estimate_position``) and the seed (trial ``i`` of the batch
+    draws from ``(seed, i)``); keyword overrides apply to it as in
+    :func:`scenario`.
+
+    Returns ``estimate [N, T, 4]`` (``d_hat_x, d_hat_y, v_hat_x, v_hat_y``:
+    the agent-to-target vector and the target velocity),
+    ``covariance [N, T, 4, 4]`` (NaN for estimators without one) and
+    ``failed [N, T]`` (a step the estimator could not take; its row is NaN
+    and the filter carries on from its last good state). The GIL is
+    released and trials run in parallel.
+
+    >>> import numpy as np, bn_sim
+    >>> d = bn_sim.generate("nonholonomic", method="ekf", trials=2, steps=100)
+    >>> out = bn_sim.replay("ekf", d["observation"][..., :2],
+    ...                     d["observation"][..., 2:], d["agent_position"])
+    >>> bool(np.array_equal(out["estimate"][..., :2], d["estimate_relative"]))
+    True
+    """
+    if not isinstance(estimator, str):
+        raise TypeError(f"estimator must be a name, not {type(estimator).__name__}")
+    over = dict(overrides)
+    if seed is not None:
+        over["seed"] = _count("seed", seed)
+    if params is not None:
+        if not isinstance(params, Mapping):
+            raise TypeError(f"params must be a dict, not {type(params).__name__}")
+        over["estimators"] = {estimator: dict(params)}
+    doc = _resolve(scenario, over)
+    b = _per_trial("bearing", bearing, angles_ok=True)
+    v = _per_trial("agent_velocity", agent_velocity, angles_ok=False)
+    p = _per_trial("agent_position", agent_position, angles_ok=False)
+    if not (b.shape == v.shape == p.shape):
+        raise ValueError(
+            "bearing, agent_velocity and agent_position must describe the same "
+            f"trials and steps, got {b.shape[:2]}, {v.shape[:2]} and {p.shape[:2]}"
+        )
+    est, cov, failed = _native.replay(
+        doc, estimator, b, v, p, _weights_path(weights), _count("threads", threads)
+    )
+    return {"estimate": est, "covariance": cov, "failed": failed}
 
 
 if methods.__doc__:

@@ -83,3 +83,14 @@ def windows(
 
 def lstm_forward(weights: str, inputs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
     """The raw network forward of a weights file: [N, l, 4] -> [N, 4]."""
+
+def replay(
+    scenario: str,
+    estimator: str,
+    bearing: npt.NDArray[np.float32],
+    agent_velocity: npt.NDArray[np.float32],
+    agent_position: npt.NDArray[np.float32],
+    weights: Optional[str] = None,
+    threads: int = 0,
+) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
+    """Runs an estimator open loop on [N, T, 2] arrays: estimates [N, T, 4], covariances [N, T, 4, 4], failed [N, T]."""

@@ -434,6 +434,92 @@ fn lstm_forward<'py>(
     PyArray1::from_vec(py, out).reshape([n, 4])
 }
 
+/// Replay arrays: estimates `[N, T, 4]`, covariances `[N, T, 4, 4]` and
+/// failed-step flags `[N, T]`.
+type ReplayArrays<'py> = (
+    Bound<'py, PyArray3<f32>>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyArray2<bool>>,
+);
+
+/// Runs `estimator` open loop on recorded observations: `bearing`,
+/// `agent_velocity` and `agent_position` are float32 `[N, T, 2]` (C order),
+/// the scenario gives the time step, the prior and the estimator's table.
+#[pyfunction]
+#[pyo3(signature = (scenario, estimator, bearing, agent_velocity, agent_position, weights=None, threads=0))]
+#[allow(clippy::too_many_arguments, reason = "mirrors the Python keyword API")]
+fn replay<'py>(
+    py: Python<'py>,
+    scenario: &str,
+    estimator: &str,
+    bearing: PyReadonlyArray3<'py, f32>,
+    agent_velocity: PyReadonlyArray3<'py, f32>,
+    agent_position: PyReadonlyArray3<'py, f32>,
+    weights: Option<String>,
+    threads: usize,
+) -> PyResult<ReplayArrays<'py>> {
+    let scenario: Scenario = serde_json::from_str(scenario).map_err(value_error)?;
+    let shape = bearing.shape().to_vec();
+    let [n, t, 2] = shape[..] else {
+        return Err(PyValueError::new_err(format!(
+            "bearing must be [N, T, 2], got {shape:?}"
+        )));
+    };
+    for (name, a) in [
+        ("agent_velocity", &agent_velocity),
+        ("agent_position", &agent_position),
+    ] {
+        if a.shape() != [n, t, 2] {
+            return Err(PyValueError::new_err(format!(
+                "{name} must have the shape of bearing {:?}, got {:?}",
+                [n, t, 2],
+                a.shape()
+            )));
+        }
+    }
+    let pairs = |a: &PyReadonlyArray3<'py, f32>, name: &str| -> PyResult<Vec<[f32; 2]>> {
+        Ok(a.as_slice()
+            .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))?
+            .chunks_exact(2)
+            .map(|c| [c[0], c[1]])
+            .collect())
+    };
+    let (b, v, p) = (
+        pairs(&bearing, "bearing")?,
+        pairs(&agent_velocity, "agent_velocity")?,
+        pairs(&agent_position, "agent_position")?,
+    );
+    let estimator = estimator.to_string();
+    let out = py.detach(|| -> PyResult<Vec<bn_sim::replay::Replayed>> {
+        let models = models_for(weights.as_deref(), &scenario)?;
+        let trials: Vec<bn_sim::replay::Recorded> = (0..n)
+            .map(|i| bn_sim::replay::Recorded {
+                bearing: b[i * t..(i + 1) * t].to_vec(),
+                agent_velocity: v[i * t..(i + 1) * t].to_vec(),
+                agent_position: p[i * t..(i + 1) * t].to_vec(),
+            })
+            .collect();
+        on_pool(threads, || {
+            bn_sim::replay::replay(&scenario, &models, &estimator, &trials).map_err(value_error)
+        })?
+    })?;
+    let mut est = Vec::with_capacity(n * t * 4);
+    let mut cov = Vec::with_capacity(n * t * 16);
+    let mut failed = Vec::with_capacity(n * t);
+    for r in &out {
+        est.extend(r.estimates.iter().flatten());
+        cov.extend(r.covariances.iter().flatten());
+        failed.extend_from_slice(&r.failed);
+    }
+    Ok((
+        PyArray1::from_vec(py, est).reshape([n, t, 4])?,
+        PyArray1::from_vec(py, cov)
+            .reshape([n, t, 4, 4])?
+            .into_any(),
+        PyArray1::from_vec(py, failed).reshape([n, t])?,
+    ))
+}
+
 /// Records trial `index` of the scenario once per method (comma-separated
 /// `methods`) as an MCAP file for Foxglove at `path`; returns the message
 /// count per topic.
@@ -470,6 +556,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(generate, m)?)?;
     m.add_function(wrap_pyfunction!(summarize, m)?)?;
     m.add_function(wrap_pyfunction!(record_mcap, m)?)?;
+    m.add_function(wrap_pyfunction!(replay, m)?)?;
     m.add_function(wrap_pyfunction!(fields, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(methods, m)?)?;

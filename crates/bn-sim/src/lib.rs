@@ -74,6 +74,7 @@ pub mod metrics;
 pub mod models;
 pub mod param;
 pub mod record;
+pub mod replay;
 pub mod rng;
 pub mod runner;
 pub mod scenario;

@@ -24,7 +24,7 @@ const LAYERS: [&[&str]; 6] = [
     &["estimator", "truth", "metrics", "episode"],
     &["method"],
     &["batch", "lockstep", "collect", "runner"],
-    &["eval", "record", "mcap_log", "experiments"],
+    &["eval", "record", "replay", "mcap_log", "experiments"],
 ];
 
 fn layer(module: &str) -> Option<usize> {

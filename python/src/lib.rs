@@ -503,9 +503,9 @@ fn replay<'py>(
             bn_sim::replay::replay(&scenario, &models, &estimator, &trials).map_err(value_error)
         })?
     })?;
-    let mut est = Vec::with_capacity(n * t * 4);
-    let mut cov = Vec::with_capacity(n * t * 16);
-    let mut failed = Vec::with_capacity(n * t);
+    let mut est: Vec<f32> = Vec::with_capacity(n * t * 4);
+    let mut cov: Vec<f32> = Vec::with_capacity(n * t * 16);
+    let mut failed: Vec<bool> = Vec::with_capacity(n * t);
     for r in &out {
         est.extend(r.estimates.iter().flatten());
         cov.extend(r.covariances.iter().flatten());

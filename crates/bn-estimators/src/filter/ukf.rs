@@ -4,8 +4,7 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    check_covariance, check_state, cholesky, estimate_of, innovation, measured_bearing,
-    predicted_bearing, symmetrised,
+    check_covariance, check_state, cholesky, estimate_of, innovation, measured_bearing, symmetrised,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -77,9 +76,10 @@ impl Weights {
 /// through `2n + 1 = 9` sigma points instead of a Jacobian.
 ///
 /// The motion model is linear, so the prediction is the exact Kalman one
-/// (the unscented transform of a linear map is exact). The bearings of the
-/// sigma points are averaged as offsets from the centre point's bearing,
-/// each wrapped into `(−π, π]`, so a spread across ±π averages correctly.
+/// (the unscented transform of a linear map is exact). The sigma points'
+/// bearings are averaged on the circle (the weighted mean of their unit
+/// vectors, as Stone Soup does) and their deviations from that mean are
+/// wrapped into `(−π, π]`, so a spread across ±π averages correctly.
 ///
 /// ```
 /// use bn_estimators::filter::{FilterConfig, Ukf, UnscentedParams};
@@ -142,27 +142,42 @@ impl Ukf {
         let w = &self.weights;
         let l = cholesky(p).ok_or(EstimatorError::NumericalFailure("covariance"))? * w.scale;
         let a = &obs.agent_position;
-        // Sigma points: x, x + L_i, x − L_i; their bearings as offsets from
-        // the centre's.
-        let z0 = predicted_bearing(x, a);
-        let mut offsets = [0.0; 8];
+        // Sigma points x, x + L_i, x − L_i and their bearings. The mean
+        // bearing is the circular mean (the weighted mean of the unit
+        // bearings' components, as Stone Soup's `Angle.average`); the
+        // deviations are wrapped into (−π, π].
+        let unit = |p: &State| {
+            let (dx, dy) = (p[0] - a.x, p[1] - a.y);
+            let r = libm::sqrtf(dx * dx + dy * dy);
+            (dx / r, dy / r, libm::atan2f(dy, dx))
+        };
+        let (c0, s0, z0) = unit(x);
+        let mut angles = [0.0; 8];
+        let (mut sum_c, mut sum_s) = (0.0, 0.0);
         for i in 0..4 {
             let col = l.column(i);
-            offsets[2 * i] = wrap_angle(predicted_bearing(&(*x + col), a) - z0);
-            offsets[2 * i + 1] = wrap_angle(predicted_bearing(&(*x - col), a) - z0);
+            let (cp, sp, zp) = unit(&(*x + col));
+            let (cm, sm, zm) = unit(&(*x - col));
+            angles[2 * i] = zp;
+            angles[2 * i + 1] = zm;
+            sum_c += cp + cm;
+            sum_s += sp + sm;
         }
-        let mean_offset = w.mean[1] * offsets.iter().sum::<Real>();
-        let z_mean = z0 + mean_offset;
+        let z_mean = libm::atan2f(
+            w.mean[0] * s0 + w.mean[1] * sum_s,
+            w.mean[0] * c0 + w.mean[1] * sum_c,
+        );
+        let mut offsets = [0.0; 8];
+        for (o, z) in offsets.iter_mut().zip(angles) {
+            *o = wrap_angle(z - z_mean);
+        }
+        let c0 = wrap_angle(z0 - z_mean);
         // Innovation variance and cross-covariance.
-        let c0 = -mean_offset;
         let mut s = w.covar[0] * c0 * c0 + self.config.bearing_variance();
         let mut cross = State::zeros();
         for i in 0..4 {
             let col = l.column(i);
-            let (dp, dm) = (
-                offsets[2 * i] - mean_offset,
-                offsets[2 * i + 1] - mean_offset,
-            );
+            let (dp, dm) = (offsets[2 * i], offsets[2 * i + 1]);
             s += w.covar[1] * (dp * dp + dm * dm);
             cross += col * (w.covar[1] * (dp - dm));
         }

@@ -198,13 +198,13 @@ mod tests {
             })
             .collect();
         let out = replay(&scenario, &models, "ekf", &logs).unwrap();
-        for t in 0..2 {
+        for (t, replayed) in out.iter().enumerate() {
             for k in 0..scenario.steps {
                 let row = rec.row(t, k);
                 let d = &row[rel.offset..rel.offset + 2];
                 let v = &row[vel.offset..vel.offset + 2];
                 assert_eq!(
-                    out[t].estimates[k],
+                    replayed.estimates[k],
                     [d[0], d[1], v[0], v[1]],
                     "trial {t} step {k}"
                 );

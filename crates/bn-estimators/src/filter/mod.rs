@@ -35,6 +35,7 @@
 pub mod config;
 pub mod cv;
 pub mod ekf;
+pub mod fast;
 pub mod gaussian;
 pub mod imm;
 pub mod mp_ekf;

@@ -1,11 +1,12 @@
 //! The bootstrap (SIR) particle filter on the bearing angle.
 
 use super::config::{FilterConfig, Matrix, State};
+use super::fast;
 use super::gaussian::{cholesky, estimate_of, measured_bearing};
 use super::rng::SplitMix64;
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
-use crate::math::{Real, wrap_angle};
+use crate::math::Real;
 use crate::observation::{Estimate, Observation};
 
 /// How the particle filter resamples, and its random stream.
@@ -145,56 +146,86 @@ impl<const N: usize> ParticleFilter<N> {
         1.0 / self.weights.iter().map(|w| w * w).sum::<Real>()
     }
 
-    /// Adds to every particle a draw of `N(0, L Lᵀ)`.
+    /// Adds to every particle a draw of `N(0, L Lᵀ)` (`L` lower triangular).
     fn jitter(&mut self, l: &Matrix) {
-        let c = &mut self.cloud;
+        self.draw_normals();
+        let (c, n) = (&mut self.cloud, &self.scratch);
         for i in 0..N {
-            let [n0, n1] = self.rng.normal_pair();
-            let [n2, n3] = self.rng.normal_pair();
-            let n = State::new(n0, n1, n2, n3);
-            let d = l * n;
-            c.px[i] += d[0];
-            c.py[i] += d[1];
-            c.vx[i] += d[2];
-            c.vy[i] += d[3];
+            let z = [n.px[i], n.py[i], n.vx[i], n.vy[i]];
+            c.px[i] += l[(0, 0)] * z[0];
+            c.py[i] += l[(1, 0)] * z[0] + l[(1, 1)] * z[1];
+            c.vx[i] += l[(2, 0)] * z[0] + l[(2, 1)] * z[1] + l[(2, 2)] * z[2];
+            c.vy[i] += l[(3, 0)] * z[0] + l[(3, 1)] * z[1] + l[(3, 2)] * z[2] + l[(3, 3)] * z[3];
+        }
+    }
+
+    /// Fills the scratch columns with `4 N` standard normal draws: the
+    /// random bits first (a sequential pass), then Box–Muller over whole
+    /// columns (a loop the compiler vectorises).
+    fn draw_normals(&mut self) {
+        const SCALE: Real = 1.0 / (1u64 << 24) as Real;
+        let s = &mut self.scratch;
+        for i in 0..N {
+            let a = self.rng.next_u64();
+            let b = self.rng.next_u64();
+            // u1 in (0, 1] (never ln 0), u2 in [0, 1).
+            s.px[i] = ((a >> 40) as Real + 1.0) * SCALE;
+            s.py[i] = ((a >> 16) & 0xFF_FFFF) as Real * SCALE;
+            s.vx[i] = ((b >> 40) as Real + 1.0) * SCALE;
+            s.vy[i] = ((b >> 16) & 0xFF_FFFF) as Real * SCALE;
+        }
+        for i in 0..N {
+            let (n0, n1) = fast::box_muller(s.px[i], s.py[i]);
+            let (n2, n3) = fast::box_muller(s.vx[i], s.vy[i]);
+            s.px[i] = n0;
+            s.py[i] = n1;
+            s.vx[i] = n2;
+            s.vy[i] = n3;
         }
     }
 
     fn predict(&mut self) {
         let dt = self.config.dt;
         let [l11, l21, l22] = self.noise;
-        let c = &mut self.cloud;
+        self.draw_normals();
+        let (c, n) = (&mut self.cloud, &self.scratch);
         for i in 0..N {
-            let [n0, n1] = self.rng.normal_pair();
-            let [n2, n3] = self.rng.normal_pair();
-            c.px[i] += dt * c.vx[i] + l11 * n0;
-            c.vx[i] += l21 * n0 + l22 * n1;
-            c.py[i] += dt * c.vy[i] + l11 * n2;
-            c.vy[i] += l21 * n2 + l22 * n3;
+            c.px[i] += dt * c.vx[i] + l11 * n.px[i];
+            c.vx[i] += l21 * n.px[i] + l22 * n.py[i];
+            c.py[i] += dt * c.vy[i] + l11 * n.vx[i];
+            c.vy[i] += l21 * n.vx[i] + l22 * n.vy[i];
         }
     }
 
     /// Multiplies the weights by the bearing likelihood and normalises.
+    ///
+    /// The innovation of particle `i` is the angle from its bearing `d_i`
+    /// to the measured one `(cos z, sin z)`, `atan2(d_i × φ, d_i · φ)`,
+    /// already in `(−π, π]` (a polynomial `atan2`, error below 2e-6 rad).
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "one index over parallel columns: the form that vectorises"
+    )]
     fn weigh(&mut self, z: Real, obs: &Observation) -> Result<(), EstimatorError> {
         let half_inv_r = 0.5 / self.config.bearing_variance();
         let (ax, ay) = (obs.agent_position.x, obs.agent_position.y);
+        let (sz, cz) = (libm::sinf(z), libm::cosf(z));
         let c = &self.cloud;
-        // Log-likelihoods into the scratch column, then the max for scaling.
+        // Log-likelihoods into a scratch column, then the max for scaling.
         let ll = &mut self.scratch.px;
-        let mut max = Real::NEG_INFINITY;
-        for ((l, px), py) in ll.iter_mut().zip(&c.px).zip(&c.py) {
-            let nu = wrap_angle(z - libm::atan2f(py - ay, px - ax));
-            *l = -half_inv_r * nu * nu;
-            max = max.max(*l);
+        for i in 0..N {
+            let (dx, dy) = (c.px[i] - ax, c.py[i] - ay);
+            let nu = fast::atan2(dx * sz - dy * cz, dx * cz + dy * sz);
+            ll[i] = -half_inv_r * nu * nu;
         }
+        let max = ll.iter().fold(Real::NEG_INFINITY, |m, &l| m.max(l));
         if !max.is_finite() {
             return Err(EstimatorError::NumericalFailure("particle likelihood"));
         }
-        let mut sum = 0.0;
         for (w, l) in self.weights.iter_mut().zip(ll.iter()) {
-            *w *= libm::expf(l - max);
-            sum += *w;
+            *w *= fast::exp_nonpositive(l - max);
         }
+        let sum: Real = self.weights.iter().sum();
         if !(sum > 0.0 && sum.is_finite()) {
             return Err(EstimatorError::NumericalFailure("particle weights"));
         }
@@ -205,20 +236,47 @@ impl<const N: usize> ParticleFilter<N> {
         Ok(())
     }
 
-    /// The weighted mean and covariance of the cloud.
+    /// The weighted mean and covariance of the cloud (sums over whole
+    /// columns, which vectorise).
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "one index over parallel columns: the form that vectorises"
+    )]
     fn moments(&self) -> (State, Matrix) {
-        let c = &self.cloud;
-        let mut mean = State::zeros();
+        let (c, w) = (&self.cloud, &self.weights);
+        let mut m = [0.0 as Real; 4];
         for i in 0..N {
-            let w = self.weights[i];
-            mean += State::new(c.px[i], c.py[i], c.vx[i], c.vy[i]) * w;
+            m[0] += w[i] * c.px[i];
+            m[1] += w[i] * c.py[i];
+            m[2] += w[i] * c.vx[i];
+            m[3] += w[i] * c.vy[i];
         }
-        let mut cov = Matrix::zeros();
+        // The ten distinct second moments about the mean.
+        let mut s = [0.0 as Real; 10];
         for i in 0..N {
-            let d = State::new(c.px[i], c.py[i], c.vx[i], c.vy[i]) - mean;
-            cov += d * (d.transpose() * self.weights[i]);
+            let d = [
+                c.px[i] - m[0],
+                c.py[i] - m[1],
+                c.vx[i] - m[2],
+                c.vy[i] - m[3],
+            ];
+            let wd = [w[i] * d[0], w[i] * d[1], w[i] * d[2], w[i] * d[3]];
+            s[0] += wd[0] * d[0];
+            s[1] += wd[0] * d[1];
+            s[2] += wd[0] * d[2];
+            s[3] += wd[0] * d[3];
+            s[4] += wd[1] * d[1];
+            s[5] += wd[1] * d[2];
+            s[6] += wd[1] * d[3];
+            s[7] += wd[2] * d[2];
+            s[8] += wd[2] * d[3];
+            s[9] += wd[3] * d[3];
         }
-        (mean, cov)
+        let cov = Matrix::new(
+            s[0], s[1], s[2], s[3], s[1], s[4], s[5], s[6], s[2], s[5], s[7], s[8], s[3], s[6],
+            s[8], s[9],
+        );
+        (State::new(m[0], m[1], m[2], m[3]), cov)
     }
 
     /// Systematic resampling: one uniform offset, `N` evenly spaced points

@@ -94,15 +94,19 @@ pub const DEFAULT_WEIGHTS: &str = concat!(
 pub fn methods_help() -> String {
     format!(
         "Comma-separated methods, each a named method or ESTIMATOR+CONTROLLER \
-         (e.g. oracle+sui-t-pi). Default: {DEFAULT_METHODS} (lstm left out, with a note, \
-         when the weights do not fit the scenario's gains). Parameters come from the \
-         scenario's [estimators.NAME] and [controllers.NAME] tables.\n\n{}",
+         (e.g. oracle+sui-t-pi), or a group: `filters` (every Bayesian filter) or `all`. \
+         Default: {DEFAULT_METHODS} (lstm left out, with a note, when the weights do not \
+         fit the scenario's gains; the particle filter left out for its cost). Parameters \
+         come from the scenario's [estimators.NAME] and [controllers.NAME] tables.\n\n{}",
         Registry::builtin().describe()
     )
 }
 
 /// The methods run when `--methods` is not given.
-pub const DEFAULT_METHODS: &str = "deghat,sui,lstm,oracle";
+/// The particle filter (`pf`) is left out: it costs about 26 µs a step,
+/// some 13 s of the 1000-trial Table I run; `--methods all` or
+/// `--methods filters` includes it.
+pub const DEFAULT_METHODS: &str = "deghat,sui,lstm,oracle,ekf,mp-ekf,ukf,plkf,bc-plkf,imm";
 
 /// The methods and models to run: explicit choices are honoured (and fail
 /// loudly); the defaults drop `lstm` with a note when its weights are

@@ -642,9 +642,15 @@ fn default_methods_are_the_baselines_the_shipped_lstm_and_the_oracle() {
     let out = bn_cli(["eval", "circle", "--trials", "2", "--steps", "100"]);
     assert_success(&out, "default methods");
     let stdout = stdout_of(&out);
-    for label in ["deghat", "sui", "lstm", "oracle"] {
+    for label in [
+        "deghat", "sui", "lstm", "oracle", "ekf", "mp-ekf", "ukf", "plkf", "bc-plkf", "imm",
+    ] {
         assert!(stdout.contains(label), "no `{label}` column:\n{stdout}");
     }
+    assert!(
+        !stdout.contains("pf ctrl"),
+        "the particle filter is opt-in:\n{stdout}"
+    );
     // The shipped model is trained for k_t = 60: on a fast preset the
     // defaults leave it out and say so.
     let out = bn_cli(["eval", "fast-circle", "--trials", "2", "--steps", "50"]);

@@ -291,13 +291,13 @@ pub static ESTIMATORS: [&EstimatorEntry; 11] = [
     &DEGHAT,
     &SUI,
     &ORACLE,
-    &filters::EKF,
-    &filters::MP_EKF,
-    &filters::UKF,
-    &filters::PF,
-    &filters::PLKF,
-    &filters::BC_PLKF,
-    &filters::IMM,
+    filters::ALL[0],
+    filters::ALL[1],
+    filters::ALL[2],
+    filters::ALL[3],
+    filters::ALL[4],
+    filters::ALL[5],
+    filters::ALL[6],
 ];
 /// The built-in controllers.
 pub static CONTROLLERS: [&ControllerEntry; 5] = [

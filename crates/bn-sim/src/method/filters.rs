@@ -342,3 +342,7 @@ pub static IMM: EstimatorEntry = EstimatorEntry {
     controller: "torok-k0",
     build: build_imm,
 };
+
+/// Every filter entry, in table order (the `filters` group of
+/// [`Registry::methods`](super::Registry::methods)).
+pub static ALL: [&EstimatorEntry; 7] = [&EKF, &MP_EKF, &UKF, &PF, &PLKF, &BC_PLKF, &IMM];

@@ -354,13 +354,31 @@ impl Registry {
     }
 
     /// Parses a comma-separated list such as `deghat,sui,oracle+sui-t-pi`
-    /// (duplicates dropped, order kept).
+    /// (duplicates dropped, order kept). Two group names expand in place:
+    /// `filters` (every Bayesian filter of [`super::filters`] with its own
+    /// controller) and `all` (every estimator of this registry with its own
+    /// controller, then the named pairs).
     pub fn methods(&self, list: &str) -> Result<Vec<Method>, SimError> {
         let mut methods = Vec::new();
         for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-            let m = self.method(name)?;
-            if !methods.contains(&m) {
-                methods.push(m);
+            let group: Vec<Method> = if name.eq_ignore_ascii_case("filters") {
+                super::filters::ALL
+                    .iter()
+                    .map(|e| self.method(e.name))
+                    .collect::<Result<_, _>>()?
+            } else if name.eq_ignore_ascii_case("all") {
+                self.estimators
+                    .iter()
+                    .map(|e| self.method(e.name))
+                    .chain(self.aliases.iter().map(|a| self.method(a.name)))
+                    .collect::<Result<_, _>>()?
+            } else {
+                alloc::vec![self.method(name)?]
+            };
+            for m in group {
+                if !methods.contains(&m) {
+                    methods.push(m);
+                }
             }
         }
         if methods.is_empty() {
@@ -440,6 +458,7 @@ impl Registry {
         for c in &self.controllers {
             out += &format!("  {:<10} {}\n", c.name, c.about);
         }
+        out += "groups:\n  filters    every Bayesian filter with its own controller\n  all        every method above\n";
         out
     }
 

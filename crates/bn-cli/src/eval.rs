@@ -103,10 +103,7 @@ pub fn methods_help() -> String {
 }
 
 /// The methods run when `--methods` is not given.
-/// The particle filter (`pf`) is left out: it costs about 26 µs a step,
-/// some 13 s of the 1000-trial Table I run; `--methods all` or
-/// `--methods filters` includes it.
-pub const DEFAULT_METHODS: &str = "deghat,sui,lstm,oracle,ekf,mp-ekf,ukf,plkf,bc-plkf,imm";
+pub use bn_sim::method::DEFAULT_METHODS;
 
 /// The methods and models to run: explicit choices are honoured (and fail
 /// loudly); the defaults drop `lstm` with a note when its weights are

@@ -846,7 +846,8 @@ fn simulate_writes_an_mcap_that_the_mcap_crate_reads_back() {
         .collect();
     assert_eq!(topics["/scene"], "foxglove.SceneUpdate");
     assert_eq!(topics["/truth"], "bn.Truth");
-    for m in ["deghat", "sui", "lstm", "oracle"] {
+    let defaults: Vec<&str> = bn_sim::method::DEFAULT_METHODS.split(',').collect();
+    for m in &defaults {
         assert_eq!(topics[&format!("/errors/{m}")], "bn.StepErrors");
     }
     let mut counts = std::collections::HashMap::<String, u64>::new();
@@ -862,7 +863,7 @@ fn simulate_writes_an_mcap_that_the_mcap_crate_reads_back() {
             assert!(body["entities"].as_array().unwrap().len() >= 5);
         }
     }
-    assert_eq!(counts.len(), 6);
+    assert_eq!(counts.len(), 2 + defaults.len());
     assert!(counts.values().all(|&n| n == 90), "{counts:?}");
     assert_eq!(last["/truth"], (89.0_f64 * 0.02 * 1e9).round() as u64);
 

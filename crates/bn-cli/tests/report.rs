@@ -39,10 +39,13 @@ const FIGURES: [&str; 10] = [
     "fig12-fast-trajectory",
 ];
 
-const EXPERIMENTS: [&str; 14] = [
+const EXPERIMENTS: [&str; 17] = [
     "fig4-constant-velocity",
     "fig6-circle",
     "table1-nonholonomic",
+    "filters-whole",
+    "filters-k60",
+    "filters-nees-cv",
     "table2-sigma00",
     "table2-sigma01",
     "table2-sigma02",
@@ -206,7 +209,7 @@ fn quick_report_writes_every_file_with_eval_numbers() {
     check(&eval, "bn-cli eval nonholonomic --trials 50");
     assert_eq!(read_json(&eval_json)["summary"], t1["summary"]);
     let cells = eval_cells(&String::from_utf8_lossy(&eval.stdout));
-    assert_eq!(cells.len(), 4, "eval prints four methods");
+    assert_eq!(cells.len(), 10, "eval prints the ten default methods");
     for (label, control, estimation) in cells {
         let row = md
             .lines()

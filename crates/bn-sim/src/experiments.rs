@@ -209,14 +209,61 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
             weights: Some(WEIGHTS_MAIN),
         });
     }
+    // Table I with the default methods (the paper's, the oracle and the
+    // Bayesian filters), then the same trials averaged from k = 60 on, with
+    // the particle filter as well.
+    let table1_methods = Method::parse_list(crate::method::DEFAULT_METHODS)?;
     let mut table1 = preset("nonholonomic", seed)?;
     table1.trials = size.table1_trials;
     out.push(Experiment {
         id: "table1-nonholonomic".into(),
-        command: eval_command("nonholonomic", &table1, all, Some(WEIGHTS_MAIN)),
-        scenario: table1,
-        methods: methods.clone(),
+        command: eval_command(
+            "nonholonomic",
+            &table1,
+            crate::method::DEFAULT_METHODS,
+            Some(WEIGHTS_MAIN),
+        ),
+        scenario: table1.clone(),
+        methods: table1_methods,
         weights: Some(WEIGHTS_MAIN),
+    });
+    let filters_list = "filters";
+    let mut whole = table1.clone();
+    whole.name = "nonholonomic-filters".into();
+    out.push(Experiment {
+        id: "filters-whole".into(),
+        command: eval_command("nonholonomic", &whole, filters_list, None),
+        scenario: whole,
+        methods: crate::method::Registry::builtin().methods(filters_list)?,
+        weights: None,
+    });
+    let k60_list = "lstm,oracle,filters";
+    let mut k60 = table1;
+    k60.name = "nonholonomic-k60".into();
+    k60.metric.average = crate::scenario::Average::Last;
+    k60.metric.last_steps = k60.steps.saturating_sub(60);
+    out.push(Experiment {
+        id: "filters-k60".into(),
+        command: eval_command(
+            "configs/eval/filters-k60.toml",
+            &k60,
+            k60_list,
+            Some(WEIGHTS_MAIN),
+        ),
+        scenario: k60,
+        methods: crate::method::Registry::builtin().methods(k60_list)?,
+        weights: Some(WEIGHTS_MAIN),
+    });
+    // Consistency on a target that matches the constant-velocity model.
+    let nees_list = "filters";
+    let mut nees = noise_scenario(include_str!("../../../configs/eval/filters-nees-cv.toml"))?;
+    nees.seed = seed;
+    out.push(Experiment {
+        id: "filters-nees-cv".into(),
+        command: eval_command("configs/eval/filters-nees-cv.toml", &nees, nees_list, None),
+        scenario: nees,
+        methods: crate::method::Registry::builtin().methods(nees_list)?,
+        weights: None,
     });
     for (sigma, doc, weights) in NOISE_LEVELS {
         let mut scenario = noise_scenario(doc)?;
@@ -263,7 +310,7 @@ pub fn sigma_tag(sigma: f64) -> String {
 
 fn noise_scenario(doc: &str) -> Result<Scenario, SimError> {
     let value: serde_json::Value = toml::from_str(doc).map_err(|e| SimError::Parse {
-        path: "configs/eval/table2-sigma*.toml (embedded)".into(),
+        path: "configs/eval/*.toml (embedded)".into(),
         message: e.to_string(),
     })?;
     Scenario::from_value(value)

@@ -93,11 +93,103 @@ pub fn render(inputs: &Inputs<'_>) -> String {
         );
     }
     table1(&mut out, inputs);
+    filters(&mut out, inputs);
     table2(&mut out, inputs);
     sweeps(&mut out, inputs);
     fast(&mut out, inputs);
     files(&mut out);
     out
+}
+
+/// The Bayesian filters on Table I's protocol: whole-trial and k ≥ 60
+/// errors, losses and NEES, beside the paper's and our LSTM; then their
+/// consistency on a constant-velocity target.
+fn filters(out: &mut String, inputs: &Inputs<'_>) {
+    let (Some((ew, whole)), Some((ek, k60))) =
+        (find(inputs, "filters-whole"), find(inputs, "filters-k60"))
+    else {
+        return;
+    };
+    let s = &whole.scenario;
+    let _ = writeln!(
+        out,
+        "\n## Bayesian filters on Table I's protocol ({} trials × {} steps)\n\n\
+         Each filter estimates from step 0 and runs with the paper's LSTM-method law, every term \
+         from step 0 (`torok-k0`). \"k ≥ 60\" averages each trial over steps 60–{} only, \
+         where the LSTM has a window of its own. NEES: mean over trials of each trial's mean \
+         normalised estimation error squared of `[d, v_T]` (4 for a consistent filter).\n\n\
+         | Method | Control, whole trial | Estimation, whole trial | Control, k ≥ 60 | Estimation, k ≥ 60 | Lost | NEES |\n\
+         |---|---|---|---|---|---|---|",
+        s.trials,
+        s.steps,
+        s.steps.saturating_sub(1)
+    );
+    if let Some((c, e)) = paper::table1(Method::LSTM) {
+        let _ = writeln!(
+            out,
+            "| LSTM method, paper | {} | {} | - | - | - | - |",
+            published(&c),
+            published(&e)
+        );
+    }
+    let table1 = find(inputs, "table1-nonholonomic");
+    for m in &k60.summary {
+        let w = whole
+            .summary
+            .iter()
+            .chain(table1.iter().flat_map(|(_, r)| r.summary.iter()))
+            .find(|x| x.method == m.method);
+        let (wc, we, lost_cell) = w.map_or(("-".into(), "-".into(), "-".into()), |w| {
+            (pm(&w.control), pm(&w.estimation), lost(w, s.trials))
+        });
+        let nees = m
+            .nees
+            .as_ref()
+            .map_or("-".into(), |n| format!("{:.2}", n.mean));
+        let _ = writeln!(
+            out,
+            "| {} | {wc} | {we} | {} | {} | {lost_cell} | {nees} |",
+            m.method.label(),
+            pm(&m.control),
+            pm(&m.estimation),
+        );
+    }
+    command(out, ew);
+    command(out, ek);
+    if let Some((en, nees)) = find(inputs, "filters-nees-cv") {
+        let _ = writeln!(
+            out,
+            "\n### Consistency on a constant-velocity target\n\n\
+             The constant-velocity sweep ({} trials × {} steps) with {} rad of Gaussian noise on \
+             the measured bearing; every filter is told that noise and no process noise. A \
+             consistent filter's mean NEES lies in the 95 % χ² band for {} runs.\n\n\
+             | Filter | mean NEES | 95 % band | verdict |\n|---|---|---|---|",
+            nees.scenario.trials,
+            nees.scenario.steps,
+            nees.scenario.sensor.bearing_std,
+            nees.scenario.trials,
+        );
+        for m in &nees.summary {
+            if let Some(n) = &m.nees {
+                let (lo, hi) = bn_sim::metrics::nees_band_95(4, n.count);
+                let verdict = if (lo..=hi).contains(&n.mean) {
+                    "inside"
+                } else if n.mean < lo {
+                    "below (conservative)"
+                } else {
+                    "above (overconfident)"
+                };
+                let _ = writeln!(
+                    out,
+                    "| {} | {:.2} ± {:.2} | [{lo:.2}, {hi:.2}] | {verdict} |",
+                    m.method.label(),
+                    n.mean,
+                    n.std
+                );
+            }
+        }
+        command(out, en);
+    }
 }
 
 fn table1(out: &mut String, inputs: &Inputs<'_>) {

@@ -58,6 +58,13 @@
 pub mod built;
 pub mod builtin;
 pub mod filters;
+
+/// The methods `bn-cli eval` runs (and `report` tabulates for Table I)
+/// when none are named: the paper's three, the oracle floor and every
+/// Bayesian filter but the particle filter, which costs about 26 µs a step
+/// (some 13 s of the 1000-trial Table I run) and is in the `filters` and
+/// `all` groups.
+pub const DEFAULT_METHODS: &str = "deghat,sui,lstm,oracle,ekf,mp-ekf,ukf,plkf,bc-plkf,imm";
 pub mod registry;
 
 use alloc::borrow::Cow;

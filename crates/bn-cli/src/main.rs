@@ -6,6 +6,7 @@
 //! bn-cli eval my-scenario.toml --methods deghat,sui,oracle
 //! bn-cli scenario circle > circle.toml            # a preset as a file to edit
 //! bn-cli simulate circle --trial 14 --mcap run.mcap   # a run for Foxglove
+//! bn-cli replay run.mcap --estimators ekf,ukf,pf      # estimators on recorded bearings
 //! bn-cli report --out report/                   # every experiment, figures, Markdown
 //! bn-cli train --config configs/lstm-h64.toml --out weights/lstm-h64.safetensors   # built with --features train
 //! ```
@@ -14,6 +15,7 @@ extern crate alloc;
 
 mod eval;
 mod output;
+mod replay;
 mod report;
 mod simulate;
 mod table;
@@ -38,6 +40,9 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Record one closed-loop run of every method as an MCAP file for Foxglove.
     Simulate(simulate::SimulateArgs),
+    /// Run estimators open loop on recorded observations (an MCAP recording of `simulate`,
+    /// or a CSV log) and report their estimates and errors.
+    Replay(replay::ReplayArgs),
     /// Run every experiment of the paper and write figures and a Markdown report.
     Report(report::ReportArgs),
     /// Train the LSTM estimator by the paper's iterative on-policy scheme (needs a build
@@ -57,6 +62,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Train(args) => train::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Replay(args) => replay::run(&args),
         Command::Report(args) => report::run(&args),
         Command::Scenario { name } => print_scenario(&name),
     };

@@ -66,3 +66,25 @@ impl PendingFile {
         Ok(())
     }
 }
+
+/// The largest input file `read_input` reads (1 GiB).
+pub const MAX_INPUT_BYTES: u64 = 1 << 30;
+
+/// Reads an input file whole, after checking that it is a regular file of
+/// at most [`MAX_INPUT_BYTES`] (a directory, device or FIFO is refused by
+/// name rather than read without end).
+pub fn read_input(path: &Path) -> Result<Vec<u8>> {
+    let meta =
+        std::fs::metadata(path).with_context(|| format!("cannot read `{}`", path.display()))?;
+    if !meta.is_file() {
+        anyhow::bail!("`{}` is not a regular file", path.display());
+    }
+    if meta.len() > MAX_INPUT_BYTES {
+        anyhow::bail!(
+            "`{}` is {} bytes, more than the {MAX_INPUT_BYTES} this command reads",
+            path.display(),
+            meta.len()
+        );
+    }
+    std::fs::read(path).with_context(|| format!("cannot read `{}`", path.display()))
+}

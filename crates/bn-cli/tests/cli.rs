@@ -879,3 +879,151 @@ fn simulate_writes_an_mcap_that_the_mcap_crate_reads_back() {
     assert_failure(&out, &["--trial 15"], "trial out of range");
     assert_no_outputs(dir.path(), &[&bad], "trial out of range");
 }
+
+/// `replay` on a `simulate` recording gives back, step by step, the
+/// estimates the closed loop used (the MCAP observations round-trip f32
+/// exactly), and on a CSV log the same numbers again.
+#[test]
+fn replay_reproduces_a_recorded_closed_loop() {
+    let dir = TempDir::new().unwrap();
+    let mcap = dir.path().join("run.mcap");
+    let out = bn_cli([
+        OsStr::new("simulate"),
+        OsStr::new("nonholonomic"),
+        OsStr::new("--trial"),
+        OsStr::new("2"),
+        OsStr::new("--steps"),
+        OsStr::new("200"),
+        OsStr::new("--methods"),
+        OsStr::new("deghat,ekf"),
+        OsStr::new("--mcap"),
+        mcap.as_os_str(),
+    ]);
+    assert_success(&out, "simulate");
+    let csv = dir.path().join("replayed.csv");
+    let out = bn_cli([
+        OsStr::new("replay"),
+        mcap.as_os_str(),
+        OsStr::new("--source"),
+        OsStr::new("ekf"),
+        OsStr::new("--estimators"),
+        OsStr::new("ekf"),
+        OsStr::new("--csv"),
+        csv.as_os_str(),
+    ]);
+    assert_success(&out, "replay");
+    // The closed loop's per-step estimation errors, from the recording.
+    let bytes = fs::read(&mcap).unwrap();
+    let mut closed = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == "/errors/ekf" {
+            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            closed.push(v["estimation"].as_f64().unwrap());
+        }
+    }
+    let text = fs::read_to_string(&csv).unwrap();
+    let replayed: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(12).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(closed.len(), 200);
+    assert_eq!(replayed.len(), 200);
+    for (k, (a, b)) in closed.iter().zip(&replayed).enumerate() {
+        // The loop adds the f32 estimate to the f64 agent position, the
+        // replay to the recorded f32 one.
+        assert!(
+            (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
+            "step {k}: {a} vs {b}"
+        );
+    }
+
+    // The same trial as a CSV log, with the truth: the same errors.
+    let mut log = String::from(
+        "# exported\ntrial,step,bearing_x,bearing_y,agent_vx,agent_vy,agent_x,agent_y,target_x,target_y,target_vx,target_vy\n",
+    );
+    let mut obs = Vec::new();
+    let mut truth = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let v: Value = serde_json::from_slice(&m.data).unwrap();
+        if m.channel.topic == "/observations/ekf" {
+            obs.push(v);
+        } else if m.channel.topic == "/truth" {
+            truth.push(v);
+        }
+    }
+    for (k, (o, t)) in obs.iter().zip(&truth).enumerate() {
+        log += &format!(
+            "0,{k},{},{},{},{},{},{},{},{},{},{}\n",
+            o["bearing"]["x"],
+            o["bearing"]["y"],
+            o["agent_velocity"]["x"],
+            o["agent_velocity"]["y"],
+            o["agent_position"]["x"],
+            o["agent_position"]["y"],
+            t["target_position"]["x"],
+            t["target_position"]["y"],
+            t["target_velocity"]["x"],
+            t["target_velocity"]["y"],
+        );
+    }
+    let log_path = dir.path().join("log.csv");
+    fs::write(&log_path, log).unwrap();
+    let csv2 = dir.path().join("replayed2.csv");
+    let out = bn_cli([
+        OsStr::new("replay"),
+        log_path.as_os_str(),
+        OsStr::new("--estimators"),
+        OsStr::new("ekf"),
+        OsStr::new("--csv"),
+        csv2.as_os_str(),
+    ]);
+    assert_success(&out, "replay of a CSV log");
+    assert_eq!(fs::read_to_string(&csv2).unwrap(), text);
+}
+
+#[test]
+fn replay_refuses_bad_logs_by_name() {
+    let dir = TempDir::new().unwrap();
+    let cases: [(&str, &str); 4] = [
+        ("trial,step,bearing_x\n", "no `bearing_y` column"),
+        (
+            "trial,step,bearing_x,bearing_y,agent_vx,agent_vy,agent_x,agent_y\n0,1,1,0,0,0,0,0\n",
+            "out of order",
+        ),
+        (
+            "trial,step,bearing_x,bearing_y,agent_vx,agent_vy,agent_x,agent_y\n0,0,x,0,0,0,0,0\n",
+            "`x` in column `bearing_x` is not a number",
+        ),
+        ("", "is empty"),
+    ];
+    for (i, (body, needle)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("bad{i}.csv"));
+        fs::write(&path, body).unwrap();
+        let out_csv = dir.path().join(format!("out{i}.csv"));
+        let out = bn_cli([
+            OsStr::new("replay"),
+            path.as_os_str(),
+            OsStr::new("--csv"),
+            out_csv.as_os_str(),
+        ]);
+        assert_failure(&out, &[needle], "bad replay log");
+        assert!(!out_csv.exists(), "{needle}: left an output file");
+    }
+    let out = bn_cli(["replay", "/no/such/file.csv"]);
+    assert_failure(&out, &["/no/such/file.csv"], "missing log");
+    let out = bn_cli(["replay", dir.path().to_str().unwrap()]);
+    assert_failure(&out, &["not a regular file"], "a directory");
+    let good = dir.path().join("good.csv");
+    fs::write(
+        &good,
+        "trial,step,bearing_x,bearing_y,agent_vx,agent_vy,agent_x,agent_y\n0,0,-1,0,0,0,15,0\n",
+    )
+    .unwrap();
+    let out = bn_cli(["replay", good.to_str().unwrap(), "--estimators", "oracle"]);
+    assert_failure(&out, &["ground truth"], "oracle");
+    let out = bn_cli(["replay", good.to_str().unwrap(), "--estimators", "kalman"]);
+    assert_failure(&out, &["kalman"], "unknown estimator");
+}

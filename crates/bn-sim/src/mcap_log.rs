@@ -8,6 +8,7 @@
 //! | `/scene` | `foxglove.SceneUpdate` | the target and the desired orbit (radius `d*` around it); per method the agent and its estimate of the target |
 //! | `/errors/<method>` | `bn.StepErrors` | `control`, `estimation` (m) and `range` per step, for the Plot panel |
 //! | `/truth` | `bn.Truth` | target position and velocity per step |
+//! | `/observations/<method>` | `bn.Observation` | what the method's estimator saw: the bearing, the agent velocity `u(k−1)` and position, per step (read back by [`read_observations`] for `bn-cli replay`) |
 //!
 //! Recording is separate from evaluation: [`record_methods`] (in
 //! [`record`](crate::record)) reruns the
@@ -31,6 +32,8 @@ pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
 pub const ERRORS_SCHEMA: &str = "bn.StepErrors";
 /// Schema name of the ground-truth channel.
 pub const TRUTH_SCHEMA: &str = "bn.Truth";
+/// Schema name of the estimators' observations.
+pub const OBSERVATION_SCHEMA: &str = "bn.Observation";
 
 /// What [`write_mcap`] wrote.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -119,6 +122,23 @@ fn truth_schema() -> Value {
     })
 }
 
+fn observation_schema() -> Value {
+    let xy = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}},
+                    "required": ["x", "y"]});
+    json!({
+        "title": OBSERVATION_SCHEMA,
+        "description": "What an estimator saw at one step (f32 values)",
+        "type": "object",
+        "properties": {
+            "step": {"type": "integer"},
+            "bearing": xy.clone(),
+            "agent_velocity": xy.clone(),
+            "agent_position": xy
+        },
+        "required": ["step", "bearing", "agent_velocity", "agent_position"]
+    })
+}
+
 /// A method's colour (RGBA), from its registry entry (the figures' too).
 fn color(method: Method) -> Value {
     let [r, g, b] = method.colour().unit();
@@ -190,6 +210,13 @@ pub fn write_mcap<W: Write + Seek>(
     let truth_schema = w
         .add_schema(TRUTH_SCHEMA, "jsonschema", &encode(&truth_schema()))
         .map_err(mcap_error)?;
+    let observation_schema = w
+        .add_schema(
+            OBSERVATION_SCHEMA,
+            "jsonschema",
+            &encode(&observation_schema()),
+        )
+        .map_err(mcap_error)?;
     let no_metadata = BTreeMap::new();
     let scene = w
         .add_channel(scene_schema, "/scene", "json", &no_metadata)
@@ -198,10 +225,16 @@ pub fn write_mcap<W: Write + Seek>(
         .add_channel(truth_schema, "/truth", "json", &no_metadata)
         .map_err(mcap_error)?;
     let mut error_channels = Vec::with_capacity(runs.len());
+    let mut observation_channels = Vec::with_capacity(runs.len());
     for run in runs {
         let topic = alloc::format!("/errors/{}", run.method.name());
         error_channels.push(
             w.add_channel(errors_schema, &topic, "json", &no_metadata)
+                .map_err(mcap_error)?,
+        );
+        let topic = alloc::format!("/observations/{}", run.method.name());
+        observation_channels.push(
+            w.add_channel(observation_schema, &topic, "json", &no_metadata)
                 .map_err(mcap_error)?,
         );
     }
@@ -233,7 +266,9 @@ pub fn write_mcap<W: Write + Seek>(
             vec![],
             "target (truth)",
         )];
-        for (run, &channel) in runs.iter().zip(&error_channels) {
+        for ((run, &channel), &obs_channel) in
+            runs.iter().zip(&error_channels).zip(&observation_channels)
+        {
             let s = &run.steps[k];
             let name = run.method.name();
             let c = color(run.method);
@@ -269,6 +304,14 @@ pub fn write_mcap<W: Write + Seek>(
             w.write_to_known_channel(&header(channel), &encode(&errors))
                 .map_err(mcap_error)?;
             count(&alloc::format!("/errors/{name}"));
+            let o = &s.observation;
+            let xy = |v: &bn_estimators::math::Vec2| json!({"x": v.x, "y": v.y});
+            let obs = json!({"step": k, "bearing": xy(&o.bearing),
+                             "agent_velocity": xy(&o.agent_velocity),
+                             "agent_position": xy(&o.agent_position)});
+            w.write_to_known_channel(&header(obs_channel), &encode(&obs))
+                .map_err(mcap_error)?;
+            count(&alloc::format!("/observations/{name}"));
         }
         let update = json!({"deletions": [], "entities": entities});
         w.write_to_known_channel(&header(scene), &encode(&update))
@@ -283,4 +326,134 @@ pub fn write_mcap<W: Write + Seek>(
     }
     w.finish().map_err(mcap_error)?;
     Ok(stats)
+}
+
+/// What [`read_observations`] found in a recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedRun {
+    /// The method whose observations these are.
+    pub method: String,
+    /// Its observations, step by step.
+    pub observations: crate::replay::Recorded,
+    /// The target's true position and velocity per step (`/truth`), if
+    /// the file has them.
+    pub truth: Vec<([f64; 2], [f64; 2])>,
+    /// The step period from the timestamps (s), if there are two steps.
+    pub dt: Option<f64>,
+}
+
+/// The observations of method `method` (or, with `None`, of the first
+/// `/observations/…` channel) in an MCAP recording written by
+/// [`write_mcap`], with the ground truth.
+///
+/// # Errors
+/// Not an MCAP file, no such channel (the message lists those there are),
+/// or a message that does not match `bn.Observation`.
+pub fn read_observations(bytes: &[u8], method: Option<&str>) -> Result<RecordedRun, SimError> {
+    let bad = |m: String| SimError::Parse {
+        path: "<mcap>".into(),
+        message: m,
+    };
+    let mut topics: Vec<String> = Vec::new();
+    let mut chosen: Option<String> = method.map(|m| alloc::format!("/observations/{m}"));
+    let mut rows: BTreeMap<u64, [f32; 6]> = BTreeMap::new();
+    let mut truth: BTreeMap<u64, ([f64; 2], [f64; 2])> = BTreeMap::new();
+    let mut times: Vec<u64> = Vec::new();
+    for message in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
+        let message = message.map_err(mcap_error)?;
+        let topic = &message.channel.topic;
+        let body = || -> Result<Value, SimError> {
+            serde_json::from_slice(&message.data).map_err(|e| bad(alloc::format!("{topic}: {e}")))
+        };
+        if topic == "/truth" {
+            let v = body()?;
+            let (Some(step), Some(p), Some(vel)) = (
+                v["step"].as_u64(),
+                xy64(&v["target_position"]),
+                xy64(&v["target_velocity"]),
+            ) else {
+                return Err(bad(alloc::format!("/truth: not a {TRUTH_SCHEMA} message")));
+            };
+            truth.insert(step, (p, vel));
+            continue;
+        }
+        let Some(name) = topic.strip_prefix("/observations/") else {
+            continue;
+        };
+        if !topics.iter().any(|t| t == topic) {
+            topics.push(topic.clone());
+        }
+        if chosen.is_none() {
+            chosen = Some(topic.clone());
+        }
+        if chosen.as_deref() != Some(topic.as_str()) {
+            continue;
+        }
+        let _ = name;
+        let v = body()?;
+        let (Some(step), Some(b), Some(u), Some(p)) = (
+            v["step"].as_u64(),
+            xy64(&v["bearing"]),
+            xy64(&v["agent_velocity"]),
+            xy64(&v["agent_position"]),
+        ) else {
+            return Err(bad(alloc::format!(
+                "{topic}: not a {OBSERVATION_SCHEMA} message"
+            )));
+        };
+        times.push(message.log_time);
+        rows.insert(
+            step,
+            [
+                b[0] as f32,
+                b[1] as f32,
+                u[0] as f32,
+                u[1] as f32,
+                p[0] as f32,
+                p[1] as f32,
+            ],
+        );
+    }
+    let Some(topic) = chosen else {
+        return Err(bad(
+            "no /observations/<method> channel (recorded by an older bn-cli?)".into(),
+        ));
+    };
+    if rows.is_empty() {
+        return Err(bad(alloc::format!(
+            "no messages on {topic}; channels with observations: {}",
+            if topics.is_empty() {
+                "none".to_string()
+            } else {
+                topics.join(", ")
+            }
+        )));
+    }
+    let steps = rows.len();
+    if rows.keys().copied().ne(0..steps as u64) {
+        return Err(bad(alloc::format!("{topic}: steps are not 0..{steps}")));
+    }
+    let mut observations = crate::replay::Recorded::default();
+    for r in rows.values() {
+        observations.bearing.push([r[0], r[1]]);
+        observations.agent_velocity.push([r[2], r[3]]);
+        observations.agent_position.push([r[4], r[5]]);
+    }
+    let truth: Vec<_> =
+        if truth.len() >= steps && truth.keys().take(steps).copied().eq(0..steps as u64) {
+            truth.into_values().take(steps).collect()
+        } else {
+            Vec::new()
+        };
+    let dt = (times.len() >= 2).then(|| (times[1] - times[0]) as f64 * 1e-9);
+    Ok(RecordedRun {
+        method: topic.trim_start_matches("/observations/").to_string(),
+        observations,
+        truth,
+        dt,
+    })
+}
+
+fn xy64(v: &Value) -> Option<[f64; 2]> {
+    Some([v["x"].as_f64()?, v["y"].as_f64()?])
 }

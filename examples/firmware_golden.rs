@@ -13,6 +13,7 @@
 
 use std::path::Path;
 
+use bearing_nav::estimators::filter::{Ekf, FilterConfig};
 use bearing_nav::estimators::lstm::{LoadedModel, SafeTensors, WindowedLstm};
 use bearing_nav::estimators::math::Vec2;
 use bearing_nav::estimators::{Deghat, Estimator, Observation, Sui};
@@ -55,14 +56,15 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
     let mut lstm = WindowedLstm::new(loaded.model, config, buffer, held)?;
     let mut sui = Sui::new(12.0, 6.0, 0.02, held)?;
     let mut deghat = Deghat::new(12.0, 0.02, held)?;
+    let mut ekf = Ekf::new(FilterConfig::new(0.02, held))?;
 
     println!(
-        "# firmware_golden (host): LSTM H={} l={}, Sui, Deghat on {} observations",
+        "# firmware_golden (host): LSTM H={} l={}, Sui, Deghat, EKF on {} observations",
         config.hidden_size, config.horizon, dims[0]
     );
     println!("# lstm_flops_per_update {flops}");
     println!(
-        "# step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy"
+        "# step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy ekf_dx ekf_dy ekf_vx ekf_vy"
     );
     for (step, o) in observations.chunks_exact(6).enumerate() {
         let obs = Observation {
@@ -73,8 +75,9 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
         let l = lstm.update(&obs);
         let s = sui.update(&obs);
         let d = deghat.update(&obs);
+        let k = ekf.update(&obs);
         println!(
-            "{step} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+            "{step} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
             l.relative_position.x,
             l.relative_position.y,
             l.target_velocity.x,
@@ -84,7 +87,11 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
             s.target_velocity.x,
             s.target_velocity.y,
             d.relative_position.x,
-            d.relative_position.y
+            d.relative_position.y,
+            k.relative_position.x,
+            k.relative_position.y,
+            k.target_velocity.x,
+            k.target_velocity.y
         );
     }
     Ok(())

@@ -85,7 +85,8 @@ if not host:
 if len(fw) != len(host):
     sys.exit(f"FAIL: the firmware printed {len(fw)} data lines, the host {len(host)}")
 columns = ["step", "lstm_dx", "lstm_dy", "lstm_vx", "lstm_vy",
-           "sui_dx", "sui_dy", "sui_vx", "sui_vy", "deghat_dx", "deghat_dy"]
+           "sui_dx", "sui_dy", "sui_vx", "sui_vy", "deghat_dx", "deghat_dy",
+           "ekf_dx", "ekf_dy", "ekf_vx", "ekf_vy"]
 worst, worst_at, exact = 0.0, None, 0
 total = 0
 for (n_fw, a), (n_host, b) in zip(fw, host):

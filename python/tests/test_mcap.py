@@ -15,7 +15,8 @@ import bn_sim  # noqa: E402
 def test_recording_validates_with_the_python_reader(tmp_path):
     path = tmp_path / "run.mcap"
     counts = bn_sim.record_mcap(path, "circle", ["deghat", "sui", "oracle"], trial=14, steps=120)
-    topics = {"/scene", "/truth", "/errors/deghat", "/errors/sui", "/errors/oracle"}
+    methods = ["deghat", "sui", "oracle"]
+    topics = {"/scene", "/truth"} | {f"/{kind}/{m}" for kind in ("errors", "observations") for m in methods}
     assert set(counts) == topics and all(n == 120 for n in counts.values())
     with open(path, "rb") as f:
         r = reader.make_reader(f)
@@ -26,9 +27,10 @@ def test_recording_validates_with_the_python_reader(tmp_path):
         assert names["/scene"] == "foxglove.SceneUpdate"
         assert names["/truth"] == "bn.Truth"
         assert names["/errors/sui"] == "bn.StepErrors"
+        assert names["/observations/sui"] == "bn.Observation"
         assert all(c.message_encoding == "json" for c in channels.values())
         assert all(summary.schemas[c.schema_id].encoding == "jsonschema" for c in channels.values())
-        assert summary.statistics.message_count == 5 * 120
+        assert summary.statistics.message_count == len(topics) * 120
         last = {}
         seen = {t: 0 for t in topics}
         for _schema, channel, message in r.iter_messages(log_time_order=False):
@@ -41,6 +43,9 @@ def test_recording_validates_with_the_python_reader(tmp_path):
                 assert {"target", "sui/agent", "sui/estimate"} <= ids
             elif channel.topic.startswith("/errors/"):
                 assert body["control"] >= 0 and body["estimation"] >= 0
+            elif channel.topic.startswith("/observations/"):
+                b = body["bearing"]
+                assert abs(b["x"] ** 2 + b["y"] ** 2 - 1.0) < 1e-5
         assert seen == counts
         # Simulated time: step k at k * dt.
         assert last["/scene"] == round(119 * 0.02 * 1e9)

@@ -1,12 +1,13 @@
 //! bearing-nav's estimators on a Cortex-M4F, under QEMU (`mps2-an386`).
 //!
 //! The paper's windowed LSTM (weights compiled in as `static` arrays by
-//! `build.rs`, working memory one stack array), Sui 2024 and Deghat 2014 run
+//! `build.rs`, working memory one stack array), Sui 2024, Deghat 2014 and the
+//! bearing-angle EKF (`bn_estimators::filter::Ekf`, default configuration) run
 //! over a canned observation sequence. Each step prints one line over
 //! semihosting:
 //!
 //! ```text
-//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy
+//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy ekf_dx ekf_dy ekf_vx ekf_vy
 //! ```
 //!
 //! with every float in full precision (`{:?}`), which `run.sh` compares with
@@ -16,6 +17,7 @@
 #![no_std]
 #![no_main]
 
+use bn_estimators::filter::{Ekf, FilterConfig};
 use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization};
 use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, Estimator, Observation, Sui, WindowedLstm};
@@ -159,9 +161,13 @@ fn main() -> ! {
         Ok(e) => e,
         Err(e) => fail("deghat", &e),
     };
+    let mut ekf = match Ekf::new(FilterConfig::new(0.02, held)) {
+        Ok(e) => e,
+        Err(e) => fail("ekf", &e),
+    };
 
     hprintln!(
-        "# bn-firmware: LSTM H={} l={}, Sui, Deghat on {} observations",
+        "# bn-firmware: LSTM H={} l={}, Sui, Deghat, EKF on {} observations",
         HIDDEN_SIZE,
         HORIZON,
         fixture::OBSERVATIONS.len()
@@ -172,6 +178,7 @@ fn main() -> ! {
     );
     let (mut c_lstm, mut c_lstm_held) = (Cycles::new(), Cycles::new());
     let (mut c_sui, mut c_deghat) = (Cycles::new(), Cycles::new());
+    let mut c_ekf = Cycles::new();
     let run_start = DWT::cycle_count();
     for (step, o) in fixture::OBSERVATIONS.iter().enumerate() {
         let obs = Observation {
@@ -187,8 +194,9 @@ fn main() -> ! {
         };
         let s = timed(&mut sui, &obs, &mut c_sui);
         let d = timed(&mut deghat, &obs, &mut c_deghat);
+        let k = timed(&mut ekf, &obs, &mut c_ekf);
         hprintln!(
-            "{} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+            "{} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
             step,
             l.relative_position.x,
             l.relative_position.y,
@@ -199,7 +207,11 @@ fn main() -> ! {
             s.target_velocity.x,
             s.target_velocity.y,
             d.relative_position.x,
-            d.relative_position.y
+            d.relative_position.y,
+            k.relative_position.x,
+            k.relative_position.y,
+            k.target_velocity.x,
+            k.target_velocity.y
         );
     }
     let run_cycles = DWT::cycle_count().wrapping_sub(run_start);
@@ -213,6 +225,7 @@ fn main() -> ! {
         c_lstm_held.print("lstm_filling");
         c_sui.print("sui");
         c_deghat.print("deghat");
+        c_ekf.print("ekf");
         hprintln!("# cycles whole_run_with_output={}", run_cycles);
     }
     hprintln!(

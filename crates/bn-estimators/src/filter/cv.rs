@@ -64,7 +64,7 @@ impl ConstantVelocity {
         State::new(x[0] + self.dt * x[2], x[1] + self.dt * x[3], x[2], x[3])
     }
 
-    /// `F P Fᵀ + Q` without forming `F`.
+    /// `F P Fᵀ + Q` without forming `F`, made exactly symmetric.
     #[inline]
     pub fn predict_covariance(&self, p: &Matrix, q: &Matrix) -> Matrix {
         let dt = self.dt;
@@ -80,7 +80,7 @@ impl ConstantVelocity {
             out[(i, 0)] += dt * fp[(i, 2)];
             out[(i, 1)] += dt * fp[(i, 3)];
         }
-        out + q
+        super::gaussian::symmetrised(&(out + q))
     }
 }
 

@@ -46,8 +46,8 @@ pub fn bearing_jacobian(x: &State, agent_position: &Vec2) -> Result<Row, Estimat
 
 /// The Kalman update for one scalar measurement with Jacobian row `h`,
 /// innovation `nu` (already wrapped) and noise variance `r`, in Joseph form
-/// `P⁺ = (I − K h) P (I − K h)ᵀ + K r Kᵀ` (symmetric and positive
-/// semi-definite whatever the rounding). Returns the innovation variance
+/// `P⁺ = (I − K h) P (I − K h)ᵀ + K r Kᵀ` (positive semi-definite whatever
+/// the rounding), made exactly symmetric. Returns the innovation variance
 /// `S` as well.
 ///
 /// # Errors
@@ -68,7 +68,7 @@ pub fn scalar_update(
     let k = ph / s;
     *x += k * nu;
     let a = Matrix::identity() - k * h;
-    *p = a * *p * a.transpose() + k * (r * k.transpose());
+    *p = symmetrised(&(a * *p * a.transpose() + k * (r * k.transpose())));
     Ok(s)
 }
 

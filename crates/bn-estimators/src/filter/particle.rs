@@ -147,6 +147,7 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     /// Adds to every particle a draw of `N(0, L Lᵀ)` (`L` lower triangular).
+    #[inline(always)]
     fn jitter(&mut self, l: &Matrix) {
         self.draw_normals();
         let (c, n) = (&mut self.cloud, &self.scratch);
@@ -162,6 +163,7 @@ impl<const N: usize> ParticleFilter<N> {
     /// Fills the scratch columns with `4 N` standard normal draws: the
     /// random bits first (a sequential pass), then Box–Muller over whole
     /// columns (a loop the compiler vectorises).
+    #[inline(always)]
     fn draw_normals(&mut self) {
         const SCALE: Real = 1.0 / (1u64 << 24) as Real;
         let s = &mut self.scratch;
@@ -184,6 +186,7 @@ impl<const N: usize> ParticleFilter<N> {
         }
     }
 
+    #[inline(always)]
     fn predict(&mut self) {
         let dt = self.config.dt;
         let [l11, l21, l22] = self.noise;
@@ -206,6 +209,7 @@ impl<const N: usize> ParticleFilter<N> {
         clippy::needless_range_loop,
         reason = "one index over parallel columns: the form that vectorises"
     )]
+    #[inline(always)]
     fn weigh(&mut self, z: Real, obs: &Observation) -> Result<(), EstimatorError> {
         let half_inv_r = 0.5 / self.config.bearing_variance();
         let (ax, ay) = (obs.agent_position.x, obs.agent_position.y);
@@ -242,6 +246,7 @@ impl<const N: usize> ParticleFilter<N> {
         clippy::needless_range_loop,
         reason = "one index over parallel columns: the form that vectorises"
     )]
+    #[inline(always)]
     fn moments(&self) -> (State, Matrix) {
         let (c, w) = (&self.cloud, &self.weights);
         let mut m = [0.0 as Real; 4];
@@ -281,6 +286,7 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// Systematic resampling: one uniform offset, `N` evenly spaced points
     /// on the weights' cumulative sum.
+    #[inline(always)]
     fn resample(&mut self) {
         let step = 1.0 / N as Real;
         let mut u = self.rng.uniform() * step;
@@ -303,8 +309,12 @@ impl<const N: usize> ParticleFilter<N> {
     }
 }
 
-impl<const N: usize> Estimator for ParticleFilter<N> {
-    fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
+impl<const N: usize> ParticleFilter<N> {
+    /// One step, on whatever instruction set it is compiled for: the loops
+    /// over particles are elementwise (vectorised) or sequential sums (not
+    /// reordered), so every instruction set gives the same bits.
+    #[inline(always)]
+    fn step_portable(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         if self.started {
             self.predict();
         }
@@ -331,6 +341,46 @@ impl<const N: usize> Estimator for ParticleFilter<N> {
             return Err(EstimatorError::NumericalFailure("particle moments"));
         }
         Ok(estimate_of(&mean, &cov, &obs.agent_position))
+    }
+}
+
+/// The step compiled for AVX2 (8 lanes instead of SSE2's 4), chosen at run
+/// time. No FMA: the same roundings, so the same results as the portable
+/// build.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[allow(unsafe_code)]
+mod dispatch {
+    use super::{Estimate, EstimatorError, Observation, ParticleFilter};
+
+    #[target_feature(enable = "avx2")]
+    fn step_avx2<const N: usize>(
+        pf: &mut ParticleFilter<N>,
+        obs: &Observation,
+    ) -> Result<Estimate, EstimatorError> {
+        pf.step_portable(obs)
+    }
+
+    #[inline]
+    pub(super) fn step<const N: usize>(
+        pf: &mut ParticleFilter<N>,
+        obs: &Observation,
+    ) -> Result<Estimate, EstimatorError> {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: `step_avx2` needs AVX2, which the CPU was just checked
+            // to support.
+            unsafe { step_avx2(pf, obs) }
+        } else {
+            pf.step_portable(obs)
+        }
+    }
+}
+
+impl<const N: usize> Estimator for ParticleFilter<N> {
+    fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        return dispatch::step(self, obs);
+        #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
+        self.step_portable(obs)
     }
 
     fn reset(&mut self) {
@@ -383,6 +433,25 @@ mod tests {
             assert!(s.final_position_error < 0.5, "{s:?}");
             assert!(s.final_velocity_error < 0.5, "{s:?}");
             assert!(pf.resample_count() > 0);
+        }
+    }
+
+    /// The run-time choice of instruction set does not change a bit.
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        let mut a =
+            Box::new(ParticleFilter::<256>::new(config(), ParticleParams::default()).unwrap());
+        let mut b = a.clone();
+        for k in 0..300 {
+            let t = k as Real * 0.1;
+            let obs = Observation {
+                bearing: Vec2::new(-libm::cosf(t), -libm::sinf(t)),
+                agent_velocity: Vec2::new(libm::sinf(t), -libm::cosf(t)) * 30.0,
+                agent_position: Vec2::new(libm::cosf(t), libm::sinf(t)) * 10.0,
+            };
+            let x = a.step(&obs).unwrap();
+            let y = b.step_portable(&obs).unwrap();
+            assert_eq!(x, y, "step {k}");
         }
     }
 

@@ -61,7 +61,7 @@ def main():
                                                 initial_position=(5.0, 0.0), **PARAMS)
                                    for t in range(args.trials)], total, 3)
         # Enough copies of the trials that one replay call takes a while.
-        reps = max(1, int(2e5 / total)) if kind != "pf" else max(1, int(2e3 / total))
+        reps = max(1, int(2e5 / total)) if kind != "pf" else max(1, int(2e4 / total))
         big = [np.ascontiguousarray(np.repeat(a, reps, axis=0)) for a in (bearing, velocity, position)]
         params = dict(PARAMS, regularise=False) if kind == "pf" else PARAMS
         ours = per_step(lambda: bn_sim.replay(kind, *big, params=params, threads=1),

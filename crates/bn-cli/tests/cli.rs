@@ -849,6 +849,7 @@ fn simulate_writes_an_mcap_that_the_mcap_crate_reads_back() {
     let defaults: Vec<&str> = bn_sim::method::DEFAULT_METHODS.split(',').collect();
     for m in &defaults {
         assert_eq!(topics[&format!("/errors/{m}")], "bn.StepErrors");
+        assert_eq!(topics[&format!("/observations/{m}")], "bn.Observation");
     }
     let mut counts = std::collections::HashMap::<String, u64>::new();
     let mut last = std::collections::HashMap::<String, u64>::new();
@@ -863,7 +864,7 @@ fn simulate_writes_an_mcap_that_the_mcap_crate_reads_back() {
             assert!(body["entities"].as_array().unwrap().len() >= 5);
         }
     }
-    assert_eq!(counts.len(), 2 + defaults.len());
+    assert_eq!(counts.len(), 2 + 2 * defaults.len());
     assert!(counts.values().all(|&n| n == 90), "{counts:?}");
     assert_eq!(last["/truth"], (89.0_f64 * 0.02 * 1e9).round() as u64);
 

@@ -436,6 +436,39 @@ mod tests {
         }
     }
 
+    /// On a target that follows the filter's own model (white acceleration
+    /// of the density the filter assumes, bearing noise as assumed) the
+    /// regularised filter is consistent: its mean NEES over 16 runs lies in
+    /// the 95 % χ² band for 16 runs, [2.74, 5.49].
+    #[test]
+    fn is_consistent_on_its_own_model() {
+        let cfg = FilterConfig {
+            accel_psd: 0.5,
+            bearing_std: 0.01,
+            ..FilterConfig::new(0.02, Vec2::new(5.0, 0.0))
+        };
+        let (mut nees, mut pos) = (0.0, 0.0);
+        for seed in 0..16 {
+            let params = ParticleParams {
+                seed,
+                ..Default::default()
+            };
+            let mut pf = Box::new(ParticleFilter::<1000>::new(cfg, params).unwrap());
+            let s = crate::filter::testing::run_noisy_cv(
+                &mut *pf,
+                1500,
+                Vec2::new(3.0, -1.0),
+                0.5,
+                0.01,
+                seed + 100,
+            );
+            nees += s.mean_nees / 16.0;
+            pos += f64::from(s.final_position_error) / 16.0;
+        }
+        assert!((2.74..5.49).contains(&nees), "mean NEES {nees}");
+        assert!(pos < 0.3, "mean final position error {pos}");
+    }
+
     /// The run-time choice of instruction set does not change a bit.
     #[test]
     fn every_instruction_set_gives_the_same_bits() {

@@ -7,7 +7,7 @@
 //! | `[estimators.sui]` | `position_gain`, `velocity_gain` | 12, 6 |
 //! | `[estimators.oracle]` | `hold_steps` | the scenario's `warmup_steps` |
 //! | `[controllers.sui-t-pi]` | `integral_rate` | 50 (each step adds `ê`) |
-//! | `[estimators.ekf]`, `mp-ekf`, `ukf`, `pf`, `plkf`, `bc-plkf`, `imm` | see [`filters`](super::filters) | |
+//! | `[estimators.ekf]`, `mp-ekf`, `ukf`, `pf`, `plkf`, `bc-plkf`, `imm` | see [`super::filters`] | |
 //!
 //! The LSTM takes its weights from [`Models::lstm`](crate::Models::lstm) and
 //! its window length from them; `deghat`, `sui-p` and `torok` have no

@@ -43,6 +43,11 @@ pub struct FilterConfig {
     pub position_std: Real,
     /// Prior standard deviation of each velocity component `σ_v` (m/s).
     pub velocity_std: Real,
+    /// Outlier gate: a bearing whose normalised innovation `ν² / S`
+    /// exceeds this χ² (1 degree of freedom) threshold is rejected as an
+    /// outlier and the step only predicts. A huge value (say 1e30) turns
+    /// gating off.
+    pub innovation_gate: Real,
 }
 
 impl FilterConfig {
@@ -55,6 +60,9 @@ impl FilterConfig {
     pub const DEFAULT_POSITION_STD: Real = 5.0;
     /// Default prior velocity spread (m/s).
     pub const DEFAULT_VELOCITY_STD: Real = 5.0;
+    /// Default outlier gate: the 99.9 % point of χ² with one degree of
+    /// freedom (a consistent filter rejects one good bearing in 1000).
+    pub const DEFAULT_INNOVATION_GATE: Real = 10.83;
 
     /// The defaults above, at period `dt`, with the prior centred on
     /// `initial_position` and a zero velocity.
@@ -67,6 +75,7 @@ impl FilterConfig {
             initial_velocity: Vec2::new(0.0, 0.0),
             position_std: Self::DEFAULT_POSITION_STD,
             velocity_std: Self::DEFAULT_VELOCITY_STD,
+            innovation_gate: Self::DEFAULT_INNOVATION_GATE,
         }
     }
 
@@ -90,6 +99,12 @@ impl FilterConfig {
         positive("bearing_std", self.bearing_std)?;
         positive("position_std", self.position_std)?;
         positive("velocity_std", self.velocity_std)?;
+        if !(self.innovation_gate > 0.0) {
+            return Err(EstimatorError::BadGain {
+                name: "innovation_gate",
+                value: self.innovation_gate,
+            });
+        }
         if !is_finite(&self.initial_position) {
             return Err(EstimatorError::NonFiniteInitialState("target position"));
         }

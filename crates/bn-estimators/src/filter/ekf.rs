@@ -4,8 +4,8 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    bearing_jacobian, check_covariance, check_state, estimate_of, innovation, measured_bearing,
-    predicted_bearing, scalar_update,
+    bearing_jacobian, check_covariance, check_state, estimate_of, gated_update, innovation,
+    measured_bearing, predicted_bearing,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -20,7 +20,9 @@ use crate::observation::{Estimate, Observation};
 /// Each [`step`](Estimator::step) predicts over one period (except at the
 /// first step, where the prior applies), then corrects with the bearing of
 /// this step: the innovation is wrapped into `(−π, π]`, and the covariance
-/// update is in Joseph form. A non-finite bearing means no correction. The
+/// update is in Joseph form. A non-finite bearing means no correction, and
+/// so does one whose normalised innovation `ν²/S` exceeds
+/// [`FilterConfig::innovation_gate`] (an outlier). The
 /// returned [`Estimate`] is the posterior at this step, with its
 /// covariance. A step whose innovation variance or covariance is not
 /// positive definite fails and leaves the filter as it was.
@@ -80,8 +82,8 @@ impl Ekf {
 }
 
 /// One EKF correction of `(x, p)` with the bearing angle `z` seen from
-/// `obs.agent_position`, noise variance `r`. Returns the innovation
-/// variance.
+/// `obs.agent_position`, noise variance `r`, behind the outlier gate.
+/// Returns the innovation variance, or `None` for a rejected bearing.
 #[inline]
 pub(crate) fn correct(
     x: &mut State,
@@ -89,10 +91,11 @@ pub(crate) fn correct(
     z: Real,
     obs: &Observation,
     r: Real,
-) -> Result<Real, EstimatorError> {
+    gate: Real,
+) -> Result<Option<Real>, EstimatorError> {
     let h = bearing_jacobian(x, &obs.agent_position)?;
     let nu = innovation(z, predicted_bearing(x, &obs.agent_position));
-    scalar_update(x, p, &h, nu, r)
+    gated_update(x, p, &h, nu, r, gate)
 }
 
 impl Estimator for Ekf {
@@ -107,7 +110,15 @@ impl Estimator for Ekf {
             (self.state, self.covariance)
         };
         if let Some(z) = measured_bearing(obs) {
-            correct(&mut x, &mut p, z, obs, self.config.bearing_variance())?;
+            let c = &self.config;
+            correct(
+                &mut x,
+                &mut p,
+                z,
+                obs,
+                c.bearing_variance(),
+                c.innovation_gate,
+            )?;
         }
         check_state(&x)?;
         check_covariance(&p, "covariance")?;

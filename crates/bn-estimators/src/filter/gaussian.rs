@@ -72,6 +72,28 @@ pub fn scalar_update(
     Ok(s)
 }
 
+/// [`scalar_update`] behind an outlier gate: when `ν² / S` exceeds `gate`
+/// the state is left as it is and `Ok(None)` says the bearing was
+/// rejected; otherwise the update is made and its `S` returned.
+#[inline]
+pub fn gated_update(
+    x: &mut State,
+    p: &mut Matrix,
+    h: &Row,
+    nu: Real,
+    r: Real,
+    gate: Real,
+) -> Result<Option<Real>, EstimatorError> {
+    let s = (h * (*p * h.transpose()))[0] + r;
+    if !(s > 0.0 && s.is_finite()) {
+        return Err(EstimatorError::NumericalFailure("innovation variance"));
+    }
+    if nu * nu > gate * s {
+        return Ok(None);
+    }
+    scalar_update(x, p, h, nu, r).map(Some)
+}
+
 /// The wrapped innovation `z − ẑ` in `(−π, π]`.
 #[inline]
 pub fn innovation(measured: Real, predicted: Real) -> Real {

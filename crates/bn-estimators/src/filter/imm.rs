@@ -512,7 +512,28 @@ impl Estimator for Imm {
             )
         };
 
-        let modes = if let Some(z) = measured_bearing(obs) {
+        let measured = measured_bearing(obs).and_then(|z| {
+            // An outlier for both modes (`ν² / S` above the gate in each) is
+            // rejected: the step only predicts and mixes.
+            let r = self.config.bearing_variance();
+            let a = &obs.agent_position;
+            let gate = self.config.innovation_gate;
+            let outlier_for = |nu: Real, s: Real| nu * nu > gate * s;
+            let x1_head = head(&x1);
+            match (bearing_jacobian(&x0, a), bearing_jacobian(&x1_head, a)) {
+                (Ok(h0), Ok(h)) => {
+                    let h1 = CtRow::new(h[0], h[1], 0.0, 0.0, 0.0);
+                    let s0 = (h0 * (p0 * h0.transpose()))[0] + r;
+                    let s1 = (h1 * (p1 * h1.transpose()))[0] + r;
+                    let nu0 = innovation(z, predicted_bearing(&x0, a));
+                    let nu1 = innovation(z, predicted_bearing(&x1_head, a));
+                    (!(outlier_for(nu0, s0) && outlier_for(nu1, s1))).then_some(z)
+                }
+                // Let the update below report the degenerate geometry.
+                _ => Some(z),
+            }
+        });
+        let modes = if let Some(z) = measured {
             let r = self.config.bearing_variance();
             let a = &obs.agent_position;
             let h0 = bearing_jacobian(&x0, a)?;

@@ -6,7 +6,7 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    Row, check_covariance, check_state, innovation, measured_bearing, scalar_update, symmetrised,
+    Row, check_covariance, check_state, gated_update, innovation, measured_bearing, symmetrised,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -298,12 +298,13 @@ impl Estimator for MpEkf {
         };
         if let Some(z) = measured_bearing(obs) {
             let nu = innovation(z, y.x);
-            scalar_update(
+            gated_update(
                 &mut y,
                 &mut p,
                 &H_BEARING,
                 nu,
                 self.config.bearing_variance(),
+                self.config.innovation_gate,
             )?;
             y.x = wrap_angle(y.x);
         }

@@ -63,7 +63,9 @@ impl<const N: usize> Cloud<N> {
 /// * predict: each particle moves by the constant-velocity model and a draw
 ///   of its process noise;
 /// * correct: weights multiply by the bearing likelihood
-///   `exp(−ν² / 2σ_β²)`, `ν` the wrapped angle innovation;
+///   `exp(−ν² / 2σ_β²)`, `ν` the wrapped angle innovation, floored at
+///   `exp(−g / 2)` (`g` = [`FilterConfig::innovation_gate`]): a heavy tail,
+///   so that an outlier far from every particle changes little;
 /// * resample: systematic, when the effective sample size drops below
 ///   [`ParticleParams::resample_threshold`]` · N`; optionally regularised.
 ///
@@ -215,12 +217,19 @@ impl<const N: usize> ParticleFilter<N> {
         let (ax, ay) = (obs.agent_position.x, obs.agent_position.y);
         let (sz, cz) = (libm::sinf(z), libm::cosf(z));
         let c = &self.cloud;
-        // Log-likelihoods into a scratch column, then the max for scaling.
+        // Innovations and log-likelihoods into scratch columns.
         let ll = &mut self.scratch.px;
         for i in 0..N {
             let (dx, dy) = (c.px[i] - ax, c.py[i] - ay);
             let nu = fast::atan2(dx * sz - dy * cz, dx * cz + dy * sz);
             ll[i] = -half_inv_r * nu * nu;
+        }
+        // Outliers: the likelihood is floored at exp(−gate/2), a heavy tail
+        // (a Gaussian-plus-uniform mixture, in effect), so that a bearing far
+        // from every particle leaves the weights nearly as they were.
+        let floor = -0.5 * self.config.innovation_gate;
+        for l in ll.iter_mut() {
+            *l = l.max(floor);
         }
         let max = ll.iter().fold(Real::NEG_INFINITY, |m, &l| m.max(l));
         if !max.is_finite() {

@@ -53,7 +53,7 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    Row, check_covariance, check_state, estimate_of, measured_bearing, scalar_update,
+    Row, check_covariance, check_state, estimate_of, gated_update, measured_bearing,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -178,7 +178,10 @@ impl Plkf {
         let sigma2 = self.config.bearing_variance();
         let prior = *p;
         let nu = z - (h * *x).x;
-        let s = scalar_update(x, p, &h, nu, range * range * sigma2)?;
+        let gate = self.config.innovation_gate;
+        let Some(s) = gated_update(x, p, &h, nu, range * range * sigma2, gate)? else {
+            return Ok(());
+        };
         if self.variant == PlkfVariant::BiasCompensated {
             let d = State::new(x.x - a.x, x.y - a.y, 0.0, 0.0);
             *x += prior * d * (sigma2 / s);
@@ -264,11 +267,15 @@ mod tests {
         let v_t = Vec2::new(0.5, 0.0);
         let mut target = Vec2::zeros();
         let centre = Vec2::new(40.0, 0.0);
+        // No outlier gate: the plain filter's bias is what is measured, and
+        // a biased filter behind a gate rejects the bearings that would
+        // pull it back.
         let cfg = FilterConfig {
             accel_psd: 0.01,
             bearing_std,
             position_std: 20.0,
             velocity_std: 2.0,
+            innovation_gate: 1e30,
             ..FilterConfig::new(dt, Vec2::new(25.0, 5.0))
         };
         let mut f = Plkf::new(cfg, variant).unwrap();

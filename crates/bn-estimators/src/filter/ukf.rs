@@ -185,8 +185,13 @@ impl Ukf {
         if !(s > 0.0 && s.is_finite()) {
             return Err(EstimatorError::NumericalFailure("innovation variance"));
         }
+        let nu = innovation(z, z_mean);
+        if nu * nu > self.config.innovation_gate * s {
+            // An outlier: predict only.
+            return Ok(());
+        }
         let k = cross / s;
-        *x += k * innovation(z, z_mean);
+        *x += k * nu;
         *p = symmetrised(&(*p - k * (s * k.transpose())));
         Ok(())
     }

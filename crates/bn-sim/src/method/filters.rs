@@ -9,6 +9,7 @@
 //! | `bearing_std` | 0.01 rad | bearing noise the filter assumes |
 //! | `position_std` | 5 m | prior spread of each position component around `p̂_T(0)` |
 //! | `velocity_std` | 5 m/s | prior spread of each velocity component around 0 |
+//! | `innovation_gate` | 10.83 | outlier gate on the normalised innovation `ν²/S` (χ², 1 dof, 99.9 %); 1e30 turns it off |
 //!
 //! `[estimators.ukf]` adds `alpha`, `beta`, `kappa` (0.5, 2, −1: Stone
 //! Soup's); `[estimators.pf]` adds `resample_threshold` (0.5) and
@@ -50,6 +51,8 @@ pub struct FilterParams {
     pub position_std: f64,
     /// Prior velocity spread (m/s).
     pub velocity_std: f64,
+    /// Outlier gate on `ν²/S` (χ², one degree of freedom).
+    pub innovation_gate: f64,
 }
 
 impl Default for FilterParams {
@@ -59,6 +62,7 @@ impl Default for FilterParams {
             bearing_std: f64::from(FilterConfig::DEFAULT_BEARING_STD),
             position_std: f64::from(FilterConfig::DEFAULT_POSITION_STD),
             velocity_std: f64::from(FilterConfig::DEFAULT_VELOCITY_STD),
+            innovation_gate: f64::from(FilterConfig::DEFAULT_INNOVATION_GATE),
         }
     }
 }
@@ -81,6 +85,7 @@ impl FilterParams {
             initial_velocity: bn_estimators::math::Vec2::zeros(),
             position_std: setup.positive("position_std", self.position_std)?,
             velocity_std: setup.positive("velocity_std", self.velocity_std)?,
+            innovation_gate: setup.positive("innovation_gate", self.innovation_gate)?,
         })
     }
 }
@@ -97,6 +102,8 @@ pub struct UkfTable {
     pub position_std: f64,
     /// See [`FilterParams::velocity_std`].
     pub velocity_std: f64,
+    /// See [`FilterParams::innovation_gate`].
+    pub innovation_gate: f64,
     /// Sigma-point spread `α`.
     pub alpha: f64,
     /// `β` (2 for a Gaussian).
@@ -114,6 +121,7 @@ impl Default for UkfTable {
             bearing_std: f.bearing_std,
             position_std: f.position_std,
             velocity_std: f.velocity_std,
+            innovation_gate: f.innovation_gate,
             alpha: f64::from(u.alpha),
             beta: f64::from(u.beta),
             kappa: f64::from(u.kappa),
@@ -133,6 +141,8 @@ pub struct ParticleTable {
     pub position_std: f64,
     /// See [`FilterParams::velocity_std`].
     pub velocity_std: f64,
+    /// See [`FilterParams::innovation_gate`].
+    pub innovation_gate: f64,
     /// Resample when the effective sample size is below this fraction.
     pub resample_threshold: f64,
     /// Regularise after resampling.
@@ -148,6 +158,7 @@ impl Default for ParticleTable {
             bearing_std: f.bearing_std,
             position_std: f.position_std,
             velocity_std: f.velocity_std,
+            innovation_gate: f.innovation_gate,
             resample_threshold: f64::from(p.resample_threshold),
             regularise: p.regularise,
         }
@@ -166,6 +177,8 @@ pub struct ImmTable {
     pub position_std: f64,
     /// See [`FilterParams::velocity_std`].
     pub velocity_std: f64,
+    /// See [`FilterParams::innovation_gate`].
+    pub innovation_gate: f64,
     /// White-acceleration density of the coordinated-turn mode (m²/s³).
     pub ct_accel_psd: f64,
     /// Turn-rate random-walk density (rad²/s³).
@@ -187,6 +200,7 @@ impl Default for ImmTable {
             bearing_std: f.bearing_std,
             position_std: f.position_std,
             velocity_std: f.velocity_std,
+            innovation_gate: f.innovation_gate,
             ct_accel_psd: f64::from(i.ct_accel_psd),
             turn_rate_psd: f64::from(i.turn_rate_psd),
             turn_rate_std: f64::from(i.turn_rate_std),
@@ -196,13 +210,17 @@ impl Default for ImmTable {
     }
 }
 
-fn shared(accel_psd: f64, bearing_std: f64, position_std: f64, velocity_std: f64) -> FilterParams {
-    FilterParams {
-        accel_psd,
-        bearing_std,
-        position_std,
-        velocity_std,
-    }
+/// The shared fields of a table that adds its own.
+macro_rules! shared {
+    ($t:expr) => {
+        FilterParams {
+            accel_psd: $t.accel_psd,
+            bearing_std: $t.bearing_std,
+            position_std: $t.position_std,
+            velocity_std: $t.velocity_std,
+            innovation_gate: $t.innovation_gate,
+        }
+    };
 }
 
 fn build_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
@@ -212,8 +230,7 @@ fn build_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 
 fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: UkfTable = setup.params()?;
-    let config =
-        shared(t.accel_psd, t.bearing_std, t.position_std, t.velocity_std).config(setup)?;
+    let config = shared!(t).config(setup)?;
     let sigma = UnscentedParams {
         alpha: t.alpha as f32,
         beta: t.beta as f32,
@@ -224,8 +241,7 @@ fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 
 fn build_pf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: ParticleTable = setup.params()?;
-    let config =
-        shared(t.accel_psd, t.bearing_std, t.position_std, t.velocity_std).config(setup)?;
+    let config = shared!(t).config(setup)?;
     let params = ParticleParams {
         resample_threshold: t.resample_threshold as f32,
         regularise: t.regularise,
@@ -254,8 +270,7 @@ fn build_bc_plkf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> 
 
 fn build_imm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: ImmTable = setup.params()?;
-    let config =
-        shared(t.accel_psd, t.bearing_std, t.position_std, t.velocity_std).config(setup)?;
+    let config = shared!(t).config(setup)?;
     let params = ImmParams {
         ct_accel_psd: t.ct_accel_psd as f32,
         turn_rate_psd: t.turn_rate_psd as f32,

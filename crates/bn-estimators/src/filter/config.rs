@@ -99,7 +99,7 @@ impl FilterConfig {
         positive("bearing_std", self.bearing_std)?;
         positive("position_std", self.position_std)?;
         positive("velocity_std", self.velocity_std)?;
-        if !(self.innovation_gate > 0.0) {
+        if self.innovation_gate.is_nan() || self.innovation_gate <= 0.0 {
             return Err(EstimatorError::BadGain {
                 name: "innovation_gate",
                 value: self.innovation_gate,

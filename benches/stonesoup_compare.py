@@ -25,7 +25,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "python", "test
 import bn_sim  # noqa: E402
 from stonesoup_reference import run_gaussian, run_particle  # noqa: E402
 
-PARAMS = dict(accel_psd=10.0, bearing_std=0.01, position_std=5.0, velocity_std=5.0)
+PARAMS = dict(accel_psd=10.0, bearing_std=0.01, position_std=5.0, velocity_std=5.0,
+              innovation_gate=1e30)  # Stone Soup has no gate
 
 
 def per_step(fn, steps, repeats):

@@ -101,30 +101,40 @@ fn a_covariance_gives_nees_in_the_trial_and_the_summary() {
     assert!(json["summary"][1].get("nees").is_none());
 }
 
+/// A failed step does not stop the run: the loop holds the last good
+/// estimate (the target stays where it was last estimated) and counts the
+/// step, per trial and per method.
 #[test]
-fn a_failed_step_names_the_trial_and_the_step() {
+fn a_failed_step_is_counted_and_the_last_estimate_held() {
     let registry = Registry::builtin()
         .with_estimator(&FAILING)
         .expect("new name");
     let methods = registry.methods("failing").expect("known");
-    let err = evaluate(&small(2, 50), &methods, &Models::default(), &|_| {})
-        .expect_err("the estimator fails");
+    let report = evaluate(&small(2, 50), &methods, &Models::default(), &|_| {})
+        .expect("failures are not fatal");
+    // Steps 5..50 fail (the estimator succeeds five times per trial).
+    for t in &report.trials {
+        assert_eq!(t.results[0].failed_steps, 45);
+        assert!(t.results[0].estimation.whole.is_finite());
+    }
+    assert_eq!(report.summary[0].failed_steps, 90);
+    let json = serde_json::to_value(&report).expect("serialises");
+    assert_eq!(json["trials"][0]["results"][0]["failed_steps"], 45);
+    // Methods that never fail write no such field.
+    let clean = evaluate(
+        &small(1, 20),
+        &[Method::DEGHAT],
+        &Models::default(),
+        &|_| {},
+    )
+    .unwrap();
+    let json = serde_json::to_value(&clean).expect("serialises");
     assert!(
-        matches!(
-            err,
-            SimError::EstimatorStep {
-                step: 5,
-                source: EstimatorError::NumericalFailure(_),
-                ..
-            }
-        ),
-        "{err}"
+        json["trials"][0]["results"][0]
+            .get("failed_steps")
+            .is_none()
     );
-    let text = err.to_string();
-    assert!(
-        text.contains("step 5") && text.contains("innovation covariance"),
-        "{text}"
-    );
+    assert!(json["summary"][0].get("failed_steps").is_none());
 }
 
 #[test]

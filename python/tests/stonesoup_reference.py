@@ -5,6 +5,8 @@ noise, prior and time step. Shared by the agreement test
 
 State order differs: Stone Soup's is ``[x, vx, y, vy]``, bearing-nav's
 ``[x, y, vx, vy]``; everything returned here is in bearing-nav's order.
+Stone Soup has no outlier gate: ``innovation_gate`` is accepted (so that one
+parameter set serves both) and ignored; pass 1e30 to bearing-nav.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ def _prior(p0, v0, position_std, velocity_std):
 
 
 def run_gaussian(kind, bearing, agent_position, *, dt, accel_psd, bearing_std,
-                 initial_position, position_std, velocity_std):
+                 initial_position, position_std, velocity_std, innovation_gate=None):
     """Runs Stone Soup's EKF (``kind="ekf"``) or UKF (``"ukf"``) over one
     trial; returns the posterior means ``[T, 4]`` and covariances ``[T, 4, 4]``
     in bearing-nav's state order."""
@@ -74,7 +76,8 @@ def run_gaussian(kind, bearing, agent_position, *, dt, accel_psd, bearing_std,
 
 
 def run_particle(bearing, agent_position, *, dt, accel_psd, bearing_std, initial_position,
-                 position_std, velocity_std, particles=1000, seed=0, threshold=0.5):
+                 position_std, velocity_std, particles=1000, seed=0, threshold=0.5,
+                 innovation_gate=None):
     """Stone Soup's bootstrap particle filter (systematic resampling when the
     ESS falls below ``threshold * particles``); returns the weighted means
     ``[T, 4]`` in bearing-nav's order."""

@@ -92,6 +92,14 @@ pub fn render(report: &EvalReport) -> String {
         s.track_loss.consecutive_steps,
         s.track_loss.after_step
     );
+    for m in report.summary.iter().filter(|m| m.failed_steps > 0) {
+        let _ = writeln!(
+            out,
+            "note: {}'s estimator failed at {} steps (numerically); the loop held its last good estimate there.",
+            m.method.label(),
+            m.failed_steps
+        );
+    }
     let with_nees: Vec<_> = report
         .summary
         .iter()

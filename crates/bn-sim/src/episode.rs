@@ -12,7 +12,7 @@ use crate::math::{Vec2, to_f32, to_f64};
 use crate::metrics::{StepErrors, TrialAccumulator, TrialSummary};
 use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
-use crate::sensor::{BearingNoise, BearingSensor, bearing_or_last};
+use crate::sensor::{BearingSensor, SensorFaults, bearing_or_last};
 use crate::target::Target;
 
 /// Everything that happened in one step, for recorders.
@@ -89,7 +89,10 @@ pub struct Episode<'s> {
     sensor: BearingSensor,
     acc: TrialAccumulator,
     last_bearing: Vec2,
-    bearing_noise: Option<BearingNoise>,
+    faults: Option<SensorFaults>,
+    /// The last bearing the sensor reported (what the controller holds
+    /// through a dropout); at first the direction to `p̂_T(0)`.
+    held_bearing: Vec2,
     step: usize,
 }
 
@@ -115,7 +118,16 @@ impl<'s> Episode<'s> {
                 scenario.track_loss,
             ),
             last_bearing: Vec2::new(1.0, 0.0),
-            bearing_noise: BearingNoise::of(scenario, index),
+            faults: SensorFaults::of(scenario, index),
+            held_bearing: {
+                let e = crate::math::to_f64(&scenario.initial_estimate()) - agent_start;
+                let n = e.norm();
+                if n > 0.0 && n.is_finite() {
+                    e / n
+                } else {
+                    Vec2::new(1.0, 0.0)
+                }
+            },
             step: 0,
         }
     }
@@ -139,14 +151,25 @@ impl<'s> Episode<'s> {
         let v_t = self.target.velocity();
         let d = p_t - self.agent.position;
         let (bx, by, range) = bearing_or_last(d.x, d.y, self.last_bearing.x, self.last_bearing.y);
-        let mut bearing = Vec2::new(bx, by);
+        let bearing = Vec2::new(bx, by);
         self.last_bearing = bearing;
-        if let Some(noise) = &mut self.bearing_noise {
-            bearing = noise.corrupt(&bearing);
-        }
-        let observation =
-            self.sensor
-                .observe(&bearing, &self.agent.last_velocity, &self.agent.position);
+        // The sensor's faults: what the controller and the estimator see.
+        let (bearing, measured, velocity) = match &mut self.faults {
+            None => (bearing, bearing, self.agent.last_velocity),
+            Some(f) => {
+                let velocity = f.velocity(&self.agent.last_velocity);
+                match f.measure(&bearing) {
+                    Some(b) => {
+                        self.held_bearing = b;
+                        (b, b, velocity)
+                    }
+                    None => (self.held_bearing, Vec2::new(f64::NAN, f64::NAN), velocity),
+                }
+            }
+        };
+        let observation = self
+            .sensor
+            .observe(&measured, &velocity, &self.agent.position);
         Measurement {
             bearing,
             observation,
@@ -536,15 +559,25 @@ where
     R: StepRecorder + ?Sized,
 {
     let mut episode = Episode::new(scenario, index);
+    // The last good estimate, as a target position and velocity: what the
+    // loop holds through a failed estimator step (at first the prior).
+    let mut held = (
+        scenario.initial_estimate(),
+        bn_estimators::math::Vec2::zeros(),
+    );
     while !episode.is_done() {
         let m = episode.measure();
-        let estimate = estimator
-            .estimate(&m)
-            .map_err(|source| SimError::EstimatorStep {
-                trial: index,
-                step: episode.step(),
-                source,
-            })?;
+        let agent = m.observation.agent_position;
+        let estimate = match estimator.estimate(&m) {
+            Ok(e) => {
+                held = (e.target_position(&agent), e.target_velocity);
+                e
+            }
+            Err(_) => {
+                episode.acc.push_failure();
+                Estimate::new(held.0 - agent, held.1)
+            }
+        };
         let control = control(&m);
         episode.act_on(&m, estimate, control, controller, recorder);
     }

@@ -45,8 +45,10 @@ pub enum SimError {
     /// A registry entry's name is already taken.
     #[error("registry already has an entry named `{0}`")]
     DuplicateEntry(String),
-    /// An estimator failed at a step of a trial.
-    #[error("trial {trial}, step {step}: {source}")]
+    /// An estimator failed at a step of a trial (where a caller asks for
+    /// failures to be fatal; the closed loop itself holds the last good
+    /// estimate and counts the step in `TrialSummary::failed_steps`).
+    #[error("trial {trial}, step {step}: the estimator failed")]
     EstimatorStep {
         /// Trial index.
         trial: usize,

@@ -7,7 +7,8 @@ use crate::math::Vec2;
 /// What [`Episode::measure`](crate::episode::Episode::measure) saw at the current step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
-    /// The true bearing `φ(k)` (what the controller sees).
+    /// The bearing the controller sees: the true `φ(k)`, or with `[sensor]`
+    /// faults the measured one (the last reported one through a dropout).
     pub bearing: Vec2,
     /// The estimator's observation `O(k) = [φ(k), u(k−1)]` (noisy if asked)
     /// with the agent position.

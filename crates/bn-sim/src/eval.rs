@@ -92,6 +92,14 @@ pub struct MethodSummary {
     /// covariance (absent for estimators without one).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nees: Option<Stats>,
+    /// Estimator steps that failed, over all trials (the loop held the last
+    /// good estimate); absent when none did.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub failed_steps: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// Everything an evaluation produced.
@@ -259,6 +267,7 @@ pub fn summarise(scenario: Scenario, methods: Vec<Method>, trials: Vec<TrialReco
                     let with = || results().filter_map(|r| r.mean_nees);
                     with().next().is_some().then(|| Stats::of(with()))
                 },
+                failed_steps: results().map(|r| u64::from(r.failed_steps)).sum(),
             }
         })
         .collect();

@@ -68,6 +68,15 @@ pub struct TrialSummary {
     /// [`nees`]); absent for estimators without one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mean_nees: Option<f64>,
+    /// Steps at which the estimator could not take its step (a filter's
+    /// numerical failure): the loop then held its last good estimate.
+    /// Absent (zero) for most trials.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub failed_steps: u32,
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 /// The normalised estimation error squared of `estimate` against `truth`:
@@ -129,6 +138,7 @@ pub struct TrialAccumulator {
     lane: LaneAccumulator<1>,
     nees_sum: f64,
     nees_steps: usize,
+    failed_steps: u32,
 }
 
 impl TrialAccumulator {
@@ -138,7 +148,14 @@ impl TrialAccumulator {
             lane: LaneAccumulator::new(steps, last_steps, loss),
             nees_sum: 0.0,
             nees_steps: 0,
+            failed_steps: 0,
         }
+    }
+
+    /// Counts a step at which the estimator failed.
+    #[inline]
+    pub fn push_failure(&mut self) {
+        self.failed_steps = self.failed_steps.saturating_add(1);
     }
 
     /// Adds the next step (steps must come in order from 0).
@@ -163,6 +180,7 @@ impl TrialAccumulator {
     pub fn finish(&self) -> TrialSummary {
         let [mut summary] = self.lane.finish();
         summary.mean_nees = (self.nees_steps > 0).then(|| self.nees_sum / self.nees_steps as f64);
+        summary.failed_steps = self.failed_steps;
         summary
     }
 }
@@ -261,6 +279,7 @@ impl<const N: usize> LaneAccumulator<N> {
                 lost_at_step: lost_at,
                 mean_target_speed: self.speed[l] / n,
                 mean_nees: None,
+                failed_steps: 0,
             }
         })
     }

@@ -22,6 +22,13 @@ pub enum Stream {
     Estimator = 6,
     /// Noise on the measured bearing angle (`[sensor] bearing_std`).
     BearingNoise = 7,
+    /// Bearing dropouts (`[sensor] dropout`).
+    Dropout = 8,
+    /// Outlier bearings (`[sensor] outlier`).
+    Outlier = 9,
+    /// Noise on the agent velocity given to estimators (`[sensor]
+    /// velocity_std`).
+    VelocityNoise = 10,
 }
 
 const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;

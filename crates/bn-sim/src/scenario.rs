@@ -177,21 +177,112 @@ pub struct NoiseParams {
     pub input_std: f64,
 }
 
-/// `[sensor]`: what the bearing sensor gets wrong. Unlike
-/// [`NoiseParams`] (noise on the LSTM's inputs only), this is the
-/// measurement itself: every estimator and the controller see it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+/// `[sensor]`: what the bearing sensor (and the odometry) get wrong. Unlike
+/// [`NoiseParams`] (noise on the LSTM's inputs only), these faults are in
+/// the measurement itself: every estimator sees them, and the controller
+/// sees the measured bearing (holding the last one through a dropout).
+/// Every field defaults to a perfect sensor; each fault draws from its own
+/// per-trial stream, so adding one never changes the target's path or
+/// another fault's draws.
+///
+/// Order per step: the true bearing → latency (the bearing of `k − n`) →
+/// bias and noise on the angle → outlier (replaced by a uniform random
+/// angle) → dropout (no measurement).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorSpec {
-    /// Standard deviation of Gaussian noise on the bearing angle (rad;
-    /// 0 = exact), drawn from the trial's own bearing-noise stream.
+    /// Standard deviation of Gaussian noise on the bearing angle (rad).
     pub bearing_std: f64,
+    /// Constant bias added to the bearing angle (rad).
+    pub bias: f64,
+    /// Fraction of steps without a measurement, in `[0, 1)`.
+    pub dropout: f64,
+    /// Mean length of a dropout burst (steps, `≥ 1`): 1 draws dropouts
+    /// i.i.d.; above 1 a two-state Markov chain (Gilbert model) leaves a
+    /// burst with probability `1 / dropout_burst` per step and enters one
+    /// with `dropout / (dropout_burst · (1 − dropout))`, so that the
+    /// long-run fraction is `dropout`.
+    pub dropout_burst: f64,
+    /// Probability that a measured bearing is an outlier: a uniformly
+    /// random angle (a wrong detection).
+    pub outlier: f64,
+    /// The bearing arrives this many steps late (the first `n` steps have
+    /// none).
+    pub latency_steps: u32,
+    /// Standard deviation of Gaussian noise on each component of the agent
+    /// velocity the estimators are given (m/s).
+    pub velocity_std: f64,
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        Self {
+            bearing_std: 0.0,
+            bias: 0.0,
+            dropout: 0.0,
+            dropout_burst: 1.0,
+            outlier: 0.0,
+            latency_steps: 0,
+            velocity_std: 0.0,
+        }
+    }
 }
 
 impl SensorSpec {
-    /// True for the default, exact sensor.
+    /// True for the default, perfect sensor.
     pub fn is_perfect(&self) -> bool {
         *self == Self::default()
+    }
+
+    pub(crate) fn validate(&self) -> Result<(), SimError> {
+        let check = |field: &str, v: f64, ok: bool, what: &str| {
+            if v.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(invalid(
+                    format!("sensor.{field}"),
+                    format!("{what}, got {v}"),
+                ))
+            }
+        };
+        let b = self.bearing_std;
+        check(
+            "bearing_std",
+            b,
+            (0.0..=1.0).contains(&b),
+            "must be finite, in [0, 1] rad",
+        )?;
+        let bias = self.bias;
+        check(
+            "bias",
+            bias,
+            bias.abs() <= core::f64::consts::PI,
+            "must be finite, in [-pi, pi] rad",
+        )?;
+        let d = self.dropout;
+        check("dropout", d, (0.0..1.0).contains(&d), "must be in [0, 1)")?;
+        let l = self.dropout_burst;
+        check(
+            "dropout_burst",
+            l,
+            (1.0..=1e6).contains(&l),
+            "must be in [1, 1e6] steps",
+        )?;
+        let o = self.outlier;
+        check("outlier", o, (0.0..=1.0).contains(&o), "must be in [0, 1]")?;
+        if self.latency_steps > 10_000 {
+            return Err(invalid(
+                "sensor.latency_steps",
+                format!("must be at most 10000, got {}", self.latency_steps),
+            ));
+        }
+        let v = self.velocity_std;
+        check(
+            "velocity_std",
+            v,
+            (0.0..=1e3).contains(&v),
+            "must be finite, in [0, 1000] m/s",
+        )
     }
 }
 
@@ -507,13 +598,7 @@ impl Scenario {
         if !(self.noise.input_std.is_finite() && self.noise.input_std >= 0.0) {
             return Err(invalid("noise.input_std", "must be finite and >= 0"));
         }
-        if !(self.sensor.bearing_std.is_finite() && (0.0..=1.0).contains(&self.sensor.bearing_std))
-        {
-            return Err(invalid(
-                "sensor.bearing_std",
-                "must be finite, in [0, 1] rad",
-            ));
-        }
+        self.sensor.validate()?;
         if self.metric.last_steps == 0 {
             return Err(invalid("metric.last_steps", "must be >= 1"));
         }

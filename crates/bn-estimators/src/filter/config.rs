@@ -60,9 +60,18 @@ impl FilterConfig {
     pub const DEFAULT_POSITION_STD: Real = 5.0;
     /// Default prior velocity spread (m/s).
     pub const DEFAULT_VELOCITY_STD: Real = 5.0;
-    /// Default outlier gate: the 99.9 % point of χ² with one degree of
-    /// freedom (a consistent filter rejects one good bearing in 1000).
-    pub const DEFAULT_INNOVATION_GATE: Real = 10.83;
+    /// Default outlier gate on `ν²/S`: 30, about 5.5 standard deviations.
+    /// Loose on purpose: through a target's turns these constant-velocity
+    /// filters are overconfident, and a tight gate then rejects the very
+    /// bearings that would pull them back (measured on Table I's targets
+    /// with 0.01 rad of bearing noise: at the 99.9 % point, 10.83, the EKF
+    /// diverged in some trials; at 30 it matched the ungated filter). The
+    /// particle filter, whose gate is a soft floor on its likelihood, does
+    /// better with 10.83 (`bn-sim`'s `pf` entry uses that).
+    pub const DEFAULT_INNOVATION_GATE: Real = 30.0;
+    /// The particle filter's recommended gate (its likelihood floor): the
+    /// 99.9 % point of χ² with one degree of freedom.
+    pub const PARTICLE_INNOVATION_GATE: Real = 10.83;
 
     /// The defaults above, at period `dt`, with the prior centred on
     /// `initial_position` and a zero velocity.

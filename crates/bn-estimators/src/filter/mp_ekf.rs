@@ -210,6 +210,10 @@ pub struct MpEkf {
 }
 
 impl MpEkf {
+    /// The smallest inverse range the filter keeps after a correction
+    /// (1/m): a range of at most 10 km.
+    pub const MIN_INVERSE_RANGE: f32 = 1e-4;
+
     /// Builds the filter from a validated `config`.
     pub fn new(config: FilterConfig) -> Result<Self, EstimatorError> {
         let config = config.validated()?;
@@ -307,6 +311,11 @@ impl Estimator for MpEkf {
                 self.config.innovation_gate,
             )?;
             y.x = wrap_angle(y.x);
+            // A correction can push 1/r through zero (a target "beyond
+            // infinity"): hold it at the largest range the filter admits.
+            if y.w.is_finite() && y.w < Self::MIN_INVERSE_RANGE {
+                y.w = Self::MIN_INVERSE_RANGE;
+            }
         }
         check_state(&y)?;
         check_inverse_range(&y)?;

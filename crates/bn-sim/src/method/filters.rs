@@ -9,7 +9,7 @@
 //! | `bearing_std` | 0.01 rad | bearing noise the filter assumes |
 //! | `position_std` | 5 m | prior spread of each position component around `p̂_T(0)` |
 //! | `velocity_std` | 5 m/s | prior spread of each velocity component around 0 |
-//! | `innovation_gate` | 10.83 | outlier gate on the normalised innovation `ν²/S` (χ², 1 dof, 99.9 %); 1e30 turns it off |
+//! | `innovation_gate` | 30 (`pf`: 10.83) | outlier gate on the normalised innovation `ν²/S` (χ², 1 dof; see `FilterConfig::DEFAULT_INNOVATION_GATE`); the particle filter's is a floor on its likelihood; 1e30 turns it off |
 //!
 //! `[estimators.ukf]` adds `alpha`, `beta`, `kappa` (0.5, 2, −1: Stone
 //! Soup's); `[estimators.pf]` adds `resample_threshold` (0.5) and
@@ -158,7 +158,7 @@ impl Default for ParticleTable {
             bearing_std: f.bearing_std,
             position_std: f.position_std,
             velocity_std: f.velocity_std,
-            innovation_gate: f.innovation_gate,
+            innovation_gate: f64::from(FilterConfig::PARTICLE_INNOVATION_GATE),
             resample_threshold: f64::from(p.resample_threshold),
             regularise: p.regularise,
         }

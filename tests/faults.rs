@@ -60,7 +60,7 @@ fn dropouts_have_their_statistics_and_never_give_a_nan_estimate() {
                 let range = row[rel.offset].hypot(row[rel.offset + 1]);
                 for c in (est.offset..est.offset + 2).chain(vel.offset..vel.offset + 2) {
                     assert!(
-                        row[c].is_finite() || !(range <= 40.0),
+                        row[c].is_finite() || range.is_nan() || range > 40.0,
                         "{}: NaN estimate at trial {t} step {k}, range {range} m",
                         method.name()
                     );

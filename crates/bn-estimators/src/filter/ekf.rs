@@ -4,12 +4,12 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    bearing_jacobian, check_covariance, check_state, estimate_of, gated_update, innovation,
+    Row, bearing_jacobian, check_covariance, check_state, estimate_of, gated_update, innovation,
     measured_bearing, predicted_bearing,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
-use crate::math::Real;
+use crate::math::{Real, Vec2};
 use crate::observation::{Estimate, Observation};
 
 /// The extended Kalman filter (EKF): state `[p_T, v_T]` in the world frame,
@@ -48,12 +48,35 @@ pub struct Ekf {
     state: State,
     covariance: Matrix,
     started: bool,
+    /// Bearing latency `n` (steps) the measurement model accounts for.
+    latency: usize,
+    /// The last `MAX_LATENCY + 1` agent positions, a ring indexed by step.
+    agent_positions: [Vec2; Ekf::MAX_LATENCY + 1],
+    steps_seen: usize,
 }
 
 impl Ekf {
+    /// The largest bearing latency [`with_latency`](Self::with_latency)
+    /// takes (steps).
+    pub const MAX_LATENCY: usize = 31;
+
     /// Builds the filter from a validated `config`.
     pub fn new(config: FilterConfig) -> Result<Self, EstimatorError> {
+        Self::with_latency(config, 0)
+    }
+
+    /// The filter for a sensor whose bearing arrives `latency` steps late:
+    /// the bearing seen at step `k` was taken from the agent's position of
+    /// step `k − n` (kept in a fixed ring) to the target there, retrodicted
+    /// from the current state by the motion model (`p_T − n·dt·v_T`).
+    pub fn with_latency(config: FilterConfig, latency: usize) -> Result<Self, EstimatorError> {
         let config = config.validated()?;
+        if latency > Self::MAX_LATENCY {
+            return Err(EstimatorError::BadGain {
+                name: "ekf latency_steps",
+                value: latency as Real,
+            });
+        }
         let model = ConstantVelocity::new(config.dt, config.accel_psd);
         Ok(Self {
             config,
@@ -62,7 +85,33 @@ impl Ekf {
             state: config.initial_state(),
             covariance: config.initial_covariance(),
             started: false,
+            latency,
+            agent_positions: [Vec2::zeros(); Self::MAX_LATENCY + 1],
+            steps_seen: 0,
         })
+    }
+
+    /// The delayed bearing's correction: origin `a` (the agent `n` steps
+    /// ago), target retrodicted by `lag = n·dt`.
+    fn correct_delayed(
+        &self,
+        x: &mut State,
+        p: &mut Matrix,
+        z: Real,
+        a: &Vec2,
+        lag: Real,
+    ) -> Result<(), EstimatorError> {
+        let dx = x[0] - lag * x[2] - a.x;
+        let dy = x[1] - lag * x[3] - a.y;
+        let r2 = dx * dx + dy * dy;
+        if !(r2 > 0.0 && r2.is_finite()) {
+            return Err(EstimatorError::NumericalFailure("estimated range"));
+        }
+        let h = Row::new(-dy / r2, dx / r2, lag * dy / r2, -lag * dx / r2);
+        let nu = innovation(z, libm::atan2f(dy, dx));
+        let c = &self.config;
+        gated_update(x, p, &h, nu, c.bearing_variance(), c.innovation_gate)?;
+        Ok(())
     }
 
     /// The configuration it was built with.
@@ -109,22 +158,33 @@ impl Estimator for Ekf {
         } else {
             (self.state, self.covariance)
         };
+        let ring = Self::MAX_LATENCY + 1;
+        let mut positions = self.agent_positions;
+        positions[self.steps_seen % ring] = obs.agent_position;
         if let Some(z) = measured_bearing(obs) {
             let c = &self.config;
-            correct(
-                &mut x,
-                &mut p,
-                z,
-                obs,
-                c.bearing_variance(),
-                c.innovation_gate,
-            )?;
+            if self.latency == 0 {
+                correct(
+                    &mut x,
+                    &mut p,
+                    z,
+                    obs,
+                    c.bearing_variance(),
+                    c.innovation_gate,
+                )?;
+            } else if self.steps_seen >= self.latency {
+                let a = positions[(self.steps_seen - self.latency) % ring];
+                let lag = self.latency as Real * c.dt;
+                self.correct_delayed(&mut x, &mut p, z, &a, lag)?;
+            }
         }
         check_state(&x)?;
         check_covariance(&p, "covariance")?;
         self.state = x;
         self.covariance = p;
         self.started = true;
+        self.agent_positions = positions;
+        self.steps_seen = self.steps_seen.saturating_add(1);
         Ok(estimate_of(&x, &p, &obs.agent_position))
     }
 
@@ -132,6 +192,7 @@ impl Estimator for Ekf {
         self.state = self.config.initial_state();
         self.covariance = self.config.initial_covariance();
         self.started = false;
+        self.steps_seen = 0;
     }
 }
 
@@ -217,5 +278,49 @@ mod tests {
         }
         ekf.reset();
         assert_eq!(ekf.state(), ekf.config().initial_state());
+    }
+
+    /// A bearing that arrives three steps late, from a moving target: the
+    /// filter that models the latency converges; the one that does not is
+    /// biased by the agent's motion over those steps.
+    #[test]
+    fn the_latency_model_removes_the_delay_bias() {
+        let run = |latency: usize| {
+            let cfg = FilterConfig {
+                accel_psd: 0.01,
+                ..config(0.01)
+            };
+            let mut ekf = Ekf::with_latency(cfg, latency).unwrap();
+            let (dt, lag) = (0.02f32, 3usize);
+            let target = |k: usize| Vec2::new(1.0, 0.5) * (k as f32 * dt);
+            let agent = |k: usize| {
+                let a = k as f32 * dt * 3.0;
+                target(k) + Vec2::new(libm::cosf(a), libm::sinf(a)) * 10.0
+            };
+            let mut err = 0.0;
+            for k in 0..1500 {
+                let bearing = if k >= lag {
+                    let d = target(k - lag) - agent(k - lag);
+                    d / d.norm()
+                } else {
+                    Vec2::new(Real::NAN, Real::NAN)
+                };
+                let obs = Observation {
+                    bearing,
+                    agent_velocity: Vec2::zeros(),
+                    agent_position: agent(k),
+                };
+                let e = ekf.step(&obs).unwrap();
+                err = (e.target_position(&agent(k)) - target(k)).norm();
+            }
+            err
+        };
+        let (aware, unaware) = (run(3), run(0));
+        assert!(aware < 0.05, "latency-aware error {aware} m");
+        assert!(
+            unaware > 5.0 * aware,
+            "unaware {unaware} m vs aware {aware} m"
+        );
+        assert!(Ekf::with_latency(config(0.01), Ekf::MAX_LATENCY + 1).is_err());
     }
 }

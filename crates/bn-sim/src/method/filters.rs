@@ -11,7 +11,8 @@
 //! | `velocity_std` | 5 m/s | prior spread of each velocity component around 0 |
 //! | `innovation_gate` | 30 (`pf`: 10.83) | outlier gate on the normalised innovation `ν²/S` (χ², 1 dof; see `FilterConfig::DEFAULT_INNOVATION_GATE`); the particle filter's is a floor on its likelihood; 1e30 turns it off |
 //!
-//! `[estimators.ukf]` adds `alpha`, `beta`, `kappa` (0.5, 2, −1: Stone
+//! `[estimators.ekf]` adds `latency_steps` (0): a bearing that arrives that
+//! many steps late, modelled. `[estimators.ukf]` adds `alpha`, `beta`, `kappa` (0.5, 2, −1: Stone
 //! Soup's); `[estimators.pf]` adds `resample_threshold` (0.5) and
 //! `regularise` (true); `[estimators.imm]` adds `ct_accel_psd` (0.5),
 //! `turn_rate_psd` (0.1 rad²/s³), `turn_rate_std` (0.5 rad/s),
@@ -87,6 +88,40 @@ impl FilterParams {
             velocity_std: setup.positive("velocity_std", self.velocity_std)?,
             innovation_gate: setup.positive("innovation_gate", self.innovation_gate)?,
         })
+    }
+}
+
+/// `[estimators.ekf]`: the shared fields and the sensor's latency.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EkfTable {
+    /// See [`FilterParams::accel_psd`].
+    pub accel_psd: f64,
+    /// See [`FilterParams::bearing_std`].
+    pub bearing_std: f64,
+    /// See [`FilterParams::position_std`].
+    pub position_std: f64,
+    /// See [`FilterParams::velocity_std`].
+    pub velocity_std: f64,
+    /// See [`FilterParams::innovation_gate`].
+    pub innovation_gate: f64,
+    /// Steps by which the bearing arrives late (as `[sensor]
+    /// latency_steps`), which the measurement model then accounts for
+    /// (`Ekf::with_latency`); at most 31.
+    pub latency_steps: u32,
+}
+
+impl Default for EkfTable {
+    fn default() -> Self {
+        let f = FilterParams::default();
+        Self {
+            accel_psd: f.accel_psd,
+            bearing_std: f.bearing_std,
+            position_std: f.position_std,
+            velocity_std: f.velocity_std,
+            innovation_gate: f.innovation_gate,
+            latency_steps: 0,
+        }
     }
 }
 
@@ -224,8 +259,22 @@ macro_rules! shared {
 }
 
 fn build_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let p: FilterParams = setup.params()?;
-    Ok(BuiltEstimator::from(Ekf::new(p.config(setup)?)?))
+    let t: EkfTable = setup.params()?;
+    let config = shared!(t).config(setup)?;
+    if t.latency_steps as usize > Ekf::MAX_LATENCY {
+        return Err(crate::error::invalid(
+            alloc::format!("{}.latency_steps", setup.table_path()),
+            alloc::format!(
+                "must be at most {}, got {}",
+                Ekf::MAX_LATENCY,
+                t.latency_steps
+            ),
+        ));
+    }
+    Ok(BuiltEstimator::from(Ekf::with_latency(
+        config,
+        t.latency_steps as usize,
+    )?))
 }
 
 fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {

@@ -58,6 +58,17 @@ impl ConstantVelocity {
         m
     }
 
+    /// The prior of a filter's step: `(x, P)` predicted over one period,
+    /// or as they are at the first step (`started = false`).
+    #[inline]
+    pub fn prior(&self, started: bool, x: &State, p: &Matrix, q: &Matrix) -> (State, Matrix) {
+        if started {
+            (self.predict_mean(x), self.predict_covariance(p, q))
+        } else {
+            (*x, *p)
+        }
+    }
+
     /// `F x` without forming `F`.
     #[inline]
     pub fn predict_mean(&self, x: &State) -> State {

@@ -149,15 +149,12 @@ pub(crate) fn correct(
 
 impl Estimator for Ekf {
     fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
-        let (mut x, mut p) = if self.started {
-            (
-                self.model.predict_mean(&self.state),
-                self.model
-                    .predict_covariance(&self.covariance, &self.process_noise),
-            )
-        } else {
-            (self.state, self.covariance)
-        };
+        let (mut x, mut p) = self.model.prior(
+            self.started,
+            &self.state,
+            &self.covariance,
+            &self.process_noise,
+        );
         let ring = Self::MAX_LATENCY + 1;
         let mut positions = self.agent_positions;
         positions[self.steps_seen % ring] = obs.agent_position;

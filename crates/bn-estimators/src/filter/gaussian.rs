@@ -60,16 +60,7 @@ pub fn scalar_update(
     nu: Real,
     r: Real,
 ) -> Result<Real, EstimatorError> {
-    let ph = *p * h.transpose();
-    let s = (h * ph)[0] + r;
-    if !(s > 0.0 && s.is_finite()) {
-        return Err(EstimatorError::NumericalFailure("innovation variance"));
-    }
-    let k = ph / s;
-    *x += k * nu;
-    let a = Matrix::identity() - k * h;
-    *p = symmetrised(&(a * *p * a.transpose() + k * (r * k.transpose())));
-    Ok(s)
+    update(x, p, h, nu, r, Real::INFINITY).map(|s| s.unwrap_or(Real::NAN))
 }
 
 /// [`scalar_update`] behind an outlier gate: when `ν² / S` exceeds `gate`
@@ -84,14 +75,33 @@ pub fn gated_update(
     r: Real,
     gate: Real,
 ) -> Result<Option<Real>, EstimatorError> {
-    let s = (h * (*p * h.transpose()))[0] + r;
+    update(x, p, h, nu, r, gate)
+}
+
+/// The one home of the scalar update: `P hᵀ` and `S` computed once, the
+/// gate checked on them, then the Joseph-form correction.
+#[inline(always)]
+fn update(
+    x: &mut State,
+    p: &mut Matrix,
+    h: &Row,
+    nu: Real,
+    r: Real,
+    gate: Real,
+) -> Result<Option<Real>, EstimatorError> {
+    let ph = *p * h.transpose();
+    let s = (h * ph)[0] + r;
     if !(s > 0.0 && s.is_finite()) {
         return Err(EstimatorError::NumericalFailure("innovation variance"));
     }
     if nu * nu > gate * s {
         return Ok(None);
     }
-    scalar_update(x, p, h, nu, r).map(Some)
+    let k = ph / s;
+    *x += k * nu;
+    let a = Matrix::identity() - k * h;
+    *p = symmetrised(&(a * *p * a.transpose() + k * (r * k.transpose())));
+    Ok(Some(s))
 }
 
 /// The wrapped innovation `z − ẑ` in `(−π, π]`.

@@ -199,15 +199,12 @@ impl Ukf {
 
 impl Estimator for Ukf {
     fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
-        let (mut x, mut p) = if self.started {
-            (
-                self.model.predict_mean(&self.state),
-                self.model
-                    .predict_covariance(&self.covariance, &self.process_noise),
-            )
-        } else {
-            (self.state, self.covariance)
-        };
+        let (mut x, mut p) = self.model.prior(
+            self.started,
+            &self.state,
+            &self.covariance,
+            &self.process_noise,
+        );
         if let Some(z) = measured_bearing(obs) {
             self.correct(&mut x, &mut p, z, obs)?;
         }

@@ -1,21 +1,15 @@
 //! The LSTM method for many trials stepped in lock step: at each step the
-//! windows of all trials in a chunk go through the network as one batch, so
-//! the window × hidden work becomes matrix–matrix products
-//! ([`BatchedLstm`]). [`summarize_trials`](crate::runner::summarize_trials)
-//! (so `evaluate` and the wheel alike) runs the LSTM this way when
-//! [`Models::effective_lockstep_batch`](crate::Models::effective_lockstep_batch)
-//! is above 1 (by default from H = 256 up, where it is several times faster);
-//! the per-trial path ([`Method::run_trial`](crate::Method::run_trial)) is the
+//! windows of all trials in a chunk go through the network as one batch
+//! ([`BatchedLstm`]), which loads each weight once for several windows.
+//! [`summarize_trials`](crate::runner::summarize_trials) (so `evaluate` and
+//! the wheel alike) runs the LSTM this way unless
+//! [`Models::lockstep_batch`](crate::Models::lockstep_batch) is 1; the
+//! per-trial path ([`Method::run_trial`](crate::Method::run_trial)) is the
 //! batch-1 (firmware) path.
 //!
-//! The two paths compute the same estimator but sum in different orders, so
-//! they agree to rounding (≈1e-7 relative per window), which the closed loop
-//! can amplify over a trial. The runner's tests check the closed loop at
-//! H = 256, where the automatic choice switches to lock step: per-trial
-//! means agree within 1e-4 relative (5e-7 measured, the shipped model
-//! embedded in H = 256). Lock step is deterministic for a given chunk
-//! size and any thread count; a trial's result can change at rounding level
-//! with the chunk it shares (the GEMM kernel depends on the batch width).
+//! The batched kernel sums every gate in the batch-1 order, so the two paths
+//! give the same bits, for any chunk size and thread count (the runner's
+//! tests check the closed loop at H = 64 and H = 256).
 
 use bn_control::TorokController;
 use bn_estimators::lstm::batch::{BatchWorkspace, BatchedLstm};

@@ -22,29 +22,23 @@ pub struct Models {
     /// Trials stepped in lock step per batched LSTM call in
     /// [`summarize_trials`](crate::runner::summarize_trials) (so `evaluate`
     /// and the wheel's `summarize`): `1` runs each trial on its own
-    /// (the batch-1 path, numerically identical to
-    /// [`Method::run_trial`](crate::Method::run_trial) and the firmware);
-    /// `0` (the default) chooses by hidden size, see
-    /// [`Models::effective_lockstep_batch`].
+    /// (the batch-1 path of [`Method::run_trial`](crate::Method::run_trial)
+    /// and the firmware); `0` (the default) is [`AUTO_LOCKSTEP_BATCH`].
+    /// Every choice gives the same bits; only the speed differs.
     pub lockstep_batch: usize,
 }
 
-/// Hidden sizes from which `lockstep_batch = 0` picks lock step.
+/// Chunk size used when lock step is chosen automatically (`lockstep_batch
+/// = 0`).
 ///
-/// Measured on the project's 2-core machine (`cargo bench --bench
-/// lstm_window`, one window of l = 60): the batch-1 kernel runs a window in
-/// 53 µs at H = 64 and 198 µs at H = 128, the same per core as the batched
-/// GEMM (24.5 µs and 97 µs per window on two threads), because at these
-/// sizes it already runs at GEMM speed. At H = 512 the batch-1 kernel streams
-/// 4 MiB of weights per step (7.8 ms per window) while the GEMM reuses them
-/// across the batch (0.74 ms per window on two threads): lock step wins 5×
-/// per core. The end-to-end `lstm_closed_loop` bench at H = 64 agrees
-/// (per-trial 29.8 µs per window, lock step 16 / 64: 27.5 / 28.0 µs, noise
-/// about ±30 %).
-pub const LOCKSTEP_FROM_HIDDEN: usize = 256;
-
-/// Chunk size used when lock step is chosen automatically.
-pub const AUTO_LOCKSTEP_BATCH: usize = 64;
+/// Lock step gives the same bits as the per-trial path (the batched kernel
+/// sums in the batch-1 order, see `bn_estimators::lstm::batch`), so the only
+/// question is speed, and it wins at every hidden size: `cargo bench --bench
+/// lstm_window` on the project's 2-core machine runs a window of l = 60 at
+/// H = 64 in 29 µs batch 1 and 13–14 µs per window batched on two threads
+/// (27 µs on one). 48 trials (two groups of 24 windows for the kernel) keep
+/// enough chunks for both cores in a 1000-trial run.
+pub const AUTO_LOCKSTEP_BATCH: usize = 48;
 
 impl Models {
     /// Models holding the LSTM weights in `path` (the project's safetensors
@@ -66,15 +60,13 @@ impl Models {
         })
     }
 
-    /// The chunk size [`summarize_trials`](crate::runner::summarize_trials) uses: 1 (per trial)
-    /// or more (lock step). Lock step agrees with the per-trial path only to
-    /// rounding, and its results depend on the chunk size (the GEMM kernel
-    /// depends on the batch width), never on the thread count.
+    /// The chunk size [`summarize_trials`](crate::runner::summarize_trials)
+    /// uses: 1 (per trial) or more (lock step). The results are the same
+    /// bits either way, for any chunk size and thread count.
     pub fn effective_lockstep_batch(&self) -> usize {
-        match (self.lockstep_batch, &self.lstm) {
-            (0, Some(m)) if m.config.hidden_size >= LOCKSTEP_FROM_HIDDEN => AUTO_LOCKSTEP_BATCH,
-            (0, _) => 1,
-            (n, _) => n,
+        match self.lockstep_batch {
+            0 => AUTO_LOCKSTEP_BATCH,
+            n => n,
         }
     }
 

@@ -6,8 +6,9 @@
 //! - Deghat's own pair without mixing: the lane runner ([`batch`](crate::batch)),
 //!   eight trials in lock step, bit-identical to the per-trial runner;
 //! - the LSTM without mixing, when [`Models::effective_lockstep_batch`] is
-//!   above 1 (by default from H = 256): the lock-step runner
-//!   ([`lockstep`](crate::lockstep)), one batched network call per step;
+//!   above 1 (the default): the lock-step runner
+//!   ([`lockstep`](crate::lockstep)), one batched network call per step,
+//!   bit-identical to the per-trial runner;
 //! - anything else: trial by trial through [`Method::run_trial_mixed`].
 //!
 //! Trials run in parallel on the current rayon pool (feature `parallel`).
@@ -228,55 +229,67 @@ mod tests {
         assert_eq!(runner_for(&s, pair, &models, None), RunnerKind::PerTrial);
     }
 
-    /// The lock-step runner (one batched GEMM per step) and the per-trial
-    /// batch-1 kernel compute the same estimator but sum in different
-    /// orders: they agree to rounding per window, which the closed loop can
-    /// amplify. At H = 256 (where `evaluate` and the wheel switch to lock
-    /// step) the per-trial means agree within 1e-4 relative.
+    /// The lock-step runner (one batched network call per step) and the
+    /// per-trial batch-1 kernel give the same bits in closed loop, whatever
+    /// the chunk size: at H = 256 (two column blocks and several gate tiles
+    /// in the batched kernel) and with the shipped H = 64 model.
     #[test]
-    fn lockstep_agrees_with_the_per_trial_lstm_at_h256() {
+    fn lockstep_equals_the_per_trial_lstm_bit_for_bit() {
         let mut scenario = Scenario::preset("nonholonomic").unwrap();
-        scenario.trials = 6;
+        scenario.trials = 7;
         scenario.steps = 300;
-        let loaded = Arc::new(model_h256());
-        let per_trial = Models {
-            lstm: Some(loaded.clone()),
-            lockstep_batch: 1,
-        };
-        let auto = Models {
-            lstm: Some(loaded),
-            lockstep_batch: 0,
-        };
-        assert_eq!(
-            runner_for(&scenario, Method::LSTM, &auto, None),
-            RunnerKind::Lockstep(crate::models::AUTO_LOCKSTEP_BATCH)
-        );
-        let indices: Vec<usize> = (0..6).collect();
-        let a =
-            summarize_trials(&scenario, Method::LSTM, &per_trial, None, &indices, &|_| {}).unwrap();
-        let b = summarize_trials(&scenario, Method::LSTM, &auto, None, &indices, &|_| {}).unwrap();
-        let mut worst = 0.0f64;
-        for (x, y) in a.iter().zip(&b) {
-            for (p, q) in [
-                (x.control.whole, y.control.whole),
-                (x.estimation.whole, y.estimation.whole),
-                (x.control.last, y.control.last),
-                (x.estimation.last, y.estimation.last),
-            ] {
-                assert!(p.is_finite() && q.is_finite());
-                worst = worst.max((p - q).abs() / p.abs().max(1e-3));
-            }
-            assert_eq!(x.lost, y.lost);
-        }
-        std::eprintln!("lock step vs per trial at H = 256: {worst:e} relative at worst");
-        assert!(worst < 1e-4, "lock step vs per trial: {worst:e} relative");
-        // The embedded model is the shipped estimator: it tracks (the loop
-        // would not behave otherwise) within rounding of the H = 64 run.
         let path = concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../weights/lstm-h64.safetensors"
         );
         let small = Models::with_lstm_file(Path::new(path)).unwrap();
+        let loaded = Arc::new(model_h256());
+        let indices: Vec<usize> = (0..7).collect();
+        let bits = |s: &TrialSummary| {
+            [
+                s.control.whole,
+                s.estimation.whole,
+                s.control.last,
+                s.estimation.last,
+            ]
+            .map(f64::to_bits)
+        };
+        for lstm in [small.lstm.clone().unwrap(), loaded.clone()] {
+            let with = |lockstep_batch| Models {
+                lstm: Some(lstm.clone()),
+                lockstep_batch,
+            };
+            assert_eq!(
+                runner_for(&scenario, Method::LSTM, &with(0), None),
+                RunnerKind::Lockstep(crate::models::AUTO_LOCKSTEP_BATCH)
+            );
+            let run = |batch| {
+                summarize_trials(&scenario, Method::LSTM, &with(batch), None, &indices, &|_| {})
+                    .unwrap()
+            };
+            let per_trial = run(1);
+            for batch in [0, 3, 7] {
+                let lockstep = run(batch);
+                for (x, y) in per_trial.iter().zip(&lockstep) {
+                    assert_eq!(bits(x), bits(y), "H {} batch {batch}", lstm.config.hidden_size);
+                    assert_eq!(x.lost, y.lost);
+                }
+            }
+        }
+        let a = summarize_trials(
+            &scenario,
+            Method::LSTM,
+            &Models {
+                lstm: Some(loaded),
+                lockstep_batch: 1,
+            },
+            None,
+            &indices,
+            &|_| {},
+        )
+        .unwrap();
+        // The embedded model is the shipped estimator: it tracks (the loop
+        // would not behave otherwise) within rounding of the H = 64 run.
         let c = summarize_trials(&scenario, Method::LSTM, &small, None, &indices, &|_| {}).unwrap();
         for (x, y) in a.iter().zip(&c) {
             assert!(x.control.last < 2.0, "the loop tracks: {}", x.control.last);

@@ -1,6 +1,6 @@
 //! Fast, branch-free `exp`, sigmoid and tanh for the LSTM gates.
 //!
-//! They are written so that loops over slices vectorise. `exp` uses the
+//! They are branch-free, so that loops over slices vectorise. `exp` uses the
 //! Cephes range reduction and polynomial (relative error below 2e-7 on
 //! [−87, 88]); inputs beyond are clamped, so saturated gates give exactly 0
 //! or 1 and never NaN.
@@ -41,22 +41,6 @@ pub fn sigmoid(x: f32) -> f32 {
 #[inline(always)]
 pub fn tanh(x: f32) -> f32 {
     2.0 * sigmoid(2.0 * x) - 1.0
-}
-
-/// Applies [`sigmoid`] in place.
-#[inline]
-pub fn sigmoid_in_place(xs: &mut [f32]) {
-    for x in xs {
-        *x = sigmoid(*x);
-    }
-}
-
-/// Applies [`tanh`] in place.
-#[inline]
-pub fn tanh_in_place(xs: &mut [f32]) {
-    for x in xs {
-        *x = tanh(*x);
-    }
 }
 
 #[cfg(test)]

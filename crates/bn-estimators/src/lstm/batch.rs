@@ -1,69 +1,59 @@
-//! Many windows at once: the LSTM's per-step work becomes one
-//! matrix–matrix product per time step (needs `std`, which lets nalgebra
-//! use the `matrixmultiply` GEMM kernels with runtime CPU dispatch).
+//! Many windows at once: the fast path for evaluating many trials stepped in
+//! lock step, and for bulk inference.
 //!
-//! This is the fast path for evaluating many trials stepped in lock step;
-//! [`LstmModel::forward`] stays the batch-1 path (firmware, controller).
+//! [`BatchedLstm::forward`] steps groups of windows together with register
+//! tiles of several windows × 64 gates (AVX-512, AVX2 + FMA or portable,
+//! chosen at run time), so each weight is loaded once for several windows.
+//! Each window's output is **bit-identical** to
+//! [`LstmModel::forward`] (the batch-1, firmware path) on the same machine:
+//! the sums are formed in the same order with the same kind of multiply-add.
+//! A result therefore never depends on the batch size, the window's place in
+//! the batch, or the thread count.
 
 use alloc::vec;
 use alloc::vec::Vec;
 
-use nalgebra::{DMatrix, DMatrixView};
-
-use super::activation::{sigmoid_in_place, tanh, tanh_in_place};
+use super::batch_kernel::{forward_windows, scratch_len};
+use super::kernel::Weights;
 use super::model::{INPUT_SIZE, LstmModel, OUTPUT_SIZE};
 use super::weights_error::WeightsError;
 
-/// A model re-laid out for batched evaluation: `[W_ih | W_hh]` fused into one
-/// column-major `4H × (4 + H)` matrix, the two biases summed.
+/// A model ready for batched evaluation (an owned copy of its weights).
 #[derive(Debug, Clone)]
 pub struct BatchedLstm {
-    hidden: usize,
-    weights: DMatrix<f32>,
-    bias: Vec<f32>,
-    head: DMatrix<f32>,
-    head_bias: [f32; OUTPUT_SIZE],
+    model: LstmModel<Vec<f32>>,
 }
 
-/// Reusable buffers for [`BatchedLstm::forward`]; grows to the largest batch
-/// seen, then never allocates again.
+/// Reusable scratch for [`BatchedLstm::forward`]; sized on first use, then
+/// never allocates again for the same model.
 #[derive(Debug, Clone, Default)]
 pub struct BatchWorkspace {
-    z: DMatrix<f32>,
-    gates: DMatrix<f32>,
-    cell: Vec<f32>,
-    out: DMatrix<f32>,
+    scratch: Vec<f32>,
 }
 
 impl BatchedLstm {
-    /// Copies and re-lays out `model`'s weights.
+    /// Copies `model`'s weights.
     pub fn new<W: AsRef<[f32]>>(model: &LstmModel<W>) -> Self {
-        let h = model.hidden_size();
-        let g = 4 * h;
         let [w_ih_t, w_hh_t, b_ih, b_hh, head_w, head_b] = model.tensors();
-        let weights = DMatrix::from_fn(g, INPUT_SIZE + h, |r, c| {
-            if c < INPUT_SIZE {
-                w_ih_t[c * g + r]
-            } else {
-                w_hh_t[(c - INPUT_SIZE) * g + r]
-            }
-        });
-        let bias = b_ih.iter().zip(b_hh).map(|(a, b)| a + b).collect();
-        let head = DMatrix::from_fn(OUTPUT_SIZE, h, |r, c| head_w[r * h + c]);
-        let mut head_bias = [0.0; OUTPUT_SIZE];
-        head_bias.copy_from_slice(head_b);
-        Self {
-            hidden: h,
-            weights,
-            bias,
-            head,
-            head_bias,
+        let model = LstmModel::from_parts(
+            model.hidden_size(),
+            w_ih_t.to_vec(),
+            w_hh_t.to_vec(),
+            b_ih.to_vec(),
+            b_hh.to_vec(),
+            head_w.to_vec(),
+            head_b.to_vec(),
+        );
+        // The tensors come from a model that passed these very checks.
+        match model {
+            Ok(model) => Self { model },
+            Err(_) => unreachable!("a checked model's tensors pass its checks"),
         }
     }
 
     /// Hidden size `H`.
     pub fn hidden_size(&self) -> usize {
-        self.hidden
+        self.model.hidden_size()
     }
 
     /// Runs `batch = out.len()` windows of `steps` steps each from a zero
@@ -73,6 +63,10 @@ impl BatchedLstm {
     /// - `windows`: `[batch][steps][4]` flattened as `[batch · steps][4]`,
     ///   window `b` at `windows[b · steps .. (b + 1) · steps]`, oldest first.
     /// - `out`: `[batch][4]`, the raw (normalised) head outputs.
+    ///
+    /// ## Errors
+    /// [`WeightsError::BufferTooSmall`] if `windows` does not hold exactly
+    /// `batch · steps` inputs.
     pub fn forward(
         &self,
         windows: &[[f32; INPUT_SIZE]],
@@ -81,65 +75,38 @@ impl BatchedLstm {
         ws: &mut BatchWorkspace,
     ) -> Result<(), WeightsError> {
         let batch = out.len();
-        if windows.len() != batch * steps {
+        let needed = batch.saturating_mul(steps);
+        if windows.len() != needed {
             return Err(WeightsError::BufferTooSmall {
-                needed: batch * steps,
+                needed,
                 got: windows.len(),
             });
         }
-        let h = self.hidden;
-        let g = 4 * h;
-        if ws.z.shape() != (INPUT_SIZE + h, batch) {
-            ws.z = DMatrix::zeros(INPUT_SIZE + h, batch);
-            ws.gates = DMatrix::zeros(g, batch);
-            ws.out = DMatrix::zeros(OUTPUT_SIZE, batch);
+        let hidden = self.model.hidden_size();
+        let scratch = scratch_len(hidden);
+        if ws.scratch.len() < scratch {
+            ws.scratch = vec![0.0; scratch];
         }
-        ws.cell.clear();
-        ws.cell.resize(h * batch, 0.0);
-        ws.z.fill(0.0);
-        for t in 0..steps {
-            for b in 0..batch {
-                let x = &windows[b * steps + t];
-                ws.z.column_mut(b).as_mut_slice()[..INPUT_SIZE].copy_from_slice(x);
-                ws.gates
-                    .column_mut(b)
-                    .as_mut_slice()
-                    .copy_from_slice(&self.bias);
-            }
-            if t == 0 {
-                // h = 0: only the input columns contribute.
-                let w_in = self.weights.columns(0, INPUT_SIZE);
-                let z_in = ws.z.rows(0, INPUT_SIZE);
-                ws.gates.gemm(1.0, &w_in, &z_in, 1.0);
-            } else {
-                ws.gates.gemm(1.0, &self.weights, &ws.z, 1.0);
-            }
-            for b in 0..batch {
-                let gates = ws.gates.column_mut(b);
-                let gates = gates.data.into_slice_mut();
-                let (ifg, o) = gates.split_at_mut(3 * h);
-                let (i_f, gg) = ifg.split_at_mut(2 * h);
-                sigmoid_in_place(i_f);
-                tanh_in_place(gg);
-                sigmoid_in_place(o);
-                let (i, f) = i_f.split_at(h);
-                let cell = &mut ws.cell[b * h..(b + 1) * h];
-                let mut zc = ws.z.column_mut(b);
-                let hidden = &mut zc.as_mut_slice()[INPUT_SIZE..];
-                for j in 0..h {
-                    cell[j] = f[j] * cell[j] + i[j] * gg[j];
-                    hidden[j] = o[j] * tanh(cell[j]);
-                }
-            }
-        }
-        let hidden: DMatrixView<'_, f32> = ws.z.rows(INPUT_SIZE, h);
-        ws.out.gemm(1.0, &self.head, &hidden, 0.0);
-        for (b, o) in out.iter_mut().enumerate() {
-            for k in 0..OUTPUT_SIZE {
-                o[k] = ws.out[(k, b)] + self.head_bias[k];
-            }
-        }
-        Ok(())
+        let [weight_ih_t, weight_hh_t, bias_ih, bias_hh, head_w, head_b] = self.model.tensors();
+        let weights = Weights {
+            hidden,
+            weight_ih_t,
+            weight_hh_t,
+            bias_ih,
+            bias_hh,
+        };
+        forward_windows(
+            &weights,
+            (head_w, head_b),
+            windows,
+            steps,
+            out,
+            &mut ws.scratch,
+        )
+        .ok_or(WeightsError::BufferTooSmall {
+            needed: scratch,
+            got: ws.scratch.len(),
+        })
     }
 }
 
@@ -153,4 +120,99 @@ pub fn forward_batch<W: AsRef<[f32]>>(
     let mut out = vec![[0.0; OUTPUT_SIZE]; batch];
     BatchedLstm::new(model).forward(windows, steps, &mut out, &mut BatchWorkspace::default())?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic values in [-scale, scale].
+    fn values(n: usize, seed: u32, scale: f32) -> Vec<f32> {
+        let mut s = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 17;
+                s ^= s << 5;
+                ((s >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * scale
+            })
+            .collect()
+    }
+
+    fn model(h: usize) -> LstmModel<Vec<f32>> {
+        let k = 1.0 / (h as f32).sqrt();
+        LstmModel::from_parts(
+            h,
+            values(16 * h, 1, k),
+            values(4 * h * h, 2, k),
+            values(4 * h, 3, k),
+            values(4 * h, 4, k),
+            values(4 * h, 5, k),
+            values(4, 6, k),
+        )
+        .unwrap()
+    }
+
+    /// Every window of every batch size equals the batch-1 path bit for bit,
+    /// for hidden sizes that exercise the full tiles and both tails.
+    #[test]
+    fn batched_equals_batch1_bit_for_bit() {
+        for (h, steps) in [(1, 3), (3, 5), (5, 2), (8, 7), (16, 9), (20, 4), (64, 13), (80, 6), (100, 4), (197, 3)] {
+            let m = model(h);
+            let batched = BatchedLstm::new(&m);
+            let mut ws = BatchWorkspace::default();
+            let mut scratch = vec![0.0; m.scratch_len()];
+            for batch in [1usize, 2, 5, 7, 24, 25, 50] {
+                let inputs: Vec<[f32; 4]> = values(4 * batch * steps, 7 + batch as u32, 2.0)
+                    .chunks_exact(4)
+                    .map(|c| [c[0], c[1], c[2], c[3]])
+                    .collect();
+                let mut out = vec![[0.0; 4]; batch];
+                batched.forward(&inputs, steps, &mut out, &mut ws).unwrap();
+                for (b, got) in out.iter().enumerate() {
+                    let window = &inputs[b * steps..(b + 1) * steps];
+                    let want = m.forward(window, &mut scratch).unwrap();
+                    assert_eq!(
+                        got.map(f32::to_bits),
+                        want.map(f32::to_bits),
+                        "H {h} steps {steps} batch {batch} window {b}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn wrong_input_length_is_an_error() {
+        let m = model(4);
+        let batched = BatchedLstm::new(&m);
+        let mut out = vec![[0.0; 4]; 3];
+        let inputs = vec![[0.0f32; 4]; 10];
+        let err = batched
+            .forward(&inputs, 4, &mut out, &mut BatchWorkspace::default())
+            .unwrap_err();
+        assert!(matches!(
+            err,
+            WeightsError::BufferTooSmall {
+                needed: 12,
+                got: 10
+            }
+        ));
+    }
+
+    #[test]
+    fn zero_steps_give_the_head_bias() {
+        let m = model(8);
+        let out = forward_batch(&m, &[], 0).unwrap();
+        assert!(out.is_empty());
+        let batched = BatchedLstm::new(&m);
+        let mut out = vec![[0.0; 4]; 2];
+        batched
+            .forward(&[], 0, &mut out, &mut BatchWorkspace::default())
+            .unwrap();
+        let bias = m.tensors()[5];
+        for o in &out {
+            assert_eq!(o.as_slice(), bias);
+        }
+    }
 }

@@ -6,19 +6,19 @@
 //! vectorises cleanly. On x86-64 with the `std` feature the step is also
 //! compiled for AVX2 + FMA and chosen at run time.
 
-use super::activation::{sigmoid_in_place, tanh, tanh_in_place};
+use super::activation::{sigmoid, tanh};
 
 /// Gates accumulated in registers at a time with 16 vector registers
 /// (SSE2, AVX2): 64 gates.
 const BLOCK: usize = 64;
 
 /// How `a · b + c` is formed.
-trait MulAdd {
+pub(crate) trait MulAdd {
     fn mul_add(a: f32, b: f32, c: f32) -> f32;
 }
 
 /// Separate multiply and add (any target).
-struct Separate;
+pub(crate) struct Separate;
 
 impl MulAdd for Separate {
     #[inline(always)]
@@ -93,14 +93,21 @@ fn gates<M: MulAdd, const BLOCK: usize>(
     for (k, acc) in tail.iter_mut().enumerate() {
         *acc = bias[0][offset + k] + bias[1][offset + k];
     }
-    let columns = w_ih_t
-        .chunks_exact(g)
-        .zip(x)
-        .chain(w_hh_t.chunks_exact(g).zip(&h[..hidden]));
-    for (col, &z) in columns {
+    // The tail sums in the same order as the blocks, so that every gate's
+    // sum is the same whatever the block size (and so the instruction set).
+    let mut add = |col: &[f32], z: f32| {
         for (acc, w) in tail.iter_mut().zip(&col[offset..]) {
             *acc = M::mul_add(*w, z, *acc);
         }
+    };
+    for (col, &z) in w_ih_t.chunks_exact(g).zip(x) {
+        add(col, z);
+    }
+    let columns = w_hh_t.chunks_exact(g).zip(&h[..hidden]);
+    if reverse {
+        columns.rev().for_each(|(col, &z)| add(col, z));
+    } else {
+        columns.for_each(|(col, &z)| add(col, z));
     }
 }
 
@@ -119,16 +126,35 @@ fn window<M: MulAdd, const BLOCK: usize>(
     c.fill(0.0);
     for (t, x) in inputs.iter().enumerate() {
         gates::<M, BLOCK>(gate_buf, w, x, h, t == 0, t % 2 == 1);
-        let (ifg, o) = gate_buf.split_at_mut(3 * hidden);
-        let (i_f, g) = ifg.split_at_mut(2 * hidden);
-        sigmoid_in_place(i_f);
-        tanh_in_place(g);
-        sigmoid_in_place(o);
-        let (i, f) = i_f.split_at(hidden);
-        for j in 0..hidden {
-            c[j] = f[j] * c[j] + i[j] * g[j];
-            h[j] = o[j] * tanh(c[j]);
-        }
+        update_cell(gate_buf, h, c);
+    }
+}
+
+/// Turns the pre-activation gates `[i f g o]` (`4H`) into the new cell
+/// state `c` and hidden state `h` (`H` each), in place.
+///
+/// One loop does everything for a unit (its four gates, the cell and the
+/// hidden state), so the long dependency chains of the activations of
+/// neighbouring units overlap; four short loops, one per gate, would wait
+/// on each other. Each value is computed by the same operations either way.
+#[inline(always)]
+pub(crate) fn update_cell(gates: &[f32], h: &mut [f32], c: &mut [f32]) {
+    let hidden = h.len();
+    let (Some(i), Some(f), Some(g), Some(o)) = (
+        gates.get(..hidden),
+        gates.get(hidden..2 * hidden),
+        gates.get(2 * hidden..3 * hidden),
+        gates.get(3 * hidden..4 * hidden),
+    ) else {
+        return;
+    };
+    let Some(c) = c.get_mut(..hidden) else {
+        return;
+    };
+    for j in 0..hidden {
+        let (i, f, g, o) = (sigmoid(i[j]), sigmoid(f[j]), tanh(g[j]), sigmoid(o[j]));
+        c[j] = f * c[j] + i * g;
+        h[j] = o * tanh(c[j]);
     }
 }
 
@@ -141,20 +167,30 @@ pub(crate) struct Weights<'a> {
     pub(crate) bias_hh: &'a [f32],
 }
 
+/// Fused multiply-add (a single rounding), used where FMA is available.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+pub(crate) struct Fused;
+
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+impl MulAdd for Fused {
+    #[inline(always)]
+    fn mul_add(a: f32, b: f32, c: f32) -> f32 {
+        a.mul_add(b, c)
+    }
+}
+
+/// Whether [`run_window`] uses fused multiply-adds on this CPU; the batched
+/// kernel makes the same choice so that both give the same bits.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[inline]
+pub(crate) fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[allow(unsafe_code)]
 mod dispatch {
-    use super::{MulAdd, Separate};
-
-    /// Fused multiply-add (a single rounding), used where FMA is available.
-    struct Fused;
-
-    impl MulAdd for Fused {
-        #[inline(always)]
-        fn mul_add(a: f32, b: f32, c: f32) -> f32 {
-            a.mul_add(b, c)
-        }
-    }
+    use super::{Fused, Separate};
 
     /// The window compiled for AVX2 + FMA.
     #[target_feature(enable = "avx2,fma")]
@@ -171,7 +207,7 @@ mod dispatch {
 
     #[inline]
     pub(super) fn run_window(inputs: &[[f32; 4]], w: &super::Weights<'_>, scratch: &mut [f32]) {
-        let avx2 = std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+        let avx2 = super::has_avx2_fma();
         if avx2 && 4 * w.hidden >= 256 && std::is_x86_feature_detected!("avx512f") {
             // SAFETY: `window_avx512` needs AVX-512F, AVX2 and FMA, which the
             // CPU was just checked to support.

@@ -8,7 +8,7 @@
 //! | windowed estimator | [`WindowedLstm`] | a caller-provided `f32` buffer |
 //! | reading safetensors into caller buffers | [`SafeTensors`] | nothing |
 //! | loading / saving whole files | [`LoadedModel`] | `alloc` |
-//! | batched forward (many windows at once) | [`batch`] | `std` |
+//! | batched forward (many windows at once, same bits as batch 1) | [`batch`] | `alloc` |
 //!
 //! On a microcontroller, the weights are either compiled in as `static`
 //! arrays (`LstmModel<&'static [f32]>`), or decoded once from an
@@ -19,8 +19,10 @@
 #![allow(clippy::needless_range_loop)]
 
 mod activation;
-#[cfg(feature = "std")]
+#[cfg(feature = "alloc")]
 pub mod batch;
+#[cfg(feature = "alloc")]
+mod batch_kernel;
 mod config;
 #[cfg(feature = "alloc")]
 mod io;

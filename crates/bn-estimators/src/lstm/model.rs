@@ -272,13 +272,24 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
             bias_hh: self.bias_hh.as_ref(),
         };
         run_window(inputs, &weights, scratch);
-        let h = &scratch[4 * hidden..5 * hidden];
-        let head = DMatrixView::from_slice(self.head_weight.as_ref(), hidden, OUTPUT_SIZE);
-        let hv = DVectorView::from_slice(h, hidden);
-        let mut out = [0.0f32; OUTPUT_SIZE];
-        for (k, (o, b)) in out.iter_mut().zip(self.head_bias.as_ref()).enumerate() {
-            *o = head.column(k).dot(&hv) + b;
-        }
-        Ok(out)
+        Ok(head_output(
+            self.head_weight.as_ref(),
+            self.head_bias.as_ref(),
+            &scratch[4 * hidden..5 * hidden],
+        ))
     }
+}
+
+/// The linear head `W_head h + b_head` (`head_weight`: `[4, H]`, `h`: `[H]`),
+/// the one formula both the batch-1 and the batched paths use.
+#[inline]
+pub(crate) fn head_output(head_weight: &[f32], head_bias: &[f32], h: &[f32]) -> [f32; OUTPUT_SIZE] {
+    let hidden = h.len();
+    let head = DMatrixView::from_slice(head_weight, hidden, OUTPUT_SIZE);
+    let hv = DVectorView::from_slice(h, hidden);
+    let mut out = [0.0f32; OUTPUT_SIZE];
+    for (k, (o, b)) in out.iter_mut().zip(head_bias).enumerate() {
+        *o = head.column(k).dot(&hv) + b;
+    }
+    out
 }

@@ -33,12 +33,13 @@ pub struct Models {
 ///
 /// Lock step gives the same bits as the per-trial path (the batched kernel
 /// sums in the batch-1 order, see `bn_estimators::lstm::batch`), so the only
-/// question is speed, and it wins at every hidden size: `cargo bench --bench
-/// lstm_window` on the project's 2-core machine runs a window of l = 60 at
-/// H = 64 in 29 µs batch 1 and 13–14 µs per window batched on two threads
-/// (27 µs on one). 48 trials (two groups of 24 windows for the kernel) keep
-/// enough chunks for both cores in a 1000-trial run.
-pub const AUTO_LOCKSTEP_BATCH: usize = 48;
+/// question is speed, and it wins at every hidden size (`cargo bench --bench
+/// lstm_window`: at H = 64 a window takes 46 µs batch 1 and 28 µs per window
+/// batched on one core, on the project's 2-core machine). 24 trials are one
+/// group of the kernel; small chunks keep both cores busy to the end of a
+/// run (`bn-cli eval nonholonomic --trials 1000`: 13.9 s with 24, 14.7 s
+/// with 48).
+pub const AUTO_LOCKSTEP_BATCH: usize = 24;
 
 impl Models {
     /// Models holding the LSTM weights in `path` (the project's safetensors

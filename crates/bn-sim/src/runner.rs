@@ -264,14 +264,26 @@ mod tests {
                 RunnerKind::Lockstep(crate::models::AUTO_LOCKSTEP_BATCH)
             );
             let run = |batch| {
-                summarize_trials(&scenario, Method::LSTM, &with(batch), None, &indices, &|_| {})
-                    .unwrap()
+                summarize_trials(
+                    &scenario,
+                    Method::LSTM,
+                    &with(batch),
+                    None,
+                    &indices,
+                    &|_| {},
+                )
+                .unwrap()
             };
             let per_trial = run(1);
             for batch in [0, 3, 7] {
                 let lockstep = run(batch);
                 for (x, y) in per_trial.iter().zip(&lockstep) {
-                    assert_eq!(bits(x), bits(y), "H {} batch {batch}", lstm.config.hidden_size);
+                    assert_eq!(
+                        bits(x),
+                        bits(y),
+                        "H {} batch {batch}",
+                        lstm.config.hidden_size
+                    );
                     assert_eq!(x.lost, y.lost);
                 }
             }

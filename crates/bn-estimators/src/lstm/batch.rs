@@ -157,7 +157,18 @@ mod tests {
     /// for hidden sizes that exercise the full tiles and both tails.
     #[test]
     fn batched_equals_batch1_bit_for_bit() {
-        for (h, steps) in [(1, 3), (3, 5), (5, 2), (8, 7), (16, 9), (20, 4), (64, 13), (80, 6), (100, 4), (197, 3)] {
+        for (h, steps) in [
+            (1, 3),
+            (3, 5),
+            (5, 2),
+            (8, 7),
+            (16, 9),
+            (20, 4),
+            (64, 13),
+            (80, 6),
+            (100, 4),
+            (197, 3),
+        ] {
             let m = model(h);
             let batched = BatchedLstm::new(&m);
             let mut ws = BatchWorkspace::default();

@@ -157,7 +157,10 @@ fn tile_rows<T: Tile<R, C>, const R: usize, const C: usize>(
     let inputs = inputs.get(r0 * steps..(r0 + R) * steps)?;
     let x: [&[f32; INPUT_SIZE]; R] = core::array::from_fn(|r| &inputs[r * steps + t]);
     let h = group.h.get(r0 * hidden..(r0 + R) * hidden)?;
-    let mut rows = group.gates.get_mut(r0 * g..(r0 + R) * g)?.chunks_exact_mut(g);
+    let mut rows = group
+        .gates
+        .get_mut(r0 * g..(r0 + R) * g)?
+        .chunks_exact_mut(g);
     let out: [&mut [f32]; R] = core::array::from_fn(|_| rows.next().unwrap_or_default());
     T::tile(w, offset, x, h, span, out)
 }
@@ -177,14 +180,22 @@ fn sweep<T: Tile<R, C> + Tile<1, C>, const R: usize, const C: usize>(
     let n = group.h.len() / hidden;
     let reverse = t % 2 == 1;
     // No hidden columns at t = 0 (h = 0): one pass with the inputs alone.
-    let blocks = if t == 0 { 1 } else { hidden.div_ceil(COLUMN_BLOCK) };
+    let blocks = if t == 0 {
+        1
+    } else {
+        hidden.div_ceil(COLUMN_BLOCK)
+    };
     while offset + C <= g {
         for b in 0..blocks {
             let block = if reverse { blocks - 1 - b } else { b };
             let span = Span {
                 init: b == 0,
                 start: if t == 0 { 0 } else { block * COLUMN_BLOCK },
-                end: if t == 0 { 0 } else { ((block + 1) * COLUMN_BLOCK).min(hidden) },
+                end: if t == 0 {
+                    0
+                } else {
+                    ((block + 1) * COLUMN_BLOCK).min(hidden)
+                },
                 reverse,
             };
             let mut r0 = 0;
@@ -417,12 +428,30 @@ mod dispatch {
     }
 
     simd_tile!(
-        Avx512, "avx512f,avx2,fma", 4, 16, __m512, _mm512_setzero_ps, _mm512_loadu_ps,
-        _mm512_storeu_ps, _mm512_add_ps, _mm512_fmadd_ps, _mm512_set1_ps
+        Avx512,
+        "avx512f,avx2,fma",
+        4,
+        16,
+        __m512,
+        _mm512_setzero_ps,
+        _mm512_loadu_ps,
+        _mm512_storeu_ps,
+        _mm512_add_ps,
+        _mm512_fmadd_ps,
+        _mm512_set1_ps
     );
     simd_tile!(
-        Avx2, "avx2,fma", 2, 8, __m256, _mm256_setzero_ps, _mm256_loadu_ps,
-        _mm256_storeu_ps, _mm256_add_ps, _mm256_fmadd_ps, _mm256_set1_ps
+        Avx2,
+        "avx2,fma",
+        2,
+        8,
+        __m256,
+        _mm256_setzero_ps,
+        _mm256_loadu_ps,
+        _mm256_storeu_ps,
+        _mm256_add_ps,
+        _mm256_fmadd_ps,
+        _mm256_set1_ps
     );
 
     /// Tiles of 6 windows × 64 gates: 24 of the 32 vector registers.

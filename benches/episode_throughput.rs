@@ -87,7 +87,7 @@ fn bench_deghat_runner(c: &mut Criterion) {
 
 /// The LSTM method (H = 64, l = 60, the random-weight parity fixture) in
 /// closed loop: trial by trial (batch-1 kernel) against lock-step chunks
-/// (one batched GEMM per step and chunk), on both cores.
+/// (one batched network call per step and chunk, same bits), on both cores.
 fn bench_lstm(c: &mut Criterion) {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("crates/bn-estimators/tests/data/lstm_h64_l60.safetensors");

@@ -86,14 +86,18 @@ fn lockstep_lstm_does_not_depend_on_threads() {
         serde_json::to_string(&one).unwrap(),
         serde_json::to_string(&run(2)).unwrap()
     );
-    // The chunks are fixed by the batch size: running one chunk on its own
-    // reproduces it. (Other chunkings agree only to rounding: the GEMM's
-    // kernel depends on the batch width.)
+    // Running one chunk on its own reproduces it, and so does any other
+    // chunking: the batched kernel gives every window the batch-1 bits.
     let loaded = lockstep.lstm.as_deref().unwrap();
     let runner = bearing_nav::sim::lockstep::LstmLockstep::new(loaded);
     let chunk = [5usize, 6, 7, 8, 9];
     let got = runner.run::<()>(&s, &chunk, None).unwrap();
     for (summary, &index) in got.iter().zip(&chunk) {
+        assert_eq!(summary, &one.trials[index].results[0], "trial {index}");
+    }
+    let other = [9usize, 2, 6];
+    let got = runner.run::<()>(&s, &other, None).unwrap();
+    for (summary, &index) in got.iter().zip(&other) {
         assert_eq!(summary, &one.trials[index].results[0], "trial {index}");
     }
 }

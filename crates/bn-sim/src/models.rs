@@ -4,6 +4,7 @@ use alloc::sync::Arc;
 use std::path::Path;
 
 use bn_estimators::lstm::LoadedModel;
+use bn_estimators::lstm::batch::preferred_batch;
 
 use crate::error::SimError;
 use crate::scenario::Scenario;
@@ -23,7 +24,8 @@ pub struct Models {
     /// [`summarize_trials`](crate::runner::summarize_trials) (so `evaluate`
     /// and the wheel's `summarize`): `1` runs each trial on its own
     /// (the batch-1 path of [`Method::run_trial`](crate::Method::run_trial)
-    /// and the firmware); `0` (the default) is [`AUTO_LOCKSTEP_BATCH`].
+    /// and the firmware); `0` (the default) is the batched kernel's
+    /// preferred batch for the model's size, at least [`AUTO_LOCKSTEP_BATCH`].
     /// Every choice gives the same bits; only the speed differs.
     pub lockstep_batch: usize,
 }
@@ -65,9 +67,10 @@ impl Models {
     /// uses: 1 (per trial) or more (lock step). The results are the same
     /// bits either way, for any chunk size and thread count.
     pub fn effective_lockstep_batch(&self) -> usize {
-        match self.lockstep_batch {
-            0 => AUTO_LOCKSTEP_BATCH,
-            n => n,
+        match (self.lockstep_batch, &self.lstm) {
+            (0, Some(m)) => preferred_batch(m.config.hidden_size).max(AUTO_LOCKSTEP_BATCH),
+            (0, None) => AUTO_LOCKSTEP_BATCH,
+            (n, _) => n,
         }
     }
 

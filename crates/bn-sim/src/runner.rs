@@ -259,9 +259,20 @@ mod tests {
                 lstm: Some(lstm.clone()),
                 lockstep_batch,
             };
+            let auto = with(0).effective_lockstep_batch();
+            let want = if lstm.config.hidden_size == 256 {
+                48
+            } else {
+                24
+            };
+            assert_eq!(
+                auto, want,
+                "the kernel's group at H {}",
+                lstm.config.hidden_size
+            );
             assert_eq!(
                 runner_for(&scenario, Method::LSTM, &with(0), None),
-                RunnerKind::Lockstep(crate::models::AUTO_LOCKSTEP_BATCH)
+                RunnerKind::Lockstep(auto)
             );
             let run = |batch| {
                 summarize_trials(

@@ -14,7 +14,7 @@ use alloc::vec;
 use alloc::vec::Vec;
 
 use super::batch_kernel::{forward_windows, scratch_len};
-use super::kernel::Weights;
+use super::kernel::{Weights, panels};
 use super::model::{INPUT_SIZE, LstmModel, OUTPUT_SIZE};
 use super::weights_error::WeightsError;
 
@@ -22,6 +22,8 @@ use super::weights_error::WeightsError;
 #[derive(Debug, Clone)]
 pub struct BatchedLstm {
     model: LstmModel<Vec<f32>>,
+    /// `W_hhᵀ` in panels for the kernel's tiles.
+    panels: Vec<f32>,
 }
 
 /// Reusable scratch for [`BatchedLstm::forward`]; sized on first use, then
@@ -46,7 +48,10 @@ impl BatchedLstm {
         );
         // The tensors come from a model that passed these very checks.
         match model {
-            Ok(model) => Self { model },
+            Ok(model) => Self {
+                panels: panels(model.tensors()[1], model.hidden_size()),
+                model,
+            },
             Err(_) => unreachable!("a checked model's tensors pass its checks"),
         }
     }
@@ -54,6 +59,11 @@ impl BatchedLstm {
     /// Hidden size `H`.
     pub fn hidden_size(&self) -> usize {
         self.model.hidden_size()
+    }
+
+    /// [`preferred_batch`] for this model.
+    pub fn preferred_batch(&self) -> usize {
+        preferred_batch(self.model.hidden_size())
     }
 
     /// Runs `batch = out.len()` windows of `steps` steps each from a zero
@@ -92,6 +102,7 @@ impl BatchedLstm {
             hidden,
             weight_ih_t,
             weight_hh_t,
+            weight_hh_panels: &self.panels,
             bias_ih,
             bias_hh,
         };
@@ -108,6 +119,13 @@ impl BatchedLstm {
             got: ws.scratch.len(),
         })
     }
+}
+
+/// Windows per [`BatchedLstm::forward`] call that use the kernel best at
+/// hidden size `hidden`: the group it steps together (24 up to H = 128, 48
+/// up to H = 256, 96 above). Any batch gives the same bits.
+pub fn preferred_batch(hidden: usize) -> usize {
+    super::batch_kernel::group_len(hidden)
 }
 
 /// Convenience: a fresh workspace and output vector, for one call.
@@ -168,12 +186,13 @@ mod tests {
             (80, 6),
             (100, 4),
             (197, 3),
+            (300, 2),
         ] {
             let m = model(h);
             let batched = BatchedLstm::new(&m);
             let mut ws = BatchWorkspace::default();
             let mut scratch = vec![0.0; m.scratch_len()];
-            for batch in [1usize, 2, 5, 7, 24, 25, 50] {
+            for batch in [1usize, 2, 5, 7, 24, 25, 50, 97] {
                 let inputs: Vec<[f32; 4]> = values(4 * batch * steps, 7 + batch as u32, 2.0)
                     .chunks_exact(4)
                     .map(|c| [c[0], c[1], c[2], c[3]])

@@ -5,8 +5,9 @@
 //! matrix–vector product with the same weights. Computing a tile of `R`
 //! windows at once loads each weight column once for `R` windows instead of
 //! once per window, so the loop is bound by multiply-adds rather than by
-//! loads; the windows are processed in groups of [`GROUP`] so that each
-//! weight column stays in L1 across the whole group.
+//! loads; the windows are processed in groups (see [`group_len`]) so that
+//! each block of weight columns stays in L1 across the whole group, and each
+//! weight is fetched from memory once per group and step.
 //!
 //! **Same bits as the batch-1 kernel.** Every gate of every window is summed
 //! in exactly the order [`run_window`](super::kernel::run_window) uses (the
@@ -20,12 +21,26 @@
 use super::kernel::{MulAdd, Separate, Weights, update_cell};
 use super::model::{INPUT_SIZE, OUTPUT_SIZE, head_output};
 
-/// Windows stepped together (a multiple of every tile height used here).
-pub(crate) const GROUP: usize = 24;
+/// Windows stepped together at hidden size `hidden` (a multiple of every
+/// tile height used here). Larger models get larger groups: from H = 256 the
+/// weights (4 MiB at H = 512) outgrow L2, and a larger group fetches them
+/// from memory for more windows at once. Measured with `cargo bench --bench
+/// lstm_window` at H = 512 (batch 1000, two threads, before the weights were
+/// laid out in panels): 792 ms with groups of 24, 586 ms with 96, 558 ms
+/// with 192.
+pub(crate) const fn group_len(hidden: usize) -> usize {
+    if hidden <= 128 {
+        24
+    } else if hidden <= 256 {
+        48
+    } else {
+        192
+    }
+}
 
 /// `f32` scratch elements [`forward_windows`] needs for hidden size `h`.
 pub(crate) const fn scratch_len(hidden: usize) -> usize {
-    GROUP * 6 * hidden
+    group_len(hidden) * 6 * hidden
 }
 
 /// Hidden columns added per pass over a group's windows: a tile's slice of
@@ -251,7 +266,7 @@ where
 }
 
 /// Runs `out.len()` windows of `steps` steps (`inputs`: `[n][steps][4]`,
-/// checked by the caller) in groups of [`GROUP`]; `scratch` holds at least
+/// checked by the caller) in groups of [`group_len`]; `scratch` holds at least
 /// [`scratch_len`] elements. `None` only if a buffer is shorter than that.
 #[inline(always)]
 fn forward_generic<M: MulAdd, T, const R: usize, const C: usize, const C2: usize>(
@@ -267,11 +282,12 @@ where
 {
     let hidden = w.hidden;
     let scratch = scratch.get_mut(..scratch_len(hidden))?;
-    let (gates, rest) = scratch.split_at_mut(GROUP * 4 * hidden);
-    let (h, c) = rest.split_at_mut(GROUP * hidden);
-    for (k, out) in out.chunks_mut(GROUP).enumerate() {
+    let group_len = group_len(hidden);
+    let (gates, rest) = scratch.split_at_mut(group_len * 4 * hidden);
+    let (h, c) = rest.split_at_mut(group_len * hidden);
+    for (k, out) in out.chunks_mut(group_len).enumerate() {
         let n = out.len();
-        let start = k * GROUP * steps;
+        let start = k * group_len * steps;
         let inputs = inputs.get(start..start + n * steps)?;
         let mut group = Group {
             gates: &mut gates[..n * 4 * hidden],
@@ -292,7 +308,7 @@ mod dispatch {
         _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
     };
 
-    use super::super::kernel::{Fused, Weights, has_avx2_fma};
+    use super::super::kernel::{Fused, PANEL, Weights, has_avx2_fma};
     use super::{INPUT_SIZE, OUTPUT_SIZE, Portable, Separate, Span, Tile, forward_generic};
 
     /// Whether every buffer a tile at `offset` reads or writes for `span`
@@ -308,6 +324,7 @@ mod dispatch {
     ) -> bool {
         let (hidden, g) = (w.hidden, 4 * w.hidden);
         offset + C <= g
+            && offset % PANEL + C <= PANEL
             && span.start <= span.end
             && span.end <= hidden
             && w.weight_ih_t.len() >= INPUT_SIZE * g
@@ -349,7 +366,8 @@ mod dispatch {
                     // its weight (j < 4 for `W_ihᵀ`, j < H for `W_hhᵀ`), that
                     // both biases hold `offset + C` values, that `h` holds
                     // `R · H` values and that every gate row holds
-                    // `offset + C`.
+                    // `offset + C`; and that the tile lies inside one panel,
+                    // whose `H` columns are read only if the panels hold it.
                     unsafe {
                         if span.init {
                             let b0 = w.bias_ih.as_ptr().add(offset);
@@ -386,16 +404,28 @@ mod dispatch {
                                 add(w_ih.add(k * g), &|r| x[r][k]);
                             }
                         }
-                        let w_hh = w.weight_hh_t.as_ptr().add(offset);
+                        // The panel holding this tile, if there is one.
+                        let (panel, within) = (offset / PANEL, offset % PANEL);
+                        let (w_hh, stride) =
+                            if w.weight_hh_panels.len() >= (panel + 1) * PANEL * w.hidden {
+                                (
+                                    w.weight_hh_panels
+                                        .as_ptr()
+                                        .add(panel * PANEL * w.hidden + within),
+                                    PANEL,
+                                )
+                            } else {
+                                (w.weight_hh_t.as_ptr().add(offset), g)
+                            };
                         let rows: [*const f32; R] =
                             core::array::from_fn(|r| h.as_ptr().add(r * w.hidden));
                         if span.reverse {
                             for j in (span.start..span.end).rev() {
-                                add(w_hh.add(j * g), &|r| *rows[r].add(j));
+                                add(w_hh.add(j * stride), &|r| *rows[r].add(j));
                             }
                         } else {
                             for j in span.start..span.end {
-                                add(w_hh.add(j * g), &|r| *rows[r].add(j));
+                                add(w_hh.add(j * stride), &|r| *rows[r].add(j));
                             }
                         }
                         for (a, row) in acc.iter().zip(out) {

@@ -190,8 +190,28 @@ pub(crate) struct Weights<'a> {
     pub(crate) hidden: usize,
     pub(crate) weight_ih_t: &'a [f32],
     pub(crate) weight_hh_t: &'a [f32],
+    /// `W_hhᵀ` again, in panels of [`PANEL`] gates (`[G / PANEL][H][PANEL]`,
+    /// full panels only) so that a tile's columns are contiguous; empty
+    /// where unused (batch 1).
+    pub(crate) weight_hh_panels: &'a [f32],
     pub(crate) bias_ih: &'a [f32],
     pub(crate) bias_hh: &'a [f32],
+}
+
+/// Gates per panel of [`Weights::weight_hh_panels`].
+pub(crate) const PANEL: usize = 64;
+
+/// `W_hhᵀ` (`[H, 4H]`) re-laid in panels of [`PANEL`] gates.
+#[cfg(feature = "alloc")]
+pub(crate) fn panels(weight_hh_t: &[f32], hidden: usize) -> alloc::vec::Vec<f32> {
+    let g = 4 * hidden;
+    let mut out = alloc::vec::Vec::with_capacity(g / PANEL * PANEL * hidden);
+    for p in 0..g / PANEL {
+        for col in weight_hh_t.chunks_exact(g) {
+            out.extend_from_slice(&col[p * PANEL..(p + 1) * PANEL]);
+        }
+    }
+    out
 }
 
 /// Fused multiply-add (a single rounding), used where FMA is available.
@@ -301,6 +321,7 @@ mod tests {
                     hidden: n,
                     weight_ih_t: &w_in,
                     weight_hh_t: &w_t,
+                    weight_hh_panels: &[],
                     bias_ih: &b0,
                     bias_hh: &b1,
                 };

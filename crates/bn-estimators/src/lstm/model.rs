@@ -268,6 +268,7 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
             hidden,
             weight_ih_t: self.weight_ih_t.as_ref(),
             weight_hh_t: self.weight_hh_t.as_ref(),
+            weight_hh_panels: &[],
             bias_ih: self.bias_ih.as_ref(),
             bias_hh: self.bias_hh.as_ref(),
         };

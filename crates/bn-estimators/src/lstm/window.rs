@@ -4,7 +4,7 @@
 //!
 //! [`WindowedLstm`](super::WindowedLstm) uses it with one network call per
 //! update; a simulator stepping many trials in lock step uses it to fill one
-//! batch for [`BatchedLstm`](super::batch::BatchedLstm) (feature `std`).
+//! batch for [`BatchedLstm`](super::batch::BatchedLstm) (feature `alloc`).
 
 use crate::math::{Vec2, is_finite};
 use crate::observation::{Estimate, Observation};

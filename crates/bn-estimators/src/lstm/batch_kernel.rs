@@ -256,7 +256,7 @@ where
             .zip(group.h.chunks_exact_mut(hidden))
             .zip(group.c.chunks_exact_mut(hidden));
         for ((gates, h), c) in cells {
-            update_cell(gates, h, c);
+            update_cell::<M>(gates, h, c);
         }
     }
     for (o, h) in out.iter_mut().zip(group.h.chunks_exact(hidden)) {

@@ -6,7 +6,7 @@
 //! vectorises cleanly. On x86-64 with the `std` feature the step is also
 //! compiled for AVX2 + FMA and chosen at run time.
 
-use super::activation::{sigmoid, tanh};
+use super::activation::{sigmoid_with, tanh_with};
 
 /// Gates accumulated in registers at a time with 16 vector registers
 /// (SSE2, AVX2): 64 gates.
@@ -126,7 +126,7 @@ fn window<M: MulAdd, const BLOCK: usize>(
     c.fill(0.0);
     for (t, x) in inputs.iter().enumerate() {
         gates::<M, BLOCK>(gate_buf, w, x, h, t == 0, t % 2 == 1);
-        update_cell(gate_buf, h, c);
+        update_cell::<M>(gate_buf, h, c);
     }
 }
 
@@ -140,7 +140,7 @@ fn window<M: MulAdd, const BLOCK: usize>(
 /// and 2.5× faster than a loop per gate. Each value is computed by the same
 /// operations either way, so the bits do not depend on the loop structure.
 #[inline(always)]
-pub(crate) fn update_cell(gates: &mut [f32], h: &mut [f32], c: &mut [f32]) {
+pub(crate) fn update_cell<M: MulAdd>(gates: &mut [f32], h: &mut [f32], c: &mut [f32]) {
     /// Units per block: one AVX-512 vector. Blocks are copied into local
     /// arrays, so the compiler vectorises them without aliasing checks.
     const W: usize = 16;
@@ -163,9 +163,13 @@ pub(crate) fn update_cell(gates: &mut [f32], h: &mut [f32], c: &mut [f32]) {
         let mut c_new = [0.0f32; W];
         let mut o_new = [0.0f32; W];
         for l in 0..W {
-            let (i, f, g) = (sigmoid(iv[l]), sigmoid(fv[l]), tanh(gv[l]));
+            let (i, f, g) = (
+                sigmoid_with::<M>(iv[l]),
+                sigmoid_with::<M>(fv[l]),
+                tanh_with::<M>(gv[l]),
+            );
             c_new[l] = f * cv[l] + i * g;
-            o_new[l] = sigmoid(ov[l]);
+            o_new[l] = sigmoid_with::<M>(ov[l]);
         }
         c_b[k] = c_new;
         o_b[k] = o_new;
@@ -174,14 +178,18 @@ pub(crate) fn update_cell(gates: &mut [f32], h: &mut [f32], c: &mut [f32]) {
         let (ov, cv) = (o_b[k], c_b[k]);
         let mut h_new = [0.0f32; W];
         for l in 0..W {
-            h_new[l] = ov[l] * tanh(cv[l]);
+            h_new[l] = ov[l] * tanh_with::<M>(cv[l]);
         }
         h_b[k] = h_new;
     }
     for l in 0..i_t.len() {
-        let (i, f, g) = (sigmoid(i_t[l]), sigmoid(f_t[l]), tanh(g_t[l]));
+        let (i, f, g) = (
+            sigmoid_with::<M>(i_t[l]),
+            sigmoid_with::<M>(f_t[l]),
+            tanh_with::<M>(g_t[l]),
+        );
         c_t[l] = f * c_t[l] + i * g;
-        h_t[l] = sigmoid(o_t[l]) * tanh(c_t[l]);
+        h_t[l] = sigmoid_with::<M>(o_t[l]) * tanh_with::<M>(c_t[l]);
     }
 }
 

@@ -200,13 +200,15 @@ pub(crate) struct Weights<'a> {
     pub(crate) weight_hh_t: &'a [f32],
     /// `W_hhᵀ` again, in panels of [`PANEL`] gates (`[G / PANEL][H][PANEL]`,
     /// full panels only) so that a tile's columns are contiguous; empty
-    /// where unused (batch 1).
+    /// where unused (batch 1). Read by the x86-64 tiles only.
+    #[cfg_attr(not(all(feature = "std", target_arch = "x86_64")), allow(dead_code))]
     pub(crate) weight_hh_panels: &'a [f32],
     pub(crate) bias_ih: &'a [f32],
     pub(crate) bias_hh: &'a [f32],
 }
 
 /// Gates per panel of [`Weights::weight_hh_panels`].
+#[cfg_attr(not(all(feature = "std", target_arch = "x86_64")), allow(dead_code))]
 pub(crate) const PANEL: usize = 64;
 
 /// `W_hhᵀ` (`[H, 4H]`) re-laid in panels of [`PANEL`] gates.

@@ -9,9 +9,8 @@
 //! and add counted separately, activations not counted). Time per window is
 //! the iteration time divided by the batch.
 //!
-//! `fma_peak/avx512-1thread` measures this CPU's f32 multiply-add peak on
-//! one core (24 independent chains of AVX-512 FMAs, nothing else), the
-//! yardstick for the kernels' FLOP rates (x86-64 with AVX-512F only).
+//! `cargo bench --bench fma_peak` measures the yardstick for these FLOP
+//! rates: one core's f32 multiply-add peak.
 
 use bearing_nav::estimators::lstm::LstmModel;
 use bearing_nav::estimators::lstm::batch::{BatchWorkspace, BatchedLstm};
@@ -103,57 +102,5 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-/// One core's f32 FMA peak: 24 independent chains of 16-lane FMAs.
-#[cfg(target_arch = "x86_64")]
-#[allow(unsafe_code)]
-mod peak {
-    use core::arch::x86_64::{_mm512_fmadd_ps, _mm512_reduce_add_ps, _mm512_set1_ps};
-
-    /// Runs `n` rounds of 24 FMAs on 16 lanes; returns a sum so nothing is
-    /// optimised away.
-    #[target_feature(enable = "avx512f,fma")]
-    fn chains(n: usize, b: f32, c: f32) -> f32 {
-        let (b, c) = (_mm512_set1_ps(b), _mm512_set1_ps(c));
-        let mut acc = [_mm512_set1_ps(1.0); 24];
-        for _ in 0..n {
-            for a in acc.iter_mut() {
-                *a = _mm512_fmadd_ps(*a, b, c);
-            }
-            // An empty barrier per round keeps the compiler from folding it.
-            core::hint::black_box(&mut acc);
-        }
-        acc.iter().map(|a| _mm512_reduce_add_ps(*a)).sum()
-    }
-
-    /// FLOPs of one [`run`] call.
-    pub const FLOPS: u64 = 100_000 * 24 * 16 * 2;
-
-    /// `None` without AVX-512F and FMA.
-    pub fn run() -> Option<f32> {
-        if !(std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")) {
-            return None;
-        }
-        let (b, c) = (
-            core::hint::black_box(0.999_999_9),
-            core::hint::black_box(1e-7),
-        );
-        // SAFETY: AVX-512F and FMA were detected just above.
-        Some(unsafe { chains(100_000, b, c) })
-    }
-}
-
-/// The FMA peak of one core, see the module documentation.
-fn bench_peak(c: &mut Criterion) {
-    #[cfg(target_arch = "x86_64")]
-    if peak::run().is_some() {
-        let mut group = c.benchmark_group("fma_peak");
-        group.throughput(Throughput::Elements(peak::FLOPS));
-        group.bench_function("avx512-1thread", |b| b.iter(|| black_box(peak::run())));
-        group.finish();
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = c;
-}
-
-criterion_group!(benches, bench, bench_peak);
+criterion_group!(benches, bench);
 criterion_main!(benches);

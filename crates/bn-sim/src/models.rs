@@ -25,22 +25,24 @@ pub struct Models {
     /// and the wheel's `summarize`): `1` runs each trial on its own
     /// (the batch-1 path of [`Method::run_trial`](crate::Method::run_trial)
     /// and the firmware); `0` (the default) is the batched kernel's
-    /// preferred batch for the model's size, at least [`AUTO_LOCKSTEP_BATCH`].
+    /// preferred batch for the model's size
+    /// (`bn_estimators::lstm::batch::preferred_batch`; [`AUTO_LOCKSTEP_BATCH`]
+    /// without a model).
     /// Every choice gives the same bits; only the speed differs.
     pub lockstep_batch: usize,
 }
 
-/// Chunk size used when lock step is chosen automatically (`lockstep_batch
-/// = 0`).
+/// The automatic lock-step chunk without a model, and with one up to
+/// H = 128, where it is the batched kernel's group.
 ///
 /// Lock step gives the same bits as the per-trial path (the batched kernel
 /// sums in the batch-1 order, see `bn_estimators::lstm::batch`), so the only
 /// question is speed, and it wins at every hidden size (`cargo bench --bench
-/// lstm_window`: at H = 64 a window takes 46 µs batch 1 and 28 µs per window
-/// batched on one core, on the project's 2-core machine). 24 trials are one
-/// group of the kernel; small chunks keep both cores busy to the end of a
-/// run (`bn-cli eval nonholonomic --trials 1000`: 13.9 s with 24, 14.7 s
-/// with 48).
+/// lstm_window`: at H = 64 a window takes 46.8 µs batch 1 and 24.1 µs per
+/// window batched on one core, on the project's 2-core machine). Chunks of
+/// one group keep both cores busy to the end of a run (`bn-cli eval
+/// nonholonomic --trials 1000`, before the last kernel changes: 13.9 s with
+/// chunks of 24, 14.7 s with 48).
 pub const AUTO_LOCKSTEP_BATCH: usize = 24;
 
 impl Models {
@@ -68,7 +70,7 @@ impl Models {
     /// bits either way, for any chunk size and thread count.
     pub fn effective_lockstep_batch(&self) -> usize {
         match (self.lockstep_batch, &self.lstm) {
-            (0, Some(m)) => preferred_batch(m.config.hidden_size).max(AUTO_LOCKSTEP_BATCH),
+            (0, Some(m)) => preferred_batch(m.config.hidden_size),
             (0, None) => AUTO_LOCKSTEP_BATCH,
             (n, _) => n,
         }

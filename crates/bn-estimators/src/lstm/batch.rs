@@ -36,23 +36,9 @@ pub struct BatchWorkspace {
 impl BatchedLstm {
     /// Copies `model`'s weights.
     pub fn new<W: AsRef<[f32]>>(model: &LstmModel<W>) -> Self {
-        let [w_ih_t, w_hh_t, b_ih, b_hh, head_w, head_b] = model.tensors();
-        let model = LstmModel::from_parts(
-            model.hidden_size(),
-            w_ih_t.to_vec(),
-            w_hh_t.to_vec(),
-            b_ih.to_vec(),
-            b_hh.to_vec(),
-            head_w.to_vec(),
-            head_b.to_vec(),
-        );
-        // The tensors come from a model that passed these very checks.
-        match model {
-            Ok(model) => Self {
-                panels: panels(model.tensors()[1], model.hidden_size()),
-                model,
-            },
-            Err(_) => unreachable!("a checked model's tensors pass its checks"),
+        Self {
+            panels: panels(model.tensors()[1], model.hidden_size()),
+            model: model.to_owned_model(),
         }
     }
 

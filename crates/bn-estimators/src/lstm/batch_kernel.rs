@@ -195,22 +195,15 @@ fn sweep<T: Tile<R, C> + Tile<1, C>, const R: usize, const C: usize>(
     let n = group.h.len() / hidden;
     let reverse = t % 2 == 1;
     // No hidden columns at t = 0 (h = 0): one pass with the inputs alone.
-    let blocks = if t == 0 {
-        1
-    } else {
-        hidden.div_ceil(COLUMN_BLOCK)
-    };
+    let columns = if t == 0 { 0 } else { hidden };
+    let blocks = columns.div_ceil(COLUMN_BLOCK).max(1);
     while offset + C <= g {
         for b in 0..blocks {
             let block = if reverse { blocks - 1 - b } else { b };
             let span = Span {
                 init: b == 0,
-                start: if t == 0 { 0 } else { block * COLUMN_BLOCK },
-                end: if t == 0 {
-                    0
-                } else {
-                    ((block + 1) * COLUMN_BLOCK).min(hidden)
-                },
+                start: (block * COLUMN_BLOCK).min(columns),
+                end: ((block + 1) * COLUMN_BLOCK).min(columns),
                 reverse,
             };
             let mut r0 = 0;
@@ -518,11 +511,12 @@ mod dispatch {
         out: &mut [[f32; OUTPUT_SIZE]],
         scratch: &mut [f32],
     ) -> Option<()> {
-        if has_avx2_fma() && std::is_x86_feature_detected!("avx512f") {
+        let avx2 = has_avx2_fma();
+        if avx2 && std::is_x86_feature_detected!("avx512f") {
             // SAFETY: `forward_avx512` needs AVX-512F, AVX2 and FMA, which
             // the CPU was just checked to support.
             unsafe { forward_avx512(w, head, inputs, steps, out, scratch) }
-        } else if has_avx2_fma() {
+        } else if avx2 {
             // SAFETY: `forward_avx2` needs AVX2 and FMA, checked just above.
             unsafe { forward_avx2(w, head, inputs, steps, out, scratch) }
         } else {

@@ -163,12 +163,7 @@ pub(crate) fn update_cell<M: MulAdd>(gates: &mut [f32], h: &mut [f32], c: &mut [
         let mut c_new = [0.0f32; W];
         let mut o_new = [0.0f32; W];
         for l in 0..W {
-            let (i, f, g) = (
-                sigmoid_with::<M>(iv[l]),
-                sigmoid_with::<M>(fv[l]),
-                tanh_with::<M>(gv[l]),
-            );
-            c_new[l] = f * cv[l] + i * g;
+            c_new[l] = new_cell::<M>(iv[l], fv[l], gv[l], cv[l]);
             o_new[l] = sigmoid_with::<M>(ov[l]);
         }
         c_b[k] = c_new;
@@ -178,19 +173,27 @@ pub(crate) fn update_cell<M: MulAdd>(gates: &mut [f32], h: &mut [f32], c: &mut [
         let (ov, cv) = (o_b[k], c_b[k]);
         let mut h_new = [0.0f32; W];
         for l in 0..W {
-            h_new[l] = ov[l] * tanh_with::<M>(cv[l]);
+            h_new[l] = new_hidden::<M>(ov[l], cv[l]);
         }
         h_b[k] = h_new;
     }
     for l in 0..i_t.len() {
-        let (i, f, g) = (
-            sigmoid_with::<M>(i_t[l]),
-            sigmoid_with::<M>(f_t[l]),
-            tanh_with::<M>(g_t[l]),
-        );
-        c_t[l] = f * c_t[l] + i * g;
-        h_t[l] = sigmoid_with::<M>(o_t[l]) * tanh_with::<M>(c_t[l]);
+        c_t[l] = new_cell::<M>(i_t[l], f_t[l], g_t[l], c_t[l]);
+        h_t[l] = new_hidden::<M>(sigmoid_with::<M>(o_t[l]), c_t[l]);
     }
+}
+
+/// One unit's new cell state `σ(f) c + σ(i) tanh(g)` from its
+/// pre-activation gates.
+#[inline(always)]
+fn new_cell<M: MulAdd>(i: f32, f: f32, g: f32, c: f32) -> f32 {
+    sigmoid_with::<M>(f) * c + sigmoid_with::<M>(i) * tanh_with::<M>(g)
+}
+
+/// One unit's new hidden state `o tanh(c)` (`o` already activated).
+#[inline(always)]
+fn new_hidden<M: MulAdd>(o: f32, c: f32) -> f32 {
+    o * tanh_with::<M>(c)
 }
 
 /// The tensors the kernel reads, all checked for length by the model.

@@ -185,6 +185,21 @@ impl<W: AsRef<[f32]>> LstmModel<W> {
         })
     }
 
+    /// An owned copy of this model (the weights copied, no checks: they
+    /// passed them when this model was built).
+    #[cfg(feature = "alloc")]
+    pub fn to_owned_model(&self) -> LstmModel<alloc::vec::Vec<f32>> {
+        LstmModel {
+            hidden: self.hidden,
+            weight_ih_t: self.weight_ih_t.as_ref().to_vec(),
+            weight_hh_t: self.weight_hh_t.as_ref().to_vec(),
+            bias_ih: self.bias_ih.as_ref().to_vec(),
+            bias_hh: self.bias_hh.as_ref().to_vec(),
+            head_weight: self.head_weight.as_ref().to_vec(),
+            head_bias: self.head_bias.as_ref().to_vec(),
+        }
+    }
+
     /// A borrowing copy of this model (no copy of the weights, no checks).
     pub fn view(&self) -> LstmModel<&[f32]> {
         LstmModel {

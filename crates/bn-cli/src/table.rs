@@ -111,14 +111,7 @@ pub fn render(report: &EvalReport) -> String {
             "\nNEES of [d, v_T] (4 dof; mean ± std over trials of each trial's mean; a consistent filter averages 4):"
         );
         for (m, n) in with_nees {
-            let (lo, hi) = bn_sim::metrics::nees_band_95(4, n.count);
-            let verdict = if (lo..=hi).contains(&n.mean) {
-                "inside"
-            } else if n.mean < lo {
-                "below (conservative)"
-            } else {
-                "above (overconfident)"
-            };
+            let ((lo, hi), verdict) = bn_sim::metrics::nees_verdict_95(4, n.count, n.mean);
             let _ = writeln!(
                 out,
                 "  {:<20} {:>16}   95 % band for {} trials [{lo:.2}, {hi:.2}]: {verdict}",

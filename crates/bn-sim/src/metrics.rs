@@ -131,6 +131,27 @@ pub fn nees_band_95(dof: usize, runs: usize) -> (f64, f64) {
     (quantile(-Z) / runs, quantile(Z) / runs)
 }
 
+/// Where an average NEES `mean` over `runs` runs (state of `dof`
+/// components) lies against [`nees_band_95`]: the band and a verdict,
+/// `"inside"`, `"below (conservative)"` or `"above (overconfident)"`.
+///
+/// ```
+/// let ((lo, hi), verdict) = bn_sim::metrics::nees_verdict_95(4, 1000, 2.0);
+/// assert!(lo < 4.0 && 4.0 < hi);
+/// assert_eq!(verdict, "below (conservative)");
+/// ```
+pub fn nees_verdict_95(dof: usize, runs: usize, mean: f64) -> ((f64, f64), &'static str) {
+    let (lo, hi) = nees_band_95(dof, runs);
+    let verdict = if (lo..=hi).contains(&mean) {
+        "inside"
+    } else if mean < lo {
+        "below (conservative)"
+    } else {
+        "above (overconfident)"
+    };
+    ((lo, hi), verdict)
+}
+
 /// Accumulates per-step errors into a [`TrialSummary`]: one trial, the
 /// per-trial runner's view of [`LaneAccumulator`].
 #[derive(Debug, Clone)]

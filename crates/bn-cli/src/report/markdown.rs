@@ -171,14 +171,7 @@ fn filters(out: &mut String, inputs: &Inputs<'_>) {
         );
         for m in &nees.summary {
             if let Some(n) = &m.nees {
-                let (lo, hi) = bn_sim::metrics::nees_band_95(4, n.count);
-                let verdict = if (lo..=hi).contains(&n.mean) {
-                    "inside"
-                } else if n.mean < lo {
-                    "below (conservative)"
-                } else {
-                    "above (overconfident)"
-                };
+                let ((lo, hi), verdict) = bn_sim::metrics::nees_verdict_95(4, n.count, n.mean);
                 let _ = writeln!(
                     out,
                     "| {} | {:.2} ± {:.2} | [{lo:.2}, {hi:.2}] | {verdict} |",

@@ -45,7 +45,10 @@ trap 'rm -rf "$tmp"' EXIT
 
 step "run the firmware under QEMU (mps2-an386, Cortex-M4F)"
 set +e
+# `-icount`: virtual time advances by 2^5 ns per instruction, so the SysTick
+# timer the firmware reads counts instructions (calibrated by the firmware).
 timeout 120 qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
+  -icount shift=5,align=off,sleep=off \
   -semihosting-config enable=on,target=native -kernel "$elf" \
   >"$tmp/firmware.txt" 2>"$tmp/firmware.err" </dev/null
 status=$?
@@ -139,5 +142,32 @@ grep -h '^# lstm_flops_per_update' "$tmp/host.txt" | sed 's/^# lstm_flops_per_up
 grep -h '^# lstm_flops_per_update' "$tmp/firmware.txt" | sed 's/^# lstm_flops_per_update /LSTM FLOPs per update (firmware): /'
 grep -h '^# stack' "$tmp/firmware.txt" | sed 's/^# stack /stack (measured on the target, painted at reset): /' || true
 grep -h '^# cycles' "$tmp/firmware.txt" || true
+
+step "instructions per update (QEMU -icount, exact) and the 50 Hz budget"
+python3 - "$tmp/firmware.txt" <<'PY'
+import re
+import sys
+
+calib, rows = None, []
+for line in open(sys.argv[1]):
+    m = re.match(r"# systick calibration instructions=(\d+) ticks=(\d+)", line)
+    if m:
+        calib = int(m.group(1)) / int(m.group(2))
+    m = re.match(r"# systick (\S+) updates=(\d+) mean=(\d+) min=(\d+) max=(\d+)", line)
+    if m:
+        rows.append((m.group(1), int(m.group(2)), int(m.group(3)), int(m.group(5))))
+if calib is None or not rows:
+    sys.exit("FAIL: the firmware printed no SysTick counts")
+# Lower bounds on cycles: the Cortex-M4F issues at most one instruction per
+# cycle, the Cortex-M7 at most two. Real code needs more (FPU loads and
+# multiply-accumulates take 2-3 cycles on the M4F; see the firmware README).
+print(f"{'estimator':<13} {'updates':>7} {'instr/update':>13} {'max':>10} "
+      f"{'M4F@168MHz >=ms':>16} {'M7@480MHz >=ms':>15}  50 Hz on M4F")
+for name, n, mean, top in rows:
+    instr, worst = mean * calib, top * calib
+    m4_ms, m7_ms = instr / 168e3, instr / 2 / 480e3
+    verdict = "no (even at 1 instr/cycle)" if m4_ms > 20 else "fits at 1 instr/cycle"
+    print(f"{name:<13} {n:>7} {instr:>13,.0f} {worst:>10,.0f} {m4_ms:>16.3f} {m7_ms:>15.3f}  {verdict}")
+PY
 
 step "firmware check passed"

@@ -21,7 +21,8 @@ use bn_estimators::filter::{Ekf, FilterConfig};
 use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization};
 use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, Estimator, Observation, Sui, WindowedLstm};
-use cortex_m::peripheral::DWT;
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m::peripheral::{DWT, SYST};
 use cortex_m_rt::{ExceptionFrame, entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use panic_semihosting as _;
@@ -96,10 +97,11 @@ impl Cycles {
         self.max = self.max.max(cycles);
     }
 
-    fn print(&self, name: &str) {
+    fn print(&self, what: &str, name: &str) {
         if self.count > 0 {
             hprintln!(
-                "# cycles {} updates={} mean={} min={} max={}",
+                "# {} {} updates={} mean={} min={} max={}",
+                what,
                 name,
                 self.count,
                 self.total / u64::from(self.count),
@@ -110,11 +112,36 @@ impl Cycles {
     }
 }
 
-/// Runs `est` on `obs`, adding the cycles it took to `cycles`.
-fn timed<E: Estimator>(est: &mut E, obs: &Observation, cycles: &mut Cycles) -> Estimate {
-    let start = DWT::cycle_count();
-    let e = est.update(obs);
-    cycles.add(DWT::cycle_count().wrapping_sub(start));
+/// DWT cycles (on hardware) and SysTick ticks (also under QEMU, where
+/// `-icount` ties them to the instruction count) of one estimator.
+#[derive(Clone, Copy)]
+struct Timing {
+    cycles: Cycles,
+    ticks: Cycles,
+}
+
+impl Timing {
+    const fn new() -> Self {
+        Self {
+            cycles: Cycles::new(),
+            ticks: Cycles::new(),
+        }
+    }
+}
+
+/// SysTick's 24-bit reload: it counts down from here and wraps.
+const SYSTICK_RELOAD: u32 = 0x00FF_FFFF;
+
+/// Runs `est` on `obs`, adding the cycles and SysTick ticks it took to
+/// `timing` (one update must stay under 2^24 ticks).
+fn timed<E: Estimator>(est: &mut E, obs: &Observation, timing: &mut Timing) -> Estimate {
+    let (start, tick) = (DWT::cycle_count(), SYST::get_current());
+    // `black_box` keeps the compiler from moving the update's arithmetic
+    // out of the timed span (the counter reads order only memory accesses).
+    let e = core::hint::black_box(est.update(core::hint::black_box(obs)));
+    let (end, tock) = (DWT::cycle_count(), SYST::get_current());
+    timing.cycles.add(end.wrapping_sub(start));
+    timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
     e
 }
 
@@ -132,6 +159,12 @@ fn main() -> ! {
     if let Some(mut cp) = cortex_m::Peripherals::take() {
         cp.DCB.enable_trace();
         cp.DWT.enable_cycle_counter();
+        // SysTick free-running on the core clock: under QEMU with `-icount`
+        // it advances with the instruction count (see run.sh).
+        cp.SYST.set_clock_source(SystClkSource::Core);
+        cp.SYST.set_reload(SYSTICK_RELOAD);
+        cp.SYST.clear_current();
+        cp.SYST.enable_counter();
     }
 
     let model = match LstmModel::from_parts(
@@ -176,9 +209,9 @@ fn main() -> ! {
     hprintln!(
         "# step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy"
     );
-    let (mut c_lstm, mut c_lstm_held) = (Cycles::new(), Cycles::new());
-    let (mut c_sui, mut c_deghat) = (Cycles::new(), Cycles::new());
-    let mut c_ekf = Cycles::new();
+    let (mut c_lstm, mut c_lstm_held) = (Timing::new(), Timing::new());
+    let (mut c_sui, mut c_deghat) = (Timing::new(), Timing::new());
+    let mut c_ekf = Timing::new();
     let run_start = DWT::cycle_count();
     for (step, o) in fixture::OBSERVATIONS.iter().enumerate() {
         let obs = Observation {
@@ -218,15 +251,37 @@ fn main() -> ! {
 
     // QEMU does not model the DWT cycle counter (CYCCNT reads as 0): report
     // timings only where the counter really advanced.
-    if run_cycles == 0 || c_lstm.total == 0 {
+    let timings = [
+        ("lstm", &c_lstm),
+        ("lstm_filling", &c_lstm_held),
+        ("sui", &c_sui),
+        ("deghat", &c_deghat),
+        ("ekf", &c_ekf),
+    ];
+    if run_cycles == 0 || c_lstm.cycles.total == 0 {
         hprintln!("# cycles: DWT CYCCNT did not advance on this machine; timing skipped");
     } else {
-        c_lstm.print("lstm");
-        c_lstm_held.print("lstm_filling");
-        c_sui.print("sui");
-        c_deghat.print("deghat");
-        c_ekf.print("ekf");
+        for (name, t) in timings {
+            t.cycles.print("cycles", name);
+        }
         hprintln!("# cycles whole_run_with_output={}", run_cycles);
+    }
+    if c_lstm.ticks.total > 0 {
+        // Calibration: `delay(n)` is a loop of exactly 2 (n + 1)
+        // instructions (`subs`, `bne`), so ticks per instruction come out
+        // without assuming the emulated clock's frequency.
+        let n = 1_000_000;
+        let tick = SYST::get_current();
+        cortex_m::asm::delay(n);
+        let ticks = tick.wrapping_sub(SYST::get_current()) & SYSTICK_RELOAD;
+        hprintln!(
+            "# systick calibration instructions={} ticks={}",
+            2 * (n + 1),
+            ticks
+        );
+        for (name, t) in timings {
+            t.ticks.print("systick", name);
+        }
     }
     hprintln!(
         "# stack peak_bytes={} (lstm buffer {} bytes)",

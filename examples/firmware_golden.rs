@@ -1,50 +1,288 @@
-//! The host's side of the firmware check (`examples/firmware/run.sh`): runs
-//! the windowed LSTM, Sui 2024 and Deghat 2014 over the same committed
-//! fixtures as the Cortex-M4F firmware and prints the same lines,
+//! The host's side of the firmware check (`examples/firmware/run.sh`).
+//!
+//! `record` runs one closed-loop trial on the host, the `lstm` method (the
+//! windowed LSTM estimator with the paper's controller) of the Table I
+//! scenario, and writes what the estimator saw and said at every step:
 //!
 //! ```text
-//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy
+//! cargo run --release --example firmware_golden -- record \
+//!     [--weights weights/lstm-h64.safetensors] [--trial 0] [--steps 1000] \
+//!     --out examples/firmware/data/golden-trial.safetensors
 //! ```
 //!
-//! with every float in full precision (`{:?}`). Lines starting with `#` are
-//! comments (the LSTM's FLOPs per update) that the comparison skips.
+//! The file (safetensors) holds `observations` `[T, 6]` (`φ_x, φ_y, v_Ax,
+//! v_Ay, p_Ax, p_Ay`, the `f32` observations the estimator was given),
+//! `held_position` `[2]` (`p̂_T(0)`, held until the window is full) and
+//! `lstm_estimates` `[T, 4]` (`d̂_x, d̂_y, v̂_x, v̂_y` the estimator returned
+//! in the loop), with the scenario, trial and the weights' FNV-1a
+//! fingerprint as metadata. The firmware's `build.rs` compiles the
+//! observations in.
 //!
-//! `cargo run --release --example firmware_golden`
+//! `replay` (the default) prints, for each step of such a file,
+//!
+//! ```text
+//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy ekf_dx ekf_dy ekf_vx ekf_vy
+//! ```
+//!
+//! with every float in full precision (`{:?}`): the LSTM columns are the
+//! closed loop's own estimates (checked here to equal a fresh replay of the
+//! observations through `WindowedLstm`), the other columns are Sui 2024,
+//! Deghat 2014 and the EKF run over the same observations. `run.sh` compares
+//! these lines with the firmware's. Lines starting with `#` are comments.
+//!
+//! ```text
+//! cargo run --release --example firmware_golden -- replay \
+//!     [--trial-file examples/firmware/data/golden-trial.safetensors] [--weights ...]
+//! ```
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use bearing_nav::estimators::filter::{Ekf, FilterConfig};
 use bearing_nav::estimators::lstm::{LoadedModel, SafeTensors, WindowedLstm};
 use bearing_nav::estimators::math::Vec2;
 use bearing_nav::estimators::{Deghat, Estimator, Observation, Sui};
+use bearing_nav::sim::episode::StepRecord;
+use bearing_nav::sim::{Method, Models, Scenario};
 
-const MODEL: &str = "crates/bn-estimators/tests/data/lstm_h64_l60.safetensors";
-const CASES: &str = "crates/bn-estimators/tests/data/lstm_h64_l60_cases.safetensors";
+type Error = Box<dyn core::error::Error>;
 
-fn read_tensor(
-    file: &SafeTensors<'_>,
-    name: &'static str,
-) -> Result<(Vec<f32>, Vec<usize>), Box<dyn core::error::Error>> {
-    let dims = file.tensor(name)?.dims().to_vec();
-    let mut out = vec![0.0; dims.iter().product()];
-    file.read_f32_into(name, &dims, &mut out)?;
-    Ok((out, dims))
+/// The model the firmware embeds by default.
+const DEFAULT_WEIGHTS: &str = "weights/lstm-h64.safetensors";
+/// The recorded trial the firmware replays by default.
+const DEFAULT_TRIAL: &str = "examples/firmware/data/golden-trial.safetensors";
+/// The scenario preset the trial comes from (Table I).
+const PRESET: &str = "nonholonomic";
+
+const USAGE: &str = "usage:
+  firmware_golden record [--weights PATH] [--trial N] [--steps N] --out PATH
+  firmware_golden [replay] [--trial-file PATH] [--weights PATH]";
+
+/// 64-bit FNV-1a, the fingerprint that ties a recorded trial to its weights.
+fn fnv1a(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, String> {
     std::fs::read(path).map_err(|e| format!("reading {}: {e}", path.display()))
 }
 
-fn main() -> Result<(), Box<dyn core::error::Error>> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let loaded = LoadedModel::from_safetensors(&read(&root.join(MODEL))?)?;
-    let cases_bytes = read(&root.join(CASES))?;
-    let cases = SafeTensors::parse(&cases_bytes)?;
-    let (observations, dims) = read_tensor(&cases, "observations")?;
-    let (held, _) = read_tensor(&cases, "held_position")?;
-    if dims.len() != 2 || dims[1] != 6 || held.len() != 2 {
-        return Err(format!("{CASES}: expected observations [T, 6] and held_position [2]").into());
+/// A path as given, or relative to the repository root.
+fn resolve(path: &str) -> PathBuf {
+    let p = PathBuf::from(path);
+    if p.is_absolute() || p.exists() {
+        p
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
     }
+}
+
+/// Serialises `f32` tensors and string metadata to safetensors.
+fn write_safetensors(
+    tensors: &[(&str, Vec<usize>, &[f32])],
+    metadata: &[(&str, String)],
+) -> Result<Vec<u8>, Error> {
+    let mut header = serde_json::Map::new();
+    header.insert(
+        "__metadata__".into(),
+        metadata
+            .iter()
+            .map(|(k, v)| ((*k).to_string(), serde_json::Value::String(v.clone())))
+            .collect::<serde_json::Map<_, _>>()
+            .into(),
+    );
+    let mut offset = 0usize;
+    for (name, dims, data) in tensors {
+        if dims.iter().product::<usize>() != data.len() {
+            return Err(format!("tensor {name}: shape {dims:?} but {} values", data.len()).into());
+        }
+        let end = offset + 4 * data.len();
+        header.insert(
+            (*name).to_string(),
+            serde_json::json!({ "dtype": "F32", "shape": dims, "data_offsets": [offset, end] }),
+        );
+        offset = end;
+    }
+    let mut header = serde_json::to_string(&header)?;
+    while (header.len() + 8) % 8 != 0 {
+        header.push(' ');
+    }
+    let mut out = Vec::with_capacity(8 + header.len() + offset);
+    out.extend_from_slice(&(header.len() as u64).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    for (_, _, data) in tensors {
+        for v in *data {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    Ok(out)
+}
+
+/// Command-line options of both modes.
+struct Options {
+    weights: String,
+    trial_file: String,
+    trial: usize,
+    steps: Option<usize>,
+    out: Option<PathBuf>,
+}
+
+fn parse_options(args: &[String]) -> Result<Options, Error> {
+    let mut o = Options {
+        weights: DEFAULT_WEIGHTS.into(),
+        trial_file: DEFAULT_TRIAL.into(),
+        trial: 0,
+        steps: None,
+        out: None,
+    };
+    let mut it = args.iter();
+    while let Some(flag) = it.next() {
+        let mut value = || {
+            it.next()
+                .cloned()
+                .ok_or_else(|| format!("{flag} needs a value\n{USAGE}"))
+        };
+        match flag.as_str() {
+            "--weights" => o.weights = value()?,
+            "--trial-file" => o.trial_file = value()?,
+            "--trial" => {
+                let v = value()?;
+                o.trial = v.parse().map_err(|e| format!("--trial {v}: {e}"))?;
+            }
+            "--steps" => {
+                let v = value()?;
+                o.steps = Some(v.parse().map_err(|e| format!("--steps {v}: {e}"))?);
+            }
+            "--out" => o.out = Some(PathBuf::from(value()?)),
+            other => return Err(format!("unknown argument {other:?}\n{USAGE}").into()),
+        }
+    }
+    Ok(o)
+}
+
+/// Runs and writes the closed-loop trial.
+fn record(o: &Options) -> Result<(), Error> {
+    let out = o
+        .out
+        .as_ref()
+        .ok_or(format!("record needs --out\n{USAGE}"))?;
+    let weights_path = resolve(&o.weights);
+    let weights = read(&weights_path)?;
+    let mut scenario = Scenario::preset(PRESET)?;
+    if let Some(steps) = o.steps {
+        scenario.steps = steps;
+    }
+    if o.trial >= scenario.trials {
+        return Err(format!(
+            "--trial {}: the preset has trials 0..{}",
+            o.trial, scenario.trials
+        )
+        .into());
+    }
+    scenario.validate()?;
+    let models = Models::with_lstm_file(&weights_path)?;
+    let method: Method = "lstm".parse()?;
+    let mut steps: Vec<StepRecord> = Vec::with_capacity(scenario.steps);
+    let summary = method.run_trial(&scenario, &models, o.trial, &mut steps)?;
+    let observations: Vec<f32> = steps
+        .iter()
+        .flat_map(|s| {
+            let o = &s.observation;
+            [
+                o.bearing.x,
+                o.bearing.y,
+                o.agent_velocity.x,
+                o.agent_velocity.y,
+                o.agent_position.x,
+                o.agent_position.y,
+            ]
+        })
+        .collect();
+    let estimates: Vec<f32> = steps
+        .iter()
+        .flat_map(|s| {
+            let e = &s.estimate;
+            [
+                e.relative_position.x,
+                e.relative_position.y,
+                e.target_velocity.x,
+                e.target_velocity.y,
+            ]
+        })
+        .collect();
+    let held = scenario.initial_estimate();
+    let held = [held.x, held.y];
+    let t = steps.len();
+    let bytes = write_safetensors(
+        &[
+            ("observations", vec![t, 6], &observations),
+            ("held_position", vec![2], &held),
+            ("lstm_estimates", vec![t, 4], &estimates),
+        ],
+        &[
+            ("scenario", PRESET.into()),
+            ("seed", scenario.seed.to_string()),
+            ("trial", o.trial.to_string()),
+            ("steps", t.to_string()),
+            ("method", "lstm".into()),
+            ("weights", o.weights.clone()),
+            ("weights_fnv1a", fnv1a(&weights)),
+            ("control_error_m", format!("{:?}", summary.control.whole)),
+            (
+                "estimation_error_m",
+                format!("{:?}", summary.estimation.whole),
+            ),
+        ],
+    )?;
+    // Whole or nothing: a temporary file beside the target, then a rename.
+    let tmp = out.with_extension("safetensors.partial");
+    std::fs::write(&tmp, &bytes).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, out).map_err(|e| format!("writing {}: {e}", out.display()))?;
+    eprintln!(
+        "recorded {PRESET} trial {} (seed {}), {t} steps, method lstm with {}: control {:.3} m, estimation {:.3} m -> {}",
+        o.trial,
+        scenario.seed,
+        o.weights,
+        summary.control.whole,
+        summary.estimation.whole,
+        out.display()
+    );
+    Ok(())
+}
+
+/// Prints the host's lines for a recorded trial.
+fn replay(o: &Options) -> Result<(), Error> {
+    let trial_path = resolve(&o.trial_file);
+    let weights_path = resolve(&o.weights);
+    let weights = read(&weights_path)?;
+    let trial_bytes = read(&trial_path)?;
+    let trial = SafeTensors::parse(&trial_bytes)?;
+    let shown = trial_path.display();
+    let (observations, dims) = trial.read_f32_vec("observations")?;
+    let (held, _) = trial.read_f32_vec("held_position")?;
+    let (recorded, rec_dims) = trial.read_f32_vec("lstm_estimates")?;
+    if dims.len() != 2 || dims[1] != 6 || held.len() != 2 || rec_dims != [dims[0], 4] {
+        return Err(format!(
+            "{shown}: expected observations [T, 6], held_position [2], lstm_estimates [T, 4]"
+        )
+        .into());
+    }
+    let fingerprint = fnv1a(&weights);
+    match trial.metadata("weights_fnv1a")? {
+        Some(f) if f == fingerprint => {}
+        found => {
+            return Err(format!(
+                "{shown} was recorded with other weights (fingerprint {found:?}, {} has {fingerprint}): record it again with `firmware_golden record --weights {}`",
+                o.weights, o.weights
+            )
+            .into());
+        }
+    }
+    let loaded = LoadedModel::from_safetensors(&weights)?;
     let config = loaded.config;
     let flops = loaded.model.flops_per_window(config.horizon);
     let held = Vec2::new(held[0], held[1]);
@@ -59,29 +297,53 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
     let mut ekf = Ekf::new(FilterConfig::new(0.02, held))?;
 
     println!(
-        "# firmware_golden (host): LSTM H={} l={}, Sui, Deghat, EKF on {} observations",
-        config.hidden_size, config.horizon, dims[0]
+        "# firmware_golden (host): LSTM H={} l={} ({}), Sui, Deghat, EKF on {} observations of {} trial {} (closed loop, seed {})",
+        config.hidden_size,
+        config.horizon,
+        o.weights,
+        dims[0],
+        trial.metadata("scenario")?.unwrap_or("?"),
+        trial.metadata("trial")?.unwrap_or("?"),
+        trial.metadata("seed")?.unwrap_or("?"),
     );
     println!("# lstm_flops_per_update {flops}");
     println!(
         "# step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy ekf_dx ekf_dy ekf_vx ekf_vy"
     );
-    for (step, o) in observations.chunks_exact(6).enumerate() {
+    for (step, (o, l)) in observations
+        .chunks_exact(6)
+        .zip(recorded.chunks_exact(4))
+        .enumerate()
+    {
         let obs = Observation {
             bearing: Vec2::new(o[0], o[1]),
             agent_velocity: Vec2::new(o[2], o[3]),
             agent_position: Vec2::new(o[4], o[5]),
         };
-        let l = lstm.update(&obs);
+        // The closed loop's estimate must be what the estimator gives on
+        // the recorded observations alone (same bits).
+        let fresh = lstm.update(&obs);
+        let fresh = [
+            fresh.relative_position.x,
+            fresh.relative_position.y,
+            fresh.target_velocity.x,
+            fresh.target_velocity.y,
+        ];
+        if fresh.map(f32::to_bits) != [l[0], l[1], l[2], l[3]].map(f32::to_bits) {
+            return Err(format!(
+                "{shown} step {step}: the recorded closed-loop estimate {l:?} differs from a replay of its observations {fresh:?}"
+            )
+            .into());
+        }
         let s = sui.update(&obs);
         let d = deghat.update(&obs);
         let k = ekf.update(&obs);
         println!(
             "{step} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
-            l.relative_position.x,
-            l.relative_position.y,
-            l.target_velocity.x,
-            l.target_velocity.y,
+            l[0],
+            l[1],
+            l[2],
+            l[3],
             s.relative_position.x,
             s.relative_position.y,
             s.target_velocity.x,
@@ -95,4 +357,21 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
         );
     }
     Ok(())
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("record") => parse_options(&args[1..]).and_then(|o| record(&o)),
+        Some("replay") => parse_options(&args[1..]).and_then(|o| replay(&o)),
+        Some("-h" | "--help") => {
+            println!("{USAGE}");
+            Ok(())
+        }
+        _ => parse_options(&args).and_then(|o| replay(&o)),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
 }

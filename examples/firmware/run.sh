@@ -1,17 +1,31 @@
 #!/usr/bin/env bash
-# Builds the Cortex-M4F firmware, runs it under QEMU (mps2-an386), runs the
-# same estimators on the host (`cargo run --release --example
-# firmware_golden`) and compares the two outputs line by line. Then prints
-# the firmware's flash and RAM use and the LSTM's FLOPs per update.
+# The firmware check: for each model, records a closed-loop trial on the host
+# (`cargo run --release --example firmware_golden -- record`: trial 0 of
+# Table I with that model in the loop), builds the Cortex-M4F firmware with
+# the model and the trial compiled in, runs it under QEMU (mps2-an386),
+# compares its estimates line by line with the host's closed loop
+# (`firmware_golden replay`), and measures each estimator update: exact
+# instructions (QEMU `-icount`) and cycles on a Cortex-M4F and a Cortex-M7
+# from the executed instruction mix (`cycle_model.py` over QEMU's execution
+# trace of a short run). Then prints the firmware's flash and RAM use.
 #
 #   examples/firmware/run.sh
+#   BN_FIRMWARE_MODELS="weights/my-model.safetensors" examples/firmware/run.sh
+#
+# BN_FIRMWARE_MODELS: the weights files to check, relative to the repository
+# root (default: the shipped weights/lstm-h64.safetensors and the firmware
+# model weights/lstm-h32.safetensors).
 #
 # Installs what is missing: the thumbv7em-none-eabihf target (rustup) and
-# qemu-system-arm (apt-get, as root).
+# qemu-system-arm (apt-get, as root, without recommended packages).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 TOLERANCE="${BN_FIRMWARE_TOLERANCE:-1e-4}"
+DEFAULT_WEIGHTS="weights/lstm-h64.safetensors"
+MODELS="${BN_FIRMWARE_MODELS:-$DEFAULT_WEIGHTS weights/lstm-h32.safetensors}"
+# The trace run's length: 62 steps give 3 full-window LSTM updates.
+TRACE_STEPS=62
 
 step() { printf '\n==> %s\n' "$*"; }
 
@@ -25,7 +39,7 @@ if ! command -v qemu-system-arm >/dev/null 2>&1; then
     sudo=""
     [ "$(id -u)" -eq 0 ] || sudo="sudo"
     $sudo apt-get update
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y qemu-system-arm
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y --no-install-recommends qemu-system-arm
   else
     echo "qemu-system-arm not found and apt-get is unavailable: install QEMU (Arm system emulation)" >&2
     exit 1
@@ -34,8 +48,6 @@ fi
 qemu-system-arm --version | head -n 1
 command -v python3 >/dev/null 2>&1 || { echo "python3 is needed for the comparison" >&2; exit 1; }
 
-step "build the firmware (release, thumbv7em-none-eabihf)"
-(cd "$here" && cargo build --release --locked)
 target_dir="${CARGO_TARGET_DIR:-$here/target}"
 case "$target_dir" in /*) ;; *) target_dir="$here/$target_dir" ;; esac
 elf="$target_dir/thumbv7em-none-eabihf/release/bn-firmware"
@@ -43,78 +55,81 @@ elf="$target_dir/thumbv7em-none-eabihf/release/bn-firmware"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 
-step "run the firmware under QEMU (mps2-an386, Cortex-M4F)"
-set +e
-# `-icount`: virtual time advances by 2^5 ns per instruction, so the SysTick
-# timer the firmware reads counts instructions (calibrated by the firmware).
-timeout 120 qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
-  -icount shift=5,align=off,sleep=off \
-  -semihosting-config enable=on,target=native -kernel "$elf" \
-  >"$tmp/firmware.txt" 2>"$tmp/firmware.err" </dev/null
-status=$?
-set -e
-if [ "$status" -ne 0 ]; then
-  echo "FAIL: the firmware exited with status $status (124: timed out after 120 s)" >&2
-  tail -n 20 "$tmp/firmware.txt" "$tmp/firmware.err" >&2
-  exit 1
-fi
-grep '^#' "$tmp/firmware.txt" || true
+step "build the host tools (cargo build --release --example firmware_golden)"
+(cd "$root" && cargo build --release --locked --quiet --example firmware_golden)
+golden="$(cd "$root" && cargo metadata --format-version 1 --no-deps 2>/dev/null \
+  | python3 -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')/release/examples/firmware_golden"
 
-step "run the host golden (cargo run --release --example firmware_golden)"
-(cd "$root" && cargo run --release --locked --quiet --example firmware_golden) >"$tmp/host.txt"
-grep '^#' "$tmp/host.txt" || true
+qemu() {
+  # `-icount`: virtual time advances by 2^5 ns per instruction, so the
+  # SysTick timer the firmware reads counts instructions (calibrated by the
+  # firmware). Extra arguments go to QEMU.
+  local kernel="$1"
+  shift
+  timeout 300 qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
+    -semihosting-config enable=on,target=native -kernel "$kernel" "$@" </dev/null
+}
 
-step "compare firmware and host (tolerance $TOLERANCE, relative above 1)"
-python3 - "$tmp/firmware.txt" "$tmp/host.txt" "$TOLERANCE" <<'PY'
-import math
-import sys
+for weights in $MODELS; do
+  name="$(basename "$weights" .safetensors)"
+  out="$tmp/$name"
+  mkdir -p "$out"
 
-firmware_path, host_path, tol = sys.argv[1], sys.argv[2], float(sys.argv[3])
+  step "$name: record a closed-loop trial on the host (firmware_golden record)"
+  (cd "$root" && "$golden" record --weights "$weights" --out "$out/trial.safetensors")
+  if [ "$weights" = "$DEFAULT_WEIGHTS" ]; then
+    if cmp -s "$out/trial.safetensors" "$here/data/golden-trial.safetensors"; then
+      echo "the committed examples/firmware/data/golden-trial.safetensors is reproduced bit for bit"
+    else
+      echo "FAIL: examples/firmware/data/golden-trial.safetensors differs from a fresh recording;" >&2
+      echo "      re-record it: cargo run --release --example firmware_golden -- record --out examples/firmware/data/golden-trial.safetensors" >&2
+      exit 1
+    fi
+  fi
 
+  step "$name: build the instruction-trace firmware ($TRACE_STEPS steps) and trace it"
+  (cd "$here" && BN_FIRMWARE_WEIGHTS="$weights" BN_FIRMWARE_TRIAL="$out/trial.safetensors" \
+    BN_FIRMWARE_STEPS="$TRACE_STEPS" cargo build --release --locked --quiet)
+  cp "$elf" "$out/trace.elf"
+  mkfifo "$out/trace.fifo"
+  python3 "$here/cycle_model.py" "$out/trace.fifo" --json "$out/cycles.json" >"$out/cycles.txt" &
+  model_pid=$!
+  set +e
+  qemu "$out/trace.elf" -d in_asm,exec,nochain -D "$out/trace.fifo" >/dev/null 2>"$out/trace.err"
+  status=$?
+  set -e
+  if ! wait "$model_pid" || [ "$status" -ne 0 ]; then
+    echo "FAIL: the trace run failed (QEMU status $status)" >&2
+    cat "$out/cycles.txt" "$out/trace.err" >&2
+    exit 1
+  fi
+  cat "$out/cycles.txt"
 
-def rows(path):
-    out = []
-    with open(path) as f:
-        for n, line in enumerate(f, 1):
-            line = line.strip()
-            if line and not line.startswith("#"):
-                out.append((n, line.split()))
-    return out
+  step "$name: build the firmware (release, thumbv7em-none-eabihf) and run it under QEMU -icount"
+  (cd "$here" && BN_FIRMWARE_WEIGHTS="$weights" BN_FIRMWARE_TRIAL="$out/trial.safetensors" \
+    cargo build --release --locked --quiet)
+  cp "$elf" "$out/firmware.elf"
+  set +e
+  qemu "$out/firmware.elf" -icount shift=5,align=off,sleep=off >"$out/firmware.txt" 2>"$out/firmware.err"
+  status=$?
+  set -e
+  if [ "$status" -ne 0 ]; then
+    echo "FAIL: the firmware exited with status $status (124: timed out after 300 s)" >&2
+    tail -n 20 "$out/firmware.txt" "$out/firmware.err" >&2
+    exit 1
+  fi
+  grep '^#' "$out/firmware.txt" || true
 
+  step "$name: the host's closed loop (firmware_golden replay)"
+  (cd "$root" && "$golden" replay --trial-file "$out/trial.safetensors" --weights "$weights") >"$out/host.txt"
+  grep '^#' "$out/host.txt" || true
 
-fw, host = rows(firmware_path), rows(host_path)
-if not host:
-    sys.exit("FAIL: the host printed no data lines")
-if len(fw) != len(host):
-    sys.exit(f"FAIL: the firmware printed {len(fw)} data lines, the host {len(host)}")
-columns = ["step", "lstm_dx", "lstm_dy", "lstm_vx", "lstm_vy",
-           "sui_dx", "sui_dy", "sui_vx", "sui_vy", "deghat_dx", "deghat_dy",
-           "ekf_dx", "ekf_dy", "ekf_vx", "ekf_vy"]
-worst, worst_at, exact = 0.0, None, 0
-total = 0
-for (n_fw, a), (n_host, b) in zip(fw, host):
-    if len(a) != len(columns) or len(b) != len(columns):
-        sys.exit(f"FAIL: firmware line {n_fw} has {len(a)} fields, host line {n_host} "
-                 f"{len(b)}; expected {len(columns)}")
-    if a[0] != b[0]:
-        sys.exit(f"FAIL: step mismatch: firmware {a[0]!r} (line {n_fw}), host {b[0]!r} (line {n_host})")
-    for col, x, y in zip(columns[1:], a[1:], b[1:]):
-        fx, fy = float(x), float(y)
-        total += 1
-        if not (math.isfinite(fx) and math.isfinite(fy)):
-            sys.exit(f"FAIL: step {a[0]} {col}: non-finite (firmware {x}, host {y})")
-        exact += x == y
-        dev = abs(fx - fy) / max(1.0, abs(fy))
-        if dev > worst:
-            worst, worst_at = dev, (a[0], col, x, y)
-        if dev > tol:
-            sys.exit(f"FAIL: first mismatch at step {a[0]} {col}: firmware {x}, host {y} "
-                     f"(deviation {dev:.3e} > {tol:g})")
-print(f"PASS: {len(fw)} steps x {len(columns) - 1} values, {exact}/{total} bit-identical, "
-      f"max deviation {worst:.3e} (tolerance {tol:g})")
-if worst_at:
-    print(f"      largest at step {worst_at[0]} {worst_at[1]}: firmware {worst_at[2]}, host {worst_at[3]}")
-PY
+  step "$name: compare firmware and host (tolerance $TOLERANCE, relative above 1)"
+  python3 "$here/compare.py" "$out/firmware.txt" "$out/host.txt" "$TOLERANCE"
+done
+
+# The default build: the shipped model and the committed trial.
+(cd "$here" && cargo build --release --locked --quiet)
 
 step "firmware size ($elf)"
 size_tool=""
@@ -127,7 +142,7 @@ done
 if [ -z "$size_tool" ] && command -v apt-get >/dev/null 2>&1; then
   sudo=""
   [ "$(id -u)" -eq 0 ] || sudo="sudo"
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y binutils-arm-none-eabi >/dev/null
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y --no-install-recommends binutils-arm-none-eabi >/dev/null
   size_tool="arm-none-eabi-size"
 fi
 "$size_tool" -A "$elf" | grep -E '^(section|\.vector_table|\.text|\.rodata|\.data|\.bss|\.uninit)' || true
@@ -138,36 +153,20 @@ fi
   $1 == ".data" { flash += $2; ram += $2 }
   $1 == ".bss" || $1 == ".uninit" { ram += $2 }
   END { printf "flash: %d bytes (vector table + code + read-only data + .data image)\nstatic RAM: %d bytes (.data + .bss + .uninit; the stack comes on top)\n", flash, ram }'
-grep -h '^# lstm_flops_per_update' "$tmp/host.txt" | sed 's/^# lstm_flops_per_update /LSTM FLOPs per update (host): /'
-grep -h '^# lstm_flops_per_update' "$tmp/firmware.txt" | sed 's/^# lstm_flops_per_update /LSTM FLOPs per update (firmware): /'
-grep -h '^# stack' "$tmp/firmware.txt" | sed 's/^# stack /stack (measured on the target, painted at reset): /' || true
-grep -h '^# cycles' "$tmp/firmware.txt" || true
+default_out="$tmp/$(basename "$DEFAULT_WEIGHTS" .safetensors)"
+if [ -d "$default_out" ]; then
+  grep -h '^# lstm_flops_per_update' "$default_out/host.txt" | sed 's/^# lstm_flops_per_update /LSTM FLOPs per update (host): /'
+  grep -h '^# lstm_flops_per_update' "$default_out/firmware.txt" | sed 's/^# lstm_flops_per_update /LSTM FLOPs per update (firmware): /'
+  grep -h '^# stack' "$default_out/firmware.txt" | sed 's/^# stack /stack (measured on the target, painted at reset): /' || true
+  grep -h '^# cycles' "$default_out/firmware.txt" || true
+fi
 
-step "instructions per update (QEMU -icount, exact) and the 50 Hz budget"
-python3 - "$tmp/firmware.txt" <<'PY'
-import re
-import sys
-
-calib, rows = None, []
-for line in open(sys.argv[1]):
-    m = re.match(r"# systick calibration instructions=(\d+) ticks=(\d+)", line)
-    if m:
-        calib = int(m.group(1)) / int(m.group(2))
-    m = re.match(r"# systick (\S+) updates=(\d+) mean=(\d+) min=(\d+) max=(\d+)", line)
-    if m:
-        rows.append((m.group(1), int(m.group(2)), int(m.group(3)), int(m.group(5))))
-if calib is None or not rows:
-    sys.exit("FAIL: the firmware printed no SysTick counts")
-# Lower bounds on cycles: the Cortex-M4F issues at most one instruction per
-# cycle, the Cortex-M7 at most two. Real code needs more (FPU loads and
-# multiply-accumulates take 2-3 cycles on the M4F; see the firmware README).
-print(f"{'estimator':<13} {'updates':>7} {'instr/update':>13} {'max':>10} "
-      f"{'M4F@168MHz >=ms':>16} {'M7@480MHz >=ms':>15}  50 Hz on M4F")
-for name, n, mean, top in rows:
-    instr, worst = mean * calib, top * calib
-    m4_ms, m7_ms = instr / 168e3, instr / 2 / 480e3
-    verdict = "no (even at 1 instr/cycle)" if m4_ms > 20 else "fits at 1 instr/cycle"
-    print(f"{name:<13} {n:>7} {instr:>13,.0f} {worst:>10,.0f} {m4_ms:>16.3f} {m7_ms:>15.3f}  {verdict}")
-PY
+step "cycles per update and the 50 Hz budget (instructions: QEMU -icount; cycles: instruction-mix model)"
+args=()
+for weights in $MODELS; do
+  name="$(basename "$weights" .safetensors)"
+  args+=("$name" "$tmp/$name/firmware.txt" "$tmp/$name/cycles.json")
+done
+python3 "$here/budget.py" "${args[@]}"
 
 step "firmware check passed"

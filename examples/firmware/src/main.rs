@@ -1,17 +1,21 @@
 //! bearing-nav's estimators on a Cortex-M4F, under QEMU (`mps2-an386`).
 //!
-//! The paper's windowed LSTM (weights compiled in as `static` arrays by
-//! `build.rs`, working memory one stack array), Sui 2024, Deghat 2014 and the
+//! The paper's windowed LSTM (the shipped `weights/lstm-h64.safetensors`, or
+//! the file in `BN_FIRMWARE_WEIGHTS`, compiled in as `static` arrays by
+//! `build.rs`; working memory one stack array), Sui 2024, Deghat 2014 and the
 //! bearing-angle EKF (`bn_estimators::filter::Ekf`, default configuration) run
-//! over a canned observation sequence. Each step prints one line over
-//! semihosting:
+//! over the observations of a closed-loop trial recorded on the host (trial 0
+//! of Table I with the embedded model in the loop, see `build.rs`). Each step
+//! prints one line over semihosting:
 //!
 //! ```text
 //! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy ekf_dx ekf_dy ekf_vx ekf_vy
 //! ```
 //!
 //! with every float in full precision (`{:?}`), which `run.sh` compares with
-//! the host's `cargo run --release --example firmware_golden`. Lines that
+//! the host's `cargo run --release --example firmware_golden` (the closed
+//! loop's own LSTM estimates, and the other estimators on the same
+//! observations). Lines that
 //! start with `#` are comments (FLOPs, cycle counts). No heap, no `alloc`.
 
 #![no_std]
@@ -132,9 +136,54 @@ impl Timing {
 /// SysTick's 24-bit reload: it counts down from here and wraps.
 const SYSTICK_RELOAD: u32 = 0x00FF_FFFF;
 
+/// Marker functions that open and close an estimator's span in QEMU's
+/// execution trace (`-d exec` names the function of every executed block):
+/// `cycle_model.py` charges every block executed between `mark::<name>()`
+/// and `mark::end()` to that estimator. Each returns its own constant
+/// through `black_box`, so that none is removed or folded into another.
+mod mark {
+    /// Opens the LSTM's span (full windows).
+    #[inline(never)]
+    pub fn lstm() -> u32 {
+        core::hint::black_box(1)
+    }
+    /// Opens the LSTM's span while its window fills.
+    #[inline(never)]
+    pub fn lstm_filling() -> u32 {
+        core::hint::black_box(2)
+    }
+    /// Opens Sui 2024's span.
+    #[inline(never)]
+    pub fn sui() -> u32 {
+        core::hint::black_box(3)
+    }
+    /// Opens Deghat 2014's span.
+    #[inline(never)]
+    pub fn deghat() -> u32 {
+        core::hint::black_box(4)
+    }
+    /// Opens the EKF's span.
+    #[inline(never)]
+    pub fn ekf() -> u32 {
+        core::hint::black_box(5)
+    }
+    /// Closes the open span.
+    #[inline(never)]
+    pub fn end() -> u32 {
+        core::hint::black_box(0)
+    }
+}
+
 /// Runs `est` on `obs`, adding the cycles and SysTick ticks it took to
-/// `timing` (one update must stay under 2^24 ticks).
-fn timed<E: Estimator>(est: &mut E, obs: &Observation, timing: &mut Timing) -> Estimate {
+/// `timing` (one update must stay under 2^24 ticks). `begin` is the
+/// estimator's trace marker.
+fn timed<E: Estimator>(
+    est: &mut E,
+    obs: &Observation,
+    timing: &mut Timing,
+    begin: fn() -> u32,
+) -> Estimate {
+    core::hint::black_box(begin());
     let (start, tick) = (DWT::cycle_count(), SYST::get_current());
     // `black_box` keeps the compiler from moving the update's arithmetic
     // out of the timed span (the counter reads order only memory accesses).
@@ -142,6 +191,7 @@ fn timed<E: Estimator>(est: &mut E, obs: &Observation, timing: &mut Timing) -> E
     let (end, tock) = (DWT::cycle_count(), SYST::get_current());
     timing.cycles.add(end.wrapping_sub(start));
     timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
+    core::hint::black_box(mark::end());
     e
 }
 
@@ -200,10 +250,12 @@ fn main() -> ! {
     };
 
     hprintln!(
-        "# bn-firmware: LSTM H={} l={}, Sui, Deghat, EKF on {} observations",
+        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, EKF on {} observations of {}",
         HIDDEN_SIZE,
         HORIZON,
-        fixture::OBSERVATIONS.len()
+        fixture::WEIGHTS_NAME,
+        fixture::OBSERVATIONS.len(),
+        fixture::TRIAL_NAME
     );
     hprintln!("# lstm_flops_per_update {}", flops);
     hprintln!(
@@ -221,13 +273,13 @@ fn main() -> ! {
         };
         // Timed apart: the first l − 1 updates only fill the window.
         let l = if step + 1 >= HORIZON {
-            timed(&mut lstm, &obs, &mut c_lstm)
+            timed(&mut lstm, &obs, &mut c_lstm, mark::lstm)
         } else {
-            timed(&mut lstm, &obs, &mut c_lstm_held)
+            timed(&mut lstm, &obs, &mut c_lstm_held, mark::lstm_filling)
         };
-        let s = timed(&mut sui, &obs, &mut c_sui);
-        let d = timed(&mut deghat, &obs, &mut c_deghat);
-        let k = timed(&mut ekf, &obs, &mut c_ekf);
+        let s = timed(&mut sui, &obs, &mut c_sui, mark::sui);
+        let d = timed(&mut deghat, &obs, &mut c_deghat, mark::deghat);
+        let k = timed(&mut ekf, &obs, &mut c_ekf, mark::ekf);
         hprintln!(
             "{} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
             step,

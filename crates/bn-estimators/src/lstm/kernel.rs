@@ -8,9 +8,15 @@
 
 use super::activation::{sigmoid_with, tanh_with};
 
-/// Gates accumulated in registers at a time with 16 vector registers
-/// (SSE2, AVX2): 64 gates.
-const BLOCK: usize = 64;
+/// Gates accumulated in registers at a time: 64 with 16 vector registers
+/// (SSE2, AVX2). On 32-bit Arm (the Cortex-M4F's 32 single-precision
+/// registers) 8: the accumulators, `h_j` and the loaded weights then stay in
+/// registers. Cycles per H = 64 update by the firmware's cycle model
+/// (`examples/firmware/cycle_model.py`): 10.4 M with blocks of 64, 9.2 M
+/// (24), 8.3 M (16), 8.4 M (12), 7.6 M (8), 8.3 M (4). The block size
+/// changes no sum: each gate is summed over the same columns in the same
+/// order.
+const BLOCK: usize = if cfg!(target_arch = "arm") { 8 } else { 64 };
 
 /// How `a · b + c` is formed.
 pub(crate) trait MulAdd {

@@ -70,6 +70,33 @@ qemu() {
     -semihosting-config enable=on,target=native -kernel "$kernel" "$@" </dev/null
 }
 
+# Flash: what is loaded from it (vector table, code, constants, .data's
+# initial values). RAM: .data + .bss + .uninit (static), plus the stack.
+size_tool=""
+sizes() {
+  if [ -z "$size_tool" ]; then
+    for t in rust-size llvm-size arm-none-eabi-size size; do
+      if command -v "$t" >/dev/null 2>&1 && "$t" -A "$1" >/dev/null 2>&1; then
+        size_tool="$t"
+        break
+      fi
+    done
+  fi
+  if [ -z "$size_tool" ] && command -v apt-get >/dev/null 2>&1; then
+    local sudo=""
+    [ "$(id -u)" -eq 0 ] || sudo="sudo"
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y --no-install-recommends binutils-arm-none-eabi >/dev/null
+    size_tool="arm-none-eabi-size"
+  fi
+  "$size_tool" -A "$1" | grep -E '^(section|\.vector_table|\.text|\.rodata|\.data|\.bss|\.uninit)' || true
+  "$size_tool" -A "$1" | awk '
+    $1 == ".vector_table" || $1 == ".text" || $1 == ".rodata" { flash += $2 }
+    $1 == ".data" { flash += $2; ram += $2 }
+    $1 == ".bss" || $1 == ".uninit" { ram += $2 }
+    END { printf "flash: %d bytes (vector table + code + read-only data + .data image)\nstatic RAM: %d bytes (.data + .bss + .uninit; the stack comes on top)\n", flash, ram }'
+  grep -h '^# stack' "$2" | sed 's/^# stack /stack (measured on the target, painted at reset): /' || true
+}
+
 for weights in $MODELS; do
   name="$(basename "$weights" .safetensors)"
   out="$tmp/$name"
@@ -126,40 +153,21 @@ for weights in $MODELS; do
 
   step "$name: compare firmware and host (tolerance $TOLERANCE, relative above 1)"
   python3 "$here/compare.py" "$out/firmware.txt" "$out/host.txt" "$TOLERANCE"
+
+  step "$name: firmware size"
+  sizes "$out/firmware.elf" "$out/firmware.txt"
 done
 
 # The default build: the shipped model and the committed trial.
 (cd "$here" && cargo build --release --locked --quiet)
 
-step "firmware size ($elf)"
-size_tool=""
-for t in rust-size llvm-size arm-none-eabi-size size; do
-  if command -v "$t" >/dev/null 2>&1 && "$t" -A "$elf" >/dev/null 2>&1; then
-    size_tool="$t"
-    break
-  fi
+step "LSTM work per update"
+for weights in $MODELS; do
+  name="$(basename "$weights" .safetensors)"
+  grep -h '^# lstm_flops_per_update' "$tmp/$name/host.txt" | sed "s/^# lstm_flops_per_update /$name: FLOPs per update (host): /"
+  grep -h '^# lstm_flops_per_update' "$tmp/$name/firmware.txt" | sed "s/^# lstm_flops_per_update /$name: FLOPs per update (firmware): /"
+  grep -h '^# cycles' "$tmp/$name/firmware.txt" | sed "s/^# /$name: /" || true
 done
-if [ -z "$size_tool" ] && command -v apt-get >/dev/null 2>&1; then
-  sudo=""
-  [ "$(id -u)" -eq 0 ] || sudo="sudo"
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y --no-install-recommends binutils-arm-none-eabi >/dev/null
-  size_tool="arm-none-eabi-size"
-fi
-"$size_tool" -A "$elf" | grep -E '^(section|\.vector_table|\.text|\.rodata|\.data|\.bss|\.uninit)' || true
-# Flash: what is loaded from it (vector table, code, constants, .data's
-# initial values). RAM: .data + .bss + .uninit (static), plus the stack.
-"$size_tool" -A "$elf" | awk '
-  $1 == ".vector_table" || $1 == ".text" || $1 == ".rodata" { flash += $2 }
-  $1 == ".data" { flash += $2; ram += $2 }
-  $1 == ".bss" || $1 == ".uninit" { ram += $2 }
-  END { printf "flash: %d bytes (vector table + code + read-only data + .data image)\nstatic RAM: %d bytes (.data + .bss + .uninit; the stack comes on top)\n", flash, ram }'
-default_out="$tmp/$(basename "$DEFAULT_WEIGHTS" .safetensors)"
-if [ -d "$default_out" ]; then
-  grep -h '^# lstm_flops_per_update' "$default_out/host.txt" | sed 's/^# lstm_flops_per_update /LSTM FLOPs per update (host): /'
-  grep -h '^# lstm_flops_per_update' "$default_out/firmware.txt" | sed 's/^# lstm_flops_per_update /LSTM FLOPs per update (firmware): /'
-  grep -h '^# stack' "$default_out/firmware.txt" | sed 's/^# stack /stack (measured on the target, painted at reset): /' || true
-  grep -h '^# cycles' "$default_out/firmware.txt" || true
-fi
 
 step "cycles per update and the 50 Hz budget (instructions: QEMU -icount; cycles: instruction-mix model)"
 args=()

@@ -10,6 +10,10 @@
 //! * [`control`] (`bn-control`): circumnavigation controllers.
 //! * [`sim`] (`bn-sim`): target models, bearing sensor, closed-loop
 //!   episode runner and metrics.
+//!
+//! "spec §N" in the workspace's documentation (these crates, `tests/`,
+//! `examples/`, `configs/`) means section §N of `docs/spec.md` in this
+//! repository, the specification the code follows.
 
 pub use bn_control as control;
 pub use bn_estimators as estimators;

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use bn_sim::eval::evaluate;
 use bn_sim::method::Registry;
-use bn_sim::{Method, Models, Scenario};
+use bn_sim::{Method, Models, Scenario, SimError};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -63,23 +63,44 @@ pub fn scenario_with(
     let path = Path::new(name);
     let looks_like_file =
         path.extension().is_some() || name.contains(std::path::MAIN_SEPARATOR) || path.is_file();
-    let mut scenario = if looks_like_file {
-        Scenario::parse_file(path)?
+    let (mut scenario, source) = if looks_like_file {
+        (
+            Scenario::parse_file(path)?,
+            format!("scenario file `{}`", path.display()),
+        )
     } else {
-        Scenario::preset(name)?
+        (Scenario::preset(name)?, format!("preset `{name}`"))
     };
+    // (field, flag) of every override given.
+    let mut overridden: Vec<(&str, String)> = Vec::new();
     if let Some(trials) = trials {
         scenario.trials = trials;
+        overridden.push(("trials", format!("--trials {trials}")));
     }
     if let Some(steps) = steps {
         scenario.steps = steps;
+        overridden.push(("steps", format!("--steps {steps}")));
     }
     if let Some(seed) = seed {
         scenario.seed = seed;
+        overridden.push(("seed", format!("--seed {seed}")));
     }
-    scenario
-        .validate()
-        .context("after applying the command-line overrides")?;
+    if let Err(e) = scenario.validate() {
+        // Blame the command line only for a field it set; anything else is
+        // in the file itself.
+        let flag = match &e {
+            SimError::InvalidScenario { field, .. } => overridden
+                .iter()
+                .find(|(f, _)| f == field)
+                .map(|(_, flag)| flag.as_str()),
+            _ => None,
+        };
+        let context = match flag {
+            Some(flag) => format!("{source}, after applying the command-line override {flag}"),
+            None => source,
+        };
+        return Err(anyhow::Error::new(e).context(context));
+    }
     Ok(scenario)
 }
 
@@ -184,9 +205,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     print!("{}", table::render(&report));
     let trial_steps = (scenario.trials * scenario.steps * methods.len()) as f64;
     eprintln!(
-        "{} trial-steps in {elapsed:.2} s ({:.1} M trial-steps/s on {} threads)",
+        "{} trial-steps in {elapsed:.2} s ({} trial-steps/s on {} threads)",
         trial_steps,
-        trial_steps / elapsed.max(1e-9) / 1e6,
+        rate(trial_steps / elapsed.max(1e-9)),
         pool.current_num_threads()
     );
 
@@ -198,4 +219,38 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         file.commit(report.to_csv()?.as_bytes())?;
     }
     Ok(())
+}
+
+/// A rate with three significant digits and an SI prefix: `1.23 M`,
+/// `45.6 k`, `789`.
+fn rate(per_second: f64) -> String {
+    let (value, prefix) = if per_second >= 1e6 {
+        (per_second / 1e6, " M")
+    } else if per_second >= 1e3 {
+        (per_second / 1e3, " k")
+    } else {
+        (per_second, "")
+    };
+    let decimals = if value >= 100.0 {
+        0
+    } else if value >= 10.0 {
+        1
+    } else {
+        2
+    };
+    format!("{value:.decimals$}{prefix}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rate;
+
+    #[test]
+    fn rates_keep_three_significant_digits() {
+        assert_eq!(rate(12_345_678.0), "12.3 M");
+        assert_eq!(rate(787_000.0), "787 k");
+        assert_eq!(rate(42_600.0), "42.6 k");
+        assert_eq!(rate(1_500.0), "1.50 k");
+        assert_eq!(rate(12.0), "12.0");
+    }
 }

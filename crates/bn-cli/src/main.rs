@@ -10,6 +10,10 @@
 //! bn-cli report --out report/                   # every experiment, figures, Markdown
 //! bn-cli train --config configs/lstm-h64.toml --out weights/lstm-h64.safetensors   # built with --features train
 //! ```
+//!
+//! "spec §N" in this crate's documentation and in the report it writes means
+//! section §N of `docs/spec.md` in the bearing-nav repository, the
+//! specification the code follows.
 
 extern crate alloc;
 

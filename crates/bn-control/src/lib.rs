@@ -4,6 +4,10 @@
 //! [`Estimate`](bn_estimators::Estimate) into the agent's velocity command `u(k)`. Controllers see only
 //! bearings and estimates, never the simulator's truth.
 //!
+//! "spec §N" in this crate's documentation means section §N of
+//! `docs/spec.md` in the bearing-nav repository, the specification the
+//! code follows.
+//!
 //! | controller | law | used by |
 //! |---|---|---|
 //! | [`TorokController`] | `k_t φ̄ + k_r(‖d̂‖ − d*) φ + v̂_T`, tangential only while `k < l` | the LSTM method (paper eq. 2) |

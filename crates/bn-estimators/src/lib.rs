@@ -16,6 +16,10 @@
 //! fallible (a filter can fail numerically); [`Estimator::update`] is the
 //! convenience that never fails.
 //!
+//! "spec §N" in this crate's documentation means section §N of
+//! `docs/spec.md` in the bearing-nav repository, the specification the
+//! code follows.
+//!
 //! Ground truth ("oracle" floors) is not an estimator a vehicle can run: it
 //! lives in the simulator (`bn_sim::truth`).
 //!

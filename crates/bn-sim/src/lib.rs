@@ -4,6 +4,11 @@
 //! sensor, the single-integrator agent, the episode loop, the metrics, the
 //! registry of methods and the runners.
 //!
+//! "spec §N" in this crate's documentation means section §N of
+//! `docs/spec.md` in the bearing-nav repository, the specification the
+//! code follows; "seed §II-C" is Section II-C of the paper itself (Torok,
+//! Deghat, Song, arXiv 2504.19463).
+//!
 //! The data path of one step (spec §6) is a straight line:
 //! target → [`sensor`] → estimator (`bn-estimators`) → controller
 //! (`bn-control`) → [`agent`] → [`metrics`]. The [`episode`] module alone

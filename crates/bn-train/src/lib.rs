@@ -3,6 +3,11 @@
 //! one-to-one onto PyTorch's `nn.LSTM` + `nn.Linear` and onto the project's
 //! weights format.
 //!
+//! "spec §N" in this crate's documentation means section §N of
+//! `docs/spec.md` in the bearing-nav repository, the specification the
+//! code follows; "seed §II-C" is Section II-C of the paper itself (Torok,
+//! Deghat, Song, arXiv 2504.19463).
+//!
 //! | piece | item |
 //! |---|---|
 //! | sizes, PyTorch-style random init | [`LstmConfig`] |

@@ -1,5 +1,7 @@
 //! The report's figures, drawn with plotters to PNG and SVG with a bundled
-//! font (DejaVu Sans, so no system font is needed).
+//! font (DejaVu Sans, so no system font is needed; the SVGs name it).
+//! PNGs are drawn supersampled, so their lines are anti-aliased
+//! ([`super::supersample`]).
 //!
 //! Each figure is one function generic over the backend, drawn twice by
 //! [`Figure::write`].
@@ -17,11 +19,16 @@ use plotters::prelude::*;
 
 use bn_sim::experiments::Trajectory;
 
-const FONT: &str = "sans-serif";
+/// The bundled font's family name, as the SVGs ask for it.
+pub(crate) const FONT: &str = "DejaVu Sans";
 const FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
+/// Errors below this (m) are zero to the figures' precision: a log axis
+/// cannot show them, so they are left out and named in the plot.
+const ZERO_ERROR: f64 = 1e-4;
+
 /// Registers the bundled font once per process.
-fn register_font() -> Result<()> {
+pub(crate) fn register_font() -> Result<()> {
     static ONCE: Once = Once::new();
     let mut result = Ok(());
     ONCE.call_once(|| {
@@ -98,12 +105,10 @@ impl Figure<'_> {
     pub fn write(&self, stem: &Path, size: (u32, u32)) -> Result<()> {
         register_font()?;
         let png = stem.with_extension("png");
-        {
-            let root = BitMapBackend::new(&png, size).into_drawing_area();
+        super::supersample::write_png(&png, size, |root| {
             root.fill(&WHITE).map_err(draw_err)?;
-            self.draw(&root)?;
-            root.present().map_err(draw_err)?;
-        }
+            self.draw(root)
+        })?;
         let svg = stem.with_extension("svg");
         {
             let root = SVGBackend::new(&svg, size).into_drawing_area();
@@ -117,12 +122,16 @@ impl Figure<'_> {
 
 /// One line of a line chart.
 pub struct Series {
+    /// What the line is (for the plot's notes).
+    pub label: String,
     /// Colour.
     pub color: RGBColor,
     /// Points.
     pub points: Vec<(f64, f64)>,
     /// Mark each point.
     pub markers: bool,
+    /// Per point (or empty): a lost trial, marked with a cross.
+    pub lost: Vec<bool>,
 }
 
 fn padded(lo: f64, hi: f64, log: bool) -> (f64, f64) {
@@ -151,8 +160,10 @@ fn bounds(series: &[Series]) -> ((f64, f64), (f64, f64)) {
     (x, y)
 }
 
-/// A line chart with a title and axis labels, the y axis on a log scale
-/// (values ≤ 0 are left out); the figure's legend strip names the series.
+/// A line chart with a title and axis labels, the y axis on a log scale.
+/// Values below [`ZERO_ERROR`] (zero errors) are left out, and a note in the
+/// plot names the series that had any; lost trials are marked with a cross
+/// and counted in the note. The figure's legend strip names the series.
 pub fn log_chart<DB: DrawingBackend>(
     area: &Area<DB>,
     title: &str,
@@ -160,15 +171,16 @@ pub fn log_chart<DB: DrawingBackend>(
     y_desc: &str,
     series: &[Series],
 ) -> Result<()> {
+    let shown = |v: f64| v >= ZERO_ERROR && v.is_finite();
     let ((x0, x1), (_, y1)) = bounds(series);
     let (x0, x1) = padded(x0, x1, false);
-    let positive = series
+    let lowest = series
         .iter()
         .flat_map(|s| &s.points)
         .map(|p| p.1)
-        .filter(|v| *v > 0.0 && v.is_finite())
+        .filter(|v| shown(*v))
         .fold(f64::INFINITY, f64::min);
-    let (y0, y1) = padded(positive.min(y1), y1, true);
+    let (y0, y1) = padded(lowest.min(y1), y1, true);
     let mut chart = ChartBuilder::on(area)
         .caption(title, (FONT, 20))
         .margin(12)
@@ -184,8 +196,13 @@ pub fn log_chart<DB: DrawingBackend>(
         .axis_desc_style((FONT, 16))
         .draw()
         .map_err(draw_err)?;
+    let mut zero: Vec<&str> = Vec::new();
+    let mut lost = 0usize;
     for s in series {
-        let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.1 > 0.0).collect();
+        let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| shown(p.1)).collect();
+        if pts.len() < s.points.iter().filter(|p| p.1.is_finite()).count() {
+            zero.push(&s.label);
+        }
         if s.markers {
             chart
                 .draw_series(pts.iter().map(|p| Circle::new(*p, 3, s.color.filled())))
@@ -193,6 +210,37 @@ pub fn log_chart<DB: DrawingBackend>(
         }
         chart
             .draw_series(LineSeries::new(pts, s.color.stroke_width(2)))
+            .map_err(draw_err)?;
+        let crosses: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .zip(&s.lost)
+            .filter(|(p, l)| **l && shown(p.1))
+            .map(|(p, _)| *p)
+            .collect();
+        lost += crosses.len();
+        chart
+            .draw_series(
+                crosses
+                    .into_iter()
+                    .map(|p| Cross::new(p, 7, s.color.stroke_width(2))),
+            )
+            .map_err(draw_err)?;
+    }
+    let mut notes = Vec::new();
+    if lost > 0 {
+        notes.push(format!("×: lost trial ({lost})"));
+    }
+    if !zero.is_empty() {
+        notes.push(format!(
+            "not drawn, below {} mm (zero): {}",
+            ZERO_ERROR * 1e3,
+            zero.join(", ")
+        ));
+    }
+    let font = TextStyle::from((FONT, 13).into_font()).color(&RGBColor(90, 90, 90));
+    for (i, note) in notes.into_iter().enumerate() {
+        area.draw(&Text::new(note, (85, 44 + 16 * i as i32), font.clone()))
             .map_err(draw_err)?;
     }
     Ok(())
@@ -427,6 +475,7 @@ pub fn trajectory<DB: DrawingBackend>(area: &Area<DB>, t: &Trajectory) -> Result
                     &run.estimation
                 };
                 Series {
+                    label: run.label.clone(),
                     color,
                     points: values
                         .iter()
@@ -434,6 +483,7 @@ pub fn trajectory<DB: DrawingBackend>(area: &Area<DB>, t: &Trajectory) -> Result
                         .map(|(k, &v)| (k as f64 * t.dt, f64::from(v)))
                         .collect(),
                     markers: false,
+                    lost: Vec::new(),
                 }
             })
             .collect();
@@ -491,7 +541,9 @@ fn method_series(
         .iter()
         .enumerate()
         .map(|(m, &method)| Series {
+            label: method.label().to_string(),
             color: method_color(method),
+            lost: report.trials.iter().map(|t| t.results[m].lost).collect(),
             points: report
                 .trials
                 .iter()
@@ -595,9 +647,11 @@ pub fn histograms<DB: DrawingBackend>(
             }
             points.push((top, 0.0));
             series.push(Series {
+                label: String::new(),
                 color: *color,
                 points,
                 markers: false,
+                lost: Vec::new(),
             });
         }
         let mut chart = ChartBuilder::on(panel)

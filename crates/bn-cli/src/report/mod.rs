@@ -17,6 +17,7 @@ mod experiments;
 mod figures;
 mod markdown;
 mod paper;
+mod supersample;
 
 use std::fs;
 use std::io::Cursor;

@@ -1,0 +1,725 @@
+//! The documentation resolves inside a clone of the repository.
+//!
+//! * Every relative Markdown link (`[text](path)`, `![alt](path)` and
+//!   `[label]: path`) in `README.md`, `python/README.md`, `docs/*.md` and
+//!   `weights/*.md` names an existing file or directory. A link is relative
+//!   to the file that holds it and may not leave the repository; `#anchors`
+//!   and `?queries` are stripped, and links with a scheme (`https:`,
+//!   `mailto:`) and same-page anchors are not checked.
+//! * Every backticked repository path in those files (a code span whose
+//!   first word starts with `docs/`, `weights/`, `configs/`, `examples/`,
+//!   `crates/`, `scripts/` or `python/`) exists, relative to the repository
+//!   root or to the file's own directory (`python/README.md` names
+//!   `examples/…` inside `python/`). For a path with a placeholder or a
+//!   glob (`<name>`, `*`, `{a,b}`) its fixed leading directory must exist.
+//!   Fenced code blocks are not checked: their commands name output paths.
+//! * None of those files, and no source, config or script of the workspace,
+//!   cites the out-of-tree `shared` directory of the original set-up.
+//! * Every "spec §N" citation (also `§N.M`, `§4(d)`, `§4d` and lists such as
+//!   "§0, §4") anywhere in the workspace names a heading of `docs/spec.md`.
+//!
+//! Each failure lists every offending `file:line`.
+
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
+use std::collections::HashSet;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// The directory name the documentation must not cite, built so that this
+/// file does not match a repository-wide search for it.
+const OUT_OF_TREE: &str = concat!("shared", "/");
+
+/// A code span whose first word starts with one of these is a repository path.
+const PATH_PREFIXES: [&str; 7] = [
+    "docs/",
+    "weights/",
+    "configs/",
+    "examples/",
+    "crates/",
+    "scripts/",
+    "python/",
+];
+
+/// Characters that make a path a pattern rather than a name.
+const PATTERN_CHARS: [char; 10] = ['<', '>', '*', '{', '}', '?', '[', ']', '$', '…'];
+
+/// Directories walked for sources and citations (besides the root's files).
+const SOURCE_DIRS: [&str; 10] = [
+    "crates", "src", "tests", "configs", "examples", "scripts", "python", "benches", "docs",
+    "weights",
+];
+
+/// This file: its parser tests spell out citations on purpose.
+const THIS_FILE: &str = "tests/docs_links.rs";
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `path` relative to the repository root, with `/` separators.
+fn rel(path: &Path) -> String {
+    let r = path.strip_prefix(root()).unwrap_or(path);
+    r.components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+fn markdown_in(dir: &str) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = fs::read_dir(root().join(dir))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "md"))
+        .collect();
+    files.sort();
+    files
+}
+
+/// The documentation this test owns: the two READMEs, `docs/*.md`, `weights/*.md`.
+fn doc_files() -> Vec<PathBuf> {
+    let mut files = vec![root().join("README.md"), root().join("python/README.md")];
+    files.extend(markdown_in("docs"));
+    files.extend(markdown_in("weights"));
+    files
+}
+
+/// Every workspace file with one of `exts`, sorted; build outputs, hidden
+/// directories and Python caches are skipped.
+fn workspace_files(exts: &[&str]) -> Vec<PathBuf> {
+    fn walk(dir: &Path, exts: &[&str], out: &mut Vec<PathBuf>) {
+        let Ok(entries) = fs::read_dir(dir) else {
+            return;
+        };
+        let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        paths.sort();
+        for p in paths {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.starts_with('.') || matches!(name, "target" | "__pycache__" | "node_modules") {
+                continue;
+            }
+            if p.is_dir() {
+                walk(&p, exts, out);
+            } else if p
+                .extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| exts.contains(&e))
+            {
+                out.push(p);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for name in ["README.md", "Cargo.toml", "clippy.toml"] {
+        let p = root().join(name);
+        if p.extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| exts.contains(&e))
+        {
+            out.push(p);
+        }
+    }
+    for dir in SOURCE_DIRS {
+        walk(&root().join(dir), exts, &mut out);
+    }
+    out
+}
+
+/// A file's text, or `None` if it vanished or is not UTF-8 (other work may
+/// be editing the tree while the test runs).
+fn read(path: &Path) -> Option<String> {
+    fs::read_to_string(path).ok()
+}
+
+/// 1-based line of byte `offset`.
+fn line_of(text: &str, offset: usize) -> usize {
+    1 + text.as_bytes()[..offset]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+}
+
+/// One link target or code span found in a Markdown file.
+#[derive(Debug, PartialEq)]
+struct Found {
+    line: usize,
+    text: String,
+}
+
+/// The links and code spans of a Markdown text, outside fenced code blocks.
+#[derive(Debug, Default)]
+struct Scan {
+    links: Vec<Found>,
+    code: Vec<Found>,
+}
+
+/// `text` with the lines of fenced code blocks (fences included) blanked,
+/// so that byte offsets and line numbers stay those of `text`.
+fn blank_fences(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut fence: Option<(char, usize)> = None;
+    for line in text.split_inclusive('\n') {
+        let t = line.trim_start();
+        let marker = t.chars().next().filter(|c| *c == '`' || *c == '~');
+        let run = marker.map_or(0, |m| t.chars().take_while(|c| *c == m).count());
+        let blank = match fence {
+            None if run >= 3 => {
+                fence = marker.map(|m| (m, run));
+                true
+            }
+            None => false,
+            Some((m, n)) => {
+                if marker == Some(m) && run >= n && t[run..].trim().is_empty() {
+                    fence = None;
+                }
+                true
+            }
+        };
+        if blank {
+            let newline = line.ends_with('\n');
+            out.extend(core::iter::repeat_n(' ', line.len() - usize::from(newline)));
+            if newline {
+                out.push('\n');
+            }
+        } else {
+            out.push_str(line);
+        }
+    }
+    out
+}
+
+/// Where the code span opened by `run` backticks before `from` closes: the
+/// start of the next run of exactly `run` backticks, unless a blank line
+/// (the end of the paragraph) comes first.
+fn close_of_span(b: &[u8], from: usize, run: usize) -> Option<usize> {
+    let mut j = from;
+    while j < b.len() {
+        match b[j] {
+            b'\n' => {
+                let rest = &b[j + 1..];
+                let pad = rest
+                    .iter()
+                    .take_while(|c| **c == b' ' || **c == b'\t')
+                    .count();
+                if rest.get(pad).is_none_or(|c| *c == b'\n') {
+                    return None;
+                }
+                j += 1;
+            }
+            b'`' => {
+                let r = b[j..].iter().take_while(|c| **c == b'`').count();
+                if r == run {
+                    return Some(j);
+                }
+                j += r;
+            }
+            _ => j += 1,
+        }
+    }
+    None
+}
+
+/// The target of the link whose `](` ends just before `s`: up to the
+/// matching `)` or the first blank (a title may follow), or inside `<…>`.
+fn link_target(s: &str) -> &str {
+    if let Some(inner) = s.strip_prefix('<') {
+        return inner.split('>').next().unwrap_or("");
+    }
+    let mut depth = 0usize;
+    for (i, c) in s.char_indices() {
+        match c {
+            '(' => depth += 1,
+            ')' if depth == 0 => return &s[..i],
+            ')' => depth -= 1,
+            c if c.is_whitespace() => return &s[..i],
+            _ => {}
+        }
+    }
+    s
+}
+
+fn scan_markdown(text: &str) -> Scan {
+    let text = blank_fences(text);
+    let b = text.as_bytes();
+    let mut scan = Scan::default();
+    // `prose` is `text` with every code span blanked (same byte offsets).
+    let mut prose = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] != b'`' {
+            prose.push(b[i]);
+            i += 1;
+            continue;
+        }
+        let run = b[i..].iter().take_while(|c| **c == b'`').count();
+        match close_of_span(b, i + run, run) {
+            Some(end) => {
+                let content = text[i + run..end].replace('\n', " ");
+                scan.code.push(Found {
+                    line: line_of(&text, i),
+                    text: content.trim().to_owned(),
+                });
+                prose.extend(
+                    b[i..end + run]
+                        .iter()
+                        .map(|c| if *c == b'\n' { b'\n' } else { b' ' }),
+                );
+                i = end + run;
+            }
+            None => {
+                prose.extend_from_slice(&b[i..i + run]);
+                i += run;
+            }
+        }
+    }
+    // Only ASCII bytes were replaced, by ASCII bytes: still UTF-8.
+    let prose = String::from_utf8(prose).unwrap();
+    for (at, _) in prose.match_indices("](") {
+        scan.links.push(Found {
+            line: line_of(&prose, at),
+            text: link_target(&prose[at + 2..]).to_owned(),
+        });
+    }
+    // Reference definitions `[label]: target` (not footnotes `[^1]:`).
+    for (n, line) in prose.lines().enumerate() {
+        let Some(rest) = line.trim_start().strip_prefix('[') else {
+            continue;
+        };
+        let Some((label, target)) = rest.split_once("]:") else {
+            continue;
+        };
+        if label.is_empty() || label.starts_with('^') || label.contains(['[', ']']) {
+            continue;
+        }
+        if let Some(t) = target.split_whitespace().next() {
+            scan.links.push(Found {
+                line: n + 1,
+                text: t.trim_start_matches('<').trim_end_matches('>').to_owned(),
+            });
+        }
+    }
+    scan
+}
+
+/// `%XX` escapes decoded (links to names with spaces).
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        let hex = b
+            .get(i + 1..i + 3)
+            .and_then(|h| core::str::from_utf8(h).ok())
+            .and_then(|h| u8::from_str_radix(h, 16).ok());
+        match (b[i], hex) {
+            (b'%', Some(v)) => {
+                out.push(v);
+                i += 3;
+            }
+            (c, _) => {
+                out.push(c);
+                i += 1;
+            }
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// `target` joined to the repository-relative directory `base`, resolved
+/// lexically; `None` if it climbs out of the repository.
+fn resolve(base: &str, target: &str) -> Option<PathBuf> {
+    let mut parts: Vec<&str> = base.split('/').filter(|p| !p.is_empty()).collect();
+    for part in target.split('/') {
+        match part {
+            "" | "." => {}
+            ".." => {
+                parts.pop()?;
+            }
+            p => parts.push(p),
+        }
+    }
+    Some(root().join(parts.join("/")))
+}
+
+/// Whether `path` exists, and is a directory if `target` ends with `/`.
+fn exists_as(path: &Path, target: &str) -> bool {
+    if target.ends_with('/') {
+        path.is_dir()
+    } else {
+        path.exists()
+    }
+}
+
+/// The repository-relative directory holding `file`.
+fn dir_of(file: &Path) -> String {
+    let r = rel(file);
+    r.rsplit_once('/')
+        .map_or(String::new(), |(d, _)| d.to_owned())
+}
+
+/// Checks one link target of `file`; `Ok(true)` if it was checked and
+/// resolves, `Ok(false)` if it is not a repository link.
+fn check_link(file: &Path, target: &str) -> Result<bool, String> {
+    let t = target.trim();
+    if t.is_empty() {
+        return Err("empty link target".into());
+    }
+    if t.starts_with('#') {
+        return Ok(false);
+    }
+    let scheme = t.split_once(':').is_some_and(|(s, _)| {
+        !s.is_empty()
+            && s.starts_with(|c: char| c.is_ascii_alphabetic())
+            && s.chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '+' | '-' | '.'))
+    });
+    if scheme {
+        return Ok(false);
+    }
+    let path = percent_decode(t.split(['#', '?']).next().unwrap_or(""));
+    if path.starts_with('/') {
+        return Err("absolute path: write it relative to the file".into());
+    }
+    let Some(full) = resolve(&dir_of(file), &path) else {
+        return Err("leaves the repository".into());
+    };
+    if exists_as(&full, &path) {
+        Ok(true)
+    } else {
+        Err(format!("`{}` does not exist", rel(&full)))
+    }
+}
+
+/// Checks one code span of `file`; `Ok(true)` if it is a repository path
+/// that resolves, `Ok(false)` if it is not a repository path.
+fn check_code_path(file: &Path, span: &str) -> Result<bool, String> {
+    let Some(word) = span.split_whitespace().next() else {
+        return Ok(false);
+    };
+    if !PATH_PREFIXES.iter().any(|p| word.starts_with(p)) {
+        return Ok(false);
+    }
+    // `file.rs:283`, `file.rs::item` and `file.md#anchor` name the file.
+    let word = word.split([':', '#']).next().unwrap_or(word);
+    // A pattern: its fixed leading directory must exist.
+    let (path, what) = match word.find(PATTERN_CHARS) {
+        Some(at) => match word[..at].rfind('/') {
+            Some(slash) => (&word[..=slash], "the leading directory of the pattern"),
+            None => return Ok(false),
+        },
+        None => (word, "the path"),
+    };
+    let candidates = [resolve("", path), resolve(&dir_of(file), path)];
+    if candidates.iter().flatten().any(|p| exists_as(p, path)) {
+        Ok(true)
+    } else {
+        Err(format!(
+            "{what} `{path}` exists neither in the repository root nor in `{}/`",
+            dir_of(file)
+        ))
+    }
+}
+
+#[test]
+fn markdown_links_and_repository_paths_resolve_inside_the_repository() {
+    let files = doc_files();
+    for owned in ["docs/spec.md", "docs/training.md"] {
+        assert!(
+            files.iter().any(|f| rel(f) == owned),
+            "{owned} is missing: the specification must live in the repository"
+        );
+    }
+    let mut broken = Vec::new();
+    let (mut links, mut paths) = (0, 0);
+    for file in &files {
+        let text = fs::read_to_string(file)
+            .unwrap_or_else(|e| panic!("cannot read {}: {e}", file.display()));
+        let scan = scan_markdown(&text);
+        for l in &scan.links {
+            match check_link(file, &l.text) {
+                Ok(checked) => links += usize::from(checked),
+                Err(why) => broken.push(format!(
+                    "{}:{}: link ({}): {why}",
+                    rel(file),
+                    l.line,
+                    l.text
+                )),
+            }
+        }
+        for c in &scan.code {
+            match check_code_path(file, &c.text) {
+                Ok(checked) => paths += usize::from(checked),
+                Err(why) => broken.push(format!(
+                    "{}:{}: path `{}`: {why}",
+                    rel(file),
+                    c.line,
+                    c.text
+                )),
+            }
+        }
+    }
+    assert!(
+        broken.is_empty(),
+        "{} broken reference(s) in the documentation:\n{}",
+        broken.len(),
+        broken.join("\n")
+    );
+    // The scanner found something to check: it is not silently blind.
+    assert!(
+        links >= 10 && paths >= 10,
+        "only {links} links and {paths} paths checked"
+    );
+}
+
+#[test]
+fn documentation_does_not_cite_the_out_of_tree_directory() {
+    let mut hits = Vec::new();
+    for file in doc_files() {
+        let text = fs::read_to_string(&file).unwrap();
+        for (n, line) in text.lines().enumerate() {
+            if line.contains(OUT_OF_TREE) {
+                hits.push(format!("{}:{}: {}", rel(&file), n + 1, line.trim()));
+            }
+        }
+    }
+    assert!(
+        hits.is_empty(),
+        "{} line(s) cite `{OUT_OF_TREE}`, which a clone does not have (cite docs/spec.md or \
+         docs/training.md instead):\n{}",
+        hits.len(),
+        hits.join("\n")
+    );
+}
+
+#[test]
+fn sources_configs_and_scripts_do_not_cite_the_out_of_tree_directory() {
+    let docs: HashSet<String> = doc_files().iter().map(|f| rel(f)).collect();
+    let mut hits = Vec::new();
+    for file in workspace_files(&["rs", "toml", "py", "pyi", "sh", "md"]) {
+        if docs.contains(&rel(&file)) {
+            continue; // checked by the test above
+        }
+        let Some(text) = read(&file) else { continue };
+        for (n, line) in text.lines().enumerate() {
+            if line.contains(OUT_OF_TREE) {
+                hits.push(format!("{}:{}: {}", rel(&file), n + 1, line.trim()));
+            }
+        }
+    }
+    assert!(
+        hits.is_empty(),
+        "{} line(s) cite `{OUT_OF_TREE}`, which a clone does not have (cite docs/spec.md or \
+         docs/training.md instead):\n{}",
+        hits.len(),
+        hits.join("\n")
+    );
+}
+
+/// Characters allowed between "spec" and "§", or around a list separator:
+/// blanks, line continuations and comment markers (`\`, `///`, `//!`, `#`).
+fn is_filler(c: char) -> bool {
+    c.is_whitespace() || matches!(c, '\\' | '/' | '!' | '#' | '*')
+}
+
+/// A section number at the start of `s` (just after `§`): `4`, `4.1`,
+/// `4(d)` or `4d` (read as `4(d)`). Returns it and the rest of `s`.
+fn parse_section(s: &str) -> Option<(String, &str)> {
+    let digits = |t: &str| t.chars().take_while(char::is_ascii_digit).count();
+    let n = digits(s);
+    if n == 0 {
+        return None;
+    }
+    let mut id = s[..n].to_owned();
+    let mut rest = &s[n..];
+    while let Some(after) = rest.strip_prefix('.') {
+        let m = digits(after);
+        if m == 0 {
+            break;
+        }
+        id.push('.');
+        id.push_str(&after[..m]);
+        rest = &after[m..];
+    }
+    let mut chars = rest.chars();
+    match (chars.next(), chars.next(), chars.next()) {
+        (Some('('), Some(c), Some(')')) if c.is_ascii_lowercase() => {
+            id.push_str(&format!("({c})"));
+            rest = &rest[3..];
+        }
+        (Some(c), next, _)
+            if c.is_ascii_lowercase() && !next.is_some_and(|n| n.is_alphanumeric() || n == '_') =>
+        {
+            id.push_str(&format!("({c})"));
+            rest = &rest[1..];
+        }
+        _ => {}
+    }
+    Some((id, rest))
+}
+
+/// Every "spec §…" citation in `text`, with its line: the first section
+/// after "spec" and any that follow in a list (`, §`, `and §`, `–§`).
+fn spec_citations(text: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    for (at, _) in text.match_indices("spec") {
+        let word_start = !text[..at]
+            .chars()
+            .next_back()
+            .is_some_and(|c| c.is_alphanumeric() || c == '_');
+        if !word_start {
+            continue;
+        }
+        let mut s = text[at + 4..].trim_start_matches(is_filler);
+        while let Some(after) = s.strip_prefix('§') {
+            let Some((id, rest)) = parse_section(after) else {
+                break;
+            };
+            out.push((line_of(text, text.len() - after.len()), id));
+            let r = rest.trim_start_matches(is_filler);
+            let r = r
+                .strip_prefix(',')
+                .or_else(|| r.strip_prefix('–'))
+                .or_else(|| r.strip_prefix('-'))
+                .or_else(|| r.strip_prefix('&'))
+                .or_else(|| r.strip_prefix("and"))
+                .unwrap_or(r)
+                .trim_start_matches(is_filler);
+            let r = r
+                .strip_prefix("and")
+                .unwrap_or(r)
+                .trim_start_matches(is_filler);
+            s = if r.len() == rest.len() { "" } else { r };
+        }
+    }
+    out
+}
+
+/// The section numbers of `docs/spec.md`'s headings.
+fn spec_sections() -> HashSet<String> {
+    let spec = fs::read_to_string(root().join("docs/spec.md")).unwrap();
+    let mut sections = HashSet::new();
+    for line in spec.lines().filter(|l| l.starts_with('#')) {
+        for (at, _) in line.match_indices('§') {
+            if let Some((id, _)) = parse_section(&line[at + '§'.len_utf8()..]) {
+                sections.insert(id);
+            }
+        }
+    }
+    sections
+}
+
+#[test]
+fn spec_citations_name_sections_of_docs_spec_md() {
+    let sections = spec_sections();
+    let missing: Vec<String> = (0..=7)
+        .map(|n| n.to_string())
+        .filter(|n| !sections.contains(n))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "docs/spec.md lacks the headings §{missing:?}"
+    );
+
+    let mut unknown = Vec::new();
+    let mut cited = 0;
+    for file in workspace_files(&["rs", "toml", "py", "pyi", "sh", "md"]) {
+        if rel(&file) == THIS_FILE {
+            continue;
+        }
+        let Some(text) = read(&file) else { continue };
+        for (line, id) in spec_citations(&text) {
+            cited += 1;
+            if !sections.contains(&id) {
+                unknown.push(format!("{}:{line}: spec §{id}", rel(&file)));
+            }
+        }
+    }
+    assert!(
+        unknown.is_empty(),
+        "{} citation(s) of sections docs/spec.md does not have (its headings: {:?}):\n{}",
+        unknown.len(),
+        {
+            let mut s: Vec<_> = sections.iter().collect();
+            s.sort();
+            s
+        },
+        unknown.join("\n")
+    );
+    assert!(cited >= 10, "only {cited} spec citations found");
+}
+
+#[test]
+fn the_scanners_see_links_spans_and_citations_and_skip_code() {
+    let md = "See [the spec](docs/spec.md#sec) and ![fig](a(b).png \"t\").\n\
+              A span `configs/x.toml` and one over\n\
+              two lines: `weights/\n\
+              y.md`; literal ` tick.\n\
+              \n\
+              ```sh\n\
+              cat [no](link.md) `crates/none`\n\
+              ```\n\
+              [ref]: <../up.md>\n\
+              [^1]: a footnote\n\
+              ``a `b` c``\n";
+    let scan = scan_markdown(md);
+    let found = |v: &[Found]| {
+        v.iter()
+            .map(|f| (f.line, f.text.clone()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        found(&scan.links),
+        [
+            (1, "docs/spec.md#sec".to_owned()),
+            (1, "a(b).png".to_owned()),
+            (9, "../up.md".to_owned()),
+        ]
+    );
+    assert_eq!(
+        found(&scan.code),
+        [
+            (2, "configs/x.toml".to_owned()),
+            (3, "weights/ y.md".to_owned()),
+            (11, "a `b` c".to_owned()),
+        ]
+    );
+
+    let readme = root().join("README.md");
+    assert_eq!(check_link(&readme, "https://example.org/x"), Ok(false));
+    assert_eq!(check_link(&readme, "#firmware"), Ok(false));
+    assert_eq!(check_link(&readme, "docs/spec.md#anchor"), Ok(true));
+    assert!(check_link(&readme, "../outside.md").is_err());
+    assert!(check_link(&readme, "/etc/passwd").is_err());
+    assert!(check_link(&readme, "docs/nope.md").is_err());
+    assert!(
+        check_link(
+            &root().join("weights/lstm-h64.md"),
+            "../configs/lstm-h64.toml"
+        )
+        .unwrap()
+    );
+    assert_eq!(check_code_path(&readme, "cargo test"), Ok(false));
+    assert_eq!(check_code_path(&readme, "docs/spec.md:12"), Ok(true));
+    assert_eq!(
+        check_code_path(&readme, "configs/eval/<name>.toml"),
+        Ok(true)
+    );
+    assert!(check_code_path(&readme, "configs/nope/*.toml").is_err());
+    assert!(check_code_path(&readme, "docs/").unwrap());
+    assert!(check_code_path(&readme, "docs/spec.md/").is_err());
+
+    let rs = "/// order of spec §6.\n// (spec §0, §4) and spec §4d; spec\n/// §4(c)\n\
+              // spec §2 and §11.6; TrajectorySpec §9; spec §x";
+    assert_eq!(
+        spec_citations(rs),
+        [
+            (1, "6".to_owned()),
+            (2, "0".to_owned()),
+            (2, "4".to_owned()),
+            (2, "4(d)".to_owned()),
+            (3, "4(c)".to_owned()),
+            (4, "2".to_owned()),
+            (4, "11.6".to_owned()),
+        ]
+    );
+}

@@ -25,6 +25,10 @@ import numpy as np
 
 from . import _native
 
+#: The package version: the Rust crate's (``CARGO_PKG_VERSION``), which is
+#: also the wheel's.
+__version__: str = _native.__version__
+
 __all__ = [
     "FIELDS",
     "Trials",
@@ -80,17 +84,41 @@ def _is_path(source: str) -> bool:
     return lower.endswith((".toml", ".json")) or os.sep in source or os.path.isfile(source)
 
 
+def _non_finite(value: Any, path: str = "") -> Optional[Tuple[str, float]]:
+    """The first float in nested dicts and lists that is NaN or infinite,
+    with its dotted path (``target.radius.uniform[1]``)."""
+    if isinstance(value, (float, np.floating)):
+        return None if np.isfinite(value) else (path, float(value))
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            found = _non_finite(v, f"{path}.{k}" if path else str(k))
+            if found:
+                return found
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            found = _non_finite(v, f"{path}[{i}]")
+            if found:
+                return found
+    return None
+
+
+def _to_json(value: Mapping[str, Any], what: str) -> str:
+    """``value`` as JSON; a clear error for what JSON cannot hold."""
+    found = _non_finite(value)
+    if found:
+        path, v = found
+        raise ValueError(f"{what}: `{path}` must be a finite number, found {v}")
+    try:
+        return json.dumps(dict(value), allow_nan=False)
+    except TypeError as e:
+        raise TypeError(f"{what} must hold JSON-like values: {e}") from None
+
+
 def _resolve(source: ScenarioSource, overrides: Mapping[str, Any]) -> str:
     """The full scenario as a JSON document (string)."""
-    try:
-        over = json.dumps(dict(overrides))
-    except TypeError as e:
-        raise TypeError(f"scenario overrides must be JSON-like values: {e}") from None
+    over = _to_json(overrides, "scenario overrides (the keyword arguments)")
     if isinstance(source, Mapping):
-        try:
-            doc = json.dumps(dict(source))
-        except TypeError as e:
-            raise TypeError(f"a scenario dict must hold JSON-like values: {e}") from None
+        doc = _to_json(source, "scenario dict")
         return _native.resolve_scenario(doc, "document", over)
     if isinstance(source, os.PathLike):
         source = os.fspath(source)
@@ -109,10 +137,13 @@ def scenario(source: ScenarioSource = "nonholonomic", **overrides: Any) -> Dict[
     """The full scenario, every field spelled out, as a dict.
 
     ``source`` is a preset name (see :func:`presets`), a path to a TOML or
-    JSON scenario file, or a dict in the same format (with an optional
-    ``base`` preset). Keyword arguments override fields, nested as in the
-    file: ``scenario("circle", trials=5, target={"omega": 0.3})``. Raises
-    ``ValueError`` naming the field for an unknown or out-of-range value.
+    JSON scenario file, or a dict in the same format; a file or dict must
+    name its ``base`` preset (``{"base": "circle", "trials": 5}``). Keyword
+    arguments override fields, nested as in the file:
+    ``scenario("circle", trials=5, target={"omega": 0.3})``. Raises
+    ``ValueError`` naming the field for an unknown, non-finite or
+    out-of-range value. The dict returned has no ``base``: to pass it back
+    as a source, add one (``{"base": "circle", **s}``).
     """
     return json.loads(_resolve(source, overrides))
 
@@ -335,6 +366,8 @@ def windows(
 
     Returns ``(X [N, horizon, 4], Y [N, 4], trial [N], step [N])``: float32
     inputs and targets, the trial *index* and the step of each window.
+    Raises ``ValueError`` when no window fits: a ``horizon`` longer than the
+    trials' steps, or ``first_step`` at or past their end.
     """
     horizon = _count("horizon", horizon, 1)
     first_step = _count("first_step", first_step, 0)

@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 ROW_WIDTH: int
+__version__: str
 
 def resolve_scenario(source: str, kind: str, overrides: str) -> str:
     """Resolves a preset, a file or a JSON document, with JSON overrides, to the full scenario (JSON)."""

@@ -11,6 +11,13 @@ whatever the chunk size or the number of machines.
     # `ray start --address=HEAD:6379` on the others (each needs
     # `pip install ./python ray`), then on any node:
     python examples/ray_generate.py --address auto --trials 1000000 --chunk 2000 --out data.npz
+
+Mind the size: every step of every trial is kept, trials x steps x 25
+float32 values (4 bytes each) plus 17 bytes per trial, so 100 000 trials of
+1000 steps are about 10 GB and the 1 000 000 above about 100 GB, in the
+driver's memory (about twice that while the chunks are joined) and, with
+--out, on disk (np.savez does not compress). The script prints its estimate
+before it starts.
 """
 
 from __future__ import annotations
@@ -22,6 +29,26 @@ import numpy as np
 import ray
 
 import bn_sim
+
+
+def expected_bytes(trials: int, steps: int) -> int:
+    """The size of what :func:`generate_on_ray` returns, in bytes (``--out``
+    adds a few kB of headers): per step, ``ROW_WIDTH`` (25) float32 values,
+    the widths of :data:`bn_sim.FIELDS`; per trial, ``lost`` (bool, 1 byte),
+    ``lost_at_step`` and ``indices`` (int64, 8 bytes each)::
+
+        trials * steps * 25 * 4 + trials * 17
+    """
+    row = sum(width for width, _doc in bn_sim.FIELDS.values())
+    return trials * steps * row * 4 + trials * (1 + 8 + 8)
+
+
+def _size(n: int) -> str:
+    """``n`` bytes in GB, MB or kB (powers of 1000)."""
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit}"
+    return f"{n} B"
 
 
 @ray.remote
@@ -69,6 +96,15 @@ def main() -> None:
     parser.add_argument("--weights", default=None)
     parser.add_argument("--out", default=None, help="write the arrays to this .npz file")
     args = parser.parse_args()
+    steps = args.steps if args.steps is not None else bn_sim.scenario(args.scenario)["steps"]
+    size = expected_bytes(args.trials, steps)
+    print(
+        f"expected output: {args.trials} trials x {steps} steps x "
+        f"{sum(w for w, _ in bn_sim.FIELDS.values())} float32 = {_size(size)} in memory "
+        f"(about twice that while the chunks are joined)"
+        + (f" and in {args.out}" if args.out else ""),
+        flush=True,
+    )
     ray.init(address=args.address)
     options: Dict[str, Any] = {"seed": args.seed}
     if args.steps is not None:

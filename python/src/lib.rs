@@ -27,6 +27,21 @@ fn value_error(e: impl core::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
+/// A scenario error as `ValueError`, saying which input was wrong: the
+/// scenario dict, or the overrides (the keyword arguments of the call).
+fn scenario_error(e: SimError) -> PyErr {
+    match e {
+        SimError::Document { message } => {
+            PyValueError::new_err(format!("invalid scenario dict: {message}"))
+        }
+        SimError::Overrides { message } => PyValueError::new_err(format!(
+            "invalid scenario overrides (the keyword arguments that override scenario fields): \
+             {message}"
+        )),
+        other => value_error(other),
+    }
+}
+
 /// Runs `f` on a pool of `threads` workers (0 = one per core).
 fn on_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> PyResult<T> {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -61,8 +76,8 @@ fn models_for(weights: Option<&str>, scenario: &Scenario) -> PyResult<Models> {
 /// Resolves a scenario to its full JSON document.
 ///
 /// `kind` is `"preset"` (source is a preset name), `"path"` (a `.toml` or
-/// `.json` file) or `"document"` (source is a JSON scenario document with an
-/// optional `base`). `overrides` is a JSON object merged on top.
+/// `.json` file) or `"document"` (source is a JSON scenario document that
+/// names its `base` preset). `overrides` is a JSON object merged on top.
 #[pyfunction]
 fn resolve_scenario(py: Python<'_>, source: &str, kind: &str, overrides: &str) -> PyResult<String> {
     let overrides: serde_json::Value = serde_json::from_str(overrides).map_err(value_error)?;
@@ -71,8 +86,7 @@ fn resolve_scenario(py: Python<'_>, source: &str, kind: &str, overrides: &str) -
             "preset" => Scenario::preset(source),
             "path" => Scenario::parse_file(Path::new(source)),
             "document" => serde_json::from_str(source)
-                .map_err(|e| SimError::Parse {
-                    path: "<document>".into(),
+                .map_err(|e| SimError::Document {
                     message: e.to_string(),
                 })
                 .and_then(Scenario::parse_value),
@@ -82,8 +96,8 @@ fn resolve_scenario(py: Python<'_>, source: &str, kind: &str, overrides: &str) -
                 )));
             }
         }
-        .map_err(value_error)?;
-        let scenario = base.with_overrides(overrides).map_err(value_error)?;
+        .map_err(scenario_error)?;
+        let scenario = base.with_overrides(overrides).map_err(scenario_error)?;
         serde_json::to_string(&scenario).map_err(value_error)
     })
 }
@@ -354,6 +368,7 @@ fn windows<'py>(
     };
     let cut = py
         .detach(|| -> Result<_, String> {
+            let from_file = weights.is_some();
             let encoding = match &weights {
                 Some(path) => load_weights(path).map_err(|e| e.to_string())?.config,
                 None => {
@@ -381,6 +396,27 @@ fn windows<'py>(
                     }
                 }
             };
+            // Too short a trial has no window at all: say so rather than
+            // return empty arrays.
+            let horizon = encoding.horizon;
+            if horizon > steps {
+                let whose = if from_file {
+                    " (the weights file's)"
+                } else {
+                    ""
+                };
+                return Err(format!(
+                    "horizon = {horizon}{whose} is longer than the trials, which have \
+                     {steps} steps: a window needs {horizon} steps, so there is none; \
+                     use horizon <= {steps} or generate trials of at least {horizon} steps"
+                ));
+            }
+            if first_step >= steps {
+                return Err(format!(
+                    "first_step = {first_step} is not below the number of steps ({steps}): \
+                     there is no window; use first_step < {steps}"
+                ));
+            }
             recording
                 .windows(&encoding, first_step, stride)
                 .map_err(|e| e.to_string())
@@ -566,5 +602,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(windows, m)?)?;
     m.add_function(wrap_pyfunction!(lstm_forward, m)?)?;
     m.add("ROW_WIDTH", ROW_WIDTH)?;
+    // The crate's version, which is also the wheel's (maturin reads it).
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import ast
+import importlib.metadata
 import inspect
 import json
 import pathlib
+import re
 
 import numpy as np
 import pytest
@@ -147,7 +149,8 @@ def test_lstm_forward_matches_the_estimates_in_closed_loop():
         (lambda: bn_sim.generate("nonholonomic", method="kalman"), ValueError, "kalman"),
         (lambda: bn_sim.generate("nonholonomic", method=3), TypeError, "method"),
         (lambda: bn_sim.generate(42), TypeError, "scenario"),
-        (lambda: bn_sim.generate("nonholonomic", trialz=3), ValueError, "trialz"),
+        (lambda: bn_sim.generate("nonholonomic", trialz=3), ValueError, "unknown field `trialz`"),
+        (lambda: bn_sim.generate({"trials": 3}), ValueError, "missing field `base`"),
         (lambda: bn_sim.generate("nonholonomic", dt=-0.1), ValueError, "dt"),
         (lambda: bn_sim.generate("circle", target={"radius": "big"}), ValueError, "target"),
         (lambda: bn_sim.generate("missing.toml"), ValueError, "missing.toml"),
@@ -164,6 +167,101 @@ def test_bad_arguments_raise_clear_errors(call, error, needle):
     with pytest.raises(error) as info:
         call()
     assert needle in str(info.value)
+
+
+def test_windows_longer_than_the_trials_raise_naming_horizon_and_steps():
+    data = bn_sim.generate("circle", "deghat", trials=2, steps=40)
+    with pytest.raises(ValueError) as info:
+        bn_sim.windows(data, horizon=60, first_step=0)
+    message = str(info.value)
+    assert "horizon = 60" in message and "40 steps" in message, message
+    # The horizon of a weights file (60) is named as that file's.
+    with pytest.raises(ValueError, match=r"horizon = 60 \(the weights file's\).*40 steps"):
+        bn_sim.windows(data, weights=SHIPPED, first_step=0)
+    # A first step at or past the end leaves no window either.
+    with pytest.raises(ValueError, match=r"first_step = 40 .*\(40\)"):
+        bn_sim.windows(data, horizon=10, first_step=40)
+    # A horizon of exactly the trial length fits once per trial.
+    x, y, trial, step = bn_sim.windows(data, horizon=40, first_step=0)
+    assert x.shape == (2, 40, 4) and y.shape == (2, 4)
+    assert list(trial) == [0, 1] and list(step) == [39, 39]
+
+
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        ({"trialz": 3}, "trialz"),
+        ({"target": {"omegaa": 0.3}}, "omegaa"),
+        ({"noise": {"input_sdt": 0.1}}, "input_sdt"),
+    ],
+)
+def test_override_typos_say_it_is_the_overrides_and_name_the_key(overrides, key):
+    with pytest.raises(ValueError) as info:
+        bn_sim.generate("circle", "deghat", trials=1, steps=10, **overrides)
+    message = str(info.value)
+    assert "overrides" in message and "keyword arguments" in message, message
+    assert f"unknown field `{key}`" in message, message
+    assert "scenario file" not in message and "<overrides>" not in message, message
+
+
+def test_scenario_dict_errors_say_it_is_the_dict():
+    with pytest.raises(ValueError) as info:
+        bn_sim.scenario({"base": "circle", "trialz": 3})
+    message = str(info.value)
+    assert message.startswith("invalid scenario dict") and "unknown field `trialz`" in message, message
+    assert "scenario file" not in message and "<document>" not in message, message
+    with pytest.raises(ValueError) as info:
+        bn_sim.scenario({"trials": 3})
+    message = str(info.value)
+    assert "missing field `base`" in message, message
+    for name in bn_sim.presets():
+        assert name in message, message
+    # What scenario() returns runs again once it names its base.
+    full = bn_sim.scenario("circle", trials=2)
+    assert bn_sim.scenario({"base": "circle", **full}) == full
+
+
+@pytest.mark.parametrize(
+    "target, path, found",
+    [
+        ({"radius": float("nan")}, "target.radius", "nan"),
+        ({"radius": {"uniform": [0.0, float("nan")]}}, "target.radius.uniform[1]", "nan"),
+        ({"omega": {"linspace": [float("-inf"), 0.4]}}, "target.omega.linspace[0]", "-inf"),
+    ],
+)
+def test_non_finite_numbers_name_the_field(tmp_path, target, path, found):
+    # As keyword overrides, in a dict, and in a TOML file.
+    with pytest.raises(ValueError) as info:
+        bn_sim.scenario("circle", target=target)
+    assert f"`{path}` must be a finite number, found {found}" in str(info.value)
+    assert "overrides" in str(info.value)
+    with pytest.raises(ValueError) as info:
+        bn_sim.scenario({"base": "circle", "target": target})
+    assert f"`{path}` must be a finite number, found {found}" in str(info.value)
+    assert "scenario dict" in str(info.value)
+    def toml(v):
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {toml(x)}" for k, x in v.items()) + " }"
+        if isinstance(v, list):
+            return "[" + ", ".join(toml(x) for x in v) + "]"
+        return repr(v)
+    file = tmp_path / "nan.toml"
+    file.write_text('base = "circle"\n[target]\n' + "".join(f"{k} = {toml(v)}\n" for k, v in target.items()))
+    with pytest.raises(ValueError) as info:
+        bn_sim.scenario(file)
+    message = str(info.value)
+    assert f"at `{path}`: must be a finite number, found {found}" in message, message
+    assert "nan.toml" in message and "untagged" not in message, message
+
+
+def test_version_is_the_crate_version():
+    assert isinstance(bn_sim.__version__, str)
+    assert bn_sim.__version__ == _native.__version__
+    cargo = (ROOT / "Cargo.toml").read_text()
+    section = cargo.split("[workspace.package]", 1)[1].split("\n[", 1)[0]
+    crate = re.search(r'^version\s*=\s*"([^"]+)"', section, re.M)
+    assert crate and bn_sim.__version__ == crate.group(1)
+    assert importlib.metadata.version("bn-sim") == bn_sim.__version__
 
 
 def test_wrong_shapes_and_corrupt_weights_raise_value_errors(tmp_path):

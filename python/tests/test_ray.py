@@ -15,7 +15,7 @@ if not hasattr(ray, "remote"):  # e.g. Ray's own /tmp/ray session folder on sys.
 import bn_sim  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "examples"))
-from ray_generate import generate_on_ray  # noqa: E402
+from ray_generate import expected_bytes, generate_on_ray  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -42,3 +42,11 @@ def test_ray_with_the_lstm_and_mixing(local_ray):
     fanned = generate_on_ray("circle", "lstm", trials=6, chunk=4, **kw)
     for name in local:
         assert np.array_equal(fanned[name], local[name]), name
+
+
+def test_the_size_estimate_is_what_generate_returns():
+    data = bn_sim.generate("circle", "deghat", trials=3, steps=40)
+    assert expected_bytes(3, 40) == sum(a.nbytes for a in data.values())
+    # The README's example: 100 000 trials of the nonholonomic preset's 1000 steps.
+    assert bn_sim.scenario("nonholonomic")["steps"] == 1000
+    assert expected_bytes(100_000, 1000) == 100_000 * 1000 * 25 * 4 + 100_000 * 17

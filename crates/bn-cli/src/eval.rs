@@ -17,7 +17,8 @@ use crate::table;
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// A preset (constant-velocity, circle, nonholonomic, fast-constant-velocity,
-    /// fast-circle, fast-nonholonomic) or a scenario file (.toml or .json).
+    /// fast-circle, fast-nonholonomic) or a scenario file (.toml or .json) that
+    /// names the preset it starts from (`base = "circle"`).
     pub scenario: String,
     /// Number of trials (for a sweep: the number of swept values). Default: the preset's.
     #[arg(long)]

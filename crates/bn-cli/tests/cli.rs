@@ -415,23 +415,154 @@ fn malformed_json_is_rejected_naming_the_file() {
 
 #[test]
 fn unknown_field_is_rejected() {
-    assert_file_rejected("typo.toml", "trialz = 3\n", &["trialz"]);
-    assert_file_rejected("nested-typo.toml", "[control]\nk_tt = 3.0\n", &["k_tt"]);
+    assert_file_rejected(
+        "typo.toml",
+        "base = \"nonholonomic\"\ntrialz = 3\n",
+        &["trialz"],
+    );
+    assert_file_rejected(
+        "nested-typo.toml",
+        "base = \"nonholonomic\"\n[control]\nk_tt = 3.0\n",
+        &["k_tt"],
+    );
 }
 
 #[test]
 fn out_of_range_fields_are_rejected() {
     assert_file_rejected(
         "limits.toml",
-        "[target]\nspeed_limits = [5.0, 1.0]\n",
+        "base = \"nonholonomic\"\n[target]\nspeed_limits = [5.0, 1.0]\n",
         &["speed_limits"],
     );
-    assert_file_rejected("dt.toml", "dt = -1.0\n", &["`dt`"]);
+    assert_file_rejected("dt.toml", "base = \"nonholonomic\"\ndt = -1.0\n", &["`dt`"]);
     assert_file_rejected(
         "gain.toml",
         "base = \"circle\"\n[control]\nk_r = 0.0\n",
         &["control.k_r"],
     );
+}
+
+#[test]
+fn a_file_without_base_is_rejected_naming_base_and_the_presets() {
+    let presets = [
+        "constant-velocity",
+        "circle",
+        "nonholonomic",
+        "fast-constant-velocity",
+        "fast-circle",
+        "fast-nonholonomic",
+    ];
+    let mut needles = vec!["{path}", "missing field `base`"];
+    needles.extend(presets);
+    // An empty file used to run the whole 1000-trial nonholonomic preset.
+    assert_file_rejected("empty.toml", "", &needles);
+    assert_file_rejected("empty.json", "{}", &needles);
+    assert_file_rejected("no-base.toml", "trials = 3\n", &needles);
+}
+
+#[test]
+fn non_finite_numbers_are_rejected_naming_the_field() {
+    let circle = "base = \"circle\"\n[target]\n";
+    for (text, field, found) in [
+        ("radius = nan", "`target.radius`", "found nan"),
+        ("radius = -inf", "`target.radius`", "found -inf"),
+        (
+            "radius = { uniform = [0, nan] }",
+            "`target.radius.uniform[1]`",
+            "found nan",
+        ),
+        (
+            "omega = { linspace = [0.1, inf] }",
+            "`target.omega.linspace[1]`",
+            "found inf",
+        ),
+    ] {
+        assert_file_rejected(
+            "nan.toml",
+            &format!("{circle}{text}\n"),
+            &["{path}", field, "must be a finite number", found],
+        );
+    }
+    // JSON has no NaN; a null (or any other wrong form) names the field and
+    // the forms a parameter takes instead of "did not match any variant".
+    assert_file_rejected(
+        "null.json",
+        "{ \"base\": \"circle\", \"target\": { \"radius\": null } }",
+        &[
+            "{path}",
+            "`target.radius`",
+            "invalid type: null",
+            "{ uniform = [low, high] }",
+        ],
+    );
+}
+
+#[test]
+fn errors_in_the_file_name_the_file_not_the_command_line() {
+    let dir = TempDir::new().unwrap();
+    let file = write_file(
+        dir.path(),
+        "bad-dt.toml",
+        "base = \"nonholonomic\"\ndt = -1.0\n",
+    );
+    let shown = file.display().to_string();
+    let file_context = format!("scenario file `{shown}`");
+    // No override, and an override of another field: the file is named,
+    // the command line is not blamed.
+    for extra in [&[][..], &["--steps", "300"][..]] {
+        let mut args = vec![OsStr::new("eval"), file.as_os_str()];
+        args.extend(extra.iter().map(OsStr::new));
+        let out = bn_cli(&args);
+        assert_failure(
+            &out,
+            &[&file_context, "`dt`", "must be finite and > 0"],
+            &format!("bad dt with {extra:?}"),
+        );
+        let stderr = stderr_of(&out);
+        assert!(!stderr.contains("command-line"), "{stderr}");
+    }
+    // An override that is itself out of range is named as such.
+    let out = bn_cli(["eval", "nonholonomic", "--trials", "0"]);
+    assert_failure(
+        &out,
+        &[
+            "preset `nonholonomic`, after applying the command-line override --trials 0",
+            "`trials`",
+        ],
+        "--trials 0",
+    );
+    let good = write_file(dir.path(), "circle.toml", "base = \"circle\"\n");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        good.as_os_str(),
+        OsStr::new("--steps"),
+        OsStr::new("0"),
+    ]);
+    assert_failure(
+        &out,
+        &[
+            "after applying the command-line override --steps 0",
+            "`steps`",
+        ],
+        "--steps 0 on a file",
+    );
+    // An override can also repair the file: trials = 0 with --trials 2 runs.
+    let zero = write_file(
+        dir.path(),
+        "zero-trials.toml",
+        "base = \"circle\"\ntrials = 0\n",
+    );
+    let out = bn_cli([
+        OsStr::new("eval"),
+        zero.as_os_str(),
+        OsStr::new("--trials"),
+        OsStr::new("2"),
+        OsStr::new("--steps"),
+        OsStr::new("20"),
+        OsStr::new("--methods"),
+        OsStr::new("deghat"),
+    ]);
+    assert_success(&out, "trials = 0 overridden by --trials 2");
 }
 
 #[test]

@@ -81,6 +81,21 @@ pub enum SimError {
         /// The parser's message, with the line and column where known.
         message: String,
     },
+    /// A scenario document given as a value (not read from a file: a
+    /// training config's embedded scenario, a Python dict) is malformed,
+    /// has unknown fields or lacks `base`.
+    #[error("invalid scenario document: {message}")]
+    Document {
+        /// What is wrong, with the field's path where known.
+        message: String,
+    },
+    /// The overrides given to [`Scenario::with_overrides`](crate::Scenario::with_overrides)
+    /// (a partial scenario document) are malformed or name an unknown field.
+    #[error("invalid scenario overrides: {message}")]
+    Overrides {
+        /// What is wrong, with the field's path where known.
+        message: String,
+    },
     /// An estimator rejected its configuration.
     #[error(transparent)]
     Estimator(#[from] EstimatorError),

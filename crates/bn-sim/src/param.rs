@@ -1,7 +1,10 @@
 //! A scenario parameter that is fixed, drawn at random per trial, or swept
 //! evenly across the trials.
 
-use serde::{Deserialize, Serialize};
+use core::fmt;
+
+use serde::de::{self, MapAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::error::{SimError, invalid};
 use crate::rng::CounterRng;
@@ -13,7 +16,10 @@ use crate::rng::CounterRng;
 /// sign (`omega = { uniform_abs = [0.03, 0.6] }`) or as an even sweep over the
 /// trials (`speed = { linspace = [1.0, 15.0] }`, trial `i` of `n` gets
 /// `from + (to − from) i / (n − 1)`, like `numpy.linspace`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+///
+/// Every number must be finite; a value that fits none of the forms is an
+/// error that says which forms there are and what was found.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Param {
     /// The same value in every trial.
@@ -33,6 +39,97 @@ pub enum Param {
         /// `[from, to]`.
         linspace: [f64; 2],
     },
+}
+
+/// The forms a [`Param`] is written in, for error messages.
+const FORMS: &str = "a finite number, { uniform = [low, high] }, \
+                     { uniform_abs = [low, high] } or { linspace = [from, to] }";
+
+/// A number as a scenario file spells it (`nan`, `inf`, `-inf`).
+pub(crate) fn show(v: f64) -> String {
+    if v.is_nan() {
+        "nan".into()
+    } else {
+        format!("{v}")
+    }
+}
+
+fn finite<E: de::Error>(v: f64) -> Result<f64, E> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(E::custom(format!(
+            "must be a finite number, found {}",
+            show(v)
+        )))
+    }
+}
+
+/// Deserialises the forms of [`Param`] by hand (the derived untagged enum
+/// only says "data did not match any variant"); the values are the same
+/// `f64`s the derived form produced.
+impl<'de> Deserialize<'de> for Param {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_any(ParamVisitor)
+    }
+}
+
+struct ParamVisitor;
+
+impl<'de> Visitor<'de> for ParamVisitor {
+    type Value = Param;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(FORMS)
+    }
+
+    fn visit_f64<E: de::Error>(self, v: f64) -> Result<Param, E> {
+        finite(v).map(Param::Fixed)
+    }
+
+    // As serde's own `f64` reads an integer.
+    fn visit_i64<E: de::Error>(self, v: i64) -> Result<Param, E> {
+        Ok(Param::Fixed(v as f64))
+    }
+
+    fn visit_u64<E: de::Error>(self, v: u64) -> Result<Param, E> {
+        Ok(Param::Fixed(v as f64))
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Param, A::Error> {
+        let Some(key) = map.next_key::<String>()? else {
+            return Err(de::Error::custom(format!(
+                "found an empty table, expected {FORMS}"
+            )));
+        };
+        let form: fn(f64, f64) -> Param = match key.as_str() {
+            "uniform" => Param::uniform,
+            "uniform_abs" => |low, high| Param::UniformAbs {
+                uniform_abs: [low, high],
+            },
+            "linspace" => Param::linspace,
+            other => {
+                return Err(de::Error::custom(format!(
+                    "unknown form `{other}`, expected {FORMS}"
+                )));
+            }
+        };
+        let [a, b]: [f64; 2] = map.next_value()?;
+        if let Some(extra) = map.next_key::<String>()? {
+            return Err(de::Error::custom(format!(
+                "`{key}` and `{extra}` in one table, expected {FORMS}"
+            )));
+        }
+        if !(a.is_finite() && b.is_finite()) {
+            return Err(de::Error::custom(format!(
+                "{key} = [{}, {}]: must be finite numbers, found {}",
+                show(a),
+                show(b),
+                show(if a.is_finite() { b } else { a })
+            )));
+        }
+        Ok(form(a, b))
+    }
 }
 
 impl Param {
@@ -165,6 +262,50 @@ mod tests {
         assert_eq!(t.b, Param::uniform(0.0, 2.0));
         assert_eq!(t.c, Param::linspace(1.0, 2.0));
         assert!(matches!(t.d, Param::UniformAbs { .. }));
+    }
+
+    #[test]
+    fn bad_forms_say_what_is_wrong() {
+        #[derive(Debug, Deserialize)]
+        #[allow(dead_code, reason = "only parsed")]
+        struct T {
+            a: Param,
+        }
+        let bad = |text: &str| toml::from_str::<T>(text).unwrap_err().to_string();
+        for (text, needle) in [
+            ("a = nan", "must be a finite number, found nan"),
+            ("a = -inf", "must be a finite number, found -inf"),
+            (
+                "a = { uniform = [0, nan] }",
+                "uniform = [0, nan]: must be finite numbers, found nan",
+            ),
+            (
+                "a = { uniform_abs = [inf, 1] }",
+                "uniform_abs = [inf, 1]: must be finite numbers, found inf",
+            ),
+            (
+                "a = { linspace = [nan, 1] }",
+                "linspace = [nan, 1]: must be finite numbers, found nan",
+            ),
+            ("a = { unifrom = [0, 1] }", "unknown form `unifrom`"),
+            (
+                "a = { uniform = [0, 1], linspace = [0, 1] }",
+                "` in one table, expected a finite number",
+            ),
+            (
+                "a = \"big\"",
+                "expected a finite number, { uniform = [low, high] }",
+            ),
+        ] {
+            let e = bad(text);
+            assert!(e.contains(needle), "{text}: {e}");
+            assert!(!e.contains("untagged"), "{text}: {e}");
+        }
+        // Integers are read as before.
+        let t: T = toml::from_str("a = { uniform = [0, 2] }").unwrap();
+        assert_eq!(t.a, Param::uniform(0.0, 2.0));
+        let t: T = serde_json::from_str("{\"a\": 7}").unwrap();
+        assert_eq!(t.a, Param::Fixed(7.0));
     }
 
     #[test]

@@ -1,9 +1,11 @@
 //! Scenarios: everything that defines an experiment, as a serde struct whose
 //! defaults are the paper's protocol.
 //!
-//! A scenario file (TOML or JSON) is layered over a preset: it names a
-//! `base` preset (default `nonholonomic`) and overrides any field. Unknown
-//! fields are errors.
+//! A scenario file (TOML or JSON) is layered over a preset: it must name a
+//! `base` preset (one of [`PRESETS`]; there is no default, so that an empty
+//! or truncated file is an error rather than the full 1000-trial
+//! `nonholonomic` protocol) and overrides any field. Unknown fields, and
+//! numbers that are not finite (`nan`, `inf`), are errors.
 //!
 //! ```toml
 //! base = "circle"
@@ -17,7 +19,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, invalid};
-use crate::param::Param;
+use crate::param::{Param, show};
 use crate::target::{CircleSpec, ConstantVelocitySpec, NonholonomicSpec, TargetSpec};
 
 /// The preset names accepted by [`Scenario::preset`].
@@ -469,7 +471,20 @@ impl Scenario {
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
         let value: serde_json::Value = if is_toml {
-            toml::from_str(&text).map_err(|e| SimError::Parse {
+            let table: toml::Table = toml::from_str(&text).map_err(|e| SimError::Parse {
+                path: shown.clone(),
+                message: e.to_string(),
+            })?;
+            // JSON has no NaN or infinity: converted, they would become
+            // `null` and fail later with a message that hides them.
+            let document = toml::Value::Table(table);
+            if let Some((at, v)) = non_finite(&document, &mut Vec::new()) {
+                return Err(SimError::Parse {
+                    path: shown,
+                    message: format!("at `{at}`: must be a finite number, found {}", show(v)),
+                });
+            }
+            serde_json::to_value(document).map_err(|e| SimError::Parse {
                 path: shown.clone(),
                 message: e.to_string(),
             })?
@@ -480,7 +495,7 @@ impl Scenario {
             })?
         };
         Self::parse_value(value).map_err(|e| match e {
-            SimError::Parse { message, .. } => SimError::Parse {
+            SimError::Document { message } => SimError::Parse {
                 path: shown,
                 message,
             },
@@ -497,16 +512,23 @@ impl Scenario {
     }
 
     /// Like [`from_value`](Self::from_value) without the range checks.
+    ///
+    /// The document must name its `base` preset; errors are
+    /// [`SimError::Document`] ([`parse_file`](Self::parse_file) turns them
+    /// into [`SimError::Parse`] naming the file).
     pub fn parse_value(value: serde_json::Value) -> Result<Self, SimError> {
-        let parse_error = |message: String| SimError::Parse {
-            path: "<value>".into(),
-            message,
-        };
+        let parse_error = |message: String| SimError::Document { message };
         let serde_json::Value::Object(mut overrides) = value else {
             return Err(parse_error("a scenario must be a table/object".into()));
         };
         let base_name = match overrides.remove("base") {
-            None => "nonholonomic".to_string(),
+            None => {
+                return Err(parse_error(format!(
+                    "missing field `base`: a scenario names the preset it starts from, \
+                     e.g. `base = \"nonholonomic\"`; one of: {}",
+                    PRESETS.join(", ")
+                )));
+            }
             Some(serde_json::Value::String(s)) => s,
             Some(other) => {
                 return Err(parse_error(format!("`base` must be a string, got {other}")));
@@ -528,29 +550,21 @@ impl Scenario {
         let base = Self::preset(&base_name)?;
         let mut merged = serde_json::to_value(&base).map_err(|e| parse_error(e.to_string()))?;
         merge(&mut merged, serde_json::Value::Object(overrides));
-        let scenario: Self = serde_path_to_error::deserialize(merged).map_err(|e| {
-            let path = e.path().to_string();
-            parse_error(format!("at `{path}`: {}", e.into_inner()))
-        })?;
-        Ok(scenario)
+        deserialize_merged(&merged).map_err(parse_error)
     }
 
     /// This scenario with `overrides` (a partial scenario document, as in a
     /// scenario file but without `base`) deep-merged on top, validated.
+    ///
+    /// A malformed document or an unknown field is [`SimError::Overrides`].
     pub fn with_overrides(&self, overrides: serde_json::Value) -> Result<Self, SimError> {
-        let parse_error = |message: String| SimError::Parse {
-            path: "<overrides>".into(),
-            message,
-        };
+        let parse_error = |message: String| SimError::Overrides { message };
         if !overrides.is_object() {
             return Err(parse_error("overrides must be a table/object".into()));
         }
         let mut merged = serde_json::to_value(self).map_err(|e| parse_error(e.to_string()))?;
         merge(&mut merged, overrides);
-        let scenario: Self = serde_path_to_error::deserialize(merged).map_err(|e| {
-            let path = e.path().to_string();
-            parse_error(format!("at `{path}`: {}", e.into_inner()))
-        })?;
+        let scenario = deserialize_merged(&merged).map_err(parse_error)?;
         scenario.validate()?;
         Ok(scenario)
     }
@@ -666,6 +680,76 @@ fn positive(field: &str, v: f64) -> Result<(), SimError> {
     }
 }
 
+/// Deserialises a merged scenario document; the error names the field
+/// ("at `target.radius`: ...").
+fn deserialize_merged(merged: &serde_json::Value) -> Result<Scenario, String> {
+    serde_path_to_error::deserialize(merged).map_err(|e| {
+        let path = e.path().to_string();
+        // `target` is tagged by `model`: serde reads it whole and loses the
+        // path inside it, so find the field again in the model's own spec.
+        if path == "target"
+            && let Some(inner) = merged.get("target").and_then(target_error)
+        {
+            return inner;
+        }
+        if path == "." {
+            // The top level: the message names the key.
+            return e.into_inner().to_string();
+        }
+        format!("at `{path}`: {}", e.into_inner())
+    })
+}
+
+/// The error in a `target` table, with the path of the field inside it, as
+/// its model's spec reports it (`None` if it names no known model or the
+/// spec reads it).
+fn target_error(target: &serde_json::Value) -> Option<String> {
+    fn locate<T: serde::de::DeserializeOwned>(fields: &serde_json::Value) -> Option<String> {
+        let e = serde_path_to_error::deserialize::<_, T>(fields).err()?;
+        let path = e.path().to_string();
+        let at = if path == "." {
+            "target".to_string()
+        } else {
+            format!("target.{path}")
+        };
+        Some(format!("at `{at}`: {}", e.into_inner()))
+    }
+    let mut fields = target.as_object()?.clone();
+    let model = fields.remove("model")?;
+    let fields = serde_json::Value::Object(fields);
+    match model.as_str()? {
+        "constant-velocity" => locate::<ConstantVelocitySpec>(&fields),
+        "circle" => locate::<CircleSpec>(&fields),
+        "nonholonomic" => locate::<NonholonomicSpec>(&fields),
+        _ => None,
+    }
+}
+
+/// The first number in `value` that is not finite, with its dotted path
+/// (`target.omega.uniform[1]`); `path` is scratch space.
+fn non_finite(value: &toml::Value, path: &mut Vec<String>) -> Option<(String, f64)> {
+    match value {
+        toml::Value::Float(v) if !v.is_finite() => Some((path.concat(), *v)),
+        toml::Value::Table(t) => t.iter().find_map(|(key, v)| {
+            path.push(if path.is_empty() {
+                key.clone()
+            } else {
+                format!(".{key}")
+            });
+            let found = non_finite(v, path);
+            path.pop();
+            found
+        }),
+        toml::Value::Array(a) => a.iter().enumerate().find_map(|(i, v)| {
+            path.push(format!("[{i}]"));
+            let found = non_finite(v, path);
+            path.pop();
+            found
+        }),
+        _ => None,
+    }
+}
+
 /// Deep-merges `over` into `base`. A `target` table naming another `model`
 /// replaces the base's target wholesale (its fields would not fit), and a
 /// [`Param`] written as a table (`{ uniform = [..] }`) is a value, replaced
@@ -704,7 +788,8 @@ mod tests {
         for name in PRESETS {
             let s = Scenario::preset(name).unwrap();
             s.validate().unwrap();
-            let json = serde_json::to_value(&s).unwrap();
+            let mut json = serde_json::to_value(&s).unwrap();
+            json["base"] = (*name).into();
             assert_eq!(Scenario::from_value(json).unwrap(), s, "{name}");
             let text = toml::to_string(&s).unwrap();
             let back: Scenario = toml::from_str(&text).unwrap();
@@ -727,7 +812,8 @@ mod tests {
 
     #[test]
     fn switching_model_replaces_the_target() {
-        let v: serde_json::Value = toml::from_str("[target]\nmodel = \"circle\"").unwrap();
+        let v: serde_json::Value =
+            toml::from_str("base = \"nonholonomic\"\n[target]\nmodel = \"circle\"").unwrap();
         let s = Scenario::from_value(v).unwrap();
         assert_eq!(s.target, TargetSpec::Circle(CircleSpec::default()));
     }
@@ -735,7 +821,7 @@ mod tests {
     #[test]
     fn polar_agent_start_is_drawn_per_trial_within_its_range() {
         let v: serde_json::Value = toml::from_str(
-            "[initial.agent_polar]\nrange = { uniform = [8.0, 25.0] }\nangle = { uniform = [-3.14159, 3.14159] }",
+            "base = \"nonholonomic\"\n[initial.agent_polar]\nrange = { uniform = [8.0, 25.0] }\nangle = { uniform = [-3.14159, 3.14159] }",
         )
         .unwrap();
         let s = Scenario::from_value(v).unwrap();
@@ -768,8 +854,10 @@ mod tests {
             crate::math::Vec2::new(15.0, 0.0)
         );
         let bad: serde_json::Value =
-            toml::from_str("[initial.agent_polar]\nrange = { uniform = [0.0, 25.0] }\nangle = 0.0")
-                .unwrap();
+            toml::from_str(
+                "base = \"nonholonomic\"\n[initial.agent_polar]\nrange = { uniform = [0.0, 25.0] }\nangle = 0.0",
+            )
+            .unwrap();
         assert!(
             Scenario::from_value(bad)
                 .unwrap_err()
@@ -781,7 +869,8 @@ mod tests {
     #[test]
     fn bad_documents_name_the_problem() {
         let bad = |text: &str| {
-            let v: serde_json::Value = toml::from_str(text).unwrap();
+            let v: serde_json::Value =
+                toml::from_str(&format!("base = \"nonholonomic\"\n{text}")).unwrap();
             Scenario::from_value(v).unwrap_err().to_string()
         };
         assert!(bad("trialz = 3").contains("trialz"));
@@ -791,8 +880,202 @@ mod tests {
         assert!(
             bad("[target]\ninitial_speed = { uniform = [0.0, 50.0] }").contains("initial_speed")
         );
-        assert!(bad("base = \"nope\"").contains("unknown scenario"));
+        let v: serde_json::Value = toml::from_str("base = \"nope\"").unwrap();
+        let e = Scenario::from_value(v).unwrap_err().to_string();
+        assert!(e.contains("unknown scenario"), "{e}");
         assert!(bad("[target]\nmodel = \"spiral\"").contains("target"));
         assert!(bad("[metric]\nlast_steps = 0").contains("last_steps"));
+    }
+
+    /// Writes `text` to a fresh temporary file `name` and parses it.
+    fn parse_text(name: &str, text: &str) -> Result<Scenario, SimError> {
+        let dir = std::env::temp_dir().join(format!(
+            "bn-sim-scenario-test-{}-{name}",
+            std::process::id()
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let parsed = Scenario::parse_file(&path);
+        std::fs::remove_dir_all(&dir).unwrap();
+        parsed
+    }
+
+    #[test]
+    fn a_scenario_without_base_is_an_error_naming_base_and_the_presets() {
+        let missing = |e: &SimError| {
+            let text = e.to_string();
+            assert!(text.contains("missing field `base`"), "{text}");
+            for name in PRESETS {
+                assert!(text.contains(name), "{text} lacks {name}");
+            }
+        };
+        for doc in [serde_json::json!({}), serde_json::json!({ "trials": 3 })] {
+            let e = Scenario::from_value(doc).unwrap_err();
+            assert!(matches!(e, SimError::Document { .. }), "{e:?}");
+            missing(&e);
+        }
+        // An empty file, TOML or JSON, and one with fields but no `base`:
+        // errors that name the file, not the 1000-trial nonholonomic run.
+        for (name, text) in [
+            ("empty.toml", ""),
+            ("comments.toml", "# nothing yet\n"),
+            ("no-base.toml", "trials = 3\n[target]\nradius = 12.0\n"),
+            ("empty.json", "{}"),
+        ] {
+            let e = parse_text(name, text).unwrap_err();
+            let SimError::Parse { path, .. } = &e else {
+                panic!("{name}: {e:?}")
+            };
+            assert!(path.ends_with(name), "{path}");
+            assert!(e.to_string().contains(name), "{e}");
+            missing(&e);
+        }
+        let s = parse_text("circle.toml", "base = \"circle\"\ntrials = 3\n").unwrap();
+        assert_eq!(
+            s,
+            Scenario {
+                trials: 3,
+                ..Scenario::preset("circle").unwrap()
+            }
+        );
+    }
+
+    #[test]
+    fn non_finite_numbers_in_a_file_name_the_field() {
+        let circle = "base = \"circle\"\n[target]\n";
+        for (text, field, found) in [
+            ("radius = nan", "`target.radius`", "found nan"),
+            ("radius = inf", "`target.radius`", "found inf"),
+            (
+                "radius = { uniform = [0, nan] }",
+                "`target.radius.uniform[1]`",
+                "found nan",
+            ),
+            (
+                "omega = { linspace = [-inf, 0.4] }",
+                "`target.omega.linspace[0]`",
+                "found -inf",
+            ),
+        ] {
+            let e = parse_text("nan.toml", &format!("{circle}{text}\n")).unwrap_err();
+            let msg = e.to_string();
+            assert!(msg.contains("nan.toml"), "{msg}");
+            assert!(msg.contains(field), "{text}: {msg}");
+            assert!(msg.contains("must be a finite number"), "{text}: {msg}");
+            assert!(msg.contains(found), "{text}: {msg}");
+            assert!(!msg.contains("untagged"), "{msg}");
+        }
+        // Any field, not only parameters.
+        let e = parse_text("dt.toml", "base = \"circle\"\ndt = nan\n").unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("at `dt`: must be a finite number, found nan"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_parameter_of_the_wrong_form_names_the_field_and_the_forms() {
+        let bad = |target: serde_json::Value| {
+            let doc = serde_json::json!({ "base": "circle", "target": target });
+            Scenario::from_value(doc).unwrap_err().to_string()
+        };
+        for (target, needle) in [
+            (serde_json::json!({ "radius": null }), "invalid type: null"),
+            (
+                serde_json::json!({ "radius": "big" }),
+                "invalid type: string",
+            ),
+            (
+                serde_json::json!({ "radius": { "unifrom": [0.0, 1.0] } }),
+                "unknown form `unifrom`",
+            ),
+            (serde_json::json!({ "radius": {} }), "empty table"),
+            (
+                serde_json::json!({ "radius": { "uniform": [1.0] } }),
+                "invalid length 1",
+            ),
+        ] {
+            let e = bad(target.clone());
+            assert!(e.contains("target.radius"), "{target}: {e}");
+            assert!(e.contains(needle), "{target}: {e}");
+            assert!(!e.contains("untagged"), "{target}: {e}");
+        }
+        // Read by serde directly from TOML (not through `parse_file`, which
+        // names the field), a NaN is still called one.
+        let e = toml::from_str::<Scenario>("[target]\nmodel = \"circle\"\nradius = nan\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("must be a finite number, found nan"), "{e}");
+    }
+
+    #[test]
+    fn bad_overrides_are_called_overrides_and_name_the_key() {
+        let base = Scenario::preset("circle").unwrap();
+        let e = base
+            .with_overrides(serde_json::json!({ "trialz": 3 }))
+            .unwrap_err();
+        assert!(matches!(e, SimError::Overrides { .. }), "{e:?}");
+        let msg = e.to_string();
+        assert!(msg.starts_with("invalid scenario overrides"), "{msg}");
+        assert!(msg.contains("unknown field `trialz`"), "{msg}");
+        assert!(!msg.contains("scenario file"), "{msg}");
+        let e = base
+            .with_overrides(serde_json::json!({ "target": { "omegaa": 0.3 } }))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("omegaa") && e.contains("overrides"), "{e}");
+        assert_eq!(
+            base.with_overrides(serde_json::json!({ "trials": 3 }))
+                .unwrap()
+                .trials,
+            3
+        );
+    }
+
+    /// The repository's scenario files and the training configs' embedded
+    /// scenarios all name their `base` and parse.
+    #[test]
+    fn committed_scenarios_name_their_base_and_parse() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let files_in = |dir: &str| {
+            let mut files: Vec<_> = std::fs::read_dir(root.join(dir))
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.extension().is_some_and(|e| e == "toml" || e == "json"))
+                .collect();
+            files.sort();
+            files
+        };
+        let mut scenario_files = files_in("configs/eval");
+        scenario_files.extend(files_in("examples/scenarios"));
+        assert!(scenario_files.len() >= 8, "{scenario_files:?}");
+        for path in &scenario_files {
+            if let Err(e) = Scenario::from_file(path) {
+                panic!("{}: {e}", path.display());
+            }
+        }
+        // configs/*.toml: training configs, each with scenario documents in
+        // `[[collection.families]]` and `[validation]`.
+        let mut documents = 0;
+        for path in files_in("configs") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let config: serde_json::Value = toml::from_str(&text).unwrap();
+            let families = config["collection"]["families"].as_array();
+            let embedded = families
+                .into_iter()
+                .flatten()
+                .map(|f| &f["scenario"])
+                .chain(config.get("validation").map(|v| &v["scenario"]))
+                .filter(|s| !s.is_null());
+            for doc in embedded {
+                documents += 1;
+                if let Err(e) = Scenario::from_value(doc.clone()) {
+                    panic!("{}: {doc}: {e}", path.display());
+                }
+            }
+        }
+        assert!(documents >= 20, "{documents} embedded scenarios");
     }
 }

@@ -21,13 +21,15 @@
 //! `replay` (the default) prints, for each step of such a file,
 //!
 //! ```text
-//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy ekf_dx ekf_dy ekf_vx ekf_vy
+//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx … deghat_dx deghat_dy ekf_dx … pf_vy
 //! ```
 //!
 //! with every float in full precision (`{:?}`): the LSTM columns are the
 //! closed loop's own estimates (checked here to equal a fresh replay of the
 //! observations through `WindowedLstm`), the other columns are Sui 2024,
-//! Deghat 2014 and the EKF run over the same observations. `run.sh` compares
+//! Deghat 2014 and every Bayesian filter (EKF, UKF, MP-EKF, PLKF, BC-PLKF,
+//! IMM, the 1000-particle filter; default configurations) run over the same
+//! observations. `run.sh` compares
 //! these lines with the firmware's. Lines starting with `#` are comments.
 //!
 //! ```text
@@ -37,14 +39,36 @@
 
 use std::path::{Path, PathBuf};
 
-use bearing_nav::estimators::filter::{Ekf, FilterConfig};
+use bearing_nav::estimators::filter::{
+    Ekf, FilterConfig, Imm, ImmParams, MpEkf, ParticleFilter, ParticleParams, Plkf, Ukf,
+    UnscentedParams,
+};
 use bearing_nav::estimators::lstm::{LoadedModel, SafeTensors, WindowedLstm};
 use bearing_nav::estimators::math::Vec2;
-use bearing_nav::estimators::{Deghat, Estimator, Observation, Sui};
+use bearing_nav::estimators::{Deghat, Estimate, Estimator, Observation, Sui};
 use bearing_nav::sim::episode::StepRecord;
 use bearing_nav::sim::{Method, Models, Scenario};
 
 type Error = Box<dyn core::error::Error>;
+
+/// The output columns after `step`, as the firmware prints them.
+const COLUMNS: &str = " lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy \
+ekf_dx ekf_dy ekf_vx ekf_vy ukf_dx ukf_dy ukf_vx ukf_vy mp_ekf_dx mp_ekf_dy mp_ekf_vx mp_ekf_vy \
+plkf_dx plkf_dy plkf_vx plkf_vy bc_plkf_dx bc_plkf_dy bc_plkf_vx bc_plkf_vy \
+imm_dx imm_dy imm_vx imm_vy pf_dx pf_dy pf_vx pf_vy";
+
+/// Particles of the particle filter (as `bn-sim`'s `pf` method).
+const PARTICLES: usize = 1000;
+
+/// `[d̂_x, d̂_y, v̂_x, v̂_y]`.
+fn four(e: &Estimate) -> [f32; 4] {
+    [
+        e.relative_position.x,
+        e.relative_position.y,
+        e.target_velocity.x,
+        e.target_velocity.y,
+    ]
+}
 
 /// The model the firmware embeds by default.
 const DEFAULT_WEIGHTS: &str = "weights/lstm-h64.safetensors";
@@ -294,10 +318,24 @@ fn replay(o: &Options) -> Result<(), Error> {
     let mut lstm = WindowedLstm::new(loaded.model, config, buffer, held)?;
     let mut sui = Sui::new(12.0, 6.0, 0.02, held)?;
     let mut deghat = Deghat::new(12.0, 0.02, held)?;
-    let mut ekf = Ekf::new(FilterConfig::new(0.02, held))?;
+    let filter = FilterConfig::new(0.02, held);
+    let mut ekf = Ekf::new(filter)?;
+    let mut ukf = Ukf::new(filter, UnscentedParams::default())?;
+    let mut mp_ekf = MpEkf::new(filter)?;
+    let mut plkf = Plkf::plain(filter)?;
+    let mut bc_plkf = Plkf::bias_compensated(filter)?;
+    let mut imm = Imm::new(filter, ImmParams::default())?;
+    let pf_config = FilterConfig {
+        innovation_gate: FilterConfig::PARTICLE_INNOVATION_GATE,
+        ..filter
+    };
+    let mut pf = Box::new(ParticleFilter::<PARTICLES>::new(
+        pf_config,
+        ParticleParams::default(),
+    )?);
 
     println!(
-        "# firmware_golden (host): LSTM H={} l={} ({}), Sui, Deghat, EKF on {} observations of {} trial {} (closed loop, seed {})",
+        "# firmware_golden (host): LSTM H={} l={} ({}), Sui, Deghat and the filters on {} observations of {} trial {} (closed loop, seed {})",
         config.hidden_size,
         config.horizon,
         o.weights,
@@ -307,9 +345,7 @@ fn replay(o: &Options) -> Result<(), Error> {
         trial.metadata("seed")?.unwrap_or("?"),
     );
     println!("# lstm_flops_per_update {flops}");
-    println!(
-        "# step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy ekf_dx ekf_dy ekf_vx ekf_vy"
-    );
+    println!("# step{COLUMNS}");
     for (step, (o, l)) in observations
         .chunks_exact(6)
         .zip(recorded.chunks_exact(4))
@@ -322,39 +358,35 @@ fn replay(o: &Options) -> Result<(), Error> {
         };
         // The closed loop's estimate must be what the estimator gives on
         // the recorded observations alone (same bits).
-        let fresh = lstm.update(&obs);
-        let fresh = [
-            fresh.relative_position.x,
-            fresh.relative_position.y,
-            fresh.target_velocity.x,
-            fresh.target_velocity.y,
-        ];
+        let fresh = four(&lstm.update(&obs));
         if fresh.map(f32::to_bits) != [l[0], l[1], l[2], l[3]].map(f32::to_bits) {
             return Err(format!(
                 "{shown} step {step}: the recorded closed-loop estimate {l:?} differs from a replay of its observations {fresh:?}"
             )
             .into());
         }
-        let s = sui.update(&obs);
-        let d = deghat.update(&obs);
-        let k = ekf.update(&obs);
-        println!(
-            "{step} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
-            l[0],
-            l[1],
-            l[2],
-            l[3],
-            s.relative_position.x,
-            s.relative_position.y,
-            s.target_velocity.x,
-            s.target_velocity.y,
-            d.relative_position.x,
-            d.relative_position.y,
-            k.relative_position.x,
-            k.relative_position.y,
-            k.target_velocity.x,
-            k.target_velocity.y
-        );
+        let s = four(&sui.update(&obs));
+        let d = four(&deghat.update(&obs));
+        let mut line = format!("{step}");
+        let filters = [
+            ekf.update(&obs),
+            ukf.update(&obs),
+            mp_ekf.update(&obs),
+            plkf.update(&obs),
+            bc_plkf.update(&obs),
+            imm.update(&obs),
+            pf.update(&obs),
+        ];
+        let values = l
+            .iter()
+            .chain(&s)
+            .chain(&d[..2])
+            .copied()
+            .chain(filters.iter().flat_map(four));
+        for v in values {
+            line.push_str(&format!(" {v:?}"));
+        }
+        println!("{line}");
     }
     Ok(())
 }

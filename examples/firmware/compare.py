@@ -3,7 +3,8 @@
 
     compare.py FIRMWARE_OUTPUT HOST_OUTPUT TOLERANCE
 
-Each data line is `step` and 14 estimates (lines starting with `#` are
+Each data line is `step` and the estimates named by the `# step ...` header
+line, which both outputs must share (other lines starting with `#` are
 comments). A value passes when it deviates from the host's by at most
 TOLERANCE, relative above 1 (absolute below). Prints how many values are
 bit-identical and the largest deviation; exits non-zero at the first failure.
@@ -12,6 +13,15 @@ import math
 import sys
 
 firmware_path, host_path, tol = sys.argv[1], sys.argv[2], float(sys.argv[3])
+
+
+def header(path):
+    """The column names from the `# step ...` comment line."""
+    with open(path) as f:
+        for line in f:
+            if line.startswith("# step "):
+                return line[2:].split()
+    sys.exit(f"FAIL: {path} has no '# step ...' header line")
 
 
 def rows(path):
@@ -29,9 +39,9 @@ if not host:
     sys.exit("FAIL: the host printed no data lines")
 if len(fw) != len(host):
     sys.exit(f"FAIL: the firmware printed {len(fw)} data lines, the host {len(host)}")
-columns = ["step", "lstm_dx", "lstm_dy", "lstm_vx", "lstm_vy",
-           "sui_dx", "sui_dy", "sui_vx", "sui_vy", "deghat_dx", "deghat_dy",
-           "ekf_dx", "ekf_dy", "ekf_vx", "ekf_vy"]
+columns = header(host_path)
+if header(firmware_path) != columns:
+    sys.exit(f"FAIL: the firmware's columns {header(firmware_path)} differ from the host's {columns}")
 worst, worst_at, exact = 0.0, None, 0
 total = 0
 for (n_fw, a), (n_host, b) in zip(fw, host):

@@ -2,14 +2,15 @@
 //!
 //! The paper's windowed LSTM (the shipped `weights/lstm-h64.safetensors`, or
 //! the file in `BN_FIRMWARE_WEIGHTS`, compiled in as `static` arrays by
-//! `build.rs`; working memory one stack array), Sui 2024, Deghat 2014 and the
-//! bearing-angle EKF (`bn_estimators::filter::Ekf`, default configuration) run
+//! `build.rs`; working memory one stack array), Sui 2024, Deghat 2014 and
+//! every Bayesian filter of `bn_estimators::filter` (EKF, UKF, MP-EKF, PLKF,
+//! BC-PLKF, IMM and the 1000-particle filter, default configurations) run
 //! over the observations of a closed-loop trial recorded on the host (trial 0
 //! of Table I with the embedded model in the loop, see `build.rs`). Each step
 //! prints one line over semihosting:
 //!
 //! ```text
-//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy ekf_dx ekf_dy ekf_vx ekf_vy
+//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx … deghat_dx deghat_dy ekf_dx … pf_vy
 //! ```
 //!
 //! with every float in full precision (`{:?}`), which `run.sh` compares with
@@ -21,7 +22,10 @@
 #![no_std]
 #![no_main]
 
-use bn_estimators::filter::{Ekf, FilterConfig};
+use bn_estimators::filter::{
+    Ekf, FilterConfig, Imm, ImmParams, MpEkf, ParticleFilter, ParticleParams, Plkf, Ukf,
+    UnscentedParams,
+};
 use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization};
 use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, Estimator, Observation, Sui, WindowedLstm};
@@ -70,6 +74,13 @@ mod stack {
         top - p as usize
     }
 }
+
+/// The output columns after `step` (the host's `firmware_golden` prints the
+/// same header).
+const COLUMNS: &str = " lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy \
+ekf_dx ekf_dy ekf_vx ekf_vy ukf_dx ukf_dy ukf_vx ukf_vy mp_ekf_dx mp_ekf_dy mp_ekf_vx mp_ekf_vy \
+plkf_dx plkf_dy plkf_vx plkf_vy bc_plkf_dx bc_plkf_dy bc_plkf_vx bc_plkf_vy \
+imm_dx imm_dy imm_vx imm_vy pf_dx pf_dy pf_vx pf_vy";
 
 /// `f32` elements of working memory the windowed LSTM needs.
 const BUFFER_LEN: usize =
@@ -167,6 +178,36 @@ mod mark {
     pub fn ekf() -> u32 {
         core::hint::black_box(5)
     }
+    /// Opens the UKF's span.
+    #[inline(never)]
+    pub fn ukf() -> u32 {
+        core::hint::black_box(6)
+    }
+    /// Opens the MP-EKF's span.
+    #[inline(never)]
+    pub fn mp_ekf() -> u32 {
+        core::hint::black_box(7)
+    }
+    /// Opens the PLKF's span.
+    #[inline(never)]
+    pub fn plkf() -> u32 {
+        core::hint::black_box(8)
+    }
+    /// Opens the BC-PLKF's span.
+    #[inline(never)]
+    pub fn bc_plkf() -> u32 {
+        core::hint::black_box(9)
+    }
+    /// Opens the IMM's span.
+    #[inline(never)]
+    pub fn imm() -> u32 {
+        core::hint::black_box(10)
+    }
+    /// Opens the particle filter's span.
+    #[inline(never)]
+    pub fn pf() -> u32 {
+        core::hint::black_box(11)
+    }
     /// Closes the open span.
     #[inline(never)]
     pub fn end() -> u32 {
@@ -193,6 +234,57 @@ fn timed<E: Estimator>(
     timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
     core::hint::black_box(mark::end());
     e
+}
+
+/// Particles of the particle filter (as `bn-sim`'s `pf` method).
+const PARTICLES: usize = 1000;
+
+/// One output line, formatted on the stack (one semihosting call per line).
+struct Line {
+    buf: [u8; 1024],
+    len: usize,
+}
+
+impl Line {
+    const fn new() -> Self {
+        Self {
+            buf: [0; 1024],
+            len: 0,
+        }
+    }
+
+    fn as_str(&self) -> &str {
+        core::str::from_utf8(&self.buf[..self.len]).unwrap_or("<invalid UTF-8>")
+    }
+
+    /// Appends ` x y` (`{:?}`, full precision) for each value.
+    fn values(&mut self, values: &[f32]) {
+        use core::fmt::Write as _;
+        for v in values {
+            // A full buffer truncates the line, which the host check reports.
+            let _ = write!(self, " {v:?}");
+        }
+    }
+}
+
+impl core::fmt::Write for Line {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let end = self.len + s.len();
+        let dst = self.buf.get_mut(self.len..end).ok_or(core::fmt::Error)?;
+        dst.copy_from_slice(s.as_bytes());
+        self.len = end;
+        Ok(())
+    }
+}
+
+/// `[d̂_x, d̂_y, v̂_x, v̂_y]`.
+fn four(e: &Estimate) -> [f32; 4] {
+    [
+        e.relative_position.x,
+        e.relative_position.y,
+        e.target_velocity.x,
+        e.target_velocity.y,
+    ]
 }
 
 fn fail(what: &str, error: &dyn core::fmt::Display) -> ! {
@@ -244,9 +336,38 @@ fn main() -> ! {
         Ok(e) => e,
         Err(e) => fail("deghat", &e),
     };
-    let mut ekf = match Ekf::new(FilterConfig::new(0.02, held)) {
+    let filter = FilterConfig::new(0.02, held);
+    let mut ekf = match Ekf::new(filter) {
         Ok(e) => e,
         Err(e) => fail("ekf", &e),
+    };
+    let mut ukf = match Ukf::new(filter, UnscentedParams::default()) {
+        Ok(e) => e,
+        Err(e) => fail("ukf", &e),
+    };
+    let mut mp_ekf = match MpEkf::new(filter) {
+        Ok(e) => e,
+        Err(e) => fail("mp-ekf", &e),
+    };
+    let mut plkf = match Plkf::plain(filter) {
+        Ok(e) => e,
+        Err(e) => fail("plkf", &e),
+    };
+    let mut bc_plkf = match Plkf::bias_compensated(filter) {
+        Ok(e) => e,
+        Err(e) => fail("bc-plkf", &e),
+    };
+    let mut imm = match Imm::new(filter, ImmParams::default()) {
+        Ok(e) => e,
+        Err(e) => fail("imm", &e),
+    };
+    let pf_config = FilterConfig {
+        innovation_gate: FilterConfig::PARTICLE_INNOVATION_GATE,
+        ..filter
+    };
+    let mut pf = match ParticleFilter::<PARTICLES>::new(pf_config, ParticleParams::default()) {
+        Ok(e) => e,
+        Err(e) => fail("pf", &e),
     };
 
     hprintln!(
@@ -258,12 +379,12 @@ fn main() -> ! {
         fixture::TRIAL_NAME
     );
     hprintln!("# lstm_flops_per_update {}", flops);
-    hprintln!(
-        "# step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy"
-    );
+    hprintln!("# step{}", COLUMNS);
     let (mut c_lstm, mut c_lstm_held) = (Timing::new(), Timing::new());
     let (mut c_sui, mut c_deghat) = (Timing::new(), Timing::new());
-    let mut c_ekf = Timing::new();
+    let (mut c_ekf, mut c_ukf, mut c_mp_ekf) = (Timing::new(), Timing::new(), Timing::new());
+    let (mut c_plkf, mut c_bc_plkf) = (Timing::new(), Timing::new());
+    let (mut c_imm, mut c_pf) = (Timing::new(), Timing::new());
     let run_start = DWT::cycle_count();
     for (step, o) in fixture::OBSERVATIONS.iter().enumerate() {
         let obs = Observation {
@@ -280,24 +401,24 @@ fn main() -> ! {
         let s = timed(&mut sui, &obs, &mut c_sui, mark::sui);
         let d = timed(&mut deghat, &obs, &mut c_deghat, mark::deghat);
         let k = timed(&mut ekf, &obs, &mut c_ekf, mark::ekf);
-        hprintln!(
-            "{} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
-            step,
-            l.relative_position.x,
-            l.relative_position.y,
-            l.target_velocity.x,
-            l.target_velocity.y,
-            s.relative_position.x,
-            s.relative_position.y,
-            s.target_velocity.x,
-            s.target_velocity.y,
-            d.relative_position.x,
-            d.relative_position.y,
-            k.relative_position.x,
-            k.relative_position.y,
-            k.target_velocity.x,
-            k.target_velocity.y
-        );
+        let u = timed(&mut ukf, &obs, &mut c_ukf, mark::ukf);
+        let m = timed(&mut mp_ekf, &obs, &mut c_mp_ekf, mark::mp_ekf);
+        let p = timed(&mut plkf, &obs, &mut c_plkf, mark::plkf);
+        let b = timed(&mut bc_plkf, &obs, &mut c_bc_plkf, mark::bc_plkf);
+        let i = timed(&mut imm, &obs, &mut c_imm, mark::imm);
+        let f = timed(&mut pf, &obs, &mut c_pf, mark::pf);
+        let mut line = Line::new();
+        {
+            use core::fmt::Write as _;
+            let _ = write!(line, "{step}");
+        }
+        line.values(&four(&l));
+        line.values(&four(&s));
+        line.values(&four(&d)[..2]);
+        for e in [&k, &u, &m, &p, &b, &i, &f] {
+            line.values(&four(e));
+        }
+        hprintln!("{}", line.as_str());
     }
     let run_cycles = DWT::cycle_count().wrapping_sub(run_start);
 
@@ -309,6 +430,12 @@ fn main() -> ! {
         ("sui", &c_sui),
         ("deghat", &c_deghat),
         ("ekf", &c_ekf),
+        ("ukf", &c_ukf),
+        ("mp_ekf", &c_mp_ekf),
+        ("plkf", &c_plkf),
+        ("bc_plkf", &c_bc_plkf),
+        ("imm", &c_imm),
+        ("pf", &c_pf),
     ];
     if run_cycles == 0 || c_lstm.cycles.total == 0 {
         hprintln!("# cycles: DWT CYCCNT did not advance on this machine; timing skipped");

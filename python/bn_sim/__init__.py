@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 from typing import Any, Dict, Iterable, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -31,6 +32,8 @@ __version__: str = _native.__version__
 
 __all__ = [
     "FIELDS",
+    "MAX_BYTES",
+    "MAX_THREADS",
     "Trials",
     "fields",
     "generate",
@@ -54,6 +57,17 @@ FIELDS: Dict[str, Tuple[int, str]] = {
 
 #: What :func:`generate` returns: field name -> NumPy array.
 Trials = Dict[str, np.ndarray]
+
+#: The output limit, in bytes, of a call that does not pass ``max_bytes=``:
+#: 4 GiB by default (``2**32``). Set it to allow larger calls
+#: (``bn_sim.MAX_BYTES = 16 * 2**30``). A call refuses with ``ValueError``,
+#: before it allocates anything, when what it would return is larger; its
+#: peak memory is about twice that size.
+MAX_BYTES: int = _native.DEFAULT_MAX_BYTES
+
+#: The most worker threads a call takes (``threads=``; 0 or None means one
+#: per core). Results never depend on the thread count.
+MAX_THREADS: int = _native.MAX_THREADS
 
 
 def presets() -> list:
@@ -128,8 +142,8 @@ def _resolve(source: ScenarioSource, overrides: Mapping[str, Any]) -> str:
             f"not {type(source).__name__}"
         )
     kind = "path" if _is_path(source) else "preset"
-    if kind == "path" and not os.path.isfile(source):
-        raise ValueError(f"scenario file `{source}` does not exist")
+    if kind == "path":
+        _regular_file(source, "scenario file")
     return _native.resolve_scenario(source, kind, over)
 
 
@@ -156,6 +170,49 @@ def _count(name: str, value: Any, minimum: int = 0) -> int:
     return int(value)
 
 
+def _threads(threads: Any) -> int:
+    """``threads=``: 0 or None (one per core) up to :data:`MAX_THREADS`."""
+    if threads is None:
+        return 0
+    threads = _count("threads", threads, 0)
+    if threads > _native.MAX_THREADS:
+        raise ValueError(
+            f"threads = {threads} is over the limit of {_native.MAX_THREADS} worker threads "
+            "(0 means one per core; results never depend on the thread count)"
+        )
+    return threads
+
+
+def _max_bytes(max_bytes: Any) -> int:
+    """``max_bytes=``: the call's output limit; None is :data:`MAX_BYTES`."""
+    if max_bytes is None:
+        return _count("bn_sim.MAX_BYTES", MAX_BYTES, 0)
+    return _count("max_bytes", max_bytes, 0)
+
+
+def _regular_file(path: str, what: str) -> str:
+    """``path`` if it names a regular file (after symlinks); else
+    ``ValueError`` saying what it names instead, in bn-sim's words (whose
+    reader refuses the same files)."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise ValueError(f"{what} `{path}` does not exist") from None
+    except OSError as e:
+        raise ValueError(f"cannot open {what} `{path}`: {e.strerror or e}") from None
+    if stat.S_ISREG(mode):
+        return path
+    kinds = [
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ]
+    kind = next((name for test, name in kinds if test(mode)), "not a regular file")
+    raise ValueError(f"{what} `{path}` is {kind}, not a regular file")
+
+
 def generate(
     scenario: ScenarioSource = "nonholonomic",
     method: str = "deghat",
@@ -166,7 +223,8 @@ def generate(
     indices: Optional[Iterable[int]] = None,
     weights: Optional[Union[str, "os.PathLike[str]"]] = None,
     truth_probability: Optional[float] = None,
-    threads: int = 0,
+    threads: Optional[int] = 0,
+    max_bytes: Optional[int] = None,
     **overrides: Any,
 ) -> Trials:
     """Runs closed-loop trials and returns every step as NumPy arrays.
@@ -192,7 +250,15 @@ def generate(
         the ground truth with this probability and on the estimate otherwise.
         Errors are always the estimator's. ``None``: no mixing.
     threads:
-        Worker threads (0 = one per core). Results never depend on it.
+        Worker threads (0 or None = one per core; at most
+        :data:`MAX_THREADS`). Results never depend on it.
+    max_bytes:
+        The largest output allowed, in bytes (default :data:`MAX_BYTES`,
+        4 GiB): ``trials × steps × 100 + trials × 17``. A larger request
+        raises ``ValueError`` stating both sizes, before anything runs.
+
+    Trials run in chunks of about a quarter of a second; Ctrl-C between
+    chunks raises ``KeyboardInterrupt`` (a single trial is not cut short).
 
     Returns
     -------
@@ -202,10 +268,13 @@ def generate(
         (bool ``[trials]``); ``lost_at_step`` (int64, -1 if never);
         ``indices`` (int64 ``[trials]``).
     """
-    doc, chosen, path, truth_probability, threads = _prepare(
-        scenario, method, trials, steps, seed, indices, weights, truth_probability, threads, overrides
+    doc, chosen, path, truth_probability, threads, max_bytes = _prepare(
+        "generate", scenario, method, trials, steps, seed, indices, weights, truth_probability,
+        threads, max_bytes, overrides,
     )
-    arrays, lost, lost_at = _native.generate(doc, method, chosen, path, truth_probability, threads)
+    arrays, lost, lost_at = _native.generate(
+        doc, method, chosen, path, truth_probability, threads, max_bytes
+    )
     out: Trials = {name: a for (name, *_), a in zip(_native.fields(), arrays)}
     return _with_trials(out, lost, lost_at, chosen)
 
@@ -220,7 +289,8 @@ def summarize(
     indices: Optional[Iterable[int]] = None,
     weights: Optional[Union[str, "os.PathLike[str]"]] = None,
     truth_probability: Optional[float] = None,
-    threads: int = 0,
+    threads: Optional[int] = 0,
+    max_bytes: Optional[int] = None,
     **overrides: Any,
 ) -> Dict[str, np.ndarray]:
     """Runs closed-loop trials like :func:`generate` but returns only each
@@ -229,11 +299,15 @@ def summarize(
     ``estimation_last`` (means over the whole trial and over the scenario's
     last ``metric.last_steps`` steps), ``mean_target_speed``; ``lost``,
     ``lost_at_step`` and ``indices``. Much faster than recording every step.
-    The arguments are :func:`generate`'s."""
-    doc, chosen, path, truth_probability, threads = _prepare(
-        scenario, method, trials, steps, seed, indices, weights, truth_probability, threads, overrides
+    The arguments are :func:`generate`'s; the output is ``trials × 57``
+    bytes."""
+    doc, chosen, path, truth_probability, threads, max_bytes = _prepare(
+        "summarize", scenario, method, trials, steps, seed, indices, weights, truth_probability,
+        threads, max_bytes, overrides,
     )
-    columns, lost, lost_at = _native.summarize(doc, method, chosen, path, truth_probability, threads)
+    columns, lost, lost_at = _native.summarize(
+        doc, method, chosen, path, truth_probability, threads, max_bytes
+    )
     names = ("control_whole", "control_last", "estimation_whole", "estimation_last", "mean_target_speed")
     return _with_trials(dict(zip(names, columns)), lost, lost_at, chosen)
 
@@ -246,7 +320,10 @@ def _with_trials(out, lost, lost_at, chosen):
     return out
 
 
-def _prepare(scenario, method, trials, steps, seed, indices, weights, truth_probability, threads, overrides):
+def _prepare(
+    kind, scenario, method, trials, steps, seed, indices, weights, truth_probability, threads,
+    max_bytes, overrides,
+):
     """Checks :func:`generate`'s arguments; returns what the native calls take."""
     if not isinstance(method, str):
         raise TypeError(f"method must be a str, not {type(method).__name__}")
@@ -258,10 +335,14 @@ def _prepare(scenario, method, trials, steps, seed, indices, weights, truth_prob
         over["steps"] = _count("steps", steps, 1)
     if seed is not None:
         over["seed"] = _count("seed", seed, 0)
-    threads = _count("threads", threads, 0)
+    threads = _threads(threads)
+    max_bytes = _max_bytes(max_bytes)
     doc = _resolve(scenario, over)
-    n = json.loads(doc)["trials"]
+    resolved = json.loads(doc)
+    n = resolved["trials"]
     if indices is None:
+        # The size first: a list of 10**8 indices is itself gigabytes.
+        _native.check_output(kind, n, resolved["steps"], max_bytes)
         chosen = list(range(n))
     else:
         if isinstance(indices, (str, bytes)):
@@ -270,6 +351,7 @@ def _prepare(scenario, method, trials, steps, seed, indices, weights, truth_prob
         bad = [i for i in chosen if i >= n]
         if bad:
             raise ValueError(f"trial index {bad[0]} is not below trials = {n}")
+        _native.check_output(kind, len(chosen), resolved["steps"], max_bytes)
     if truth_probability is not None:
         if isinstance(truth_probability, bool) or not isinstance(
             truth_probability, (int, float, np.floating)
@@ -280,7 +362,7 @@ def _prepare(scenario, method, trials, steps, seed, indices, weights, truth_prob
             raise ValueError(f"truth_probability must lie in [0, 1], got {truth_probability}")
     if needs_weights and weights is None:
         raise ValueError(f"method `{method}` needs weights=PATH (the project's safetensors format)")
-    return doc, chosen, _weights_path(weights), truth_probability, threads
+    return doc, chosen, _weights_path(weights), truth_probability, threads, max_bytes
 
 
 def _weights_path(weights: Any) -> Optional[str]:
@@ -290,9 +372,7 @@ def _weights_path(weights: Any) -> Optional[str]:
         weights = os.fspath(weights)
     if not isinstance(weights, str):
         raise TypeError(f"weights must be a path, not {type(weights).__name__}")
-    if not os.path.isfile(weights):
-        raise ValueError(f"weights file `{weights}` does not exist")
-    return weights
+    return _regular_file(weights, "weights file")
 
 
 def record_mcap(
@@ -304,12 +384,18 @@ def record_mcap(
     steps: Optional[int] = None,
     seed: Optional[int] = None,
     weights: Optional[Union[str, "os.PathLike[str]"]] = None,
+    max_bytes: Optional[int] = None,
     **overrides: Any,
 ) -> Dict[str, int]:
     """Records trial ``trial`` of the scenario once per method as an MCAP file
     that Foxglove opens natively (``/scene``: ``foxglove.SceneUpdate``;
     ``/errors/<method>``: per-step errors; ``/truth``), in simulated time.
-    The same recording as ``bn-cli simulate``. Returns messages per topic."""
+    The same recording as ``bn-cli simulate``. Returns messages per topic.
+
+    The recorded steps are held in memory while the file is written
+    (``methods × steps × 240`` bytes); ``max_bytes`` (default
+    :data:`MAX_BYTES`) limits that as in :func:`generate`. Ctrl-C is noticed
+    between methods."""
     if isinstance(methods, str):
         methods = [methods]
     names = list(methods)
@@ -324,6 +410,7 @@ def record_mcap(
     if seed is not None:
         over["seed"] = _count("seed", seed, 0)
     trial = _count("trial", trial, 0)
+    max_bytes = _max_bytes(max_bytes)
     doc = _resolve(scenario, over)
     n = json.loads(doc)["trials"]
     if trial >= n:
@@ -332,7 +419,9 @@ def record_mcap(
         path = os.fspath(path)
     if not isinstance(path, str):
         raise TypeError(f"path must be a path, not {type(path).__name__}")
-    return dict(_native.record_mcap(doc, ",".join(names), trial, path, _weights_path(weights)))
+    return dict(
+        _native.record_mcap(doc, ",".join(names), trial, path, _weights_path(weights), max_bytes)
+    )
 
 
 def weights_config(weights: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
@@ -354,6 +443,7 @@ def windows(
     k_t: float = 60.0,
     d_star: float = 10.0,
     weights: Optional[Union[str, "os.PathLike[str]"]] = None,
+    max_bytes: Optional[int] = None,
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cuts LSTM training windows from :func:`generate`'s output.
 
@@ -367,9 +457,13 @@ def windows(
     Returns ``(X [N, horizon, 4], Y [N, 4], trial [N], step [N])``: float32
     inputs and targets, the trial *index* and the step of each window.
     Raises ``ValueError`` when no window fits: a ``horizon`` longer than the
-    trials' steps, or ``first_step`` at or past their end.
+    trials' steps, or ``first_step`` at or past their end; and when the
+    output (``N × (16 × horizon + 32)`` bytes; ``stride=1`` makes it about
+    ``horizon / 6`` times the input) is over ``max_bytes`` (default
+    :data:`MAX_BYTES`).
     """
     horizon = _count("horizon", horizon, 1)
+    max_bytes = _max_bytes(max_bytes)
     first_step = _count("first_step", first_step, 0)
     stride = _count("stride", stride, 1)
     if not isinstance(data, Mapping):
@@ -392,6 +486,7 @@ def windows(
         float(k_t),
         float(d_star),
         _weights_path(weights),
+        max_bytes,
     )
     indices = np.asarray(data.get("indices", np.arange(arrays[0].shape[0])), dtype=np.int64)
     return x, y, indices[position], step
@@ -430,7 +525,8 @@ def replay(
     scenario: ScenarioSource = "nonholonomic",
     seed: Optional[int] = None,
     weights: Any = None,
-    threads: int = 0,
+    threads: Optional[int] = 0,
+    max_bytes: Optional[int] = None,
     **overrides: Any,
 ) -> Dict[str, np.ndarray]:
     """Runs ``estimator`` open loop on recorded observations: a flight log,
@@ -456,7 +552,10 @@ def replay(
     ``covariance [N, T, 4, 4]`` (NaN for estimators without one) and
     ``failed [N, T]`` (a step the estimator could not take; its row is NaN
     and the filter carries on from its last good state). The GIL is
-    released and trials run in parallel.
+    released and trials run in parallel, in chunks (Ctrl-C is noticed
+    between them). The output is ``N × T × 81`` bytes, at most
+    ``max_bytes`` (default :data:`MAX_BYTES`); ``threads`` as in
+    :func:`generate`.
 
     >>> import numpy as np, bn_sim
     >>> d = bn_sim.generate("nonholonomic", method="ekf", trials=2, steps=100)
@@ -483,8 +582,10 @@ def replay(
             "bearing, agent_velocity and agent_position must describe the same "
             f"trials and steps, got {b.shape[:2]}, {v.shape[:2]} and {p.shape[:2]}"
         )
+    threads = _threads(threads)
+    max_bytes = _max_bytes(max_bytes)
     est, cov, failed = _native.replay(
-        doc, estimator, b, v, p, _weights_path(weights), _count("threads", threads)
+        doc, estimator, b, v, p, _weights_path(weights), threads, max_bytes
     )
     return {"estimate": est, "covariance": cov, "failed": failed}
 

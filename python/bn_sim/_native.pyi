@@ -9,6 +9,10 @@ import numpy as np
 import numpy.typing as npt
 
 ROW_WIDTH: int
+#: The output limit (bytes) of a call without ``max_bytes``: 4 GiB.
+DEFAULT_MAX_BYTES: int
+#: The most worker threads a call takes: 1024.
+MAX_THREADS: int
 __version__: str
 
 def resolve_scenario(source: str, kind: str, overrides: str) -> str:
@@ -21,6 +25,7 @@ def generate(
     weights: Optional[str] = None,
     truth_probability: Optional[float] = None,
     threads: int = 0,
+    max_bytes: Optional[int] = None,
 ) -> Tuple[
     List[npt.NDArray[np.float32]], npt.NDArray[np.bool_], npt.NDArray[np.int64]
 ]:
@@ -33,13 +38,19 @@ def summarize(
     weights: Optional[str] = None,
     truth_probability: Optional[float] = None,
     threads: int = 0,
+    max_bytes: Optional[int] = None,
 ) -> Tuple[
     List[npt.NDArray[np.float64]], npt.NDArray[np.bool_], npt.NDArray[np.int64]
 ]:
     """Per-trial summaries only: [control_whole, control_last, estimation_whole, estimation_last, mean_target_speed], lost, lost_at_step."""
 
 def record_mcap(
-    scenario: str, methods: str, index: int, path: str, weights: Optional[str] = None
+    scenario: str,
+    methods: str,
+    index: int,
+    path: str,
+    weights: Optional[str] = None,
+    max_bytes: Optional[int] = None,
 ) -> Dict[str, int]:
     """Records one trial per method as an MCAP file for Foxglove; returns messages per topic."""
 
@@ -74,6 +85,7 @@ def windows(
     k_t: float,
     d_star: float,
     weights: Optional[str] = None,
+    max_bytes: Optional[int] = None,
 ) -> Tuple[
     npt.NDArray[np.float32],
     npt.NDArray[np.float32],
@@ -93,5 +105,9 @@ def replay(
     agent_position: npt.NDArray[np.float32],
     weights: Optional[str] = None,
     threads: int = 0,
+    max_bytes: Optional[int] = None,
 ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
     """Runs an estimator open loop on [N, T, 2] arrays: estimates [N, T, 4], covariances [N, T, 4, 4], failed [N, T]."""
+
+def check_output(kind: str, count: int, steps: int, max_bytes: Optional[int] = None) -> int:
+    """The output bytes of a ``generate``/``summarize`` call (``count`` trials of ``steps`` steps) or of ``record_mcap`` (``count`` methods); ``ValueError`` stating the size and the limit when over ``max_bytes`` (default ``DEFAULT_MAX_BYTES``)."""

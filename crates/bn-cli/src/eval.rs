@@ -3,14 +3,14 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use bn_sim::eval::evaluate;
 use bn_sim::method::Registry;
 use bn_sim::{Method, Models, Scenario, SimError};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::output::PendingFile;
+use crate::output::{self, Outputs};
 use crate::table;
 
 /// Arguments of `bn-cli eval`.
@@ -38,7 +38,7 @@ pub struct EvalArgs {
     /// Default: the shipped model, weights/lstm-h64.safetensors.
     #[arg(long, value_name = "PATH")]
     pub weights: Option<PathBuf>,
-    /// Worker threads (0 = one per core). Results do not depend on it.
+    /// Worker threads (0 = one per core, at most 1024). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Write the full report (scenario, per-trial results, summary) as JSON.
@@ -47,6 +47,21 @@ pub struct EvalArgs {
     /// Write per-trial, per-method results as CSV.
     #[arg(long, value_name = "PATH")]
     pub csv: Option<PathBuf>,
+    /// The most memory (bytes) the run's results may take; a larger request
+    /// is refused before it starts.
+    #[arg(long, value_name = "BYTES", default_value_t = bn_sim::limits::DEFAULT_MAX_OUTPUT_BYTES)]
+    pub max_bytes: u64,
+}
+
+/// Bytes of JSON or CSV text per trial and method, an upper estimate (a
+/// trial's JSON record is about 330 bytes per method).
+const TEXT_BYTES_PER_RESULT: usize = 512;
+
+/// The memory a run of `trials` trials and `methods` methods needs: the
+/// results, and the text of each requested output file.
+fn run_bytes(trials: usize, methods: usize, outputs: usize) -> Option<u64> {
+    let text = bn_sim::limits::product(&[outputs, trials, methods, TEXT_BYTES_PER_RESULT])?;
+    bn_sim::eval::report_bytes(trials, methods)?.checked_add(text)
 }
 
 /// Loads the scenario named on the command line and applies the overrides.
@@ -150,10 +165,10 @@ pub fn methods_and_models(
     let (methods, models) = match loaded {
         Ok(models) => (methods, models),
         Err(e) if explicit == (false, false) => {
-            eprintln!(
+            output::note(format_args!(
                 "note: leaving out `lstm`: the shipped weights do not apply here ({e}); \
                  pass --weights PATH for a model trained for this scenario"
-            );
+            ));
             methods.retain(|m| !m.needs_lstm());
             (methods, Models::default())
         }
@@ -173,22 +188,41 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let scenario = load_scenario(args)?;
     let (methods, models) =
         methods_and_models(args.methods.as_deref(), args.weights.as_deref(), &scenario)?;
+    let files = usize::from(args.json.is_some()) + usize::from(args.csv.is_some());
+    bn_sim::limits::check_output_bytes(
+        &format!(
+            "the results of {} trials × {} methods",
+            scenario.trials,
+            methods.len()
+        ),
+        run_bytes(scenario.trials, methods.len(), files),
+        args.max_bytes,
+    )
+    .map_err(|e| {
+        anyhow::anyhow!("{e} (pass a larger --max-bytes to allow it, or fewer --trials)")
+    })?;
     // Open the outputs before the run, so a bad path fails in a second, not
     // after an hour; they are only created at their final path on success.
-    if let (Some(j), Some(c)) = (&args.json, &args.csv)
-        && j == c
-    {
-        bail!("--json and --csv name the same file `{}`", j.display());
-    }
-    let json = args.json.as_deref().map(PendingFile::new).transpose()?;
-    let csv = args.csv.as_deref().map(PendingFile::new).transpose()?;
+    let mut outputs = Outputs::new();
+    let json = args
+        .json
+        .as_deref()
+        .map(|p| outputs.add("--json", p))
+        .transpose()?;
+    let csv = args
+        .csv
+        .as_deref()
+        .map(|p| outputs.add("--csv", p))
+        .transpose()?;
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)
         .build()
         .context("cannot start the worker threads")?;
-    let runs = (scenario.trials * methods.len()) as u64;
-    let progress = ProgressBar::with_draw_target(Some(runs), ProgressDrawTarget::stderr());
+    let progress = ProgressBar::with_draw_target(
+        Some(progress_total(&scenario, &methods)),
+        ProgressDrawTarget::stderr(),
+    );
     progress.set_style(
         ProgressStyle::with_template(
             "{spinner} {msg} [{bar:40}] {pos}/{len} trial-method runs, {elapsed} elapsed, eta {eta}",
@@ -203,15 +237,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     progress.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
 
-    print!("{}", table::render(&report));
-    let trial_steps = (scenario.trials * scenario.steps * methods.len()) as f64;
-    eprintln!(
-        "{} trial-steps in {elapsed:.2} s ({} trial-steps/s on {} threads)",
-        trial_steps,
-        rate(trial_steps / elapsed.max(1e-9)),
-        pool.current_num_threads()
-    );
-
+    // The files first: they are complete whatever becomes of stdout.
     if let Some(file) = json {
         let text = serde_json::to_string_pretty(&report)?;
         file.commit(text.as_bytes())?;
@@ -219,7 +245,21 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     if let Some(file) = csv {
         file.commit(report.to_csv()?.as_bytes())?;
     }
+    output::print(&table::render(&report))?;
+    let trial_steps = (scenario.trials * scenario.steps * methods.len()) as f64;
+    output::note(format_args!(
+        "{} trial-steps in {elapsed:.2} s ({} trial-steps/s on {} threads)",
+        trial_steps,
+        rate(trial_steps / elapsed.max(1e-9)),
+        pool.current_num_threads()
+    ));
     Ok(())
+}
+
+/// The progress bar's length: `evaluate` reports one step per finished
+/// (trial, method) run.
+fn progress_total(scenario: &Scenario, methods: &[Method]) -> u64 {
+    (scenario.trials * methods.len()) as u64
 }
 
 /// A rate with three significant digits and an SI prefix: `1.23 M`,
@@ -244,7 +284,27 @@ fn rate(per_second: f64) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::rate;
+    use core::sync::atomic::{AtomicU64, Ordering};
+
+    use super::*;
+
+    /// Lanes (deghat), per-trial (deghat+torok) and full-loop runners
+    /// together: the progress reported adds up to the bar's length.
+    #[test]
+    fn progress_ends_at_its_total() {
+        let mut scenario = Scenario::preset("nonholonomic").unwrap();
+        scenario.trials = 13;
+        scenario.steps = 30;
+        let (methods, models) =
+            methods_and_models(Some("deghat,sui,oracle,deghat+torok"), None, &scenario).unwrap();
+        let done = AtomicU64::new(0);
+        evaluate(&scenario, &methods, &models, &|n| {
+            done.fetch_add(n as u64, Ordering::Relaxed);
+        })
+        .unwrap();
+        assert_eq!(progress_total(&scenario, &methods), 13 * 4);
+        assert_eq!(done.into_inner(), progress_total(&scenario, &methods));
+    }
 
     #[test]
     fn rates_keep_three_significant_digits() {

@@ -60,30 +60,79 @@ enum Command {
     },
 }
 
+/// The most worker threads `--threads` accepts. Results never depend on
+/// the count, and past the cores more threads only cost memory and start-up
+/// time (20 000 of them effectively hang a small machine).
+pub const MAX_THREADS: usize = 1024;
+
+/// Refuses a `--threads` above [`MAX_THREADS`] (0 still means one per core).
+fn check_threads(threads: usize) -> anyhow::Result<()> {
+    if threads > MAX_THREADS {
+        anyhow::bail!(
+            "--threads {threads} is more than the {MAX_THREADS} worker threads bn-cli starts; \
+             pass 0 for one per core ({} here)",
+            std::thread::available_parallelism().map_or(1, core::num::NonZero::get)
+        );
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
+    output::stop_cleanly_on_signals();
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Eval(args) => eval::run(&args),
-        Command::Train(args) => train::run(&args),
-        Command::Simulate(args) => simulate::run(&args),
-        Command::Replay(args) => replay::run(&args),
-        Command::Report(args) => report::run(&args),
-        Command::Scenario { name } => print_scenario(&name),
-    };
-    match result {
+    match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            output::note(format_args!("error: {e:#}"));
             ExitCode::FAILURE
         }
     }
 }
 
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Eval(args) => {
+            check_threads(args.threads)?;
+            eval::run(&args)
+        }
+        Command::Train(args) => {
+            check_threads(args.threads)?;
+            train::run(&args)
+        }
+        Command::Simulate(args) => simulate::run(&args),
+        Command::Replay(args) => replay::run(&args),
+        Command::Report(args) => {
+            check_threads(args.threads)?;
+            // If a signal stops the run, its staging directory goes.
+            let _staging = report_staging(&args.out).map(|d| output::remove_on_signal(&d));
+            report::run(&args)
+        }
+        Command::Scenario { name } => print_scenario(&name),
+    }
+}
+
+/// Where `report --out OUT` stages this run's report: `P/.N.bn-report-stage-PID`
+/// beside the directory OUT names (`report::publish::Target`'s naming).
+fn report_staging(out: &std::path::Path) -> Option<std::path::PathBuf> {
+    let is_link = std::fs::symlink_metadata(out).is_ok_and(|m| m.file_type().is_symlink());
+    let dir = match (out.parent(), out.file_name()) {
+        (Some(_), Some(_)) if !is_link => out.to_path_buf(),
+        _ => std::fs::canonicalize(out).ok()?,
+    };
+    let parent = match dir.parent()? {
+        p if p.as_os_str().is_empty() => std::path::Path::new("."),
+        p => p,
+    };
+    let mut name = std::ffi::OsString::from(".");
+    name.push(dir.file_name()?);
+    name.push(format!(".bn-report-stage-{}", std::process::id()));
+    Some(parent.join(name))
+}
+
 fn print_scenario(name: &str) -> anyhow::Result<()> {
     let scenario = bn_sim::Scenario::preset(name)?;
     let body = toml::to_string_pretty(&scenario)?;
-    print!(
+    output::print(&format!(
         "# The `{name}` preset with every field spelled out.\n# Load it with `bn-cli eval FILE.toml`; delete what you keep as is.\nbase = \"{name}\"\n{body}"
-    );
-    Ok(())
+    ))
 }

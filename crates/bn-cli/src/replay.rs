@@ -23,7 +23,7 @@ use bn_sim::replay::{Recorded, Replayed, replay};
 use clap::Args;
 
 use crate::eval::scenario_with;
-use crate::output::PendingFile;
+use crate::output::{self, PendingFile};
 
 /// Arguments of `bn-cli replay`.
 #[derive(Debug, Args)]
@@ -92,17 +92,17 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
             .with_context(|| format!("replaying `{name}`"))?;
         results.push((name.clone(), r));
     }
-    println!(
-        "{} trial(s), {steps} steps from {source} (dt {} s); estimators from step 0",
-        logs.len(),
-        scenario.dt
-    );
-    print!("{}", summary(&logs, &results));
+    // The file first: it is complete whatever becomes of stdout.
     if let (Some(out), Some(path)) = (out, &args.csv) {
         out.commit(csv(&logs, &results).as_bytes())?;
-        eprintln!("wrote {}", path.display());
+        output::note(format_args!("wrote {}", path.display()));
     }
-    Ok(())
+    output::print(&format!(
+        "{} trial(s), {steps} steps from {source} (dt {} s); estimators from step 0\n{}",
+        logs.len(),
+        scenario.dt,
+        summary(&logs, &results)
+    ))
 }
 
 /// The estimator names of `list`, with the `filters` group expanded.
@@ -132,16 +132,16 @@ fn read_mcap(
     source: Option<&str>,
     scenario: &mut bn_sim::Scenario,
 ) -> Result<(Vec<Log>, String)> {
-    let bytes = crate::output::read_input(path)?;
+    let bytes = bn_sim::input::read_file(path, "recording", bn_sim::input::MAX_DATA_BYTES)?;
     let run = bn_sim::mcap_log::read_observations(&bytes, source)
         .with_context(|| format!("reading `{}`", path.display()))?;
     if let Some(dt) = run.dt
         && (dt - scenario.dt).abs() > 1e-9
     {
-        eprintln!(
+        output::note(format_args!(
             "note: the recording's step is {dt} s; using it instead of the scenario's {} s",
             scenario.dt
-        );
+        ));
         scenario.dt = dt;
     }
     let source = format!("`{}` ({})", path.display(), run.method);
@@ -156,9 +156,7 @@ fn read_mcap(
 
 /// Parses the CSV layout of the module docs.
 fn read_csv(path: &Path) -> Result<Vec<Log>> {
-    let bytes = crate::output::read_input(path)?;
-    let text = String::from_utf8(bytes)
-        .with_context(|| format!("`{}` is not UTF-8 text", path.display()))?;
+    let text = bn_sim::input::read_text(path, "recording", bn_sim::input::MAX_DATA_BYTES)?;
     let mut lines = text
         .lines()
         .enumerate()

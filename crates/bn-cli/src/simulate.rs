@@ -9,7 +9,7 @@ use bn_sim::mcap_log::{record_methods, write_mcap};
 use clap::Args;
 
 use crate::eval::{methods_and_models, scenario_with};
-use crate::output::PendingFile;
+use crate::output::{self, PendingFile};
 
 /// Arguments of `bn-cli simulate`.
 #[derive(Debug, Args)]
@@ -34,7 +34,15 @@ pub struct SimulateArgs {
     /// Where the MCAP recording goes.
     #[arg(long, value_name = "PATH")]
     pub mcap: PathBuf,
+    /// The most memory (bytes) the recording may take; a larger request is
+    /// refused before it starts.
+    #[arg(long, value_name = "BYTES", default_value_t = bn_sim::limits::DEFAULT_MAX_OUTPUT_BYTES)]
+    pub max_bytes: u64,
 }
+
+/// Bytes of MCAP per method and step, an upper estimate (about 3.5 KB
+/// measured: the scene, the observation, the estimate and the errors).
+const MCAP_BYTES_PER_STEP: usize = 4096;
 
 /// Runs `bn-cli simulate`.
 pub fn run(args: &SimulateArgs) -> Result<()> {
@@ -49,6 +57,26 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     }
     let (methods, models) =
         methods_and_models(args.methods.as_deref(), args.weights.as_deref(), &scenario)?;
+    // The recorded steps, then the MCAP file, both held in memory.
+    let bytes = bn_sim::record::method_runs_bytes(methods.len(), scenario.steps).and_then(|r| {
+        r.checked_add(bn_sim::limits::product(&[
+            methods.len(),
+            scenario.steps,
+            MCAP_BYTES_PER_STEP,
+        ])?)
+    });
+    bn_sim::limits::check_output_bytes(
+        &format!(
+            "the recording of {} steps × {} methods",
+            scenario.steps,
+            methods.len()
+        ),
+        bytes,
+        args.max_bytes,
+    )
+    .map_err(|e| {
+        anyhow::anyhow!("{e} (pass a larger --max-bytes to allow it, or fewer --steps)")
+    })?;
     let out = PendingFile::new(&args.mcap)?;
     let runs = record_methods(&scenario, &methods, &models, args.trial)?;
     let mut buffer = Cursor::new(Vec::new());
@@ -56,7 +84,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         .context("writing the MCAP recording")?;
     let bytes = buffer.into_inner();
     out.commit(&bytes)?;
-    eprintln!(
+    output::note(format_args!(
         "wrote {} ({} steps, {} methods, {:.1} MB): topics {}",
         args.mcap.display(),
         stats.steps,
@@ -68,9 +96,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             .map(|(t, n)| format!("{t} ({n})"))
             .collect::<Vec<_>>()
             .join(", ")
-    );
-    eprintln!(
-        "open it in Foxglove: File > Open local file, then a 3D panel on /scene and a Plot panel on /errors/*.control"
+    ));
+    output::note(
+        "open it in Foxglove: File > Open local file, then a 3D panel on /scene and a Plot panel on /errors/*.control",
     );
     Ok(())
 }

@@ -37,7 +37,7 @@ pub struct TrainArgs {
     /// Run at most N iterations now, checkpoint and stop; continue with --resume.
     #[arg(long, value_name = "N")]
     pub stop_after: Option<usize>,
-    /// Worker threads for collection and validation (0 = one per core).
+    /// Worker threads for collection and validation (0 = one per core, at most 1024).
     /// Burn trains on one thread.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -95,23 +95,19 @@ mod run_training {
                 .checkpoints
                 .clone()
                 .unwrap_or_else(|| beside(&args.out, ".checkpoints"));
-            let paths = [&args.out, &log_path, &summary_path];
-            for (i, a) in paths.iter().enumerate() {
-                if paths[..i].contains(a) {
-                    bail!("two outputs name the same file `{}`", a.display());
-                }
-            }
-            if !args.resume && checkpoints.join("state.json").exists() {
+            if !args.resume && bn_train::checkpoint::CheckpointDir::new(&checkpoints).holds_run() {
                 bail!(
                     "`{}` already holds a run: pass --resume to continue it, or remove it",
                     checkpoints.display()
                 );
             }
-            // Fail on a bad path now, not after the run.
+            // Fail on a bad path (or two outputs that are one file) now, not
+            // after the run.
+            let mut outputs = crate::output::Outputs::new();
             Ok(Self {
-                model: PendingFile::new(&args.out)?,
-                log: PendingFile::new(&log_path)?,
-                summary: PendingFile::new(&summary_path)?,
+                model: outputs.add("--out", &args.out)?,
+                log: outputs.add("--log", &log_path)?,
+                summary: outputs.add("--summary", &summary_path)?,
                 paths: Paths {
                     log: log_path,
                     summary: summary_path,
@@ -221,7 +217,7 @@ mod run_training {
 
         fn say(&self, line: String) {
             if self.bars.is_hidden() {
-                eprintln!("{line}");
+                crate::output::note(line);
             } else {
                 let _ = self.bars.println(line);
             }
@@ -284,21 +280,21 @@ mod run_training {
         summary: &RunSummary,
     ) {
         let s = &summary.seconds;
-        eprintln!(
+        crate::output::note(format_args!(
             "trained {} window-passes in {:.1} s of Burn time ({:.0} windows/s); collection {:.1} s, validation {:.1} s",
             summary.window_passes,
             s.train,
             summary.window_passes as f64 / s.train.max(1e-9),
             s.collect,
             s.validate
-        );
+        ));
         if let Some(v) = outcome
             .history
             .iterations
             .get(outcome.selected_iteration)
             .and_then(|r| r.validation.as_ref())
         {
-            eprintln!(
+            crate::output::note(format_args!(
                 "selected iteration {}: validation control {:.3} ± {:.3} m, estimation {:.3} ± {:.3} m, {} of {} lost",
                 outcome.selected_iteration,
                 v.control,
@@ -307,26 +303,26 @@ mod run_training {
                 v.estimation_std,
                 v.lost,
                 v.trials
-            );
+            ));
         }
         if !outcome.finished {
-            eprintln!(
+            crate::output::note(format_args!(
                 "stopped after iteration {} of {} as asked; continue with --resume (checkpoints in {}); wrote {}, {}",
                 outcome.history.iterations.len(),
                 config.schedule.iterations,
                 paths.checkpoints.display(),
                 paths.log.display(),
                 paths.summary.display()
-            );
+            ));
             return;
         }
-        eprintln!(
+        crate::output::note(format_args!(
             "wrote {}, {}, {} (checkpoints in {})",
             args.out.display(),
             paths.log.display(),
             paths.summary.display(),
             paths.checkpoints.display()
-        );
+        ));
     }
 }
 

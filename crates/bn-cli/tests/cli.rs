@@ -1159,3 +1159,598 @@ fn replay_refuses_bad_logs_by_name() {
     let out = bn_cli(["replay", good.to_str().unwrap(), "--estimators", "kalman"]);
     assert_failure(&out, &["kalman"], "unknown estimator");
 }
+
+// ---------------------------------------------------------------------------
+// Output paths, a closed stdout, signals and --threads (the output policy of
+// `crates/bn-cli/src/output.rs`).
+
+/// A short eval of one cheap method, with `extra` arguments.
+fn short_eval_args<'a>(extra: &[&'a OsStr]) -> Vec<&'a OsStr> {
+    let mut args: Vec<&OsStr> = [
+        "eval",
+        "nonholonomic",
+        "--trials",
+        "4",
+        "--steps",
+        "50",
+        "--methods",
+        "deghat,oracle",
+    ]
+    .iter()
+    .map(OsStr::new)
+    .collect();
+    args.extend(extra);
+    args
+}
+
+/// Panics unless `path` holds a complete `eval --json` report of 4 trials.
+fn assert_complete_json(path: &Path, what: &str) {
+    let text = fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{what}: cannot read `{}`: {e}", path.display()));
+    let report: Value = serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{what}: `{}` does not parse: {e}", path.display()));
+    assert_eq!(report["trials"].as_array().map(Vec::len), Some(4), "{what}");
+}
+
+/// Panics if `out` shows a panic (status 101 or "panicked" on stderr).
+fn assert_no_panic(out: &Output, what: &str) {
+    let stderr = stderr_of(out);
+    assert!(
+        out.status.code() != Some(101) && !stderr.contains("panicked"),
+        "{what}: the command panicked ({:?}):\n{stderr}",
+        out.status
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn device_outputs_are_written_in_place_not_replaced() {
+    use std::os::unix::fs::FileTypeExt;
+
+    // Both outputs to /dev/null: allowed (a stream is never overwritten),
+    // and /dev/null stays the device.
+    let out = bn_cli(short_eval_args(&[
+        OsStr::new("--json"),
+        OsStr::new("/dev/null"),
+        OsStr::new("--csv"),
+        OsStr::new("/dev/null"),
+    ]));
+    assert_success(&out, "--json /dev/null --csv /dev/null");
+    let meta = fs::symlink_metadata("/dev/null").unwrap();
+    assert!(
+        meta.file_type().is_char_device(),
+        "/dev/null is no longer a character device: {meta:?}"
+    );
+    assert!(
+        fs::read_dir("/dev")
+            .unwrap()
+            .filter_map(Result::ok)
+            .all(|e| !e.file_name().to_string_lossy().ends_with(".partial")),
+        "a temporary was left in /dev"
+    );
+
+    // /dev/stdout: the JSON comes out on stdout, before the table.
+    let out = bn_cli(short_eval_args(&[
+        OsStr::new("--json"),
+        OsStr::new("/dev/stdout"),
+    ]));
+    assert_success(&out, "--json /dev/stdout");
+    let stdout = stdout_of(&out);
+    let mut values = serde_json::Deserializer::from_str(&stdout).into_iter::<Value>();
+    let report = values
+        .next()
+        .and_then(Result::ok)
+        .unwrap_or_else(|| panic!("no JSON report on stdout:\n{stdout}"));
+    assert_eq!(report["trials"].as_array().map(Vec::len), Some(4));
+    assert!(
+        stdout.contains("Control error"),
+        "no table after it:\n{stdout}"
+    );
+    assert!(fs::symlink_metadata("/dev/stdout").is_ok());
+}
+
+#[cfg(unix)]
+#[test]
+fn symbolic_link_outputs_are_followed() {
+    let dir = TempDir::new().unwrap();
+    let real = dir.path().join("real");
+    fs::create_dir(&real).unwrap();
+    let target = write_file(&real, "target.json", "old");
+    let link = dir.path().join("link.json");
+    std::os::unix::fs::symlink("real/target.json", &link).unwrap();
+    // A dangling link: its target is created.
+    let dangling = dir.path().join("dangling.csv");
+    std::os::unix::fs::symlink("real/new.csv", &dangling).unwrap();
+    let out = bn_cli(short_eval_args(&[
+        OsStr::new("--json"),
+        link.as_os_str(),
+        OsStr::new("--csv"),
+        dangling.as_os_str(),
+    ]));
+    assert_success(&out, "outputs through links");
+    for l in [&link, &dangling] {
+        let meta = fs::symlink_metadata(l).unwrap();
+        assert!(
+            meta.file_type().is_symlink(),
+            "`{}` was replaced",
+            l.display()
+        );
+    }
+    assert_complete_json(&target, "the link's target");
+    let csv = fs::read_to_string(real.join("new.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4 * 2, "{csv}");
+    assert!(partial_files(dir.path()).is_empty() && partial_files(&real).is_empty());
+}
+
+#[cfg(unix)]
+#[test]
+fn an_overwritten_output_keeps_its_mode() {
+    use std::os::unix::fs::PermissionsExt;
+
+    let dir = TempDir::new().unwrap();
+    let json = write_file(dir.path(), "out.json", "old");
+    fs::set_permissions(&json, fs::Permissions::from_mode(0o640)).unwrap();
+    let out = bn_cli(short_eval_args(&[OsStr::new("--json"), json.as_os_str()]));
+    assert_success(&out, "overwriting a 0640 file");
+    assert_complete_json(&json, "overwritten");
+    let mode = fs::metadata(&json).unwrap().permissions().mode() & 0o7777;
+    assert_eq!(mode, 0o640, "mode {mode:o} after the overwrite");
+}
+
+#[test]
+fn two_outputs_that_are_one_file_are_refused() {
+    let dir = TempDir::new().unwrap();
+    // A new file named two ways.
+    let out = bn_cli_in(
+        dir.path(),
+        short_eval_args(&[
+            OsStr::new("--json"),
+            OsStr::new("x.json"),
+            OsStr::new("--csv"),
+            OsStr::new("./x.json"),
+        ]),
+    );
+    assert_failure(
+        &out,
+        &["--json `x.json`", "--csv `./x.json`", "same file"],
+        "x.json and ./x.json",
+    );
+    assert_no_outputs(dir.path(), &[&dir.path().join("x.json")], "x.json twice");
+
+    #[cfg(unix)]
+    {
+        // An existing file and a link to it.
+        let a = write_file(dir.path(), "a.json", "keep me");
+        std::os::unix::fs::symlink("a.json", dir.path().join("b.csv")).unwrap();
+        let out = bn_cli_in(
+            dir.path(),
+            short_eval_args(&[
+                OsStr::new("--json"),
+                OsStr::new("a.json"),
+                OsStr::new("--csv"),
+                OsStr::new("b.csv"),
+            ]),
+        );
+        assert_failure(&out, &["--json", "--csv", "same file"], "a link alias");
+        assert_eq!(fs::read_to_string(&a).unwrap(), "keep me");
+        // A new file in a directory and in a link to that directory.
+        fs::create_dir(dir.path().join("sub")).unwrap();
+        std::os::unix::fs::symlink("sub", dir.path().join("alias")).unwrap();
+        let out = bn_cli_in(
+            dir.path(),
+            short_eval_args(&[
+                OsStr::new("--json"),
+                OsStr::new("sub/n.json"),
+                OsStr::new("--csv"),
+                OsStr::new("alias/n.json"),
+            ]),
+        );
+        assert_failure(
+            &out,
+            &["--json `sub/n.json`", "--csv `alias/n.json`"],
+            "a directory alias",
+        );
+        assert_no_outputs(
+            &dir.path().join("sub"),
+            &[&dir.path().join("sub/n.json")],
+            "a directory alias",
+        );
+    }
+}
+
+#[test]
+fn a_closed_stdout_does_not_panic_and_the_files_are_written() {
+    use std::process::Stdio;
+
+    let dir = TempDir::new().unwrap();
+    let json = dir.path().join("out.json");
+    let csv = dir.path().join("out.csv");
+    // `| head -0`: the reader is gone before the table is printed.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+        .args(short_eval_args(&[
+            OsStr::new("--json"),
+            json.as_os_str(),
+            OsStr::new("--csv"),
+            csv.as_os_str(),
+        ]))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_no_panic(&out, "closed stdout");
+    assert_success(&out, "closed stdout (EPIPE is a quiet exit)");
+    assert_complete_json(&json, "closed stdout");
+    assert_eq!(fs::read_to_string(&csv).unwrap().lines().count(), 1 + 4 * 2);
+
+    // A full stdout is an error, after the files are committed.
+    #[cfg(target_os = "linux")]
+    {
+        fs::remove_file(&json).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+            .args(short_eval_args(&[OsStr::new("--json"), json.as_os_str()]))
+            .stdout(fs::File::create("/dev/full").unwrap())
+            .output()
+            .unwrap();
+        assert_no_panic(&out, "stdout at /dev/full");
+        assert_failure(&out, &["standard output"], "stdout at /dev/full");
+        assert_complete_json(&json, "stdout at /dev/full");
+        // `scenario` prints through the same path.
+        let out = Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+            .args(["scenario", "circle"])
+            .stdout(fs::File::create("/dev/full").unwrap())
+            .output()
+            .unwrap();
+        assert_no_panic(&out, "scenario to /dev/full");
+        assert_failure(&out, &["standard output"], "scenario to /dev/full");
+    }
+}
+
+/// A child process killed when dropped (so a failed test leaves no
+/// long run behind).
+#[cfg(unix)]
+struct Running(std::process::Child);
+
+#[cfg(unix)]
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `args` in `dir`, waits until `ready` holds for `dir` (at most a
+/// minute), sends `signal` with kill(1) and returns the exit status and
+/// stderr.
+#[cfg(unix)]
+fn interrupt(
+    dir: &Path,
+    args: &[&OsStr],
+    ready: &dyn Fn() -> bool,
+    signal: &str,
+) -> (std::process::ExitStatus, String) {
+    use core::time::Duration;
+    use std::io::Read;
+    use std::process::Stdio;
+    use std::time::Instant;
+
+    let mut child = Running(
+        Command::new(env!("CARGO_BIN_EXE_bn-cli"))
+            .current_dir(dir)
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("cannot run the bn-cli binary"),
+    );
+    let started = Instant::now();
+    while !ready() {
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "{signal}: the run never got ready"
+        );
+        assert!(
+            child.0.try_wait().expect("cannot wait").is_none(),
+            "{signal}: the run ended before the signal"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = child.0.id().to_string();
+    let kill = Command::new("kill")
+        .args([format!("-{signal}"), pid])
+        .status()
+        .expect("cannot run kill");
+    assert!(kill.success());
+    let status = loop {
+        if let Some(status) = child.0.try_wait().expect("cannot wait") {
+            break status;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "{signal}: the run did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    if let Some(mut e) = child.0.stderr.take() {
+        e.read_to_string(&mut stderr).expect("cannot read stderr");
+    }
+    (status, stderr)
+}
+
+/// Whether this process (and so a child, which bn-cli then leaves alone)
+/// ignores signal `number`, as a script's background job ignores SIGINT.
+#[cfg(unix)]
+fn ignored_here(number: u32) -> bool {
+    fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("SigIgn:"))
+                .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
+        })
+        .is_some_and(|mask| mask & (1 << (number - 1)) != 0)
+}
+
+#[cfg(unix)]
+#[test]
+fn sigint_and_sigterm_stop_eval_and_remove_its_temporaries() {
+    for (signal, number, code) in [("INT", 2, 130), ("TERM", 15, 143)] {
+        if ignored_here(number) {
+            eprintln!("SIG{signal} is ignored here (inherited): not tested");
+            continue;
+        }
+        let dir = TempDir::new().unwrap();
+        // Far longer than the test: it only ends by the signal.
+        let args: Vec<&OsStr> = [
+            "eval",
+            "nonholonomic",
+            "--trials",
+            "100000",
+            "--steps",
+            "3000",
+            "--methods",
+            "pf,deghat+torok",
+            "--json",
+            "out.json",
+            "--csv",
+            "out.csv",
+        ]
+        .iter()
+        .map(OsStr::new)
+        .collect();
+        let (status, stderr) = interrupt(
+            dir.path(),
+            &args,
+            &|| partial_files(dir.path()).len() == 2,
+            signal,
+        );
+        assert_eq!(
+            status.code(),
+            Some(code),
+            "SIG{signal}: {status:?}\n{stderr}"
+        );
+        assert!(
+            stderr.contains(&format!("interrupted by SIG{signal}")),
+            "SIG{signal}: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert_no_outputs(
+            dir.path(),
+            &[&dir.path().join("out.json"), &dir.path().join("out.csv")],
+            &format!("SIG{signal}"),
+        );
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn sigint_during_report_removes_its_staging_directory() {
+    let dir = TempDir::new().unwrap();
+    // `report` stages beside --out, in `.rep.bn-report-stage-PID`.
+    let staging = || -> Vec<String> {
+        fs::read_dir(dir.path())
+            .unwrap()
+            .filter_map(Result::ok)
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.contains(".bn-report-"))
+            .collect()
+    };
+    let args = [
+        OsStr::new("report"),
+        OsStr::new("--quick"),
+        OsStr::new("--out"),
+        OsStr::new("rep"),
+    ];
+    let (signal, code) = if ignored_here(2) {
+        ("TERM", 143)
+    } else {
+        ("INT", 130)
+    };
+    let (status, stderr) = interrupt(dir.path(), &args, &|| !staging().is_empty(), signal);
+    assert_eq!(status.code(), Some(code), "{status:?}\n{stderr}");
+    assert!(
+        stderr.contains(&format!("interrupted by SIG{signal}")),
+        "{stderr}"
+    );
+    assert_eq!(staging(), Vec::<String>::new(), "staging left behind");
+    assert!(!dir.path().join("rep").exists(), "a report appeared");
+}
+
+#[test]
+fn too_many_threads_are_refused() {
+    let out = bn_cli(short_eval_args(&[
+        OsStr::new("--threads"),
+        OsStr::new("100000"),
+    ]));
+    assert_failure(&out, &["--threads 100000", "1024"], "--threads 100000");
+    let out = bn_cli([
+        "report",
+        "--quick",
+        "--out",
+        "/nonexistent-dir/r",
+        "--threads",
+        "20000",
+    ]);
+    assert_failure(&out, &["--threads 20000"], "report --threads 20000");
+    // 0 is still one per core; the cap itself is accepted.
+    for n in ["0", "1024"] {
+        let out = bn_cli(short_eval_args(&[OsStr::new("--threads"), OsStr::new(n)]));
+        assert_success(&out, &format!("--threads {n}"));
+    }
+}
+
+// Scenario limits, the LSTM's window against the trial, and short trials
+// that diverge (spec §5).
+
+#[test]
+fn huge_gains_are_rejected_naming_the_field_the_value_and_the_limit() {
+    assert_file_rejected(
+        "huge-kt.toml",
+        "base = \"nonholonomic\"\n[control]\nk_t = 1e300\n",
+        &["`control.k_t`", "at most 1e6 m/s", "got 1e300"],
+    );
+    assert_file_rejected(
+        "last-steps.toml",
+        "base = \"circle\"\n[metric]\nlast_steps = 1000000000\n",
+        &["`metric.last_steps`", "1..=100000000", "got 1000000000"],
+    );
+}
+
+#[test]
+fn an_lstm_window_as_long_as_the_trial_is_refused_or_left_out() {
+    let short = ["eval", "nonholonomic", "--trials", "1", "--steps", "60"];
+    let mut explicit = short.to_vec();
+    explicit.extend(["--methods", "lstm"]);
+    let out = bn_cli(&explicit);
+    assert_failure(
+        &out,
+        &[
+            "`steps`",
+            "LSTM weights' horizon of 60 steps",
+            "got 60",
+            "use steps > 60",
+        ],
+        "lstm on 60 steps",
+    );
+    // The defaults leave the shipped model out and say why.
+    let out = bn_cli(short);
+    assert_success(&out, "default methods on 60 steps");
+    let stderr = stderr_of(&out);
+    assert!(
+        stderr.contains("leaving out `lstm`") && stderr.contains("horizon of 60 steps"),
+        "{stderr}"
+    );
+    let mut longer = explicit.clone();
+    longer[5] = "61";
+    assert_success(&bn_cli(&longer), "lstm on 61 steps");
+}
+
+#[test]
+fn short_diverging_trials_are_counted_lost() {
+    // k_r · dt = 4: the radial law overshoots further each step and the
+    // loop overflows within 120 steps, before the loss test (30 steps
+    // after step 100) could fire; such trials used to show "0.0% lost".
+    let dir = TempDir::new().unwrap();
+    let file = write_file(
+        dir.path(),
+        "unstable.toml",
+        "base = \"nonholonomic\"\ntrials = 2\nsteps = 120\n[control]\nk_r = 200.0\n",
+    );
+    let json = dir.path().join("out.json");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        file.as_os_str(),
+        OsStr::new("--methods"),
+        OsStr::new("deghat,sui"),
+        OsStr::new("--json"),
+        json.as_os_str(),
+    ]);
+    assert_success(&out, "unstable 120-step trials");
+    let stdout = stdout_of(&out);
+    assert!(stdout.contains("100.0% (2)"), "{stdout}");
+    assert!(
+        stdout.contains("the 0 of 2 trials that no method lost"),
+        "{stdout}"
+    );
+    let report: Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    for summary in report["summary"].as_array().unwrap() {
+        assert_eq!(summary["lost"], 2, "{summary}");
+    }
+    for trial in report["trials"].as_array().unwrap() {
+        for result in trial["results"].as_array().unwrap() {
+            let at = result["lost_at_step"].as_u64().unwrap();
+            assert!(at < 119, "lost at its first non-finite step: {result}");
+        }
+    }
+}
+
+/// Runs too large for memory are refused before they start, naming the
+/// size and the limit, and leave no output behind; `--max-bytes` raises the
+/// limit.
+#[test]
+fn requests_over_the_memory_limit_are_refused_before_they_start() {
+    let dir = TempDir::new().expect("temp dir");
+    let json = dir.path().join("out.json");
+    let out = bn_cli([
+        OsStr::new("eval"),
+        OsStr::new("nonholonomic"),
+        OsStr::new("--trials"),
+        OsStr::new("100000000"),
+        OsStr::new("--methods"),
+        OsStr::new("deghat"),
+        OsStr::new("--json"),
+        json.as_os_str(),
+    ]);
+    assert_failure(
+        &out,
+        &["100000000 trials", "over the limit of", "--max-bytes"],
+        "eval --trials 100000000",
+    );
+    assert!(!json.exists());
+    let mcap = dir.path().join("out.mcap");
+    let out = bn_cli([
+        OsStr::new("simulate"),
+        OsStr::new("nonholonomic"),
+        OsStr::new("--steps"),
+        OsStr::new("100000000"),
+        OsStr::new("--mcap"),
+        mcap.as_os_str(),
+    ]);
+    assert_failure(
+        &out,
+        &["100000000 steps", "over the limit of", "--max-bytes"],
+        "simulate --steps 100000000",
+    );
+    assert!(!mcap.exists());
+    // A small limit refuses a small run; the default lets it through.
+    let small = bn_cli([
+        "eval",
+        "nonholonomic",
+        "--trials",
+        "4",
+        "--steps",
+        "50",
+        "--methods",
+        "deghat",
+        "--max-bytes",
+        "100",
+    ]);
+    assert_failure(
+        &small,
+        &["over the limit of 100 bytes"],
+        "eval --max-bytes 100",
+    );
+    let ok = bn_cli([
+        "eval",
+        "nonholonomic",
+        "--trials",
+        "4",
+        "--steps",
+        "50",
+        "--methods",
+        "deghat",
+    ]);
+    assert_success(&ok, "eval with the default limit");
+}

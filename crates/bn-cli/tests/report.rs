@@ -1,7 +1,15 @@
 //! End-to-end test of `bn-cli report --quick`: every output file exists and
 //! is what it claims to be, the numbers are `eval`'s for the same seed,
 //! `--reuse` reruns nothing, and bad input leaves no report behind.
+//!
+//! Publishing: `--reuse` trusts only files that match `manifest.json` (a
+//! stale or tampered file is recomputed), a run cleans up after a run killed
+//! while it swapped directories, and a directory that is not a report is
+//! never replaced.
 
+extern crate alloc;
+
+use alloc::collections::BTreeMap;
 use std::fs;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -269,4 +277,311 @@ fn report_refuses_bad_paths_and_leaves_nothing() {
         !out.join("report.md").exists(),
         "a failed report left report.md"
     );
+}
+
+fn report(out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "report",
+        "--quick",
+        "--out",
+        out.to_str().expect("utf-8 path"),
+    ];
+    args.extend_from_slice(extra);
+    bn_cli(&args)
+}
+
+/// Every file under `dir`, by path relative to it (`/`-separated).
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, rel: &str, out: &mut BTreeMap<String, Vec<u8>>) {
+        let here = if rel.is_empty() {
+            root.to_path_buf()
+        } else {
+            root.join(rel)
+        };
+        for entry in fs::read_dir(&here).unwrap_or_else(|e| panic!("{}: {e}", here.display())) {
+            let entry = entry.expect("a directory entry");
+            let name = entry.file_name().into_string().expect("utf-8 name");
+            let rel = if rel.is_empty() {
+                name
+            } else {
+                format!("{rel}/{name}")
+            };
+            if entry.file_type().expect("file type").is_dir() {
+                walk(root, &rel, out);
+            } else {
+                out.insert(rel, fs::read(entry.path()).expect("read"));
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, "", &mut out);
+    out
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    for (rel, bytes) in tree(from) {
+        let path = to.join(&rel);
+        fs::create_dir_all(path.parent().expect("a parent")).expect("mkdir");
+        fs::write(path, bytes).expect("write");
+    }
+}
+
+/// The names in `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .expect("read_dir")
+        .map(|e| e.expect("entry").file_name().into_string().expect("utf-8"))
+        .collect();
+    names.sort();
+    names
+}
+
+/// report.md without the line that names the command that wrote it.
+fn strip_command(md: &[u8]) -> String {
+    String::from_utf8_lossy(md)
+        .lines()
+        .filter(|l| !l.starts_with("bn-cli report"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Two reports hold the same files with the same bytes, but for the
+/// command line in report.md and the manifest (which hashes report.md).
+fn assert_same_report(got: &Path, want: &Path, what: &str) {
+    let got = tree(got);
+    let want = tree(want);
+    assert_eq!(
+        got.keys().collect::<Vec<_>>(),
+        want.keys().collect::<Vec<_>>(),
+        "{what}: not the same files"
+    );
+    for (rel, bytes) in &want {
+        match rel.as_str() {
+            "manifest.json" => {}
+            "report.md" => assert_eq!(
+                strip_command(&got[rel]),
+                strip_command(bytes),
+                "{what}: report.md differs"
+            ),
+            _ => assert!(got[rel] == *bytes, "{what}: {rel} differs"),
+        }
+    }
+}
+
+fn fnv1a64(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// `dir/manifest.json` names every other file of `dir`, each with its
+/// hash, and the seed; returns the manifest.
+fn assert_manifest_verifies(dir: &Path, seed: u64) -> Value {
+    let manifest = read_json(&dir.join("manifest.json"));
+    assert_eq!(manifest["seed"], seed, "manifest seed");
+    assert_eq!(manifest["hash"], "fnv1a-64");
+    let listed = manifest["files"].as_object().expect("manifest files");
+    let mut files = tree(dir);
+    files.remove("manifest.json");
+    assert_eq!(
+        listed.keys().collect::<Vec<_>>(),
+        files.keys().collect::<Vec<_>>(),
+        "the manifest lists exactly the report's files"
+    );
+    for (rel, bytes) in &files {
+        assert_eq!(listed[rel], fnv1a64(bytes), "{rel}: hash");
+    }
+    for id in EXPERIMENTS {
+        assert!(
+            manifest["experiments"][id]["key"].is_object(),
+            "the manifest has no key for {id}"
+        );
+    }
+    manifest
+}
+
+#[test]
+fn reuse_with_another_seed_takes_every_number_from_the_new_seed() {
+    let tmp = TempDir::new().expect("temp dir");
+    let seed0 = tmp.path().join("seed0");
+    let fresh = tmp.path().join("seed1");
+    check(&report(&seed0, &[]), "report --seed 0");
+    check(&report(&fresh, &["--seed", "1"]), "report --seed 1");
+    // What a run with --seed 1 killed while it published left before: the
+    // new report.md and index beside the old data.
+    let stale = tmp.path().join("stale");
+    copy_dir(&seed0, &stale);
+    for rel in ["report.md", "manifest.json", "data/index.json"] {
+        if fresh.join(rel).exists() {
+            fs::copy(fresh.join(rel), stale.join(rel)).expect("copy");
+        }
+    }
+    for (dir, what) in [
+        (&stale, "over a half-published one"),
+        (&seed0, "over a seed-0 report"),
+    ] {
+        let run = report(dir, &["--reuse", "--seed", "1"]);
+        check(&run, &format!("report --reuse --seed 1 {what}"));
+        assert_same_report(dir, &fresh, what);
+        assert_manifest_verifies(dir, 1);
+        let md = fs::read_to_string(dir.join("report.md")).expect("report.md");
+        assert!(md.contains("Every experiment uses seed 1."), "{what}");
+    }
+}
+
+#[test]
+fn reuse_recomputes_a_tampered_experiment() {
+    let tmp = TempDir::new().expect("temp dir");
+    let out = tmp.path().join("report");
+    check(&report(&out, &[]), "report");
+    let original = tmp.path().join("original");
+    copy_dir(&out, &original);
+
+    // One number of Table I changed, one byte of a recording flipped.
+    let table1 = out.join("data/table1-nonholonomic.json");
+    let mut v = read_json(&table1);
+    v["summary"][0]["control"]["mean"] = serde_json::json!(0.125);
+    fs::write(&table1, serde_json::to_string_pretty(&v).expect("json")).expect("write");
+    let mcap = out.join("mcap/fig3-constant-velocity-trajectory.mcap");
+    let mut bytes = fs::read(&mcap).expect("mcap");
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x55;
+    fs::write(&mcap, bytes).expect("write");
+
+    let run = report(&out, &["--reuse"]);
+    check(&run, "report --reuse after tampering");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    for id in EXPERIMENTS {
+        let reused = stderr.contains(&format!("{id}: reused"));
+        assert_eq!(
+            reused,
+            id != "table1-nonholonomic",
+            "{id}: reused = {reused}\n{stderr}"
+        );
+    }
+    assert!(
+        !stderr.contains("fig3-constant-velocity-trajectory: reused"),
+        "the tampered recording was reused: {stderr}"
+    );
+    assert!(
+        stderr.contains("fig5-circle-trajectory: reused"),
+        "an intact trajectory was rerun: {stderr}"
+    );
+    assert_same_report(&out, &original, "after --reuse");
+    assert_manifest_verifies(&out, 0);
+}
+
+#[test]
+fn next_run_cleans_up_after_a_killed_swap() {
+    let tmp = TempDir::new().expect("temp dir");
+    let out = tmp.path().join("report");
+    check(&report(&out, &[]), "report");
+    let original = tmp.path().join("original");
+    copy_dir(&out, &original);
+    let only_the_report = |when: &str| {
+        assert_eq!(
+            names(tmp.path()),
+            ["original", "report"],
+            "{when}: leftovers beside the report"
+        );
+    };
+
+    // Killed between "DIR → old" and "staging → DIR": no DIR, the complete
+    // old report, and a staging directory (here half written).
+    fs::rename(&out, tmp.path().join(".report.bn-report-old-4000000")).expect("rename");
+    let stage = tmp.path().join(".report.bn-report-stage-4000000");
+    fs::create_dir_all(stage.join("data")).expect("mkdir");
+    fs::write(stage.join("data/table1-nonholonomic.json"), "{").expect("write");
+    fs::write(stage.join("report.md"), "half a report").expect("write");
+    let run = report(&out, &["--reuse"]);
+    check(&run, "report --reuse after a kill mid-swap");
+    // The old report came back and was trusted: nothing reran.
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    for id in EXPERIMENTS {
+        assert!(stderr.contains(&format!("{id}: reused")), "{id}: {stderr}");
+    }
+    only_the_report("after a kill mid-swap");
+    assert_same_report(&out, &original, "after a kill mid-swap");
+    assert_manifest_verifies(&out, 0);
+
+    // Killed after the swap, while removing the old report.
+    copy_dir(&out, &tmp.path().join(".report.bn-report-old-4000001"));
+    let trash = tmp.path().join(".report.bn-report-trash-4000002/data");
+    fs::create_dir_all(&trash).expect("mkdir");
+    fs::write(trash.join("fig6-circle.json"), "[").expect("write");
+    check(
+        &report(&out, &["--reuse"]),
+        "report --reuse after a kill while removing the old report",
+    );
+    only_the_report("after a kill while removing the old report");
+    assert_same_report(&out, &original, "after a kill while removing");
+    assert_manifest_verifies(&out, 0);
+
+    // A run that fails half way leaves the report as it was and no staging
+    // directory (weights that do not load: the first experiment fails).
+    let weights = tmp.path().join("bad-weights");
+    fs::create_dir(&weights).expect("mkdir");
+    for w in [
+        "lstm-h64.safetensors",
+        "lstm-h64-fast.safetensors",
+        "lstm-h64-noise01.safetensors",
+        "lstm-h64-noise02.safetensors",
+        "lstm-h64-noise03.safetensors",
+    ] {
+        fs::write(weights.join(w), "not safetensors").expect("write");
+    }
+    let run = report(&out, &["--weights-dir", weights.to_str().expect("utf-8")]);
+    assert!(
+        !run.status.success(),
+        "a report with broken weights succeeded"
+    );
+    fs::remove_dir_all(&weights).expect("rm");
+    only_the_report("after a failed run");
+    assert_same_report(&out, &original, "after a failed run");
+    assert_manifest_verifies(&out, 0);
+}
+
+#[test]
+fn report_refuses_a_directory_that_is_not_a_report() {
+    let tmp = TempDir::new().expect("temp dir");
+    let mine = tmp.path().join("mine");
+    fs::create_dir_all(mine.join("sub")).expect("mkdir");
+    fs::write(mine.join("notes.txt"), "my notes").expect("write");
+    fs::write(mine.join("sub/data.csv"), "1,2,3\n").expect("write");
+    let before = tree(&mine);
+    for extra in [&[][..], &["--reuse"][..]] {
+        let run = report(&mine, extra);
+        assert!(!run.status.success(), "report {extra:?} wrote into `mine`");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(err.contains("not a bn-cli report"), "{err}");
+        assert!(err.contains("notes.txt"), "{err}");
+        assert_eq!(tree(&mine), before, "`mine` was changed");
+        assert_eq!(names(tmp.path()), ["mine"], "leftovers beside `mine`");
+    }
+}
+
+#[test]
+fn a_failed_report_leaves_no_directory_behind() {
+    let tmp = TempDir::new().expect("temp dir");
+    let weights = tmp.path().join("weights");
+    fs::create_dir(&weights).expect("mkdir");
+    for w in [
+        "lstm-h64.safetensors",
+        "lstm-h64-fast.safetensors",
+        "lstm-h64-noise01.safetensors",
+        "lstm-h64-noise02.safetensors",
+        "lstm-h64-noise03.safetensors",
+    ] {
+        fs::write(weights.join(w), "not safetensors").expect("write");
+    }
+    let out = tmp.path().join("report");
+    let run = report(&out, &["--weights-dir", weights.to_str().expect("utf-8")]);
+    assert!(
+        !run.status.success(),
+        "a report with broken weights succeeded"
+    );
+    assert_eq!(names(tmp.path()), ["weights"], "a failed run left files");
 }

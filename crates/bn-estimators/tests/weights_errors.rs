@@ -15,7 +15,8 @@ use std::panic::catch_unwind;
 use std::path::Path;
 
 use bn_estimators::lstm::{
-    LoadedModel, LstmModel, MAX_RANK, ModelConfig, WeightsError, WindowedLstm, names,
+    HeaderKey, LoadedModel, LstmModel, MAX_HEADER_KEYS, MAX_RANK, ModelConfig, SafeTensors,
+    WeightsError, WindowedLstm, names,
 };
 use bn_estimators::math::Vec2;
 
@@ -110,11 +111,22 @@ fn entry_range(header: &str, name: &str) -> Range<usize> {
     start..end
 }
 
-/// `header` without tensor `name`'s entry.
+/// `header` without tensor `name`'s entry (its bytes are left in the data,
+/// covered by no tensor).
 fn without_tensor(header: &str, name: &str) -> String {
     let mut out = header.to_owned();
     out.replace_range(entry_range(header, name), "");
     out
+}
+
+/// `header` with tensor `name` renamed to `other.<name>`: the file still
+/// tiles, but `name` is missing.
+fn renamed_tensor(header: &str, name: &str) -> String {
+    replace_unique(
+        header,
+        &format!(",\"{name}\":{{"),
+        &format!(",\"other.{name}\":{{"),
+    )
 }
 
 /// `header` with tensor `name`'s entry text passed through `edit`.
@@ -417,7 +429,7 @@ fn header_that_is_not_json_is_bad_header() {
 #[test]
 fn each_missing_tensor_is_named() {
     for name in TENSORS {
-        let bytes = with_header(|h| without_tensor(h, name));
+        let bytes = with_header(|h| renamed_tensor(h, name));
         assert_rejects(&bytes, WeightsError::MissingTensor { tensor: name }, name);
         assert_mentions(&load_err(&bytes), &["missing"]);
     }
@@ -425,7 +437,7 @@ fn each_missing_tensor_is_named() {
     let bytes = with_header(|h| {
         TENSORS
             .iter()
-            .fold(h.to_owned(), |h, n| without_tensor(&h, n))
+            .fold(h.to_owned(), |h, n| renamed_tensor(&h, n))
     });
     assert_rejects(
         &bytes,
@@ -445,9 +457,8 @@ fn a_tensor_entry_that_is_not_an_object_is_named() {
                 format!("{},\"{name}\":{value}{}", &h[..r.start], &h[r.end..])
             });
             let e = load_err(&bytes);
-            // Reported as missing today; a malformed entry would be as clear.
             assert!(
-                matches!(e, WeightsError::MissingTensor { tensor } | WeightsError::BadTensorEntry { tensor } if tensor == name),
+                matches!(e, WeightsError::BadTensorEntry { tensor } if tensor == name),
                 "{name} = {value}: {e:?}"
             );
             assert_mentions(&e, &[name]);
@@ -516,7 +527,7 @@ fn malformed_tensor_entries_are_named() {
     let hb = names::HEAD_BIAS;
     let ih = names::WEIGHT_IH;
     let hh = names::WEIGHT_HH;
-    let cases: [(&'static str, &str, &str); 23] = [
+    let cases: [(&'static str, &str, &str); 18] = [
         (hb, "shape", "[1, 1, 1, 1, 4]"),
         (hb, "shape", "[-4]"),
         (hb, "shape", "[4.0]"),
@@ -526,31 +537,396 @@ fn malformed_tensor_entries_are_named() {
         (hb, "shape", "[99999999999999999999999]"),
         (hb, "dtype", "32"),
         (hb, "dtype", "null"),
-        (hb, "data_offsets", "[0, 5905]"),
         (hb, "data_offsets", "[16, 0]"),
-        (hb, "data_offsets", "[0, 12]"),
-        (hb, "data_offsets", "[0, 20]"),
         (hb, "data_offsets", "[0]"),
         (hb, "data_offsets", "[]"),
         (hb, "data_offsets", "[0, 16, 32]"),
         (hb, "data_offsets", "[-1, 16]"),
         (hb, "data_offsets", "[0, 99999999999999999999999]"),
         (hb, "data_offsets", "[\"0\", \"16\"]"),
-        (ih, "data_offsets", "[4880, 5905]"),
         (ih, "data_offsets", "[5904, 4880]"),
-        (hh, "data_offsets", "[784, 99999]"),
         (hh, "data_offsets", "[4880, 784]"),
     ];
     for (name, field, value) in cases {
         let bytes = with_header(|h| set_field(h, name, field, value));
-        assert_rejects(&bytes, WeightsError::BadTensorEntry { tensor: name }, name);
+        assert_rejects(
+            &bytes,
+            WeightsError::BadTensorEntry {
+                tensor: name.into(),
+            },
+            name,
+        );
     }
     for field in ["dtype", "shape", "data_offsets"] {
         for name in TENSORS {
             let bytes = with_header(|h| without_field(h, name, field));
-            assert_rejects(&bytes, WeightsError::BadTensorEntry { tensor: name }, name);
+            assert_rejects(
+                &bytes,
+                WeightsError::BadTensorEntry {
+                    tensor: name.into(),
+                },
+                name,
+            );
         }
     }
+    // Offsets that are well formed but do not fit the tensor's shape (the
+    // other tensors rearranged so that the file still tiles).
+    // Offsets that are well formed and tile the data but do not fit the
+    // tensor's shape: `lstm.weight_ih_l0` (the last tensor) 4 bytes short.
+    let bytes = reframed(|h, data| {
+        let start = data_start(h, names::WEIGHT_IH);
+        let end = data.len() - 4;
+        *h = set_field(
+            h,
+            names::WEIGHT_IH,
+            "data_offsets",
+            &format!("[{start},{end}]"),
+        );
+        data.truncate(end);
+    });
+    assert_rejects(
+        &bytes,
+        WeightsError::BadTensorEntry {
+            tensor: names::WEIGHT_IH.into(),
+        },
+        names::WEIGHT_IH,
+    );
+}
+
+// ---------------------------------------------------------------- layout
+//
+// The tensors' byte ranges must lie in the data section, not overlap and
+// cover it exactly, and the header's keys must be unique (the safetensors
+// format; every case below loaded, or loaded differently from Python's
+// reader, before the reader checked it).
+
+/// The fixture's data section: head.bias [0, 16), head.weight [16, 272),
+/// lstm.bias_hh_l0 [272, 528), lstm.bias_ih_l0 [528, 784),
+/// lstm.weight_hh_l0 [784, 4880), lstm.weight_ih_l0 [4880, 5904).
+const DATA_LEN: usize = 5904;
+
+#[test]
+fn the_fixture_layout_is_as_documented() {
+    let (header, data) = parts();
+    assert_eq!(data.len(), DATA_LEN);
+    let starts = [0, 16, 272, 528, 784, 4880];
+    let order = [
+        names::HEAD_BIAS,
+        names::HEAD_WEIGHT,
+        names::BIAS_HH,
+        names::BIAS_IH,
+        names::WEIGHT_HH,
+        names::WEIGHT_IH,
+    ];
+    for (name, start) in order.into_iter().zip(starts) {
+        assert_eq!(data_start(&header, name), start, "{name}");
+    }
+}
+
+#[test]
+fn offsets_past_the_data_section_are_named() {
+    let cases: [(&'static str, usize, usize); 4] = [
+        (names::HEAD_BIAS, 0, DATA_LEN + 1),
+        (names::WEIGHT_IH, 4880, DATA_LEN + 1),
+        (names::WEIGHT_HH, 784, 99_999),
+        (names::WEIGHT_IH, DATA_LEN + 8, DATA_LEN + 8),
+    ];
+    for (name, start, end) in cases {
+        let bytes =
+            with_header(|h| set_field(h, name, "data_offsets", &format!("[{start},{end}]")));
+        let e = load_err(&bytes);
+        assert_eq!(
+            e,
+            WeightsError::TensorOutOfBounds {
+                tensor: name.into(),
+                start,
+                end,
+                data_len: DATA_LEN,
+            }
+        );
+        assert_mentions(
+            &e,
+            &[name, &format!("[{start}, {end}]"), "5904-byte data section"],
+        );
+    }
+}
+
+#[test]
+fn overlapping_tensors_are_named() {
+    // Two tensors on the same bytes: both biases read lstm.bias_hh_l0's
+    // values (this loaded, and ran with the wrong bias, before).
+    let aliased = with_header(|h| set_field(h, names::BIAS_IH, "data_offsets", "[272,528]"));
+    let e = load_err(&aliased);
+    assert_eq!(
+        e,
+        WeightsError::TensorsOverlap {
+            first: names::BIAS_HH.into(),
+            second: names::BIAS_IH.into(),
+        }
+    );
+    assert_mentions(&e, &[names::BIAS_HH, names::BIAS_IH, "overlap"]);
+    // Partial overlap; and an empty tensor inside another.
+    let partial = with_header(|h| set_field(h, names::HEAD_WEIGHT, "data_offsets", "[8,264]"));
+    assert_eq!(
+        load_err(&partial),
+        WeightsError::TensorsOverlap {
+            first: names::HEAD_BIAS.into(),
+            second: names::HEAD_WEIGHT.into(),
+        }
+    );
+    let inside = with_header(|h| {
+        let extra = r#","extra":{"dtype":"F32","shape":[0],"data_offsets":[100,100]}"#;
+        format!("{}{extra}}}", h.trim_end().strip_suffix('}').unwrap())
+    });
+    assert_eq!(
+        load_err(&inside),
+        WeightsError::TensorsOverlap {
+            first: names::HEAD_WEIGHT.into(),
+            second: "extra".into(),
+        }
+    );
+    // An empty tensor between two others is no overlap.
+    let between = with_header(|h| {
+        let extra = r#","extra":{"dtype":"F32","shape":[0],"data_offsets":[16,16]}"#;
+        format!("{}{extra}}}", h.trim_end().strip_suffix('}').unwrap())
+    });
+    assert_eq!(load(&between).unwrap(), valid_model());
+}
+
+#[test]
+fn bytes_of_no_tensor_are_a_gap() {
+    // A tensor's entry removed, its bytes left behind.
+    let e = load_err(&with_header(|h| without_tensor(h, names::HEAD_WEIGHT)));
+    assert_eq!(
+        e,
+        WeightsError::DataGap {
+            start: 16,
+            end: 272,
+            after: Some(names::HEAD_BIAS.into()),
+        }
+    );
+    assert_mentions(&e, &["bytes 16..272", names::HEAD_BIAS, "no tensor"]);
+    let e = load_err(&with_header(|h| without_tensor(h, names::HEAD_BIAS)));
+    assert_eq!(
+        e,
+        WeightsError::DataGap {
+            start: 0,
+            end: 16,
+            after: None,
+        }
+    );
+    assert_mentions(&e, &["bytes 0..16", "start of the data section"]);
+    // A one-byte hole.
+    let bytes = reframed(|h, data| {
+        *h = set_field(h, names::HEAD_WEIGHT, "data_offsets", "[17,272]");
+        let _ = data;
+    });
+    assert_eq!(
+        load_err(&bytes),
+        WeightsError::DataGap {
+            start: 16,
+            end: 17,
+            after: Some(names::HEAD_BIAS.into()),
+        }
+    );
+}
+
+#[test]
+fn bytes_after_the_last_tensor_are_trailing_bytes() {
+    for extra in [1usize, 4, 4096] {
+        let bytes = reframed(|_, data| data.extend(core::iter::repeat_n(0u8, extra)));
+        let e = load_err(&bytes);
+        assert_eq!(
+            e,
+            WeightsError::TrailingBytes {
+                count: extra,
+                after: Some(names::WEIGHT_IH.into()),
+            }
+        );
+        assert_mentions(&e, &[&format!("{extra} trailing bytes"), names::WEIGHT_IH]);
+    }
+    // The last tensor's entry removed.
+    let e = load_err(&with_header(|h| without_tensor(h, names::WEIGHT_IH)));
+    assert_eq!(
+        e,
+        WeightsError::TrailingBytes {
+            count: 1024,
+            after: Some(names::WEIGHT_HH.into()),
+        }
+    );
+    // Data but no tensor at all.
+    let e = load_err(&frame(r#"{"__metadata__":{}}"#, &[0; 8]));
+    assert_eq!(
+        e,
+        WeightsError::TrailingBytes {
+            count: 8,
+            after: None
+        }
+    );
+    assert_mentions(&e, &["names no tensor"]);
+}
+
+#[test]
+fn duplicate_keys_are_rejected_at_any_depth() {
+    let hb_entry = r#""head.bias":{"dtype":"F32","shape":[4],"data_offsets":[0,16]}"#;
+    let append =
+        |h: &str, member: &str| format!("{},{member}}}", h.trim_end().strip_suffix('}').unwrap());
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        // Python's reader takes the last entry, this one took the first.
+        (
+            "a tensor twice, the second on other bytes",
+            with_header(|h| {
+                append(
+                    h,
+                    r#""head.bias":{"dtype":"F32","shape":[4],"data_offsets":[16,32]}"#,
+                )
+            }),
+            names::HEAD_BIAS,
+        ),
+        (
+            "a tensor twice, identical",
+            with_header(|h| append(h, hb_entry)),
+            names::HEAD_BIAS,
+        ),
+        (
+            "a tensor twice, one name escaped",
+            with_header(|h| {
+                append(
+                    h,
+                    r#""head.bias":{"dtype":"F32","shape":[4],"data_offsets":[0,16]}"#,
+                )
+            }),
+            names::HEAD_BIAS,
+        ),
+        (
+            "a metadata field twice",
+            with_header(|h| {
+                replace_unique(h, r#""horizon":"30""#, r#""horizon":"30","horizon":"31""#)
+            }),
+            "horizon",
+        ),
+        (
+            "a field of a tensor entry twice",
+            with_header(|h| set_field(h, names::HEAD_BIAS, "dtype", r#""F32","dtype":"F64""#)),
+            "dtype",
+        ),
+        (
+            "__metadata__ twice",
+            with_header(|h| append(h, r#""__metadata__":{}"#)),
+            "__metadata__",
+        ),
+    ];
+    for (what, bytes, key) in cases {
+        let e = load_err(&bytes);
+        assert!(
+            matches!(e, WeightsError::DuplicateKey { key: k, .. } if k == key),
+            "{what}: {e:?}"
+        );
+        assert_mentions(&e, &[key, "more than once"]);
+    }
+    // The offset is that of the second occurrence.
+    let (header, _) = parts();
+    let bytes = with_header(|h| append(h, hb_entry));
+    let WeightsError::DuplicateKey { offset, .. } = load_err(&bytes) else {
+        panic!()
+    };
+    assert_eq!(offset, header.trim_end().len());
+}
+
+#[test]
+fn escaped_tensor_names_are_found() {
+    // `\u002e` is `.`: Python's reader sees `head.bias`, and so does this one.
+    let bytes = with_header(|h| replace_unique(h, r#""head.bias":{"#, r#""head\u002ebias":{"#));
+    assert_eq!(load(&bytes).unwrap(), valid_model());
+    // An invalid escape in a key is a header error.
+    let bytes = with_header(|h| replace_unique(h, r#""head.bias":{"#, r#""head\xbias":{"#));
+    assert!(
+        matches!(load_err(&bytes), WeightsError::BadHeader { .. }),
+        "{:?}",
+        load_err(&bytes)
+    );
+}
+
+/// A header of `n` empty tensors (and no data).
+fn empty_tensors(n: usize) -> Vec<u8> {
+    let members: Vec<String> = (0..n)
+        .map(|i| format!(r#""t{i}":{{"dtype":"F32","shape":[0],"data_offsets":[0,0]}}"#))
+        .collect();
+    frame(&format!("{{{}}}", members.join(",")), &[])
+}
+
+#[test]
+fn header_objects_hold_at_most_max_header_keys() {
+    assert!(SafeTensors::parse(&empty_tensors(MAX_HEADER_KEYS)).is_ok());
+    let e = SafeTensors::parse(&empty_tensors(MAX_HEADER_KEYS + 1)).unwrap_err();
+    assert_eq!(
+        e,
+        WeightsError::TooManyKeys {
+            limit: MAX_HEADER_KEYS,
+            offset: 0
+        }
+    );
+    assert_mentions(&e, &[&format!("more than {MAX_HEADER_KEYS} keys")]);
+}
+
+#[test]
+fn long_names_are_cut_in_errors() {
+    let long = "x".repeat(100);
+    let bytes = frame(
+        &format!(r#"{{"{long}":{{"dtype":"F32","shape":[1],"data_offsets":[0,8]}}}}"#),
+        &[0; 4],
+    );
+    let e = SafeTensors::parse(&bytes).unwrap_err();
+    let WeightsError::TensorOutOfBounds { tensor, .. } = e else {
+        panic!("{e:?}")
+    };
+    assert!(tensor.is_truncated());
+    assert!(long.starts_with(tensor.as_str()));
+    assert!(e.to_string().contains('…'), "{e}");
+    assert!(tensor != long.as_str(), "a cut name equals no full name");
+    assert_eq!(HeaderKey::new("lstm.bias_ih_l0"), names::BIAS_IH);
+}
+
+/// Every committed safetensors file, and every file the project's writer
+/// produces, passes the strict reader.
+#[test]
+fn committed_and_written_files_pass() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut models = 0;
+    for dir in [
+        "weights",
+        "crates/bn-estimators/tests/data",
+        "examples/firmware/data",
+    ] {
+        let mut paths: Vec<_> = std::fs::read_dir(root.join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "safetensors"))
+            .collect();
+        paths.sort();
+        assert!(!paths.is_empty(), "{dir}");
+        for path in paths {
+            let bytes = std::fs::read(&path).unwrap();
+            let file =
+                SafeTensors::parse(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            if file.metadata("format").unwrap().is_some() {
+                let model = LoadedModel::from_safetensors(&bytes)
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                // Written again by the project's writer: same model, and
+                // that file passes too.
+                let again = model.to_safetensors().unwrap();
+                SafeTensors::parse(&again).unwrap();
+                assert_eq!(LoadedModel::from_safetensors(&again).unwrap(), model);
+                models += 1;
+            }
+        }
+    }
+    assert!(models >= 8, "{models} models");
+    // The writer with awkward training-config text.
+    let mut model = valid_model();
+    model.training_config = "a \"quoted\" \\ path\n\ttab ünïcödé ✓ \u{1}".into();
+    let bytes = model.to_safetensors().unwrap();
+    assert_eq!(LoadedModel::from_safetensors(&bytes).unwrap(), model);
 }
 
 #[test]

@@ -14,6 +14,7 @@ use bn_estimators::lstm::{INPUT_SIZE, ModelConfig, OUTPUT_SIZE, ObservationWindo
 
 use crate::episode::{Episode, Mixing};
 use crate::error::{SimError, invalid};
+use crate::limits::product;
 use crate::models::Models;
 use crate::scenario::Scenario;
 
@@ -67,6 +68,15 @@ impl Windows {
         self.targets.is_empty()
     }
 
+    /// The bytes a [`Windows`] of `count` windows of `horizon` steps holds:
+    /// `count × (horizon × 16 + 16 + 8)` (inputs, targets, trial and step).
+    /// `None` when that overflows `u64`.
+    pub fn bytes_for(count: usize, horizon: usize) -> Option<u64> {
+        let per_window = product(&[horizon, core::mem::size_of::<[f32; INPUT_SIZE]>()])?
+            .checked_add(core::mem::size_of::<[f32; OUTPUT_SIZE]>() as u64 + 8)?;
+        product(&[count])?.checked_mul(per_window)
+    }
+
     /// Cuts the window that `window` holds in `ring` (full), with the target
     /// `truth` encoded as the inputs are, for trial `index` at step `step`.
     pub(crate) fn cut(
@@ -90,6 +100,33 @@ impl Windows {
         self.targets.append(&mut other.targets);
         self.trial.append(&mut other.trial);
         self.step.append(&mut other.step);
+    }
+}
+
+/// The number of windows one trial of `steps` steps gives: one per step
+/// `k` with `k ≥ first_step`, `k ≥ horizon − 1` (a full window) and
+/// `(k − first_step) % stride == 0`, as [`collect_windows`] and
+/// [`Recording::windows`](crate::record::Recording::windows) cut them (0
+/// for `stride = 0`).
+///
+/// ```
+/// use bn_sim::collect::window_count;
+/// assert_eq!(window_count(200, 30, 50, 10), 15); // steps 50, 60, …, 190
+/// assert_eq!(window_count(40, 40, 0, 1), 1); // step 39 only
+/// assert_eq!(window_count(40, 60, 0, 1), 0);
+/// ```
+pub fn window_count(steps: usize, horizon: usize, first_step: usize, stride: usize) -> usize {
+    if stride == 0 {
+        return 0;
+    }
+    let start = first_step.max(horizon.saturating_sub(1));
+    // The first step at or after `start` on the stride's grid.
+    let first =
+        first_step.saturating_add((start - first_step).div_ceil(stride).saturating_mul(stride));
+    if first >= steps {
+        0
+    } else {
+        (steps - 1 - first) / stride + 1
     }
 }
 

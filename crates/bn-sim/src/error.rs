@@ -116,6 +116,12 @@ pub enum SimError {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// An input file (weights, scenario, recording) was refused before it
+    /// was read (not a regular file, over its size limit, not safetensors
+    /// by its first 8 bytes) or could not be read; see
+    /// [`input`](crate::input).
+    #[error(transparent)]
+    Input(Box<crate::input::InputError>),
     /// A weights file is malformed or inconsistent.
     #[error("invalid weights file `{path}`")]
     WeightsFile {
@@ -141,11 +147,71 @@ pub enum SimError {
     /// The LSTM weights or buffers were rejected at run time.
     #[error(transparent)]
     Weights(Box<WeightsError>),
+    /// A request's output would exceed the caller's limit, or its size
+    /// overflows (see [`limits`](crate::limits)).
+    #[error("{what} would take {}, over the limit of {}", size_text(*.bytes), size_text(Some(*.max)))]
+    TooLarge {
+        /// What would be built (`100 trials x 1000 steps recorded`).
+        what: String,
+        /// Its size in bytes; `None` when that overflows `u64`.
+        bytes: Option<u64>,
+        /// The limit in bytes.
+        max: u64,
+    },
+    /// The allocator refused a buffer (see [`limits::try_vec`](crate::limits::try_vec)).
+    #[error("cannot allocate {what}: {} is more memory than the system grants", size_text(*.bytes))]
+    AllocationFailed {
+        /// What the buffer was for.
+        what: String,
+        /// Its size in bytes; `None` when that overflows `u64`.
+        bytes: Option<u64>,
+    },
+    /// More worker threads than [`limits::MAX_THREADS`](crate::limits::MAX_THREADS).
+    #[error(
+        "threads = {threads} is over the limit of {max} worker threads \
+         (0 means one per core; results never depend on the thread count)"
+    )]
+    TooManyThreads {
+        /// The count asked for.
+        threads: usize,
+        /// The limit.
+        max: usize,
+    },
+}
+
+/// `1000 bytes`, `5000000 bytes (4.8 MiB)`, or what an overflowing size is.
+fn size_text(bytes: Option<u64>) -> String {
+    match bytes {
+        Some(b) if b < 1024 => format!("{b} bytes"),
+        Some(b) => format!("{b} bytes ({})", human_bytes(b)),
+        None => "more bytes than a u64 holds (its size overflows)".into(),
+    }
+}
+
+/// `n` bytes in binary units: `931.3 GiB`, `12.0 MiB`, `512 bytes`.
+pub(crate) fn human_bytes(n: u64) -> String {
+    const UNITS: [&str; 6] = ["KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+    if n < 1024 {
+        return format!("{n} bytes");
+    }
+    let mut value = n as f64 / 1024.0;
+    let mut unit = 0;
+    while value >= 1024.0 && unit + 1 < UNITS.len() {
+        value /= 1024.0;
+        unit += 1;
+    }
+    format!("{value:.1} {}", UNITS[unit])
 }
 
 impl From<WeightsError> for SimError {
     fn from(e: WeightsError) -> Self {
         Self::Weights(Box::new(e))
+    }
+}
+
+impl From<crate::input::InputError> for SimError {
+    fn from(e: crate::input::InputError) -> Self {
+        Self::Input(Box::new(e))
     }
 }
 

@@ -192,6 +192,21 @@ pub fn run_trial(
     Ok(TrialRecord::new(scenario, index, results))
 }
 
+/// The bytes [`evaluate`] holds for `trials` trials of `methods` methods:
+/// the per-method summaries it runs, then the report's per-trial records
+/// (`trials × (8 + size_of::<TrialRecord>() + 2 × methods ×
+/// size_of::<TrialSummary>())`, the trial indices included). `None` when
+/// that overflows `u64`. Check it with
+/// [`check_output_bytes`](crate::limits::check_output_bytes) before a large
+/// evaluation (`bn-cli eval --trials N`).
+pub fn report_bytes(trials: usize, methods: usize) -> Option<u64> {
+    let summaries = crate::limits::product(&[2, methods, core::mem::size_of::<TrialSummary>()])?;
+    let per_trial = summaries
+        .checked_add(core::mem::size_of::<TrialRecord>() as u64)?
+        .checked_add(core::mem::size_of::<usize>() as u64)?;
+    crate::limits::product(&[trials])?.checked_mul(per_trial)
+}
+
 /// Runs every trial of `scenario` for every method and summarises.
 ///
 /// Trials run in parallel on the current rayon pool (feature `parallel`);

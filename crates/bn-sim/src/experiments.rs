@@ -1,10 +1,11 @@
 //! The paper's experiments as `eval` runs: what each one runs, with which
 //! weights, the single recorded trials behind the trajectory figures, and
-//! the cache that lets a report reuse the data of an earlier one
-//! ([`ReuseIndex`]). `bn-cli report` runs this plan; tests and other front
-//! ends can run it too.
+//! the key of what produced each one's data ([`Experiment::key`],
+//! [`TrajectorySpec::key`]), with which a report decides whether an earlier
+//! report's data can be reused. `bn-cli report` runs this plan (and keeps
+//! the keys, with a hash of every file, in its `manifest.json`); tests and
+//! other front ends can run it too.
 
-use alloc::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -147,7 +148,8 @@ impl TrajectoryRun {
 }
 
 /// Trial counts of the report: the paper's, or a quick run's.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Size {
     /// Table I trials (1000 in the paper).
     pub table1_trials: usize,
@@ -408,15 +410,23 @@ pub fn record<E: From<SimError>>(
     ))
 }
 
-/// 64-bit FNV-1a of a file, to notice changed weights on reuse.
-fn fingerprint(path: &Path) -> Option<String> {
-    let bytes = std::fs::read(path).ok()?;
+/// 64-bit FNV-1a of `bytes`: the fingerprint of the weights in a key, and
+/// the hash of every file in a report's manifest. It notices changed or
+/// stale files; it is no defence against a deliberate forgery.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
+    for &b in bytes {
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
-    Some(format!("{h:016x}"))
+    h
+}
+
+/// [`fnv1a64`] of a file, to notice changed weights on reuse.
+fn fingerprint(path: &Path) -> Option<String> {
+    let bytes =
+        crate::input::read_file(path, "weights file", crate::input::MAX_WEIGHTS_BYTES).ok()?;
+    Some(format!("{:016x}", fnv1a64(&bytes)))
 }
 
 fn weights_key(dir: &Path, weights: Option<&str>) -> Value {
@@ -454,39 +464,14 @@ impl TrajectorySpec {
     }
 }
 
-/// A report's `data/index.json`: the key of what produced each data file,
-/// so that a later report reuses a file only when its key is unchanged.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(transparent)]
-pub struct ReuseIndex(pub BTreeMap<String, Value>);
+#[cfg(test)]
+mod tests {
+    use super::fnv1a64;
 
-impl ReuseIndex {
-    /// The index in `dir/data/index.json`, or an empty one (none there, or
-    /// unreadable: nothing is reused).
-    pub fn read(dir: &Path) -> Self {
-        std::fs::read_to_string(dir.join("data/index.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_default()
-    }
-
-    /// `dir/data/<id>.json`, if this index says it was made with `key` and
-    /// it reads back.
-    pub fn reusable<T: serde::de::DeserializeOwned>(
-        &self,
-        dir: &Path,
-        id: &str,
-        key: &Value,
-    ) -> Option<T> {
-        if self.0.get(id) != Some(key) {
-            return None;
-        }
-        let text = std::fs::read_to_string(dir.join("data").join(format!("{id}.json"))).ok()?;
-        serde_json::from_str(&text).ok()
-    }
-
-    /// Records that `id` was made with `key`.
-    pub fn insert(&mut self, id: &str, key: Value) {
-        self.0.insert(id.to_string(), key);
+    #[test]
+    fn fnv1a64_matches_the_reference_vectors() {
+        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a64(b"foobar"), 0x8594_4171_f739_67e8);
     }
 }

@@ -38,7 +38,7 @@
 //!
 //! | layer | modules |
 //! |---|---|
-//! | basics | [`error`], [`math`], [`rng`], [`param`] |
+//! | basics | [`error`], [`input`], [`limits`], [`math`], [`rng`], [`param`] |
 //! | world | [`target`], [`sensor`], [`agent`], [`scenario`], [`models`] |
 //! | loop | [`estimator`], [`truth`], [`metrics`], [`episode`] |
 //! | methods | [`method`] |
@@ -70,6 +70,8 @@ pub mod error;
 pub mod estimator;
 pub mod eval;
 pub mod experiments;
+pub mod input;
+pub mod limits;
 pub mod lockstep;
 pub mod math;
 #[cfg(feature = "mcap")]

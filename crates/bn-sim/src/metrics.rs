@@ -56,9 +56,12 @@ pub struct TrialSummary {
     pub control: TrialMeans,
     /// Estimation error means (m).
     pub estimation: TrialMeans,
-    /// Whether the loss-of-track test fired.
+    /// Whether the trial was lost (spec §5): the loss-of-track test fired
+    /// (see [`TrackLossSpec::for_trial`]), or the range or an error became
+    /// non-finite (a diverged loop).
     pub lost: bool,
-    /// The step at which it fired.
+    /// The step at which it was lost: where the test fired, or the first
+    /// step with a non-finite range or error, whichever came first.
     pub lost_at_step: Option<u32>,
     /// Mean target speed `‖v_T‖` over the trial (m/s), for plots against
     /// `‖v_T‖ / k_t`.
@@ -229,12 +232,14 @@ pub struct LaneAccumulator<const N: usize> {
 const NOT_LOST: u32 = u32::MAX;
 
 impl<const N: usize> LaneAccumulator<N> {
-    /// For trials of `steps` steps, with a last-N window of `last_steps`.
+    /// For trials of `steps` steps, with a last-N window of `last_steps`,
+    /// testing for loss of track with `loss` as a trial of `steps` steps
+    /// runs it ([`TrackLossSpec::for_trial`]).
     pub fn new(steps: usize, last_steps: usize, loss: TrackLossSpec) -> Self {
         Self {
             step: 0,
             last_from: u32::try_from(steps.saturating_sub(last_steps)).unwrap_or(u32::MAX),
-            loss,
+            loss: loss.for_trial(steps),
             control: [0.0; N],
             estimation: [0.0; N],
             control_last: [0.0; N],
@@ -264,6 +269,14 @@ impl<const N: usize> LaneAccumulator<N> {
             self.control[l] += control[l];
             self.estimation[l] += estimation[l];
             self.speed[l] += speed[l];
+        }
+        // A non-finite range or error loses the trial at once, at any step
+        // (spec §5); branch-free like the range test.
+        for l in 0..N {
+            let finite =
+                range[l].is_finite() && control[l].is_finite() && estimation[l].is_finite();
+            let fire = u32::from(!finite && self.lost_at[l] == NOT_LOST).wrapping_neg();
+            self.lost_at[l] = (k & fire) | (self.lost_at[l] & !fire);
         }
         if k >= self.last_from {
             for l in 0..N {
@@ -309,8 +322,10 @@ impl<const N: usize> LaneAccumulator<N> {
 /// The loss-of-track test for one step `k > after_step`, its only home:
 /// from the run of out-of-range steps and the step it was lost at
 /// ([`NOT_LOST`] while tracked), the new pair. A trial is lost when the
-/// true range exceeds `max_range` (or is NaN, a diverged loop) for
-/// `consecutive_steps` consecutive steps; once lost it stays lost.
+/// true range exceeds `max_range` (or is NaN) for `consecutive_steps`
+/// consecutive steps; once lost it stays lost. `spec` is the trial's own
+/// test ([`TrackLossSpec::for_trial`]); a non-finite range or error has
+/// already lost the trial in [`LaneAccumulator::push`].
 #[inline(always)]
 fn track_loss_step(spec: &TrackLossSpec, k: u32, range: f64, run: u32, lost_at: u32) -> (u32, u32) {
     let active = lost_at == NOT_LOST;
@@ -430,13 +445,98 @@ mod tests {
             Some(160),
             "steps up to 100 never count, 29 are not enough"
         );
-        // Once lost, a trial stays lost at that step.
+        // Once lost, a trial stays lost at that step (a NaN range loses it
+        // at once: `non_finite_values_lose_the_trial_at_their_first_step`).
         let mut acc2 = TrialAccumulator::new(300, 50, spec);
         for k in 0..300 {
-            let range = if k > 100 && k < 140 { f64::NAN } else { 5.0 };
+            let range = if k > 100 && k < 140 { 41.0 } else { 5.0 };
             acc2.push(&errors, range, 0.0);
         }
         assert_eq!(acc2.finish().lost_at_step, Some(130));
+    }
+
+    /// Pushes `steps` steps of `(control, estimation, range)` from `step`
+    /// into a fresh default-spec accumulator and returns `lost_at_step`.
+    fn lost_at(steps: usize, step: impl Fn(usize) -> (f64, f64, f64)) -> Option<u32> {
+        let mut acc = TrialAccumulator::new(steps, 50, TrackLossSpec::default());
+        for k in 0..steps {
+            let (control, estimation, range) = step(k);
+            acc.push(
+                &StepErrors {
+                    control,
+                    estimation,
+                },
+                range,
+                1.0,
+            );
+        }
+        let s = acc.finish();
+        assert_eq!(s.lost, s.lost_at_step.is_some());
+        s.lost_at_step
+    }
+
+    #[test]
+    fn non_finite_values_lose_the_trial_at_their_first_step() {
+        // Within the grace period, and in a trial too short for the range
+        // test: the old rule (30 steps out of range after step 100) kept
+        // both.
+        let nan_range = |k: usize| if k >= 5 { f64::NAN } else { 10.0 };
+        assert_eq!(lost_at(120, |k| (0.0, 0.0, nan_range(k))), Some(5));
+        assert_eq!(lost_at(1000, |k| (0.0, 0.0, nan_range(k))), Some(5));
+        // An error alone (the range still finite), infinite or NaN, once.
+        let spike = |k: usize, bad: f64| if k == 150 { bad } else { 1.0 };
+        assert_eq!(
+            lost_at(500, |k| (0.0, spike(k, f64::INFINITY), 10.0)),
+            Some(150)
+        );
+        assert_eq!(lost_at(500, |k| (spike(k, f64::NAN), 0.0, 10.0)), Some(150));
+        assert_eq!(lost_at(1, |_| (0.0, f64::NAN, 10.0)), Some(0));
+        // The first non-finite step wins over a later range loss, and a
+        // range loss stays where it fired.
+        let out_then_nan = |k: usize| match k {
+            0..=100 => 10.0,
+            101..=200 => 50.0,
+            _ => f64::NAN,
+        };
+        assert_eq!(lost_at(500, |k| (0.0, 0.0, out_then_nan(k))), Some(130));
+        // Finite values never lose a trial in range.
+        assert_eq!(lost_at(500, |_| (1e300, 1e300, 10.0)), None);
+    }
+
+    #[test]
+    fn short_trials_run_the_loss_test_at_their_end() {
+        let spec = TrackLossSpec::default();
+        // Long enough for the test (131 > 100 + 30): unchanged, so are
+        // the presets (>= 500 steps).
+        for steps in [131, 500, 750, 1000] {
+            assert_eq!(spec.for_trial(steps), spec, "{steps}");
+        }
+        let far_from =
+            |from: usize| move |k: usize| (0.0, 0.0, if k >= from { 41.0 } else { 10.0 });
+        // 131 steps: the test needs steps 101..=130, the last 30.
+        assert_eq!(lost_at(131, far_from(101)), Some(130));
+        assert_eq!(lost_at(131, far_from(102)), None);
+        // 120 steps: the old test could never fire; now the last 30 steps
+        // (90..=119) out of range lose it, at its last step.
+        assert_eq!(lost_at(120, far_from(0)), Some(119));
+        assert_eq!(lost_at(120, far_from(90)), Some(119));
+        assert_eq!(lost_at(120, far_from(91)), None, "29 steps are not enough");
+        let back_in = |k: usize| (0.0, 0.0, if k == 110 { 10.0 } else { 41.0 });
+        assert_eq!(lost_at(120, back_in), None, "the steps must be consecutive");
+        // 40 steps: the last 20 (half the trial); 2 steps: the last one.
+        assert_eq!(lost_at(40, far_from(20)), Some(39));
+        assert_eq!(lost_at(40, far_from(21)), None);
+        assert_eq!(lost_at(2, far_from(1)), Some(1));
+        // One step: no step after the first, so only a non-finite value.
+        assert_eq!(lost_at(1, far_from(0)), None);
+        // The lanes run the same test.
+        let mut lanes = LaneAccumulator::<2>::new(120, 50, spec);
+        for k in 0..120 {
+            let r = if k >= 90 { 41.0 } else { 10.0 };
+            lanes.push(&[0.0; 2], &[0.0; 2], &[r, 10.0], &[0.0; 2]);
+        }
+        let [a, b] = lanes.finish();
+        assert_eq!((a.lost_at_step, b.lost_at_step), (Some(119), None));
     }
 
     #[test]

@@ -7,6 +7,7 @@ use bn_estimators::lstm::LoadedModel;
 use bn_estimators::lstm::batch::preferred_batch;
 
 use crate::error::SimError;
+use crate::input;
 use crate::scenario::Scenario;
 
 /// The learned models available to an evaluation. Cheap to clone.
@@ -48,12 +49,16 @@ pub const AUTO_LOCKSTEP_BATCH: usize = 24;
 impl Models {
     /// Models holding the LSTM weights in `path` (the project's safetensors
     /// format), checked on load.
+    ///
+    /// The file is read with [`input::read_safetensors`]: a directory, FIFO,
+    /// device or socket is refused by name without being opened for reading,
+    /// a file over [`input::MAX_WEIGHTS_BYTES`] (1 GiB) without being read,
+    /// and a file whose first 8 bytes give a header length it cannot hold
+    /// after those 8 bytes ([`SimError::Input`]). The bytes are then parsed
+    /// strictly ([`LoadedModel::from_safetensors`]; [`SimError::WeightsFile`]).
     pub fn with_lstm_file(path: &Path) -> Result<Self, SimError> {
         let shown = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| SimError::WeightsIo {
-            path: shown.clone(),
-            source,
-        })?;
+        let bytes = input::read_safetensors(path, "weights file", input::MAX_WEIGHTS_BYTES)?;
         let model =
             LoadedModel::from_safetensors(&bytes).map_err(|source| SimError::WeightsFile {
                 path: shown,
@@ -76,8 +81,11 @@ impl Models {
         }
     }
 
-    /// Checks that the LSTM exists and was trained for the scenario's gains
-    /// and period.
+    /// Checks that the LSTM exists, was trained for the scenario's gains
+    /// and period, and that its window (`horizon` steps) is shorter than the
+    /// trial: with `horizon >= steps` its first estimate would come at the
+    /// last step or never, and the estimate would stay at `p̂_T(0)` for the
+    /// whole trial, so that is an error naming both numbers.
     pub fn check_lstm(&self, scenario: &Scenario) -> Result<&LoadedModel, SimError> {
         let model = self.lstm.as_deref().ok_or(SimError::MissingWeights)?;
         let c = &model.config;
@@ -96,6 +104,17 @@ impl Models {
                     scenario: s,
                 });
             }
+        }
+        if c.horizon >= scenario.steps {
+            return Err(crate::error::invalid(
+                "steps",
+                format!(
+                    "must be above the LSTM weights' horizon of {} steps, got {}: \
+                     the estimate would stay at the initial guess for the whole trial; \
+                     use steps > {} or weights with a shorter horizon",
+                    c.horizon, scenario.steps, c.horizon
+                ),
+            ));
         }
         Ok(model)
     }

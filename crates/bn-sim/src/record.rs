@@ -20,6 +20,7 @@
 //! assert!((phi[0].hypot(phi[1]) - 1.0).abs() < 1e-5);
 //! ```
 
+use alloc::string::String;
 use alloc::vec::Vec;
 
 use bn_estimators::lstm::{ModelConfig, ObservationWindow};
@@ -28,6 +29,7 @@ use bn_estimators::{Estimate, Observation};
 use crate::collect::Windows;
 use crate::episode::{StepRecord, StepRecorder};
 use crate::error::{SimError, invalid};
+use crate::limits::{product, try_vec, try_with_capacity};
 use crate::math::Vec2;
 use crate::method::Method;
 use crate::metrics::TrialSummary;
@@ -261,6 +263,30 @@ impl StepRecorder for RowWriter<'_> {
     }
 }
 
+/// The bytes of the rows of a [`Recording`] of `trials` trials of `steps`
+/// steps: `trials × steps × ROW_WIDTH × 4` (25 `f32` per step; the
+/// per-trial summaries add [`summaries_bytes`](crate::runner::summaries_bytes)).
+/// `None` when that overflows `u64`. Check it with
+/// [`check_output_bytes`](crate::limits::check_output_bytes) before
+/// [`record_trials`].
+pub fn recording_bytes(trials: usize, steps: usize) -> Option<u64> {
+    product(&[trials, steps, ROW_WIDTH, core::mem::size_of::<f32>()])
+}
+
+/// `the recording of 100 trials x 1000 steps`: what [`recording_bytes`]
+/// measures, for messages.
+pub fn recording_what(trials: usize, steps: usize) -> String {
+    alloc::format!("the recording of {trials} trials x {steps} steps")
+}
+
+/// The bytes that [`record_methods`] holds for `methods` methods of one
+/// trial of `steps` steps: `methods × steps × size_of::<StepRecord>()`
+/// (what an MCAP recording is written from, in `bn-cli simulate` and the
+/// wheel's `record_mcap`). `None` when that overflows `u64`.
+pub fn method_runs_bytes(methods: usize, steps: usize) -> Option<u64> {
+    product(&[methods, steps, core::mem::size_of::<StepRecord>()])
+}
+
 /// Records trials `indices` of `scenario` with `method`.
 ///
 /// With `truth_probability = Some(s)` the controller acts on the ground
@@ -276,11 +302,15 @@ pub fn record_trials(
 ) -> Result<Recording, SimError> {
     crate::runner::check_request(scenario, method, models, truth_probability, indices)?;
     let steps = scenario.steps;
-    let per_trial = steps
+    let len = steps
         .checked_mul(ROW_WIDTH)
         .and_then(|n| n.checked_mul(indices.len()))
-        .ok_or_else(|| invalid("trials x steps", "too large to record"))?;
-    let mut rows = alloc::vec![0.0f32; per_trial];
+        .ok_or_else(|| SimError::TooLarge {
+            what: recording_what(indices.len(), steps),
+            bytes: recording_bytes(indices.len(), steps),
+            max: usize::MAX as u64,
+        })?;
+    let mut rows = try_vec(len, 0.0f32, &recording_what(indices.len(), steps))?;
     let chunks: Vec<(usize, &mut [f32])> = indices
         .iter()
         .copied()
@@ -330,9 +360,61 @@ pub fn record_methods(
     methods
         .iter()
         .map(|&method| {
-            let mut steps = Vec::with_capacity(scenario.steps);
+            let mut steps = try_with_capacity(
+                scenario.steps,
+                &alloc::format!("the recording of {} steps of `{method}`", scenario.steps),
+            )?;
             method.run_trial(scenario, models, index, &mut steps)?;
             Ok(MethodRun { method, steps })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collect::{Windows, window_count};
+
+    /// The sizes the limits check are those of what is built.
+    #[test]
+    fn request_sizes_match_what_is_built() {
+        let mut scenario = Scenario::preset("circle").unwrap();
+        scenario.steps = 90;
+        let rec = record_trials(&scenario, Method::SUI, &Models::default(), None, &[0, 2]).unwrap();
+        assert_eq!(
+            recording_bytes(2, 90),
+            Some((rec.rows.len() * core::mem::size_of::<f32>()) as u64)
+        );
+        assert_eq!(recording_bytes(100, 100_000_000), Some(1_000_000_000_000));
+        assert_eq!(recording_bytes(usize::MAX, 2), None);
+        assert_eq!(method_runs_bytes(usize::MAX, usize::MAX), None);
+        let config = ModelConfig {
+            hidden_size: 1,
+            horizon: 30,
+            frame: bn_estimators::lstm::Frame::LatestBearing,
+            normalization: bn_estimators::lstm::Normalization::IDENTITY,
+            k_t: 60.0,
+            k_r: 1.0,
+            d_star: 10.0,
+            dt: 0.02,
+        };
+        for (horizon, first_step, stride) in
+            [(30, 50, 10), (30, 0, 1), (1, 0, 7), (90, 0, 1), (30, 89, 3)]
+        {
+            let encoding = ModelConfig { horizon, ..config };
+            let cut = rec.windows(&encoding, first_step, stride).unwrap();
+            let count = window_count(90, horizon, first_step, stride);
+            assert_eq!(
+                cut.len(),
+                2 * count,
+                "l {horizon} first {first_step} stride {stride}"
+            );
+            let bytes = cut.inputs.len() * 16 + cut.targets.len() * 16 + cut.trial.len() * 8;
+            assert_eq!(Windows::bytes_for(2 * count, horizon), Some(bytes as u64));
+        }
+        assert_eq!(window_count(90, 91, 0, 1), 0);
+        assert_eq!(window_count(90, 30, 90, 1), 0);
+        assert_eq!(window_count(90, 30, 0, 0), 0);
+        assert_eq!(window_count(usize::MAX, 1, 0, usize::MAX), 1);
+    }
 }

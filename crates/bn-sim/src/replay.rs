@@ -92,7 +92,23 @@ pub fn replay(
     estimator: &str,
     trials: &[Recorded],
 ) -> Result<Vec<Replayed>, SimError> {
+    replay_from(scenario, models, estimator, trials, 0)
+}
+
+/// [`replay`] of trials `first, first + 1, …`: `trials[i]` is built as
+/// trial `first + i` of the scenario. Replaying a batch in consecutive
+/// slices this way gives what one [`replay`] of the whole batch gives.
+pub fn replay_from(
+    scenario: &Scenario,
+    models: &Models,
+    estimator: &str,
+    trials: &[Recorded],
+    first: usize,
+) -> Result<Vec<Replayed>, SimError> {
     scenario.validate()?;
+    if first.checked_add(trials.len()).is_none() {
+        return Err(invalid("trial index", "overflows"));
+    }
     let entry = Registry::builtin().estimator(estimator)?;
     if core::ptr::eq(entry, &builtin::ORACLE) {
         return Err(invalid(
@@ -107,8 +123,9 @@ pub fn replay(
     (entry.build)(&Setup::for_estimator(scenario, models, entry))?;
     let jobs: Vec<(usize, &Recorded)> = trials.iter().enumerate().collect();
     par_map(jobs, |(index, rec)| {
-        let mut est =
-            (entry.build)(&Setup::for_estimator(scenario, models, entry).with_trial(index))?;
+        let mut est = (entry.build)(
+            &Setup::for_estimator(scenario, models, entry).with_trial(first + index),
+        )?;
         let steps = rec.bearing.len();
         let mut out = Replayed {
             estimates: Vec::with_capacity(steps),

@@ -42,6 +42,13 @@ where
     }
 }
 
+/// The bytes of the summaries of `trials` trials, as [`summarize_trials`]
+/// returns them: `trials × size_of::<TrialSummary>()`. `None` when that
+/// overflows `u64`.
+pub fn summaries_bytes(trials: usize) -> Option<u64> {
+    crate::limits::product(&[trials, core::mem::size_of::<TrialSummary>()])
+}
+
 /// The runner [`summarize_trials`] uses for a method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RunnerKind {

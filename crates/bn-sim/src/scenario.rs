@@ -43,9 +43,9 @@ pub struct Scenario {
     pub seed: u64,
     /// Number of trials (the number of swept values for a sweep).
     pub trials: usize,
-    /// Steps per trial (`dt` each).
+    /// Steps per trial (`dt` each), in `1..=1e8`.
     pub steps: usize,
-    /// Control period (s).
+    /// Control period (s), in `(0, 10]` ([`MAX_DT`]).
     pub dt: f64,
     /// Target model and parameters.
     pub target: TargetSpec,
@@ -54,7 +54,13 @@ pub struct Scenario {
     /// Circumnavigation gains shared by every method.
     pub control: ControlParams,
     /// Window length `l` of the LSTM method: its controller is tangential
-    /// only while `k < l`, and its estimate is held at `p̂_T(0)` until then.
+    /// only while `k < l`, and its estimate is held at `p̂_T(0)` until then;
+    /// also the oracle's default `hold_steps`. At most `1e8`. Not checked
+    /// against `steps`: a trial of at most `warmup_steps` steps runs the
+    /// tangential-only law (and the oracle holds `p̂_T(0)`) throughout, which
+    /// short test runs of the presets (`--steps 30`) rely on. The LSTM's own
+    /// window (its weights' `horizon`) must be shorter than the trial
+    /// ([`Models::check_lstm`](crate::Models::check_lstm)).
     pub warmup_steps: u32,
     /// Parameters of estimators by name (`[estimators.deghat] gain = 12`);
     /// an estimator without a table runs with its defaults. See
@@ -144,16 +150,41 @@ impl InitialState {
 }
 
 /// Tangential gain, radial gain and orbit radius.
+///
+/// Each is finite and in `(0, limit]`: `k_t ≤ 1e6` m/s ([`MAX_K_T`]),
+/// `k_r ≤ 1e6` 1/s ([`MAX_K_R`]), `d* ≤ 1e7` m ([`MAX_POSITION`]). The
+/// controllers and estimators compute in `f32`, where a gain like `1e300`
+/// becomes infinite (and the run fails); within these limits the agent moves
+/// at most about `(k_t + k_r · range) · dt` per step, so with `dt ≤ 10` s and
+/// at most `1e8` steps every position of a stable loop stays far inside
+/// `f32` and `f64` (a tangential path of at most `1e6 · 10 · 1e8 = 1e15` m
+/// against `f32::MAX ≈ 3.4e38`). Only an unstable loop (e.g. `k_r · dt ≥ 2`,
+/// where the discrete radial law overshoots more each step) overflows, and
+/// such a trial is lost at its first non-finite step (spec §5).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControlParams {
-    /// Tangential gain `k_t` (m/s).
+    /// Tangential gain `k_t` (m/s), in `(0, 1e6]`.
     pub k_t: f64,
-    /// Radial gain `k_r` (1/s).
+    /// Radial gain `k_r` (1/s), in `(0, 1e6]`.
     pub k_r: f64,
-    /// Desired orbit radius `d*` (m).
+    /// Desired orbit radius `d*` (m), in `(0, 1e7]`.
     pub d_star: f64,
 }
+
+/// The largest `dt` (s) a scenario may use.
+pub const MAX_DT: f64 = 10.0;
+/// The largest tangential gain `k_t` (m/s); see [`ControlParams`].
+pub const MAX_K_T: f64 = 1e6;
+/// The largest radial gain `k_r` (1/s); see [`ControlParams`].
+pub const MAX_K_R: f64 = 1e6;
+/// The largest `|coordinate|` of a start position and the largest orbit
+/// radius `d*` (m).
+pub const MAX_POSITION: f64 = 1e7;
+/// The most trials and steps per trial a scenario may have, and the largest
+/// step count any other field (`warmup_steps`, `metric.last_steps`, the
+/// loss test's steps) may name.
+pub const MAX_STEPS: usize = 100_000_000;
 
 impl Default for ControlParams {
     fn default() -> Self {
@@ -175,7 +206,8 @@ pub type ParamTables = alloc::collections::BTreeMap<String, serde_json::Value>;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct NoiseParams {
-    /// Standard deviation σ (0 = no noise).
+    /// Standard deviation σ (0 = no noise), in `[0, 1000]` (the inputs are
+    /// a unit bearing and a velocity in m/s).
     pub input_std: f64,
 }
 
@@ -305,8 +337,10 @@ pub enum Average {
 pub struct MetricSpec {
     /// The average the tables report; both are always computed.
     pub average: Average,
-    /// Length of the "last N steps" window (the paper: 250 = 5 s). A trial
-    /// shorter than this averages all its steps.
+    /// Length of the "last N steps" window (the paper: 250 = 5 s), in
+    /// `1..=1e8`. A trial shorter than this averages all its steps (the
+    /// tables then say "last `steps` steps"): it is not an error, since the
+    /// presets' 250 would otherwise forbid every short run (`--steps 100`).
     pub last_steps: usize,
 }
 
@@ -320,16 +354,69 @@ impl Default for MetricSpec {
 }
 
 /// A trial is lost when the true range exceeds `max_range` for
-/// `consecutive_steps` consecutive steps after step `after_step`.
+/// `consecutive_steps` consecutive steps after step `after_step` (spec §5).
+/// A trial too short for that test to fire runs a shortened one at its end
+/// (see [`for_trial`](Self::for_trial)), and a trial whose range or errors
+/// become non-finite is lost at the first such step, whatever the step.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackLossSpec {
-    /// Range (m) beyond which a step counts as lost.
+    /// Range (m) beyond which a step counts as lost; finite, `> 0`.
     pub max_range: f64,
-    /// Consecutive such steps that make the trial lost.
+    /// Consecutive such steps that make the trial lost, in `1..=1e8`.
     pub consecutive_steps: u32,
-    /// Only steps `k > after_step` count.
+    /// Only steps `k > after_step` count (the grace period), at most `1e8`.
     pub after_step: u32,
+}
+
+impl TrackLossSpec {
+    /// The test a trial of `steps` steps runs (spec §5).
+    ///
+    /// When the test can fire within the trial, i.e. `steps > after_step +
+    /// consecutive_steps` (the last step is `steps − 1`; every preset has at
+    /// least 500 steps), it is `self`, unchanged. A shorter trial would
+    /// otherwise never be lost however far it drifted, so its test moves to
+    /// the end of the trial: it is lost at its last step when the range
+    /// exceeds `max_range` on each of its last `c = min(consecutive_steps,
+    /// ⌊steps / 2⌋)` steps (`after_step = steps − 1 − c`,
+    /// `consecutive_steps = c`). With the defaults a 120-step trial is lost
+    /// when the range exceeds 40 m on steps 90..=119, a 40-step trial on
+    /// steps 20..=39; a one-step trial only by a non-finite value.
+    ///
+    /// ```
+    /// use bn_sim::scenario::TrackLossSpec;
+    /// let spec = TrackLossSpec::default();
+    /// assert_eq!(spec.for_trial(131), spec);
+    /// let short = spec.for_trial(120);
+    /// assert_eq!((short.after_step, short.consecutive_steps), (89, 30));
+    /// let shorter = spec.for_trial(40);
+    /// assert_eq!((shorter.after_step, shorter.consecutive_steps), (19, 20));
+    /// ```
+    pub fn for_trial(&self, steps: usize) -> Self {
+        let steps = u64::try_from(steps).unwrap_or(u64::MAX);
+        let (after, need) = (
+            u64::from(self.after_step),
+            u64::from(self.consecutive_steps),
+        );
+        if steps > after + need {
+            return *self;
+        }
+        let c = need.min(steps / 2);
+        match (c, steps.checked_sub(1 + c)) {
+            (1.., Some(start)) => Self {
+                // `c <= consecutive_steps` and `start < after_step + 1`
+                // or `start < c`: both fit in a u32.
+                consecutive_steps: u32::try_from(c).unwrap_or(u32::MAX),
+                after_step: u32::try_from(start).unwrap_or(u32::MAX),
+                ..*self
+            },
+            // No step after the first: the range test never runs.
+            _ => Self {
+                after_step: u32::MAX,
+                ..*self
+            },
+        }
+    }
 }
 
 impl Default for TrackLossSpec {
@@ -463,10 +550,10 @@ impl Scenario {
     /// afterwards.
     pub fn parse_file(path: &Path) -> Result<Self, SimError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
-            path: shown.clone(),
-            source,
-        })?;
+        // A regular file of at most 64 MiB (`bn_sim::input`): a FIFO, a
+        // device or a huge file is refused before it is read.
+        let text =
+            crate::input::read_text(path, "scenario file", crate::input::MAX_DOCUMENT_BYTES)?;
         let is_toml = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
@@ -571,9 +658,12 @@ impl Scenario {
 
     /// Checks every field's range. [`Scenario::from_file`] calls it; call it
     /// yourself after changing fields in code.
+    ///
+    /// Every number with a physical meaning is finite and within a range the
+    /// simulation can run (see each field); errors name the field, the value
+    /// and the limit.
     pub fn validate(&self) -> Result<(), SimError> {
-        const MAX_TRIALS: usize = 100_000_000;
-        const MAX_STEPS: usize = 100_000_000;
+        const MAX_TRIALS: usize = MAX_STEPS;
         if self.trials == 0 || self.trials > MAX_TRIALS {
             return Err(invalid(
                 "trials",
@@ -586,10 +676,11 @@ impl Scenario {
                 format!("must be in 1..={MAX_STEPS}, got {}", self.steps),
             ));
         }
-        positive("dt", self.dt)?;
-        positive("control.k_t", self.control.k_t)?;
-        positive("control.k_r", self.control.k_r)?;
-        positive("control.d_star", self.control.d_star)?;
+        positive_at_most("dt", self.dt, MAX_DT, "s")?;
+        positive_at_most("control.k_t", self.control.k_t, MAX_K_T, "m/s")?;
+        positive_at_most("control.k_r", self.control.k_r, MAX_K_R, "1/s")?;
+        positive_at_most("control.d_star", self.control.d_star, MAX_POSITION, "m")?;
+        steps_at_most("warmup_steps", self.warmup_steps as usize, 0)?;
         for (kind, tables) in [
             ("estimators", &self.estimators),
             ("controllers", &self.controllers),
@@ -609,30 +700,42 @@ impl Scenario {
                 ));
             }
         }
-        if !(self.noise.input_std.is_finite() && self.noise.input_std >= 0.0) {
-            return Err(invalid("noise.input_std", "must be finite and >= 0"));
+        let sigma = self.noise.input_std;
+        if !(sigma.is_finite() && (0.0..=1e3).contains(&sigma)) {
+            return Err(invalid(
+                "noise.input_std",
+                format!("must be finite, in [0, 1000], got {sigma}"),
+            ));
         }
         self.sensor.validate()?;
-        if self.metric.last_steps == 0 {
-            return Err(invalid("metric.last_steps", "must be >= 1"));
-        }
+        steps_at_most("metric.last_steps", self.metric.last_steps, 1)?;
         positive("track_loss.max_range", self.track_loss.max_range)?;
-        if self.track_loss.consecutive_steps == 0 {
-            return Err(invalid("track_loss.consecutive_steps", "must be >= 1"));
-        }
+        steps_at_most(
+            "track_loss.consecutive_steps",
+            self.track_loss.consecutive_steps as usize,
+            1,
+        )?;
+        steps_at_most(
+            "track_loss.after_step",
+            self.track_loss.after_step as usize,
+            0,
+        )?;
         for (field, p) in [
             ("initial.target_position", self.initial.target_position),
             ("initial.agent_position", self.initial.agent_position),
             ("initial.estimate_position", self.initial.estimate_position),
         ] {
-            if p.iter().any(|v| !v.is_finite() || v.abs() > 1e7) {
-                return Err(invalid(field, "must be finite (and within 1e7 m)"));
+            if p.iter().any(|v| !v.is_finite() || v.abs() > MAX_POSITION) {
+                return Err(invalid(
+                    field,
+                    format!("must be finite (and within 1e7 m), got {p:?}"),
+                ));
             }
         }
         if let Some(polar) = &self.initial.agent_polar {
             polar
                 .range
-                .check_within("initial.agent_polar.range", 1e-3, 1e7)?;
+                .check_within("initial.agent_polar.range", 1e-3, MAX_POSITION)?;
             polar
                 .angle
                 .check_within("initial.agent_polar.angle", -1e3, 1e3)?;
@@ -677,6 +780,44 @@ fn positive(field: &str, v: f64) -> Result<(), SimError> {
         Ok(())
     } else {
         Err(invalid(field, format!("must be finite and > 0, got {v}")))
+    }
+}
+
+/// `v` finite, `> 0` and at most `max` (in `unit`); the error names the
+/// limit and the value.
+fn positive_at_most(field: &str, v: f64, max: f64, unit: &str) -> Result<(), SimError> {
+    if v.is_finite() && v > 0.0 && v <= max {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!(
+                "must be finite and > 0, at most {} {unit}, got {}",
+                number(max),
+                number(v)
+            ),
+        ))
+    }
+}
+
+/// A number for a message: `1e6` and `1e300` rather than all their digits.
+fn number(v: f64) -> String {
+    if v.is_finite() && v.abs() >= 1e4 {
+        format!("{v:e}")
+    } else {
+        show(v)
+    }
+}
+
+/// A step count in `min..=MAX_STEPS`.
+fn steps_at_most(field: &str, n: usize, min: usize) -> Result<(), SimError> {
+    if (min..=MAX_STEPS).contains(&n) {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!("must be in {min}..={MAX_STEPS}, got {n}"),
+        ))
     }
 }
 
@@ -1032,6 +1173,115 @@ mod tests {
                 .trials,
             3
         );
+    }
+
+    #[test]
+    fn physical_fields_have_limits_that_name_the_field_the_value_and_the_limit() {
+        let bad = |fields: serde_json::Value| {
+            let mut doc = fields;
+            doc["base"] = "nonholonomic".into();
+            Scenario::from_value(doc).unwrap_err().to_string()
+        };
+        for (fields, needles) in [
+            (
+                serde_json::json!({ "control": { "k_t": 1e300 } }),
+                &["`control.k_t`", "at most 1e6 m/s", "got 1e300"][..],
+            ),
+            (
+                serde_json::json!({ "control": { "k_r": 2e6 } }),
+                &["`control.k_r`", "at most 1e6 1/s", "got 2e6"],
+            ),
+            (
+                serde_json::json!({ "control": { "d_star": 1e8 } }),
+                &["`control.d_star`", "at most 1e7 m", "got 1e8"],
+            ),
+            (
+                serde_json::json!({ "dt": 11.0 }),
+                &["`dt`", "must be finite and > 0, at most 10 s", "got 11"],
+            ),
+            (
+                serde_json::json!({ "noise": { "input_std": 1e4 } }),
+                &["`noise.input_std`", "[0, 1000]", "got 10000"],
+            ),
+            (
+                serde_json::json!({ "target": { "speed_limits": [0.0, 1e5] } }),
+                &["`target.speed_limits`", "within [-1e4, 1e4]", "100000"],
+            ),
+            (
+                serde_json::json!({ "target": { "accel": [-1e5, 0.0] } }),
+                &["`target.accel`", "within [-1e4, 1e4]", "-100000"],
+            ),
+            (
+                serde_json::json!({ "target": { "angular_accel": [0.0, 2e4] } }),
+                &["`target.angular_accel`", "within [-1e4, 1e4]", "20000"],
+            ),
+            (
+                serde_json::json!({ "target": { "max_yaw_rate": 1e4 } }),
+                &["`target.max_yaw_rate`", "at most 1e3 rad/s", "got 10000"],
+            ),
+            (
+                serde_json::json!({ "warmup_steps": 200_000_000 }),
+                &["`warmup_steps`", "0..=100000000", "got 200000000"],
+            ),
+            (
+                serde_json::json!({ "metric": { "last_steps": 200_000_000 } }),
+                &["`metric.last_steps`", "1..=100000000", "got 200000000"],
+            ),
+            (
+                serde_json::json!({ "metric": { "last_steps": 0 } }),
+                &["`metric.last_steps`", "1..=100000000", "got 0"],
+            ),
+            (
+                serde_json::json!({ "track_loss": { "consecutive_steps": 0 } }),
+                &["`track_loss.consecutive_steps`", "1..=100000000", "got 0"],
+            ),
+            (
+                serde_json::json!({ "track_loss": { "after_step": 200_000_000 } }),
+                &["`track_loss.after_step`", "0..=100000000", "got 200000000"],
+            ),
+        ] {
+            let e = bad(fields.clone());
+            for needle in needles {
+                assert!(e.contains(needle), "{fields}: `{needle}` not in: {e}");
+            }
+        }
+        // The limits themselves are valid (that the simulation runs there
+        // is `crates/bn-sim/tests/limits_and_short_trials.rs`).
+        let mut s = Scenario::preset("nonholonomic").unwrap();
+        s.control = ControlParams {
+            k_t: MAX_K_T,
+            k_r: MAX_K_R,
+            d_star: MAX_POSITION,
+        };
+        s.dt = MAX_DT;
+        s.warmup_steps = MAX_STEPS as u32;
+        s.metric.last_steps = MAX_STEPS;
+        s.validate().unwrap();
+    }
+
+    #[test]
+    fn an_lstm_window_as_long_as_the_trial_is_an_error_naming_both_numbers() {
+        let weights =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights/lstm-h64.safetensors");
+        let models = crate::Models::with_lstm_file(&weights).unwrap();
+        let horizon = models.lstm.as_ref().unwrap().config.horizon;
+        assert_eq!(horizon, 60);
+        let mut s = Scenario::preset("nonholonomic").unwrap();
+        s.trials = 1;
+        for steps in [1, 59, 60] {
+            s.steps = steps;
+            let e = models.check_lstm(&s).unwrap_err().to_string();
+            for needle in [
+                "`steps`",
+                "above the LSTM weights' horizon of 60 steps",
+                &format!("got {steps}:"),
+                "use steps > 60",
+            ] {
+                assert!(e.contains(needle), "{steps}: `{needle}` not in: {e}");
+            }
+        }
+        s.steps = 61;
+        models.check_lstm(&s).unwrap();
     }
 
     /// The repository's scenario files and the training configs' embedded

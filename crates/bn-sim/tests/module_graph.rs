@@ -3,7 +3,7 @@
 //!
 //! | layer | modules |
 //! |---|---|
-//! | 0 basics | `error`, `math`, `rng`, `param` |
+//! | 0 basics | `error`, `input`, `limits`, `math`, `rng`, `param` |
 //! | 1 world | `target`, `sensor`, `agent`, `scenario`, `models` |
 //! | 2 loop | `estimator`, `truth`, `metrics`, `episode` |
 //! | 3 methods | `method` |
@@ -19,7 +19,7 @@ use alloc::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 const LAYERS: [&[&str]; 6] = [
-    &["error", "math", "rng", "param"],
+    &["error", "input", "limits", "math", "rng", "param"],
     &["target", "sensor", "agent", "scenario", "models"],
     &["estimator", "truth", "metrics", "episode"],
     &["method"],

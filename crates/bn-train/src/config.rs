@@ -222,13 +222,14 @@ pub struct Plan {
 }
 
 impl TrainConfig {
-    /// Reads a TOML config file.
+    /// Reads a TOML config file (a regular file of at most
+    /// [`MAX_DOCUMENT_BYTES`](bn_sim::input::MAX_DOCUMENT_BYTES), read with
+    /// [`bn_sim::input::read_text`]).
     pub fn from_file(path: &Path) -> Result<Self, TrainError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| TrainError::Io {
-            path: shown.clone(),
-            source,
-        })?;
+        let text =
+            bn_sim::input::read_text(path, "training config", bn_sim::input::MAX_DOCUMENT_BYTES)
+                .map_err(|e| TrainError::Sim(e.into()))?;
         Self::from_toml(&text).map_err(|e| match e {
             TrainError::Config { message, .. } => TrainError::Config {
                 path: shown,

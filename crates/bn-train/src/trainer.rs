@@ -337,7 +337,7 @@ fn resume(
     }
     let last = dir.load_model(state.completed - 1)?;
     let model = from_loaded_model(&last, device);
-    let bytes = dir.load_optimizer()?;
+    let bytes = dir.load_optimizer(state.completed)?;
     let optimizer = optimizer
         .from_bytes(Bytes::from_bytes_vec(bytes))
         .map_err(|e| TrainError::Backend(format!("loading the optimiser state: {e}")))?;

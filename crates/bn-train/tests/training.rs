@@ -186,6 +186,233 @@ fn resume_refuses_another_config_or_a_missing_checkpoint() {
     assert!(err.contains("cannot resume"), "{err}");
 }
 
+/// Copies the directory `from` to `to`, recursively.
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), &target).unwrap();
+        }
+    }
+}
+
+fn resume(config: &TrainConfig, dir: &Path) -> (TrainOutcome, Vec<TrainEvent>) {
+    run(
+        config,
+        &TrainOptions {
+            checkpoints: Some(dir.to_path_buf()),
+            resume: true,
+            stop_after: None,
+        },
+    )
+}
+
+fn first_iteration(events: &[TrainEvent]) -> usize {
+    match events.first() {
+        Some(TrainEvent::Started {
+            first_iteration, ..
+        }) => *first_iteration,
+        other => panic!("{other:?}"),
+    }
+}
+
+/// A run killed while it saves the checkpoint of iteration 1 resumes from
+/// the checkpoint before (iteration 0's) and ends bit-identical to an
+/// uninterrupted run, wherever the kill fell. The half-written states are
+/// built by hand from the files of a run that got further:
+///
+/// - kill after iteration 1's model and its new optimizer state were
+///   written, before its `state.json`: `ckpt-2.tmp/` holds the new
+///   `optimizer.bpk` and half a `state.json` (before checkpoints were
+///   atomic, this was a new `optimizer.bpk` beside the old `state.json`,
+///   and `--resume` trained on from iteration 1 with the optimiser of
+///   iteration 2);
+/// - kill after `ckpt-2/` was complete, before `LATEST` moved to it:
+///   `ckpt-2/` is there but must not be read (its optimiser state is
+///   garbled here to prove it).
+#[test]
+fn resume_after_a_kill_mid_checkpoint_equals_one_run() {
+    let config = tiny();
+    let dir = tempfile::tempdir().unwrap();
+    let (whole, _) = run(&config, &TrainOptions::default());
+
+    // What a save of iteration 1 writes, from a run that finished it.
+    let ahead = dir.path().join("ahead");
+    run(
+        &config,
+        &TrainOptions {
+            checkpoints: Some(ahead.clone()),
+            resume: false,
+            stop_after: Some(2),
+        },
+    );
+    assert_eq!(
+        std::fs::read_to_string(ahead.join("LATEST")).unwrap(),
+        "ckpt-2\n"
+    );
+    assert!(
+        !ahead.join("ckpt-1").exists(),
+        "older checkpoints are removed"
+    );
+    // A run with iteration 0 checkpointed.
+    let base = dir.path().join("base");
+    run(
+        &config,
+        &TrainOptions {
+            checkpoints: Some(base.clone()),
+            resume: false,
+            stop_after: Some(1),
+        },
+    );
+    assert_eq!(
+        std::fs::read_to_string(base.join("LATEST")).unwrap(),
+        "ckpt-1\n"
+    );
+    let new_model = ahead.join("iter-001.safetensors");
+    let new_optimizer = ahead.join("ckpt-2/optimizer.bpk");
+    let new_state = std::fs::read(ahead.join("ckpt-2/state.json")).unwrap();
+    assert_ne!(
+        std::fs::read(&new_optimizer).unwrap(),
+        std::fs::read(base.join("ckpt-1/optimizer.bpk")).unwrap(),
+        "the optimiser state moves on"
+    );
+
+    // Kill between optimizer.bpk and state.json.
+    let a = dir.path().join("a");
+    copy_dir(&base, &a);
+    std::fs::copy(&new_model, a.join("iter-001.safetensors")).unwrap();
+    std::fs::create_dir(a.join("ckpt-2.tmp")).unwrap();
+    std::fs::copy(&new_optimizer, a.join("ckpt-2.tmp/optimizer.bpk")).unwrap();
+    std::fs::write(
+        a.join("ckpt-2.tmp/state.json"),
+        &new_state[..new_state.len() / 2],
+    )
+    .unwrap();
+    let (resumed, events) = resume(&config, &a);
+    assert_eq!(
+        first_iteration(&events),
+        1,
+        "resumed from the complete checkpoint"
+    );
+    assert!(resumed.finished);
+    assert_eq!(
+        resumed.model.model, whole.model.model,
+        "kill mid-checkpoint + resume = one run"
+    );
+    assert_eq!(resumed.model, whole.model);
+    assert_eq!(resumed.history.iterations.len(), 3);
+    let losses = |o: &TrainOutcome| o.history.epochs.iter().map(|e| e.loss).collect::<Vec<_>>();
+    assert_eq!(losses(&resumed), losses(&whole));
+    // The leftovers are gone; only the newest checkpoint is kept.
+    assert_eq!(
+        std::fs::read_to_string(a.join("LATEST")).unwrap(),
+        "ckpt-3\n"
+    );
+    for gone in ["ckpt-1", "ckpt-2", "ckpt-2.tmp"] {
+        assert!(!a.join(gone).exists(), "{gone}");
+    }
+    for kept in [
+        "iter-000.safetensors",
+        "iter-001.safetensors",
+        "iter-002.safetensors",
+        "ckpt-3/state.json",
+        "ckpt-3/optimizer.bpk",
+    ] {
+        assert!(a.join(kept).exists(), "{kept}");
+    }
+
+    // Kill between the rename of ckpt-2 and the update of LATEST.
+    let b = dir.path().join("b");
+    copy_dir(&base, &b);
+    std::fs::copy(&new_model, b.join("iter-001.safetensors")).unwrap();
+    copy_dir(&ahead.join("ckpt-2"), &b.join("ckpt-2"));
+    std::fs::write(b.join("ckpt-2/optimizer.bpk"), b"not an optimiser state").unwrap();
+    let (resumed, events) = resume(&config, &b);
+    assert_eq!(first_iteration(&events), 1);
+    assert_eq!(
+        resumed.model.model, whole.model.model,
+        "a checkpoint LATEST does not name is not read"
+    );
+    assert_eq!(losses(&resumed), losses(&whole));
+}
+
+/// A checkpoint directory of the layout before atomic checkpoints
+/// (`state.json` and `optimizer.bpk` at its top, possibly from different
+/// iterations) is refused, not resumed into a different model.
+#[test]
+fn resume_refuses_the_old_checkpoint_layout() {
+    let config = tiny();
+    let dir = tempfile::tempdir().unwrap();
+    let old = dir.path().join("old");
+    run(
+        &config,
+        &TrainOptions {
+            checkpoints: Some(old.clone()),
+            resume: false,
+            stop_after: Some(1),
+        },
+    );
+    // Rewrite it in the old layout.
+    std::fs::rename(old.join("ckpt-1/state.json"), old.join("state.json")).unwrap();
+    std::fs::rename(old.join("ckpt-1/optimizer.bpk"), old.join("optimizer.bpk")).unwrap();
+    std::fs::remove_dir(old.join("ckpt-1")).unwrap();
+    std::fs::remove_file(old.join("LATEST")).unwrap();
+    assert!(bn_train::checkpoint::CheckpointDir::new(&old).holds_run());
+    let err = train(
+        &config,
+        &TrainOptions {
+            checkpoints: Some(old),
+            resume: true,
+            stop_after: None,
+        },
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("cannot resume") && err.contains("older bn-train"),
+        "{err}"
+    );
+}
+
+/// `LATEST` that names no complete checkpoint is an error naming it.
+#[test]
+fn resume_refuses_a_bad_latest_pointer() {
+    let config = tiny();
+    let dir = tempfile::tempdir().unwrap();
+    let resume_err = |dir: &Path| {
+        train(
+            &config,
+            &TrainOptions {
+                checkpoints: Some(dir.to_path_buf()),
+                resume: true,
+                stop_after: None,
+            },
+            &mut |_| {},
+        )
+        .unwrap_err()
+        .to_string()
+    };
+    std::fs::write(dir.path().join("LATEST"), "ckpt-x\n").unwrap();
+    let err = resume_err(dir.path());
+    assert!(err.contains("not `ckpt-<n>`"), "{err}");
+    // Names a checkpoint that is not there (only its temporary).
+    std::fs::write(dir.path().join("LATEST"), "ckpt-2\n").unwrap();
+    std::fs::create_dir(dir.path().join("ckpt-2.tmp")).unwrap();
+    let err = resume_err(dir.path());
+    assert!(
+        err.contains("cannot resume") && err.contains("state.json"),
+        "{err}"
+    );
+    // A directory that is not a checkpoint directory at all.
+    let err = resume_err(&dir.path().join("nothing"));
+    assert!(err.contains("no complete checkpoint"), "{err}");
+}
+
 /// Every committed config parses and plans; `paper.toml` is Table III.
 #[test]
 fn committed_configs_are_valid_and_paper_is_table_iii() {

@@ -564,7 +564,10 @@ fn files(out: &mut String) {
          - `data/<experiment>.json`: each `eval` run in `bn-cli eval --json`'s format, and \
            `data/<figure>.json`: the recorded trials behind the trajectory figures. \
            `bn-cli report --out DIR --reuse` rebuilds the report from them without rerunning \
-           (an entry is rerun if its scenario, methods or weights changed).\n\
+           (an entry is rerun if its scenario, methods or weights changed, or if its files no \
+           longer match `manifest.json`).\n\
+         - `manifest.json`, written last: the seed, the trial counts, each experiment's key and \
+           files, and the FNV-1a 64 hash of every other file of the report.\n\
          - `figures/*.png`, `figures/*.svg`: every figure.\n\
          - `mcap/*.mcap`: the trajectory trials as MCAP recordings; open one in Foxglove (File → \
            Open local file, a 3D panel on `/scene`, a Plot panel on `/errors/<method>.control`).\n\

@@ -5,47 +5,106 @@
 //! DIR/report.md
 //! DIR/data/<experiment>.json   each eval run, in `eval --json`'s format
 //! DIR/data/<figure>.json       the recorded trials behind trajectory figures
-//! DIR/data/index.json          what produced each data file (for --reuse)
 //! DIR/figures/<figure>.{png,svg}
 //! DIR/mcap/<figure>.mcap       the trajectory trials, for Foxglove
+//! DIR/manifest.json            written last: seed, trial counts, each
+//!                              experiment's key and files, and the FNV-1a 64
+//!                              hash of every other file (see `manifest`)
 //! ```
 //!
-//! Everything is written into a staging directory inside `DIR` and moved
-//! into place only when the whole report succeeded.
+//! # Publishing
+//!
+//! A report is built whole in a staging directory beside `DIR` (in its
+//! parent, so on the same file system) and replaces `DIR` as a whole, by
+//! renaming directories; no file is ever moved into an existing report.
+//! With `P` the parent of `DIR`, `N` its name and `PID` this process:
+//!
+//! 1. Lock `P` (an advisory `flock` on the directory, released however the
+//!    process ends): one `bn-cli report` at a time writes beside `DIR`;
+//!    another waits.
+//! 2. Clean up after killed runs: if `DIR` is missing and an old report
+//!    `P/.N.bn-report-old-*` is there, rename it back to `DIR`; remove every
+//!    other `P/.N.bn-report-{stage,old,trash}-*`. These names are hidden and
+//!    tagged so that nobody's own `N.old-2024` is taken for a leftover.
+//! 3. Check that `DIR` may be replaced: missing, empty, or a report: its
+//!    manifest lists every file in it, or, without a usable manifest, it is
+//!    laid out as a report (`report.md` with the `data/index.json` of the
+//!    versions before manifests or a damaged `manifest.json`, and only
+//!    `data/`, `figures/` and `mcap/` beside them). Anything else, a user's
+//!    directory or a report with files added to it, is refused with the
+//!    files named, before anything runs, and left untouched: a report never
+//!    deletes a file it did not write.
+//! 4. With `--reuse`, read `DIR/manifest.json`: an experiment is reused only
+//!    if the manifest is for the same seed and trial counts, its key
+//!    (scenario, methods, weights' fingerprint) is unchanged and each of its
+//!    files (the data, and the MCAP recording of a trajectory) still has the
+//!    listed hash; the verified bytes are what the new report holds. A
+//!    missing or damaged manifest means everything is recomputed.
+//! 5. Write the whole report into `P/.N.bn-report-stage-PID`,
+//!    `manifest.json` last. On an error the staging directory is removed.
+//! 6. Check `DIR` again (as in 3), then rename `DIR` to
+//!    `P/.N.bn-report-old-PID` (if it exists),
+//! 7. rename the staging directory to `DIR` (if that fails, the old report
+//!    is renamed back),
+//! 8. rename the old directory to `P/.N.bn-report-trash-PID` and remove it.
+//!
+//! What a kill leaves, and what the next run (step 2) does with it:
+//!
+//! | killed          | `DIR` is                        | beside it                             | next run                      |
+//! |-----------------|---------------------------------|---------------------------------------|-------------------------------|
+//! | in steps 1–6    | the old report, untouched (or missing if there was none) | `stage-PID`, part of a report | removes it                    |
+//! | between 6 and 7 | missing                         | the whole old report in `old-PID`, `stage-PID` | renames `old-PID` to `DIR`, removes `stage-PID` |
+//! | between 7 and 8 | the whole new report            | `old-PID`                             | removes it                    |
+//! | in step 8       | the whole new report            | part of `trash-PID`                   | removes it                    |
+//!
+//! So `DIR` holds the complete old or the complete new report, never a mix:
+//! only between the renames of steps 6 and 7 is it missing, for an instant,
+//! with the old report whole in `old-PID`. Writes and renames are not
+//! `fsync`ed: this covers a killed process, not a power cut (after which the
+//! manifest's hashes still keep `--reuse` from trusting a damaged file).
 
 mod experiments;
 mod figures;
+mod manifest;
 mod markdown;
 mod paper;
+mod publish;
 mod supersample;
 
+use alloc::collections::BTreeMap;
 use std::fs;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use bn_sim::eval::{EvalReport, evaluate};
 use bn_sim::mcap_log::write_mcap;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::Value;
 
-use bn_sim::experiments::{Experiment, ReuseIndex, Size, Trajectory, TrajectorySpec};
+use bn_sim::experiments::{Experiment, Size, Trajectory, TrajectorySpec};
 use figures::{Figure, Histogram, method_color, palette};
+use manifest::{Entry, Manifest};
+use publish::{Existing, Target};
 
 /// Arguments of `bn-cli report`.
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// Output directory (created if missing; the report's files in it are replaced).
+    /// Output directory: created if missing, else replaced as a whole by the
+    /// new report once it is complete; it must be empty or hold an earlier
+    /// report (no other files).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Few trials (Table I: 50, Table II: 25 per σ and protocol) to check the pipeline in
     /// seconds; the numbers are then not the paper's protocol.
     #[arg(long)]
     pub quick: bool,
-    /// Reuse the data of an earlier report in DIR where its scenario,
-    /// methods and weights are unchanged, instead of rerunning.
+    /// Reuse the data of the earlier report in DIR where its manifest.json
+    /// is for the same seed and trial counts, the scenario, methods and
+    /// weights are unchanged and the files still match their hashes,
+    /// instead of rerunning.
     #[arg(long)]
     pub reuse: bool,
     /// Seed of every experiment.
@@ -71,37 +130,67 @@ fn write(stage: &Path, rel: &str, bytes: &[u8]) -> Result<()> {
     fs::write(&path, bytes).with_context(|| format!("cannot write `{}`", path.display()))
 }
 
-/// Moves every file under `stage` to the same place under `out`.
-fn publish(stage: &Path, out: &Path) -> Result<Vec<PathBuf>> {
-    let mut moved = Vec::new();
-    let mut dirs = vec![PathBuf::new()];
-    while let Some(rel) = dirs.pop() {
-        let entries = fs::read_dir(stage.join(&rel))
-            .with_context(|| format!("cannot read `{}`", stage.join(&rel).display()))?;
-        for entry in entries {
-            let entry = entry?;
-            let name = rel.join(entry.file_name());
-            if entry.file_type()?.is_dir() {
-                fs::create_dir_all(out.join(&name))
-                    .with_context(|| format!("cannot create `{}`", out.join(&name).display()))?;
-                dirs.push(name);
-            } else {
-                fs::rename(entry.path(), out.join(&name))
-                    .with_context(|| format!("cannot write `{}`", out.join(&name).display()))?;
-                moved.push(name);
-            }
-        }
-    }
-    moved.sort();
-    Ok(moved)
-}
-
 /// One planned item (an experiment or a trajectory figure) with its reuse
-/// key and, if an earlier report's data is still valid, that data.
+/// key, its files and, if an earlier report's files are still valid, their
+/// data.
 struct Planned<P, D> {
     item: P,
     key: Value,
-    reused: Option<D>,
+    files: Vec<String>,
+    reused: Option<Reused<D>>,
+    /// Why an earlier report's data is not reused (with `--reuse`).
+    why: Option<String>,
+}
+
+/// An earlier report's data for an item: parsed, and the verified bytes of
+/// each of its files.
+struct Reused<D> {
+    data: D,
+    bytes: Vec<Vec<u8>>,
+}
+
+impl<P, D> Planned<P, D> {
+    /// The plan of `item`: reuse its files from `earlier` (the report in
+    /// `dir` and its manifest) if they verify and `parse` accepts them.
+    fn new(
+        item: P,
+        key: Value,
+        files: Vec<String>,
+        earlier: Option<(&Path, &Manifest, u64, Size)>,
+        id: &str,
+        parse: impl FnOnce(&[u8]) -> core::result::Result<D, String>,
+    ) -> Self {
+        let found = earlier.map(
+            |(dir, m, seed, size)| -> core::result::Result<Reused<D>, String> {
+                let bytes = m.reusable(dir, seed, size, id, &key, &files)?;
+                let (Some(first), Some(name)) = (bytes.first(), files.first()) else {
+                    return Err("it has no files".into());
+                };
+                let data = parse(first).map_err(|e| format!("{name}: {e}"))?;
+                Ok(Reused { data, bytes })
+            },
+        );
+        let (reused, why) = match found {
+            Some(Ok(r)) => (Some(r), None),
+            Some(Err(why)) => (None, Some(why)),
+            None => (None, None),
+        };
+        Self {
+            item,
+            key,
+            files,
+            reused,
+            why,
+        }
+    }
+}
+
+/// Writes an item's reused `files` into `stage`, as they were verified.
+fn write_reused<D>(stage: &Path, files: &[String], reused: &Reused<D>) -> Result<()> {
+    for (rel, bytes) in files.iter().zip(&reused.bytes) {
+        write(stage, rel, bytes)?;
+    }
+    Ok(())
 }
 
 /// What the report will do: the plan, what each item's data key is, and
@@ -112,37 +201,56 @@ struct Plan {
 }
 
 impl Plan {
-    /// The paper's plan for `args`; fails if anything that must run needs
-    /// weights that `weights_dir` lacks.
-    fn new(args: &ReportArgs, weights_dir: &Path) -> Result<Self> {
-        let size = if args.quick { Size::QUICK } else { Size::FULL };
-        let index = if args.reuse {
-            ReuseIndex::read(&args.out)
-        } else {
-            ReuseIndex::default()
-        };
+    /// The paper's plan for `args`, reusing what `earlier` (the report in
+    /// `dir`, with `--reuse`) verifies; fails if anything that must run
+    /// needs weights that `weights_dir` lacks.
+    fn new(
+        args: &ReportArgs,
+        size: Size,
+        weights_dir: &Path,
+        dir: &Path,
+        earlier: Option<&Manifest>,
+    ) -> Result<Self> {
+        let earlier = earlier.map(|m| (dir, m, args.seed, size));
         let experiments: Vec<_> = bn_sim::experiments::experiments(size, args.seed)?
             .into_iter()
             .map(|e| {
                 let key = e.key(weights_dir);
-                let reused = index.reusable(&args.out, &e.id, &key);
-                Planned {
-                    item: e,
-                    key,
-                    reused,
-                }
+                let files = vec![format!("data/{}.json", e.id)];
+                let id = e.id.clone();
+                let (seed, trials, methods) =
+                    (e.scenario.seed, e.scenario.trials, e.methods.clone());
+                Planned::new(e, key, files, earlier, &id, |bytes| {
+                    let r: EvalReport = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+                    if r.scenario.seed != seed
+                        || r.scenario.trials != trials
+                        || r.methods != methods
+                    {
+                        return Err(format!(
+                            "it was made with seed {}, {} trials or other methods",
+                            r.scenario.seed, r.scenario.trials
+                        ));
+                    }
+                    Ok(r)
+                })
             })
             .collect();
         let trajectories: Vec<_> = bn_sim::experiments::trajectories(args.seed)?
             .into_iter()
             .map(|t| {
                 let key = t.key(weights_dir);
-                let reused = index.reusable(&args.out, &t.id, &key);
-                Planned {
-                    item: t,
-                    key,
-                    reused,
+                let mut files = vec![format!("data/{}.json", t.id)];
+                if t.fits_mcap() {
+                    files.push(format!("mcap/{}.mcap", t.id));
                 }
+                let id = t.id.clone();
+                Planned::new(t, key, files, earlier, &id, |bytes| {
+                    let r: Trajectory = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+                    if r.id != id {
+                        return Err(format!("it holds `{}`", r.id));
+                    }
+                    Ok(r)
+                })
             })
             .collect();
         // The weights of everything that runs must exist before the first
@@ -199,28 +307,34 @@ fn say(progress: &ProgressBar, line: String) {
 }
 
 /// Runs (or reuses) every experiment; writes its data into `stage` and its
-/// key into `index`.
+/// key and files into `entries`.
 fn run_experiments(
     planned: Vec<Planned<Experiment, EvalReport>>,
     weights_dir: &Path,
     pool: &rayon::ThreadPool,
     progress: &ProgressBar,
     stage: &Path,
-    index: &mut ReuseIndex,
+    entries: &mut BTreeMap<String, Entry>,
 ) -> Result<Vec<(Experiment, EvalReport)>> {
     let mut runs = Vec::new();
     for Planned {
         item: e,
         key,
+        files,
         reused,
+        why,
     } in planned
     {
         let report = match reused {
-            Some(report) => {
-                say(progress, format!("{}: reused data/{}.json", e.id, e.id));
-                report
+            Some(reused) => {
+                say(progress, format!("{}: reused {}", e.id, files.join(", ")));
+                write_reused(stage, &files, &reused)?;
+                reused.data
             }
             None => {
+                if let Some(why) = why {
+                    say(progress, format!("{}: recomputed ({why})", e.id));
+                }
                 progress.set_message(e.id.clone());
                 let (methods, models) =
                     experiments::load(&e.scenario, &e.methods, e.weights, weights_dir)
@@ -242,39 +356,48 @@ fn run_experiments(
                         t0.elapsed().as_secs_f64()
                     ),
                 );
+                write(
+                    stage,
+                    &format!("data/{}.json", e.id),
+                    serde_json::to_string_pretty(&report)?.as_bytes(),
+                )?;
                 report
             }
         };
-        write(
-            stage,
-            &format!("data/{}.json", e.id),
-            serde_json::to_string_pretty(&report)?.as_bytes(),
-        )?;
-        index.insert(&e.id, key);
+        entries.insert(e.id.clone(), Entry { key, files });
         runs.push((e, report));
     }
     Ok(runs)
 }
 
 /// Records (or reuses) every trajectory figure's trial; writes its data
-/// and MCAP recording into `stage` and its key into `index`.
+/// and MCAP recording into `stage` and its key and files into `entries`.
 fn record_trajectories(
     planned: Vec<Planned<TrajectorySpec, Trajectory>>,
     weights_dir: &Path,
     pool: &rayon::ThreadPool,
     stage: &Path,
-    index: &mut ReuseIndex,
+    entries: &mut BTreeMap<String, Entry>,
 ) -> Result<Vec<Trajectory>> {
     let mut trajectories = Vec::new();
     for Planned {
         item: spec,
         key,
+        files,
         reused,
+        why,
     } in planned
     {
         let t = match reused {
-            Some(t) => t,
+            Some(reused) => {
+                eprintln!("{}: reused {}", spec.id, files.join(", "));
+                write_reused(stage, &files, &reused)?;
+                reused.data
+            }
             None => {
+                if let Some(why) = why {
+                    eprintln!("{}: recomputed ({why})", spec.id);
+                }
                 let (t, recorded) = pool
                     .install(|| experiments::record(&spec, weights_dir))
                     .with_context(|| format!("figure `{}`", spec.id))?;
@@ -288,18 +411,44 @@ fn record_trajectories(
                         &buffer.into_inner(),
                     )?;
                 }
+                write(
+                    stage,
+                    &format!("data/{}.json", spec.id),
+                    serde_json::to_string(&t)?.as_bytes(),
+                )?;
                 t
             }
         };
-        write(
-            stage,
-            &format!("data/{}.json", spec.id),
-            serde_json::to_string(&t)?.as_bytes(),
-        )?;
-        index.insert(&spec.id, key);
+        entries.insert(spec.id.clone(), Entry { key, files });
         trajectories.push(t);
     }
     Ok(trajectories)
+}
+
+/// The earlier report's manifest that `--reuse` may trust, or `None` (and
+/// why, on stderr).
+fn earlier_manifest(
+    args: &ReportArgs,
+    size: Size,
+    target: &Target,
+    existing: Existing,
+) -> Option<Manifest> {
+    let dir = target.dir.display();
+    let why = match existing {
+        Existing::Report(m) if m.seed != args.seed => format!(
+            "the report in `{dir}` is for seed {}, this one for seed {}",
+            m.seed, args.seed
+        ),
+        Existing::Report(m) if m.size != size => format!(
+            "the report in `{dir}` has other trial counts (with{} --quick)",
+            if args.quick { "out" } else { "" }
+        ),
+        Existing::Report(m) => return Some(*m),
+        Existing::Unverified(why) => why,
+        Existing::Absent | Existing::Empty => format!("there is no report in `{dir}`"),
+    };
+    eprintln!("--reuse: {why}; nothing is reused");
+    None
 }
 
 /// Runs `bn-cli report`.
@@ -309,37 +458,33 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         .weights_dir
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_WEIGHTS_DIR));
-    if args.out.exists() && !args.out.is_dir() {
-        bail!(
-            "--out `{}` exists and is not a directory",
-            args.out.display()
-        );
-    }
-    fs::create_dir_all(&args.out).with_context(|| {
-        format!(
-            "cannot create the output directory `{}`",
-            args.out.display()
-        )
-    })?;
-    let plan = Plan::new(args, &weights_dir)?;
+    let size = if args.quick { Size::QUICK } else { Size::FULL };
+    let target = Target::new(&args.out)?;
+    let _lock = target.lock()?;
+    target.recover()?;
+    let existing = target.existing()?;
+    let earlier = if args.reuse {
+        earlier_manifest(args, size, &target, existing)
+    } else {
+        None
+    };
+    let plan = Plan::new(args, size, &weights_dir, &target.dir, earlier.as_ref())?;
 
-    let stage = tempfile::Builder::new()
-        .prefix(".bn-report-")
-        .tempdir_in(&args.out)
-        .with_context(|| format!("cannot write into `{}`", args.out.display()))?;
+    // Removed on every error from here on.
+    let stage = target.stage()?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads)
         .build()
         .context("cannot start the worker threads")?;
     let progress = progress_bar(plan.runs_to_do());
-    let mut index = ReuseIndex::default();
+    let mut entries = BTreeMap::new();
     let runs = run_experiments(
         plan.experiments,
         &weights_dir,
         &pool,
         &progress,
         stage.path(),
-        &mut index,
+        &mut entries,
     )?;
     progress.finish_and_clear();
     let trajectories = record_trajectories(
@@ -347,12 +492,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         &weights_dir,
         &pool,
         stage.path(),
-        &mut index,
-    )?;
-    write(
-        stage.path(),
-        "data/index.json",
-        serde_json::to_string_pretty(&index)?.as_bytes(),
+        &mut entries,
     )?;
     draw_figures(stage.path(), &runs, &trajectories)?;
 
@@ -368,17 +508,21 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         command: &command,
     });
     write(stage.path(), "report.md", text.as_bytes())?;
-    let files = publish(stage.path(), &args.out)?;
+    // Last: the manifest of everything above, as it is on disk.
+    let manifest = Manifest::of_dir(stage.path(), args.seed, size, entries)?;
+    manifest.write(stage.path())?;
+    // Files put into DIR while this ran would go with it.
+    target.existing()?;
+    target.swap(stage)?;
+    let files: Vec<&String> = manifest.files.keys().collect();
     eprintln!(
-        "wrote {} files to {} in {:.1} s: report.md, {} figures (PNG + SVG), {} data files",
-        files.len(),
-        args.out.display(),
+        "wrote {} files to {} in {:.1} s: report.md, {} figures (PNG + SVG), {} data files, {}",
+        files.len() + 1,
+        target.dir.display(),
         started.elapsed().as_secs_f64(),
-        files
-            .iter()
-            .filter(|f| f.extension().is_some_and(|e| e == "png"))
-            .count(),
-        files.iter().filter(|f| f.starts_with("data")).count(),
+        files.iter().filter(|f| f.ends_with(".png")).count(),
+        files.iter().filter(|f| f.starts_with("data/")).count(),
+        manifest::MANIFEST,
     );
     Ok(())
 }

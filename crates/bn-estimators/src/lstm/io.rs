@@ -21,7 +21,7 @@ use alloc::vec::Vec;
 use super::config::{FORMAT_NAME, FORMAT_VERSION, ModelConfig};
 use super::model::{INPUT_SIZE, LstmModel, OUTPUT_SIZE, names};
 use super::safetensors::SafeTensors;
-use super::weights_error::WeightsError;
+use super::weights_error::{HeaderKey, WeightsError};
 
 /// A model with owned weights, its configuration and its training config
 /// text.
@@ -73,7 +73,9 @@ impl LoadedModel {
                 }
             }
             if t.dims() == dims && t.bytes.len() != 4 * dims.iter().product::<usize>() {
-                return Err(WeightsError::BadTensorEntry { tensor: name });
+                return Err(WeightsError::BadTensorEntry {
+                    tensor: HeaderKey::new(name),
+                });
             }
         }
         let mut tensors: [Vec<f32>; 6] = Default::default();

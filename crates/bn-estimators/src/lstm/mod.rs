@@ -39,7 +39,7 @@ pub use config::{FORMAT_NAME, FORMAT_VERSION, Frame, ModelConfig, Normalization}
 #[cfg(feature = "alloc")]
 pub use io::LoadedModel;
 pub use model::{INPUT_SIZE, LstmModel, OUTPUT_SIZE, names};
-pub use safetensors::{MAX_RANK, SafeTensors, TensorInfo};
-pub use weights_error::WeightsError;
+pub use safetensors::{MAX_HEADER_KEYS, MAX_HEADER_LEN, MAX_RANK, SafeTensors, TensorInfo};
+pub use weights_error::{HEADER_KEY_CAPACITY, HeaderKey, WeightsError};
 pub use window::{ObservationWindow, Rotation};
 pub use windowed::WindowedLstm;

@@ -5,9 +5,11 @@
 //! optional `__metadata__` table of strings) and the tensor bytes.
 //! [`SafeTensors`] borrows the file; tensors are decoded into caller-owned
 //! `f32` buffers with [`SafeTensors::read_f32_into`].
+//!
+//! [`SafeTensors::parse`] is as strict as the format; see [`SafeTensors`].
 
-use super::json::{self, Value};
-use super::weights_error::WeightsError;
+use super::json::{self, KeyError, Value};
+use super::weights_error::{HeaderKey, WeightsError};
 
 /// Largest header accepted (the format's own limit is 100 MB).
 pub const MAX_HEADER_LEN: usize = 100_000_000;
@@ -15,7 +17,36 @@ pub const MAX_HEADER_LEN: usize = 100_000_000;
 /// Most dimensions a tensor may have here.
 pub const MAX_RANK: usize = 4;
 
-/// A borrowed view of a safetensors file.
+/// Most keys one object of the header may have (so most tensors a file may
+/// hold, with `__metadata__`, and most metadata fields). The project's files
+/// have at most 15.
+pub const MAX_HEADER_KEYS: usize = json::MAX_KEYS;
+
+/// A borrowed view of a safetensors file, checked on [`parse`](Self::parse).
+///
+/// [`SafeTensors::parse`] is as strict as the format
+/// (<https://github.com/huggingface/safetensors>: "the byte buffer needs to
+/// be entirely indexed, and cannot contain holes"), so that a file this
+/// reader accepts means the same thing to every reader:
+///
+/// - the header is one JSON object (trailing spaces allowed), and no object
+///   in it has a key twice (keys compared with escapes decoded) or more than
+///   [`MAX_HEADER_KEYS`] keys;
+/// - `__metadata__`, if present, is an object;
+/// - every other member is a tensor entry `{"dtype": string, "shape": [n,
+///   ...], "data_offsets": [start, end]}` with `start <= end`;
+/// - the tensors' byte ranges lie inside the data section, do not overlap,
+///   and cover it exactly: no gap between two tensors and no byte after the
+///   last one.
+///
+/// It does not check that `end - start` fits the dtype and shape of tensors
+/// it is not asked for; [`SafeTensors::read_f32_into`] checks that for the
+/// tensors it reads.
+///
+/// Parsing needs no heap: its scratch is fixed stack arrays of
+/// [`MAX_HEADER_KEYS`] entries, one at a time (at most 4 KiB on a 64-bit
+/// host, 2 KiB on a 32-bit one). Its cost is linear in the header's length
+/// times its nesting depth (at most 32), plus a sort of each object's keys.
 #[derive(Debug, Clone, Copy)]
 pub struct SafeTensors<'a> {
     header: &'a str,
@@ -56,8 +87,77 @@ fn parse_usize(v: Value<'_>) -> Option<usize> {
     }
 }
 
+fn metadata_not_object() -> WeightsError {
+    WeightsError::BadHeader {
+        expected: "`__metadata__` to be an object",
+        offset: 0,
+    }
+}
+
+/// A tensor entry's shape: the first `MAX_RANK` dimensions and the rank.
+type Shape = ([usize; MAX_RANK], usize);
+
+/// A tensor entry's dtype, shape and `[start, end]` offsets; `None` if one
+/// is missing or malformed (`start > end` included) or the rank exceeds
+/// `max_rank` (dimensions past [`MAX_RANK`] are checked but not kept).
+fn entry_fields(
+    entry: &str,
+    max_rank: usize,
+) -> Result<Option<(&str, Shape, usize, usize)>, WeightsError> {
+    let Some(Value::String(dtype)) = json::get(entry, "dtype").map_err(header_error)? else {
+        return Ok(None);
+    };
+    let Some(Value::Array(shape_text)) = json::get(entry, "shape").map_err(header_error)? else {
+        return Ok(None);
+    };
+    let mut shape = [0usize; MAX_RANK];
+    let mut rank = 0;
+    for dim in json::elements(shape_text) {
+        let Some(dim) = parse_usize(dim.map_err(header_error)?) else {
+            return Ok(None);
+        };
+        if rank == max_rank {
+            return Ok(None);
+        }
+        if let Some(d) = shape.get_mut(rank) {
+            *d = dim;
+        }
+        rank += 1;
+    }
+    let Some(Value::Array(offsets)) = json::get(entry, "data_offsets").map_err(header_error)?
+    else {
+        return Ok(None);
+    };
+    let mut ends = [0usize; 2];
+    let mut n = 0;
+    for off in json::elements(offsets) {
+        let Some(off) = parse_usize(off.map_err(header_error)?) else {
+            return Ok(None);
+        };
+        if n == 2 {
+            return Ok(None);
+        }
+        ends[n] = off;
+        n += 1;
+    }
+    if n != 2 || ends[0] > ends[1] {
+        return Ok(None);
+    }
+    Ok(Some((dtype, (shape, rank), ends[0], ends[1])))
+}
+
 impl<'a> SafeTensors<'a> {
-    /// Checks the framing and the header's JSON, and borrows the file.
+    /// Checks the framing, the header and the layout of the tensor bytes
+    /// (see [`SafeTensors`]), and borrows the file.
+    ///
+    /// ## Errors
+    /// [`WeightsError::NotSafetensors`] for bad framing (under 8 bytes, a
+    /// header length over [`MAX_HEADER_LEN`] or the file, a header that is
+    /// not UTF-8 or not a JSON object), [`WeightsError::BadHeader`] for
+    /// invalid JSON, [`WeightsError::DuplicateKey`],
+    /// [`WeightsError::TooManyKeys`], [`WeightsError::BadTensorEntry`],
+    /// [`WeightsError::TensorOutOfBounds`], [`WeightsError::TensorsOverlap`],
+    /// [`WeightsError::DataGap`] and [`WeightsError::TrailingBytes`].
     pub fn parse(file: &'a [u8]) -> Result<Self, WeightsError> {
         let Some((len_bytes, rest)) = file.split_first_chunk::<8>() else {
             return Err(WeightsError::NotSafetensors);
@@ -68,11 +168,96 @@ impl<'a> SafeTensors<'a> {
         }
         let (header, data) = rest.split_at(len as usize);
         let header = core::str::from_utf8(header).map_err(|_| WeightsError::NotSafetensors)?;
-        match json::validate(header).map_err(header_error)? {
-            Value::Object(_) => {}
-            _ => return Err(WeightsError::NotSafetensors),
+        let Value::Object(object) = json::validate(header).map_err(header_error)? else {
+            return Err(WeightsError::NotSafetensors);
+        };
+        json::check_unique_keys(header).map_err(|e| match e {
+            KeyError::Duplicate { start, end } => WeightsError::DuplicateKey {
+                key: HeaderKey::from_raw(header.get(start..end).unwrap_or_default()),
+                offset: start.saturating_sub(1),
+            },
+            KeyError::TooMany { offset } => WeightsError::TooManyKeys {
+                limit: MAX_HEADER_KEYS,
+                offset,
+            },
+            KeyError::Syntax(e) => header_error(e),
+        })?;
+        let file = Self { header, data };
+        file.check_layout(object)?;
+        Ok(file)
+    }
+
+    /// Checks every entry of the header `object` and that the tensors tile
+    /// the data section exactly.
+    fn check_layout(&self, object: &'a str) -> Result<(), WeightsError> {
+        // (start, end, raw key) of every tensor; `check_unique_keys` bounds
+        // the count.
+        let mut spans: [(usize, usize, &str); MAX_HEADER_KEYS] = [(0, 0, ""); MAX_HEADER_KEYS];
+        let mut n = 0;
+        for member in json::members(object) {
+            let (key, value) = member.map_err(header_error)?;
+            if json::key_eq(key, "__metadata__") {
+                if !matches!(value, Value::Object(_)) {
+                    return Err(metadata_not_object());
+                }
+                continue;
+            }
+            let bad = WeightsError::BadTensorEntry {
+                tensor: HeaderKey::from_raw(key),
+            };
+            let Value::Object(entry) = value else {
+                return Err(bad);
+            };
+            let (_, _, start, end) = entry_fields(entry, usize::MAX)?.ok_or(bad)?;
+            if end > self.data.len() {
+                return Err(WeightsError::TensorOutOfBounds {
+                    tensor: HeaderKey::from_raw(key),
+                    start,
+                    end,
+                    data_len: self.data.len(),
+                });
+            }
+            if n == MAX_HEADER_KEYS {
+                return Err(WeightsError::TooManyKeys {
+                    limit: MAX_HEADER_KEYS,
+                    offset: 0,
+                });
+            }
+            spans[n] = (start, end, key);
+            n += 1;
         }
-        Ok(Self { header, data })
+        let spans = &mut spans[..n];
+        // Sorted by (start, end) and then name, so that the error is the same
+        // whatever the order of the header's entries.
+        spans.sort_unstable();
+        // Sorted by start, the ranges tile [0, data_len) iff each starts
+        // where the one before ended and the last ends at data_len.
+        let mut cursor = 0;
+        let mut last: Option<&str> = None;
+        for &(start, end, key) in spans.iter() {
+            if start < cursor {
+                return Err(WeightsError::TensorsOverlap {
+                    first: HeaderKey::from_raw(last.unwrap_or_default()),
+                    second: HeaderKey::from_raw(key),
+                });
+            }
+            if start > cursor {
+                return Err(WeightsError::DataGap {
+                    start: cursor,
+                    end: start,
+                    after: last.map(HeaderKey::from_raw),
+                });
+            }
+            cursor = end;
+            last = Some(key);
+        }
+        if cursor < self.data.len() {
+            return Err(WeightsError::TrailingBytes {
+                count: self.data.len() - cursor,
+                after: last.map(HeaderKey::from_raw),
+            });
+        }
+        Ok(())
     }
 
     /// The header's JSON text.
@@ -86,10 +271,7 @@ impl<'a> SafeTensors<'a> {
             return Ok(None);
         };
         let Value::Object(meta) = meta else {
-            return Err(WeightsError::BadHeader {
-                expected: "`__metadata__` to be an object",
-                offset: 0,
-            });
+            return Err(metadata_not_object());
         };
         match json::get(meta, key).map_err(header_error)? {
             None => Ok(None),
@@ -100,50 +282,22 @@ impl<'a> SafeTensors<'a> {
 
     /// Looks up tensor `name` (`'static` so that errors can name it).
     pub fn tensor(&self, name: &'static str) -> Result<TensorInfo<'a>, WeightsError> {
+        let bad = WeightsError::BadTensorEntry {
+            tensor: HeaderKey::new(name),
+        };
         let t = match json::get(self.header, name).map_err(header_error)? {
             None => return Err(WeightsError::MissingTensor { tensor: name }),
             Some(Value::Object(t)) => t,
-            Some(_) => return Err(WeightsError::BadTensorEntry { tensor: name }),
+            Some(_) => return Err(bad),
         };
-        let bad = WeightsError::BadTensorEntry { tensor: name };
-        let Some(Value::String(dtype)) = json::get(t, "dtype").map_err(header_error)? else {
-            return Err(bad);
-        };
-        let Some(Value::Array(shape_text)) = json::get(t, "shape").map_err(header_error)? else {
-            return Err(bad);
-        };
-        let mut shape = [0usize; MAX_RANK];
-        let mut rank = 0;
-        for dim in json::elements(shape_text) {
-            let dim = parse_usize(dim.map_err(header_error)?).ok_or(bad)?;
-            if rank == MAX_RANK {
-                return Err(bad);
-            }
-            shape[rank] = dim;
-            rank += 1;
-        }
-        let Some(Value::Array(offsets)) = json::get(t, "data_offsets").map_err(header_error)?
-        else {
-            return Err(bad);
-        };
-        let mut ends = [0usize; 2];
-        let mut n = 0;
-        for off in json::elements(offsets) {
-            let off = parse_usize(off.map_err(header_error)?).ok_or(bad)?;
-            if n == 2 {
-                return Err(bad);
-            }
-            ends[n] = off;
-            n += 1;
-        }
-        if n != 2 || ends[0] > ends[1] || ends[1] > self.data.len() {
-            return Err(bad);
-        }
+        let (dtype, (shape, rank), start, end) = entry_fields(t, MAX_RANK)?.ok_or(bad)?;
+        // `parse` checked the offsets against the data section.
+        let bytes = self.data.get(start..end).ok_or(bad)?;
         Ok(TensorInfo {
             dtype,
             shape,
             rank,
-            bytes: &self.data[ends[0]..ends[1]],
+            bytes,
         })
     }
 
@@ -173,8 +327,10 @@ impl<'a> SafeTensors<'a> {
             });
         }
         let count: usize = dims.iter().product();
-        if t.bytes.len() != count * 4 {
-            return Err(WeightsError::BadTensorEntry { tensor: name });
+        if Some(t.bytes.len()) != count.checked_mul(4) {
+            return Err(WeightsError::BadTensorEntry {
+                tensor: HeaderKey::new(name),
+            });
         }
         if out.len() != count {
             return Err(WeightsError::BufferTooSmall {

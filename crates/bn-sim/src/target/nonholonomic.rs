@@ -28,13 +28,16 @@ pub struct NonholonomicSpec {
     pub initial_heading: Param,
     /// Initial yaw rate `ω0` (rad/s).
     pub initial_yaw_rate: Param,
-    /// `[min, max]` speed (m/s).
+    /// `[min, max]` speed (m/s), within `[0, 1e4]` (the constant-velocity
+    /// target's limit).
     pub speed_limits: [f64; 2],
-    /// Largest `|ω|` (rad/s).
+    /// Largest `|ω|` (rad/s), in `[0, 1e3]` (the circle's limit).
     pub max_yaw_rate: f64,
-    /// `[min, max]` of the linear acceleration `a` (m/s²).
+    /// `[min, max]` of the linear acceleration `a` (m/s²), within
+    /// `[-1e4, 1e4]`.
     pub accel: [f64; 2],
-    /// `[min, max]` of the angular acceleration `α` (rad/s²).
+    /// `[min, max]` of the angular acceleration `α` (rad/s²), within
+    /// `[-1e4, 1e4]`.
     pub angular_accel: [f64; 2],
     /// Steps between re-draws of `a` and `α`.
     pub resample_every: u32,
@@ -59,27 +62,43 @@ impl Default for NonholonomicSpec {
     }
 }
 
-fn check_range(field: &str, [lo, hi]: [f64; 2]) -> Result<(), SimError> {
+/// The largest speed (m/s), `|acceleration|` (m/s², rad/s²) and yaw rate
+/// (rad/s): within them the target moves at most `1e4 · dt` m per step.
+const MAX_SPEED: f64 = 1e4;
+const MAX_ACCEL: f64 = 1e4;
+const MAX_YAW_RATE: f64 = 1e3;
+
+fn check_range(field: &str, [lo, hi]: [f64; 2], limit: f64) -> Result<(), SimError> {
     if !(lo.is_finite() && hi.is_finite()) {
         return Err(invalid(field, "must be finite"));
     }
     if lo > hi {
         return Err(invalid(field, format!("has min {lo} above max {hi}")));
     }
+    if lo < -limit || hi > limit {
+        return Err(invalid(
+            field,
+            format!("must lie within [-{limit:e}, {limit:e}], got [{lo}, {hi}]"),
+        ));
+    }
     Ok(())
 }
 
 impl NonholonomicSpec {
     pub(crate) fn validate(&self) -> Result<(), SimError> {
-        check_range("target.speed_limits", self.speed_limits)?;
+        check_range("target.speed_limits", self.speed_limits, MAX_SPEED)?;
         if self.speed_limits[0] < 0.0 {
             return Err(invalid("target.speed_limits", "min must be >= 0"));
         }
-        if !(self.max_yaw_rate.is_finite() && self.max_yaw_rate >= 0.0) {
-            return Err(invalid("target.max_yaw_rate", "must be finite and >= 0"));
+        let w = self.max_yaw_rate;
+        if !(w.is_finite() && (0.0..=MAX_YAW_RATE).contains(&w)) {
+            return Err(invalid(
+                "target.max_yaw_rate",
+                format!("must be finite and >= 0, at most {MAX_YAW_RATE:e} rad/s, got {w}"),
+            ));
         }
-        check_range("target.accel", self.accel)?;
-        check_range("target.angular_accel", self.angular_accel)?;
+        check_range("target.accel", self.accel, MAX_ACCEL)?;
+        check_range("target.angular_accel", self.angular_accel, MAX_ACCEL)?;
         if self.resample_every == 0 {
             return Err(invalid("target.resample_every", "must be >= 1"));
         }

@@ -47,6 +47,7 @@ use bearing_nav::estimators::lstm::{LoadedModel, SafeTensors, WindowedLstm};
 use bearing_nav::estimators::math::Vec2;
 use bearing_nav::estimators::{Deghat, Estimate, Estimator, Observation, Sui};
 use bearing_nav::sim::episode::StepRecord;
+use bearing_nav::sim::experiments::fnv1a64;
 use bearing_nav::sim::{Method, Models, Scenario};
 
 type Error = Box<dyn core::error::Error>;
@@ -81,14 +82,11 @@ const USAGE: &str = "usage:
   firmware_golden record [--weights PATH] [--trial N] [--steps N] --out PATH
   firmware_golden [replay] [--trial-file PATH] [--weights PATH]";
 
-/// 64-bit FNV-1a, the fingerprint that ties a recorded trial to its weights.
+/// The fingerprint that ties a recorded trial to its weights: 64-bit
+/// FNV-1a (`bn_sim::experiments::fnv1a64`) in hex. The firmware's
+/// `build.rs`, which cannot depend on `bn-sim`, computes the same.
 fn fnv1a(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}")
+    format!("{:016x}", fnv1a64(bytes))
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, String> {

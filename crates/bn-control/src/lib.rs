@@ -13,6 +13,7 @@
 //! | [`TorokController`] | `k_t φ̄ + k_r(‖d̂‖ − d*) φ + v̂_T`, tangential only while `k < l` | the LSTM method (paper eq. 2) |
 //! | [`DeghatController`] | `k_r(‖d̂‖ − d*) φ + k_t φ̄` | Deghat 2014 |
 //! | [`SuiController`] | Sui-T-PI (default) or the plain P variant | Sui 2024 |
+//! | [`ExactOrbitController`] | the velocity that puts the agent on the orbit one step ahead | bearing-nav mode |
 //!
 //! `no_std`, `f32`, no allocation and no panics in [`Controller::control`].
 //!
@@ -37,6 +38,7 @@ extern crate std;
 pub mod controller;
 pub mod deghat;
 pub mod error;
+pub mod exact;
 pub mod gains;
 pub mod sui;
 pub mod torok;
@@ -44,6 +46,7 @@ pub mod torok;
 pub use controller::{ControlInput, Controller};
 pub use deghat::DeghatController;
 pub use error::ControlError;
+pub use exact::ExactOrbitController;
 pub use gains::Gains;
 pub use sui::{SuiController, SuiVariant};
 pub use torok::TorokController;

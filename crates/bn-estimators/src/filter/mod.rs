@@ -24,6 +24,7 @@
 //! | pseudo-linear KF | [`Plkf`] ([`PlkfVariant::Plain`]) | Lingren & Gong 1978; Aidala 1979 |
 //! | bias-compensated PLKF | [`Plkf`] ([`PlkfVariant::BiasCompensated`]) | after Doğançay 2005 and Nguyen & Doğançay 2017 (first-order compensation derived in [`plkf`]) |
 //! | IMM (constant velocity + coordinated turn) | [`Imm`] | Blom & Bar-Shalom 1988; Bar-Shalom, Li, Kirubarajan 2001 §11.6–11.7 |
+//! | model-matched EKF (speed, heading, yaw rate, accelerations) | [`NonholonomicEkf`] | the nonholonomic target's own model |
 //!
 //! # Conventions
 //! At step `k` a filter predicts from `k − 1` (not at the first step), then
@@ -39,6 +40,7 @@ pub mod fast;
 pub mod gaussian;
 pub mod imm;
 pub mod mp_ekf;
+pub mod nonholonomic;
 pub mod particle;
 pub mod plkf;
 pub mod rng;
@@ -52,6 +54,7 @@ pub use cv::ConstantVelocity;
 pub use ekf::Ekf;
 pub use imm::{CoordinatedTurn, CtMatrix, CtState, Imm, ImmParams};
 pub use mp_ekf::MpEkf;
+pub use nonholonomic::{NhMatrix, NhState, NonholonomicEkf, NonholonomicParams};
 pub use particle::{ParticleFilter, ParticleParams};
 pub use plkf::{Plkf, PlkfVariant};
 pub use rng::SplitMix64;

@@ -14,8 +14,11 @@
 use alloc::boxed::Box;
 use alloc::vec::Vec;
 
-use bn_control::{ControlInput, Controller, DeghatController, SuiController, TorokController};
-use bn_estimators::filter::{Ekf, Imm, MpEkf, ParticleFilter, Plkf, Ukf};
+use bn_control::{
+    ControlInput, Controller, DeghatController, ExactOrbitController, SuiController,
+    TorokController,
+};
+use bn_estimators::filter::{Ekf, Imm, MpEkf, NonholonomicEkf, ParticleFilter, Plkf, Ukf};
 use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, EstimatorError, Sui, WindowedLstm};
 
@@ -48,6 +51,8 @@ pub enum BuiltEstimator<'a> {
     Plkf(Plkf),
     /// The IMM.
     Imm(Imm),
+    /// The model-matched nonholonomic EKF.
+    Nonholonomic(NonholonomicEkf),
     /// The particle filter (its particles on the heap, one allocation per
     /// trial).
     Particle(Box<ParticleFilter<PARTICLES>>),
@@ -92,6 +97,7 @@ impl<'a> BuiltEstimator<'a> {
             Self::MpEkf(e) => controller.visit_with(e, visitor),
             Self::Plkf(e) => controller.visit_with(e, visitor),
             Self::Imm(e) => controller.visit_with(e, visitor),
+            Self::Nonholonomic(e) => controller.visit_with(e, visitor),
             Self::Particle(e) => controller.visit_with(&mut **e, visitor),
             Self::Boxed(e) => controller.visit_with(&mut **e, visitor),
         }
@@ -111,6 +117,7 @@ impl TrialEstimator for BuiltEstimator<'_> {
             Self::MpEkf(e) => e.estimate(m),
             Self::Plkf(e) => e.estimate(m),
             Self::Imm(e) => e.estimate(m),
+            Self::Nonholonomic(e) => e.estimate(m),
             Self::Particle(e) => e.estimate(m),
             Self::Boxed(e) => e.estimate(m),
         }
@@ -171,6 +178,12 @@ impl From<Imm> for BuiltEstimator<'_> {
     }
 }
 
+impl From<NonholonomicEkf> for BuiltEstimator<'_> {
+    fn from(e: NonholonomicEkf) -> Self {
+        Self::Nonholonomic(e)
+    }
+}
+
 impl From<Box<ParticleFilter<PARTICLES>>> for BuiltEstimator<'_> {
     fn from(e: Box<ParticleFilter<PARTICLES>>) -> Self {
         Self::Particle(e)
@@ -185,6 +198,8 @@ pub enum BuiltController {
     Sui(SuiController),
     /// The paper's law.
     Torok(TorokController),
+    /// The discretisation-exact orbit law.
+    ExactOrbit(ExactOrbitController),
     /// Any other controller.
     Boxed(Box<dyn Controller>),
 }
@@ -205,6 +220,7 @@ impl BuiltController {
             Self::Deghat(c) => visitor.visit(estimator, c),
             Self::Sui(c) => visitor.visit(estimator, c),
             Self::Torok(c) => visitor.visit(estimator, c),
+            Self::ExactOrbit(c) => visitor.visit(estimator, c),
             Self::Boxed(c) => visitor.visit(estimator, &mut **c),
         }
     }
@@ -217,6 +233,7 @@ impl Controller for BuiltController {
             Self::Deghat(c) => c.control(input),
             Self::Sui(c) => c.control(input),
             Self::Torok(c) => c.control(input),
+            Self::ExactOrbit(c) => c.control(input),
             Self::Boxed(c) => c.control(input),
         }
     }
@@ -226,6 +243,7 @@ impl Controller for BuiltController {
             Self::Deghat(c) => c.reset(),
             Self::Sui(c) => c.reset(),
             Self::Torok(c) => c.reset(),
+            Self::ExactOrbit(c) => c.reset(),
             Self::Boxed(c) => c.reset(),
         }
     }
@@ -246,5 +264,11 @@ impl From<SuiController> for BuiltController {
 impl From<TorokController> for BuiltController {
     fn from(c: TorokController) -> Self {
         Self::Torok(c)
+    }
+}
+
+impl From<ExactOrbitController> for BuiltController {
+    fn from(c: ExactOrbitController) -> Self {
+        Self::ExactOrbit(c)
     }
 }

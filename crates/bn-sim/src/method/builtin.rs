@@ -16,7 +16,9 @@
 
 use alloc::vec;
 
-use bn_control::{DeghatController, SuiController, SuiVariant, TorokController};
+use bn_control::{
+    DeghatController, ExactOrbitController, SuiController, SuiVariant, TorokController,
+};
 use bn_estimators::{Deghat, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
 
@@ -183,6 +185,22 @@ fn build_torok_k0(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     )?))
 }
 
+fn build_exact_orbit(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
+    let _: NoParams = setup.params()?;
+    Ok(BuiltController::from(ExactOrbitController::new(
+        setup.gains(),
+        setup.dt(),
+    )?))
+}
+
+fn build_truth<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    let _: NoParams = setup.params()?;
+    Ok(BuiltEstimator::from(Oracle::new(
+        0,
+        setup.initial_estimate(),
+    )?))
+}
+
 fn build_torok(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     let _: NoParams = setup.params()?;
     Ok(BuiltController::from(TorokController::new(
@@ -235,6 +253,18 @@ pub static ORACLE: EstimatorEntry = EstimatorEntry {
     build: build_oracle,
 };
 
+/// Ground truth from step 0: the floor of a controller that acts from the
+/// first step (`truth+exact-orbit`, `truth+torok-k0`).
+pub static TRUTH: EstimatorEntry = EstimatorEntry {
+    name: "truth",
+    label: "Truth + exact orbit",
+    about: "ground truth from step 0, the floor of the exact orbit law",
+    colour: Rgb(60, 60, 60),
+    needs_weights: false,
+    controller: "exact-orbit",
+    build: build_truth,
+};
+
 /// Deghat's variable-speed law.
 pub static DEGHAT_CONTROLLER: ControllerEntry = ControllerEntry {
     name: "deghat",
@@ -276,6 +306,14 @@ pub static TOROK_K0_CONTROLLER: ControllerEntry = ControllerEntry {
     build: build_torok_k0,
 };
 
+/// The discretisation-exact orbit law (bearing-nav mode).
+pub static EXACT_ORBIT_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "exact-orbit",
+    label: "exact orbit ctrl",
+    about: "the velocity that puts the agent on the paper's orbit one step ahead, from step 0",
+    build: build_exact_orbit,
+};
+
 /// `sui-plain` = Sui's estimator with the plain proportional controller.
 pub static SUI_PLAIN: MethodAlias = MethodAlias {
     name: "sui-plain",
@@ -286,11 +324,12 @@ pub static SUI_PLAIN: MethodAlias = MethodAlias {
 };
 
 /// The built-in estimators, in table order.
-pub static ESTIMATORS: [&EstimatorEntry; 11] = [
+pub static ESTIMATORS: [&EstimatorEntry; 13] = [
     &LSTM,
     &DEGHAT,
     &SUI,
     &ORACLE,
+    &TRUTH,
     filters::ALL[0],
     filters::ALL[1],
     filters::ALL[2],
@@ -298,14 +337,27 @@ pub static ESTIMATORS: [&EstimatorEntry; 11] = [
     filters::ALL[4],
     filters::ALL[5],
     filters::ALL[6],
+    filters::ALL[7],
 ];
 /// The built-in controllers.
-pub static CONTROLLERS: [&ControllerEntry; 5] = [
+pub static CONTROLLERS: [&ControllerEntry; 6] = [
     &TOROK_CONTROLLER,
+    &EXACT_ORBIT_CONTROLLER,
     &TOROK_K0_CONTROLLER,
     &DEGHAT_CONTROLLER,
     &SUI_T_PI_CONTROLLER,
     &SUI_P_CONTROLLER,
 ];
+/// `bearing-nav`: the project's own method, the model-matched
+/// nonholonomic EKF with the discretisation-exact orbit law (see
+/// `docs/bearing-nav-mode.md` for how the pair was chosen).
+pub static BEARING_NAV: MethodAlias = MethodAlias {
+    name: "bearing-nav",
+    label: "bearing-nav",
+    colour: Rgb(0, 0, 0),
+    estimator: "nh-ekf",
+    controller: "exact-orbit",
+};
+
 /// The built-in named pairs.
-pub static ALIASES: [&MethodAlias; 1] = [&SUI_PLAIN];
+pub static ALIASES: [&MethodAlias; 2] = [&SUI_PLAIN, &BEARING_NAV];

@@ -28,8 +28,8 @@
 use alloc::boxed::Box;
 
 use bn_estimators::filter::{
-    Ekf, FilterConfig, Imm, ImmParams, MpEkf, ParticleFilter, ParticleParams, Plkf, Ukf,
-    UnscentedParams,
+    Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams, ParticleFilter,
+    ParticleParams, Plkf, Ukf, UnscentedParams,
 };
 use serde::{Deserialize, Serialize};
 
@@ -245,6 +245,72 @@ impl Default for ImmTable {
     }
 }
 
+/// `[estimators.nh-ekf]`: the model-matched nonholonomic EKF's prior,
+/// noise and gate (defaults and meaning: `NonholonomicParams`). Its model
+/// has no Cartesian velocity, so `accel_psd` and `velocity_std` of the
+/// other filters do not apply.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NonholonomicTable {
+    /// See [`FilterParams::bearing_std`].
+    pub bearing_std: f64,
+    /// See [`FilterParams::position_std`].
+    pub position_std: f64,
+    /// See [`FilterParams::innovation_gate`].
+    pub innovation_gate: f64,
+    /// Prior spread of each velocity component (m/s).
+    pub velocity_std: f64,
+    /// Prior yaw-rate spread (rad/s).
+    pub yaw_rate_std: f64,
+    /// Prior linear-acceleration spread (m/s²).
+    pub accel_std: f64,
+    /// Prior angular-acceleration spread (rad/s²).
+    pub angular_accel_std: f64,
+    /// Random-walk density of the linear acceleration (m²/s⁵).
+    pub accel_psd: f64,
+    /// Random-walk density of the angular acceleration (rad²/s⁵).
+    pub angular_accel_psd: f64,
+    /// White-noise density on the yaw rate (rad²/s³).
+    pub yaw_rate_psd: f64,
+    /// White-acceleration density on `[p, v]` (m²/s³).
+    pub velocity_psd: f64,
+    /// The target's largest speed (m/s); default: the scenario's
+    /// nonholonomic `speed_limits[1]`, else 20.
+    pub max_speed: Option<f64>,
+    /// The target's largest `|ω|` (rad/s); default: the scenario's
+    /// nonholonomic `max_yaw_rate`, else π/2.
+    pub max_yaw_rate: Option<f64>,
+    /// The target's largest `|a|` (m/s²); default: the largest `|accel|`
+    /// bound of a nonholonomic scenario, else 5.
+    pub max_accel: Option<f64>,
+    /// The target's largest `|α|` (rad/s²); default: the largest
+    /// `|angular_accel|` bound of a nonholonomic scenario, else π/2.
+    pub max_angular_accel: Option<f64>,
+}
+
+impl Default for NonholonomicTable {
+    fn default() -> Self {
+        let p = NonholonomicParams::new(0.02, bn_estimators::math::Vec2::zeros());
+        Self {
+            bearing_std: f64::from(p.bearing_std),
+            position_std: f64::from(p.position_std),
+            innovation_gate: f64::from(p.innovation_gate),
+            velocity_std: f64::from(p.velocity_std),
+            yaw_rate_std: f64::from(p.yaw_rate_std),
+            accel_std: f64::from(p.accel_std),
+            angular_accel_std: f64::from(p.angular_accel_std),
+            accel_psd: f64::from(p.accel_psd),
+            angular_accel_psd: f64::from(p.angular_accel_psd),
+            yaw_rate_psd: f64::from(p.yaw_rate_psd),
+            velocity_psd: f64::from(p.velocity_psd),
+            max_speed: None,
+            max_yaw_rate: None,
+            max_accel: None,
+            max_angular_accel: None,
+        }
+    }
+}
+
 /// The shared fields of a table that adds its own.
 macro_rules! shared {
     ($t:expr) => {
@@ -330,6 +396,63 @@ fn build_imm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     Ok(BuiltEstimator::from(Imm::new(config, params)?))
 }
 
+fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    let t: NonholonomicTable = setup.params()?;
+    let non_negative = |name: &str, value: f64| {
+        if value.is_finite() && value >= 0.0 {
+            Ok(value as f32)
+        } else {
+            Err(crate::error::invalid(
+                alloc::format!("{}.{name}", setup.table_path()),
+                alloc::format!("must be finite and >= 0, got {value}"),
+            ))
+        }
+    };
+    // The limits default to the scenario's own target where it is a
+    // nonholonomic one (the model-matched filter knows its target's
+    // model), else to the preset's.
+    let defaults = NonholonomicParams::new(setup.dt(), setup.initial_estimate());
+    let limits = match &setup.scenario.target {
+        crate::target::TargetSpec::Nonholonomic(n) => [
+            n.speed_limits[1],
+            n.max_yaw_rate,
+            n.accel[0].abs().max(n.accel[1].abs()),
+            n.angular_accel[0].abs().max(n.angular_accel[1].abs()),
+        ],
+        _ => [
+            f64::from(defaults.max_speed),
+            f64::from(defaults.max_yaw_rate),
+            f64::from(defaults.max_accel),
+            f64::from(defaults.max_angular_accel),
+        ],
+    };
+    // A zero limit (a target that never turns, say) is kept just above 0.
+    let limit = |name: &str, value: Option<f64>, default: f64| match value {
+        Some(v) => setup.positive(name, v),
+        None => Ok((default as f32).max(1e-6)),
+    };
+    let params = NonholonomicParams {
+        max_speed: limit("max_speed", t.max_speed, limits[0])?,
+        max_yaw_rate: limit("max_yaw_rate", t.max_yaw_rate, limits[1])?,
+        max_accel: limit("max_accel", t.max_accel, limits[2])?,
+        max_angular_accel: limit("max_angular_accel", t.max_angular_accel, limits[3])?,
+        dt: setup.dt(),
+        bearing_std: setup.positive("bearing_std", t.bearing_std)?,
+        innovation_gate: setup.positive("innovation_gate", t.innovation_gate)?,
+        initial_position: setup.initial_estimate(),
+        position_std: setup.positive("position_std", t.position_std)?,
+        velocity_std: setup.positive("velocity_std", t.velocity_std)?,
+        yaw_rate_std: setup.positive("yaw_rate_std", t.yaw_rate_std)?,
+        accel_std: setup.positive("accel_std", t.accel_std)?,
+        angular_accel_std: setup.positive("angular_accel_std", t.angular_accel_std)?,
+        accel_psd: non_negative("accel_psd", t.accel_psd)?,
+        angular_accel_psd: non_negative("angular_accel_psd", t.angular_accel_psd)?,
+        yaw_rate_psd: non_negative("yaw_rate_psd", t.yaw_rate_psd)?,
+        velocity_psd: non_negative("velocity_psd", t.velocity_psd)?,
+    };
+    Ok(BuiltEstimator::from(NonholonomicEkf::new(params)?))
+}
+
 /// The extended Kalman filter.
 pub static EKF: EstimatorEntry = EstimatorEntry {
     name: "ekf",
@@ -407,6 +530,17 @@ pub static IMM: EstimatorEntry = EstimatorEntry {
     build: build_imm,
 };
 
+/// The model-matched EKF for the nonholonomic target.
+pub static NH_EKF: EstimatorEntry = EstimatorEntry {
+    name: "nh-ekf",
+    label: "EKF (nonholonomic)",
+    about: "model-matched EKF: speed, heading, yaw rate and both accelerations",
+    colour: Rgb(230, 170, 0),
+    needs_weights: false,
+    controller: "torok-k0",
+    build: build_nh_ekf,
+};
+
 /// Every filter entry, in table order (the `filters` group of
 /// [`Registry::methods`](super::Registry::methods)).
-pub static ALL: [&EstimatorEntry; 7] = [&EKF, &MP_EKF, &UKF, &PF, &PLKF, &BC_PLKF, &IMM];
+pub static ALL: [&EstimatorEntry; 8] = [&EKF, &MP_EKF, &UKF, &PF, &PLKF, &BC_PLKF, &IMM, &NH_EKF];

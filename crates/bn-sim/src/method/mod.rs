@@ -60,11 +60,13 @@ pub mod builtin;
 pub mod filters;
 
 /// The methods `bn-cli eval` runs (and `report` tabulates for Table I)
-/// when none are named: the paper's three, the oracle floor and every
+/// when none are named: the paper's three, the oracle floor, every
 /// Bayesian filter but the particle filter, which costs about 26 µs a step
 /// (some 13 s of the 1000-trial Table I run) and is in the `filters` and
-/// `all` groups.
-pub const DEFAULT_METHODS: &str = "deghat,sui,lstm,oracle,ekf,mp-ekf,ukf,plkf,bc-plkf,imm";
+/// `all` groups, then bearing-nav mode: the floor of its control law
+/// (`truth`) and the `bearing-nav` pair itself.
+pub const DEFAULT_METHODS: &str =
+    "deghat,sui,lstm,oracle,ekf,mp-ekf,ukf,plkf,bc-plkf,imm,nh-ekf,truth,bearing-nav";
 pub mod registry;
 
 use alloc::borrow::Cow;

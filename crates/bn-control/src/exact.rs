@@ -1,0 +1,186 @@
+//! A discretisation-exact circumnavigation law: the agent is put, one step
+//! ahead, exactly where the continuous law would want it.
+
+use bn_estimators::math::Vec2;
+
+use crate::controller::{ControlInput, Controller};
+use crate::error::{ControlError, check_positive};
+use crate::gains::Gains;
+
+/// The discretisation-exact orbit law (bearing-nav's own; see
+/// `docs/bearing-nav-mode.md`).
+///
+/// The paper's law (eq. 2) is a continuous-time law applied by explicit
+/// Euler: at `k_t dt = 1.2 m` per step the agent leaves the circle along
+/// its tangent and ends every step about 0.35 m outside it. This law
+/// instead solves for the one velocity that, held over the step, puts the
+/// agent on the orbit the continuous law describes:
+///
+/// ```text
+/// p̂⁺  = d̂_φ + v̂_T dt                       predicted target, from the agent
+/// r⁺  = d* + (‖d̂‖ − d*) e^(−k_r dt)          the range closes exponentially
+/// θ⁺  = k_t dt / d*                          and the agent turns about the target
+/// u   = (p̂⁺ + r⁺ R(θ⁺) (−φ)) / dt
+/// ```
+///
+/// where `φ` is the measured bearing, `d̂_φ = ‖d̂‖ φ` the estimated target
+/// position seen along it (the bearing's direction, the estimate's range,
+/// as in the paper's law), and `R(θ)` a counter-clockwise rotation (the
+/// paper's sense: the tangential term `k_t φ̄` of eq. 2). With a perfect
+/// estimate the range at step `k + 1` is exactly `r⁺`: the range error
+/// decays as `e^(−k_r k dt)` with no steady offset, where the Euler law
+/// keeps ≈0.35 m. The agent's speed on the orbit is `k_t r⁺ / d*` plus the
+/// target's, as in the paper's law; nothing is clipped.
+///
+/// ```
+/// use bn_control::{Controller, ControlInput, ExactOrbitController, Gains};
+/// use bn_estimators::{Estimate, math::Vec2};
+/// let dt = 0.02;
+/// let mut ctrl = ExactOrbitController::new(Gains::PAPER, dt).unwrap();
+/// // On the orbit, a still target due east: the agent moves 1.2 m along it.
+/// let u = ctrl.control(&ControlInput {
+///     step: 0,
+///     bearing: Vec2::new(1.0, 0.0),
+///     estimate: Estimate::new(Vec2::new(10.0, 0.0), Vec2::zeros()),
+/// });
+/// let next = u * dt; // where the agent goes, relative to where it was
+/// let range = (Vec2::new(10.0, 0.0) - next).norm();
+/// assert!((range - 10.0).abs() < 1e-5);
+/// assert!((next.norm() - 1.2).abs() < 1e-3);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExactOrbitController {
+    gains: Gains,
+    /// `1 / dt`.
+    rate: f32,
+    dt: f32,
+    /// `e^(−k_r dt)`.
+    decay: f32,
+    /// `cos θ⁺`, `sin θ⁺` with `θ⁺ = k_t dt / d*`.
+    cos: f32,
+    sin: f32,
+}
+
+impl ExactOrbitController {
+    /// Builds the law for gains `gains` at period `dt` (s).
+    ///
+    /// # Errors
+    /// [`ControlError::BadParameter`] for a non-finite or non-positive gain
+    /// or `dt`.
+    pub fn new(gains: Gains, dt: f32) -> Result<Self, ControlError> {
+        let gains = gains.validated()?;
+        let dt = check_positive("dt", dt)?;
+        let turn = gains.k_t * dt / gains.d_star;
+        check_positive("k_t dt / d_star", turn)?;
+        Ok(Self {
+            gains,
+            rate: 1.0 / dt,
+            dt,
+            decay: libm::expf(-gains.k_r * dt),
+            cos: libm::cosf(turn),
+            sin: libm::sinf(turn),
+        })
+    }
+
+    /// The gains the law was built with.
+    pub fn gains(&self) -> Gains {
+        self.gains
+    }
+}
+
+/// The law on scalars, its only home: the command from the bearing
+/// `(bx, by)`, the estimated range `range = ‖d̂‖` and the estimated target
+/// velocity `(vx, vy)`.
+#[inline(always)]
+fn command(law: &ExactOrbitController, bx: f32, by: f32, range: f32, vx: f32, vy: f32) -> Vec2 {
+    let next_range = law.gains.d_star + (range - law.gains.d_star) * law.decay;
+    // The agent's direction from the target, −φ, turned by θ⁺.
+    let (ax, ay) = (-bx, -by);
+    let (rx, ry) = (law.cos * ax - law.sin * ay, law.sin * ax + law.cos * ay);
+    Vec2::new(
+        (bx * range + vx * law.dt + rx * next_range) * law.rate,
+        (by * range + vy * law.dt + ry * next_range) * law.rate,
+    )
+}
+
+impl Controller for ExactOrbitController {
+    #[inline(always)]
+    fn control(&mut self, input: &ControlInput) -> Vec2 {
+        let b = &input.bearing;
+        let v = &input.estimate.target_velocity;
+        command(self, b.x, b.y, input.estimate.range(), v.x, v.y)
+    }
+
+    fn reset(&mut self) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bn_estimators::Estimate;
+
+    /// Simulates the law in closed loop with perfect estimates of a target
+    /// moving at constant velocity; returns the range after every step.
+    fn ranges(start: Vec2, target_velocity: Vec2, steps: usize) -> [f32; 64] {
+        let dt = 0.02;
+        let mut ctrl = ExactOrbitController::new(Gains::PAPER, dt).unwrap();
+        let mut agent = start;
+        let mut target = Vec2::zeros();
+        let mut out = [0.0; 64];
+        for (k, r) in out.iter_mut().enumerate().take(steps) {
+            let d = target - agent;
+            let u = ctrl.control(&ControlInput {
+                step: k as u32,
+                bearing: d / d.norm(),
+                estimate: Estimate::new(d, target_velocity),
+            });
+            agent += u * dt;
+            target += target_velocity * dt;
+            *r = (target - agent).norm();
+        }
+        out
+    }
+
+    #[test]
+    fn range_error_decays_exponentially_with_no_offset() {
+        let r = ranges(Vec2::new(-30.0, 5.0), Vec2::new(7.0, -3.0), 64);
+        let d0 = Vec2::new(-30.0f32, 5.0).norm() - 10.0;
+        let decay = libm::expf(-10.0 * 0.02);
+        let mut expected = d0;
+        for (k, &range) in r.iter().enumerate() {
+            expected *= decay;
+            assert!(
+                (range - 10.0 - expected).abs() < 1e-3,
+                "step {k}: range {range}, expected {}",
+                10.0 + expected
+            );
+        }
+        assert!((r[63] - 10.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn turns_counter_clockwise_at_the_tangential_gain() {
+        // Agent due west of a still target on the orbit: the paper's φ̄
+        // points south (φ = east, φ̄ = [φ_y, −φ_x]), so it moves south.
+        let mut ctrl = ExactOrbitController::new(Gains::PAPER, 0.02).unwrap();
+        let u = ctrl.control(&ControlInput {
+            step: 0,
+            bearing: Vec2::new(1.0, 0.0),
+            estimate: Estimate::new(Vec2::new(10.0, 0.0), Vec2::zeros()),
+        });
+        assert!(u.y < -59.0 && u.y > -61.0, "{u:?}");
+        // Chord of the 0.12 rad turn: a small inward component.
+        assert!(u.x > 0.0 && u.x < 4.0, "{u:?}");
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        assert!(ExactOrbitController::new(Gains::PAPER, 0.0).is_err());
+        assert!(ExactOrbitController::new(Gains::PAPER, f32::NAN).is_err());
+        let bad = Gains {
+            k_r: -1.0,
+            ..Gains::PAPER
+        };
+        assert!(ExactOrbitController::new(bad, 0.02).is_err());
+    }
+}

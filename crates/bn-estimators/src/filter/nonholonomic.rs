@@ -1,0 +1,566 @@
+//! A model-matched EKF for the nonholonomic (unicycle) target: speed,
+//! heading, yaw rate and both accelerations in the state.
+
+use super::config::Matrix;
+use super::gaussian::measured_bearing;
+use crate::error::{EstimatorError, check_gain};
+use crate::estimator::Estimator;
+use crate::math::{Real, Vec2, is_finite, wrap_angle};
+use crate::observation::{Estimate, Observation};
+
+/// The state `[p_Tx, p_Ty, v_Tx, v_Ty, ω, a, α]`: position (m), velocity
+/// (m/s, world frame), yaw rate (rad/s), along-track acceleration (m/s²)
+/// and angular acceleration (rad/s²).
+pub type NhState = nalgebra::SVector<Real, 7>;
+
+/// A 7 × 7 matrix over [`NhState`].
+pub type NhMatrix = nalgebra::SMatrix<Real, 7, 7>;
+
+/// A row of the measurement Jacobian (`1 × 7`).
+type NhRow = nalgebra::SMatrix<Real, 1, 7>;
+
+/// The parameters of [`NonholonomicEkf`]: prior, noise and gate.
+///
+/// The motion model is the nonholonomic double integrator (speed `s`,
+/// heading `θ`) stepped by explicit Euler at `dt`, as the simulator steps
+/// its target, written for a Cartesian velocity `v = s [cos θ, sin θ]`:
+///
+/// ```text
+/// p⁺ = p + v dt,   v⁺ = R(ω dt) (v + a dt v / max(‖v‖, 1 m/s)),   ω⁺ = ω + α dt
+/// ```
+///
+/// (`R` a rotation; above 1 m/s the middle line is exactly
+/// `s⁺ = s + a dt`, `θ⁺ = θ + ω dt`; below it the along-track acceleration
+/// fades out, so the model stays smooth through a standstill, where a
+/// heading is undefined). The accelerations `a`, `α` are random walks
+/// (densities [`accel_psd`](Self::accel_psd),
+/// [`angular_accel_psd`](Self::angular_accel_psd)); white noise on `ω`
+/// and a nearly-constant-velocity block of density
+/// [`velocity_psd`](Self::velocity_psd) on `[p, v]` absorb what the model
+/// leaves out (clipping at the speed and yaw-rate limits, the reset of
+/// `ω`). The velocity being Cartesian, the prior and a standstill need no
+/// heading.
+///
+/// Defaults, from the nonholonomic target's documented statistics (its
+/// inputs are redrawn every 1.5 s from `a ~ U[−5, 5]` m/s²,
+/// `α ~ U[−π/2, π/2]` rad/s², with `ω` reset to zero): a jump of variance
+/// `σ² = w²/12` every 1.5 s is a random walk of density `σ²/1.5`, so
+/// `accel_psd = 100/12/1.5 ≈ 5.6`, `angular_accel_psd = π²/12/1.5 ≈ 0.55`
+/// and `yaw_rate_psd = 0.7` rad²/s³ (the reset of a yaw rate of about
+/// 1 rad/s every 1.5 s); `velocity_psd = 1` m²/s³. The limits are the
+/// nonholonomic preset's: 20 m/s, π/2 rad/s, 5 m/s², π/2 rad/s². The prior is the other
+/// filters' (`p̂_T(0) ± 5` m, velocity `0 ± 5` m/s per axis), with the yaw
+/// rate `0 ± 0.5` rad/s and the accelerations `0 ± 3` m/s² and
+/// `0 ± 1` rad/s².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NonholonomicParams {
+    /// Control period `dt` (s).
+    pub dt: Real,
+    /// Bearing noise standard deviation (rad). Keep it at 0.003 rad or
+    /// more even for an exact sensor: smaller values make the first
+    /// corrections, while the prior is still far off, overconfident (at
+    /// 0.001 rad the unit test's track diverges).
+    pub bearing_std: Real,
+    /// Outlier gate on `ν²/S` (χ², one degree of freedom), as
+    /// [`FilterConfig::innovation_gate`](super::FilterConfig::innovation_gate).
+    pub innovation_gate: Real,
+    /// Prior mean of the target position `p̂_T(0)` (m).
+    pub initial_position: Vec2,
+    /// Prior spread of each position component (m).
+    pub position_std: Real,
+    /// Prior spread of each velocity component about zero (m/s).
+    pub velocity_std: Real,
+    /// Prior yaw-rate spread about zero (rad/s).
+    pub yaw_rate_std: Real,
+    /// Prior linear-acceleration spread about zero (m/s²).
+    pub accel_std: Real,
+    /// Prior angular-acceleration spread about zero (rad/s²).
+    pub angular_accel_std: Real,
+    /// Random-walk density of the linear acceleration (m²/s⁵).
+    pub accel_psd: Real,
+    /// Random-walk density of the angular acceleration (rad²/s⁵).
+    pub angular_accel_psd: Real,
+    /// White-noise density on the yaw rate (rad²/s³).
+    pub yaw_rate_psd: Real,
+    /// White-acceleration density of the nearly-constant-velocity block
+    /// on `[p, v]` (m²/s³).
+    pub velocity_psd: Real,
+    /// The target's largest speed (m/s): the mean's speed is clipped to
+    /// it after every step.
+    pub max_speed: Real,
+    /// The target's largest `|ω|` (rad/s), clipped likewise.
+    pub max_yaw_rate: Real,
+    /// The target's largest `|a|` (m/s²), clipped likewise.
+    pub max_accel: Real,
+    /// The target's largest `|α|` (rad/s²), clipped likewise.
+    pub max_angular_accel: Real,
+}
+
+impl NonholonomicParams {
+    /// The defaults (see the type's docs) at period `dt`, with the prior
+    /// position at `initial_position`.
+    pub const fn new(dt: Real, initial_position: Vec2) -> Self {
+        Self {
+            dt,
+            bearing_std: super::FilterConfig::DEFAULT_BEARING_STD,
+            innovation_gate: super::FilterConfig::DEFAULT_INNOVATION_GATE,
+            initial_position,
+            position_std: super::FilterConfig::DEFAULT_POSITION_STD,
+            velocity_std: super::FilterConfig::DEFAULT_VELOCITY_STD,
+            yaw_rate_std: 0.5,
+            accel_std: 3.0,
+            angular_accel_std: 1.0,
+            accel_psd: 5.6,
+            angular_accel_psd: 0.55,
+            yaw_rate_psd: 0.7,
+            velocity_psd: 1.0,
+            max_speed: 20.0,
+            max_yaw_rate: core::f32::consts::FRAC_PI_2,
+            max_accel: 5.0,
+            max_angular_accel: core::f32::consts::FRAC_PI_2,
+        }
+    }
+
+    /// The parameters, checked: `dt`, the bearing noise, the gate and the
+    /// prior spreads finite and positive; the densities finite and
+    /// non-negative; the prior mean finite.
+    pub fn validated(self) -> Result<Self, EstimatorError> {
+        crate::error::check_dt(self.dt)?;
+        check_gain("bearing_std", self.bearing_std)?;
+        if self.innovation_gate.is_nan() || self.innovation_gate <= 0.0 {
+            return Err(EstimatorError::BadGain {
+                name: "innovation_gate",
+                value: self.innovation_gate,
+            });
+        }
+        check_gain("position_std", self.position_std)?;
+        check_gain("velocity_std", self.velocity_std)?;
+        check_gain("yaw_rate_std", self.yaw_rate_std)?;
+        check_gain("accel_std", self.accel_std)?;
+        check_gain("angular_accel_std", self.angular_accel_std)?;
+        check_gain("max_speed", self.max_speed)?;
+        check_gain("max_yaw_rate", self.max_yaw_rate)?;
+        check_gain("max_accel", self.max_accel)?;
+        check_gain("max_angular_accel", self.max_angular_accel)?;
+        for (name, value) in [
+            ("accel_psd", self.accel_psd),
+            ("angular_accel_psd", self.angular_accel_psd),
+            ("yaw_rate_psd", self.yaw_rate_psd),
+            ("velocity_psd", self.velocity_psd),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(EstimatorError::BadGain { name, value });
+            }
+        }
+        if !is_finite(&self.initial_position) {
+            return Err(EstimatorError::NonFiniteInitialState("target position"));
+        }
+        Ok(self)
+    }
+
+    fn initial_state(&self) -> NhState {
+        let mut x = NhState::zeros();
+        x[0] = self.initial_position.x;
+        x[1] = self.initial_position.y;
+        x
+    }
+
+    fn initial_covariance(&self) -> NhMatrix {
+        let sq = |s: Real| s * s;
+        let mut d = NhState::zeros();
+        d[0] = sq(self.position_std);
+        d[1] = sq(self.position_std);
+        d[2] = sq(self.velocity_std);
+        d[3] = sq(self.velocity_std);
+        d[4] = sq(self.yaw_rate_std);
+        d[5] = sq(self.accel_std);
+        d[6] = sq(self.angular_accel_std);
+        NhMatrix::from_diagonal(&d)
+    }
+
+    /// The discrete process noise: the nearly-constant-velocity block on
+    /// `[p, v]`, and `q dt` on `ω`, `a`, `α`.
+    fn process_noise(&self) -> NhMatrix {
+        let cv = super::cv::ConstantVelocity::new(self.dt, self.velocity_psd).process_noise();
+        let mut q = NhMatrix::zeros();
+        q.fixed_view_mut::<4, 4>(0, 0).copy_from(&cv);
+        q[(4, 4)] = self.yaw_rate_psd * self.dt;
+        q[(5, 5)] = self.accel_psd * self.dt;
+        q[(6, 6)] = self.angular_accel_psd * self.dt;
+        q
+    }
+}
+
+/// The model-matched EKF for the nonholonomic target
+/// ([`NonholonomicParams`] gives the model): the target's own Euler
+/// dynamics with speed, heading, yaw rate and both accelerations in the
+/// state, the bearing angle as the measurement.
+///
+/// Each [`step`](Estimator::step) predicts over one period (not at the
+/// first step), then corrects with this step's bearing (wrapped
+/// innovation, Joseph form, behind the outlier gate). A non-finite
+/// bearing means no correction. A non-finite agent position makes the
+/// step predict only and return [`EstimatorError::NumericalFailure`]
+/// (there is no estimate relative to an unknown agent); a step whose
+/// innovation variance or covariance is not positive definite fails and
+/// leaves the filter as it was. The returned estimate's velocity is
+/// `v [cos θ, sin θ]` and its covariance that of `[d̂, v̂_T]`, propagated
+/// through the same Jacobian.
+///
+/// ```
+/// use bn_estimators::filter::{NonholonomicEkf, NonholonomicParams};
+/// use bn_estimators::{Estimator, Observation, math::Vec2};
+/// let mut f = NonholonomicEkf::new(NonholonomicParams::new(0.02, Vec2::new(5.0, 0.0)))?;
+/// let e = f.step(&Observation {
+///     bearing: Vec2::new(-1.0, 0.0),
+///     agent_velocity: Vec2::zeros(),
+///     agent_position: Vec2::new(15.0, 0.0),
+/// })?;
+/// assert!(e.covariance.is_some() && e.is_finite());
+/// # Ok::<(), bn_estimators::EstimatorError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct NonholonomicEkf {
+    params: NonholonomicParams,
+    process_noise: NhMatrix,
+    state: NhState,
+    covariance: NhMatrix,
+    started: bool,
+}
+
+impl NonholonomicEkf {
+    /// Builds the filter from `params` (checked).
+    pub fn new(params: NonholonomicParams) -> Result<Self, EstimatorError> {
+        let params = params.validated()?;
+        Ok(Self {
+            params,
+            process_noise: params.process_noise(),
+            state: params.initial_state(),
+            covariance: params.initial_covariance(),
+            started: false,
+        })
+    }
+
+    /// The parameters it was built with.
+    pub fn params(&self) -> &NonholonomicParams {
+        &self.params
+    }
+
+    /// The current state mean.
+    pub fn state(&self) -> NhState {
+        self.state
+    }
+
+    /// The current state covariance.
+    pub fn covariance(&self) -> NhMatrix {
+        self.covariance
+    }
+
+    /// Below this speed (m/s) the along-track acceleration fades out.
+    pub const SLOW_SPEED: Real = 1.0;
+
+    /// The predicted mean `f(x)`.
+    pub fn predict_mean(&self, x: &NhState) -> NhState {
+        let dt = self.params.dt;
+        let (s, c) = (libm::sinf(x[4] * dt), libm::cosf(x[4] * dt));
+        let n = libm::sqrtf(x[2] * x[2] + x[3] * x[3]).max(Self::SLOW_SPEED);
+        let g = 1.0 + x[5] * dt / n;
+        let (wx, wy) = (x[2] * g, x[3] * g);
+        let mut y = *x;
+        y[0] += x[2] * dt;
+        y[1] += x[3] * dt;
+        y[2] = c * wx - s * wy;
+        y[3] = s * wx + c * wy;
+        y[4] += x[6] * dt;
+        y
+    }
+
+    /// The Jacobian `∂f/∂x` at `x`.
+    pub fn jacobian(&self, x: &NhState) -> NhMatrix {
+        let dt = self.params.dt;
+        let (s, c) = (libm::sinf(x[4] * dt), libm::cosf(x[4] * dt));
+        let (vx, vy) = (x[2], x[3]);
+        let speed = libm::sqrtf(vx * vx + vy * vy);
+        let n = speed.max(Self::SLOW_SPEED);
+        let g = 1.0 + x[5] * dt / n;
+        // w = g v; ∂w/∂v = g I + v ∂g/∂v, ∂g/∂v = −a dt v / n³ above the
+        // slow speed (n = ‖v‖), 0 below it; ∂w/∂a = dt v / n.
+        let k = if speed > Self::SLOW_SPEED {
+            -x[5] * dt / (n * n * n)
+        } else {
+            0.0
+        };
+        let dw = nalgebra::Matrix2::new(g + k * vx * vx, k * vx * vy, k * vy * vx, g + k * vy * vy);
+        let r = nalgebra::Matrix2::new(c, -s, s, c);
+        let dr = nalgebra::Matrix2::new(-s, -c, c, -s);
+        let w = nalgebra::Vector2::new(vx * g, vy * g);
+        let dv = r * dw;
+        let dv_domega = dr * w * dt;
+        let dv_da = r * nalgebra::Vector2::new(vx, vy) * (dt / n);
+        let mut f = NhMatrix::identity();
+        f[(0, 2)] = dt;
+        f[(1, 3)] = dt;
+        for i in 0..2 {
+            for j in 0..2 {
+                f[(2 + i, 2 + j)] = dv[(i, j)];
+            }
+            f[(2 + i, 4)] = dv_domega[i];
+            f[(2 + i, 5)] = dv_da[i];
+        }
+        f[(4, 6)] = dt;
+        f
+    }
+
+    /// The prediction of `(state, covariance)` over one period.
+    fn predicted(&self) -> (NhState, NhMatrix) {
+        if !self.started {
+            return (self.state, self.covariance);
+        }
+        let f = self.jacobian(&self.state);
+        let p = f * self.covariance * f.transpose() + self.process_noise;
+        (self.predict_mean(&self.state), symmetrised(&p))
+    }
+
+    /// The bearing correction of `(x, p)` seen from `agent`.
+    fn correct(
+        &self,
+        x: &mut NhState,
+        p: &mut NhMatrix,
+        z: Real,
+        agent: &Vec2,
+    ) -> Result<(), EstimatorError> {
+        let dx = x[0] - agent.x;
+        let dy = x[1] - agent.y;
+        let r2 = dx * dx + dy * dy;
+        if !(r2 > 0.0 && r2.is_finite()) {
+            return Err(EstimatorError::NumericalFailure("estimated range"));
+        }
+        let mut h = NhRow::zeros();
+        h[0] = -dy / r2;
+        h[1] = dx / r2;
+        let nu = wrap_angle(z - libm::atan2f(dy, dx));
+        let r = self.params.bearing_std * self.params.bearing_std;
+        let ph = *p * h.transpose();
+        let s = (h * ph)[0] + r;
+        if !(s > 0.0 && s.is_finite()) {
+            return Err(EstimatorError::NumericalFailure("innovation variance"));
+        }
+        if nu * nu > self.params.innovation_gate * s {
+            return Ok(());
+        }
+        let k = ph / s;
+        *x += k * nu;
+        let a = NhMatrix::identity() - k * h;
+        *p = symmetrised(&(a * *p * a.transpose() + k * (r * k.transpose())));
+        Ok(())
+    }
+
+    /// The estimate of `x` with covariance `p` seen from `agent`.
+    fn estimate(x: &NhState, p: &NhMatrix, agent: &Vec2) -> Estimate {
+        let cov: Matrix = p.fixed_view::<4, 4>(0, 0).into_owned();
+        Estimate::new(
+            Vec2::new(x[0] - agent.x, x[1] - agent.y),
+            Vec2::new(x[2], x[3]),
+        )
+        .with_covariance(cov)
+    }
+}
+
+/// `(P + Pᵀ) / 2`.
+#[inline]
+fn symmetrised(p: &NhMatrix) -> NhMatrix {
+    (p + p.transpose()) * 0.5
+}
+
+impl NonholonomicEkf {
+    /// Projects the mean onto the target's limits: speed at most
+    /// `max_speed`, `|ω|`, `|a|`, `|α|` at most theirs (a clipped mean,
+    /// the covariance as it is).
+    fn clip(&self, x: &mut NhState) {
+        let p = &self.params;
+        let speed = libm::sqrtf(x[2] * x[2] + x[3] * x[3]);
+        if speed > p.max_speed {
+            let f = p.max_speed / speed;
+            x[2] *= f;
+            x[3] *= f;
+        }
+        x[4] = x[4].clamp(-p.max_yaw_rate, p.max_yaw_rate);
+        x[5] = x[5].clamp(-p.max_accel, p.max_accel);
+        x[6] = x[6].clamp(-p.max_angular_accel, p.max_angular_accel);
+    }
+}
+
+/// Checks the covariance's diagonal and the state (a cheap test of a
+/// usable covariance: a failed update shows first on the diagonal).
+fn check(x: &NhState, p: &NhMatrix) -> Result<(), EstimatorError> {
+    if !x.iter().all(|v| v.is_finite()) {
+        return Err(EstimatorError::NumericalFailure("state"));
+    }
+    if !(0..7).all(|i| p[(i, i)] > 0.0 && p[(i, i)].is_finite()) {
+        return Err(EstimatorError::NumericalFailure("covariance"));
+    }
+    Ok(())
+}
+
+impl Estimator for NonholonomicEkf {
+    fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
+        let (mut x, mut p) = self.predicted();
+        let agent_known = is_finite(&obs.agent_position);
+        if agent_known && let Some(z) = measured_bearing(obs) {
+            self.correct(&mut x, &mut p, z, &obs.agent_position)?;
+        }
+        check(&x, &p)?;
+        self.clip(&mut x);
+        self.state = x;
+        self.covariance = p;
+        self.started = true;
+        if !agent_known {
+            return Err(EstimatorError::NumericalFailure("agent position"));
+        }
+        Ok(Self::estimate(&x, &p, &obs.agent_position))
+    }
+
+    fn reset(&mut self) {
+        self.state = self.params.initial_state();
+        self.covariance = self.params.initial_covariance();
+        self.started = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A unicycle target (the filter's own model, with a turn and an
+    /// acceleration) watched by an agent that circles, at 10 m, where the
+    /// target was 0.2 s earlier: returns the final position and velocity
+    /// errors.
+    /// The filter assumes 0.01 rad of bearing noise (its default) whatever
+    /// the actual noise.
+    fn track(bearing_std: Real) -> (Real, Real) {
+        let dt = 0.02;
+        let mut f = NonholonomicEkf::new(NonholonomicParams {
+            ..NonholonomicParams::new(dt, Vec2::new(3.0, 2.0))
+        })
+        .unwrap();
+        let (mut px, mut py, mut th, mut v, mut w) = (0.0f32, 0.0f32, 0.3f32, 8.0f32, 0.0f32);
+        let (a, alpha) = (0.5f32, 0.4f32);
+        let mut err = (0.0, 0.0);
+        let mut past = [Vec2::zeros(); 10];
+        for k in 0..1000 {
+            let t = k as Real * dt;
+            let agent = past[k % 10] + Vec2::new(libm::cosf(6.0 * t), libm::sinf(6.0 * t)) * 10.0;
+            past[k % 10] = Vec2::new(px, py);
+            let d = Vec2::new(px, py) - agent;
+            let b = libm::atan2f(d.y, d.x) + bearing_std * libm::sinf(37.0 * t);
+            let e = f
+                .step(&Observation {
+                    bearing: Vec2::new(libm::cosf(b), libm::sinf(b)),
+                    agent_velocity: Vec2::zeros(),
+                    agent_position: agent,
+                })
+                .unwrap();
+            let truth_v = Vec2::new(v * libm::cosf(th), v * libm::sinf(th));
+            err = (
+                (e.target_position(&agent) - Vec2::new(px, py)).norm(),
+                (e.target_velocity - truth_v).norm(),
+            );
+            px += v * libm::cosf(th) * dt;
+            py += v * libm::sinf(th) * dt;
+            th += w * dt;
+            v += a * dt;
+            w = (w + alpha * dt).min(1.0);
+        }
+        err
+    }
+
+    #[test]
+    fn tracks_a_manoeuvring_unicycle() {
+        let (p, v) = track(0.0);
+        assert!(p < 1e-3 && v < 1e-2, "final errors {p} m, {v} m/s");
+        let (p, v) = track(0.005);
+        assert!(p < 0.3 && v < 1.5, "noisy final errors {p} m, {v} m/s");
+    }
+
+    #[test]
+    fn a_missing_bearing_or_agent_position_predicts_only() {
+        let mut f =
+            NonholonomicEkf::new(NonholonomicParams::new(0.02, Vec2::new(5.0, 0.0))).unwrap();
+        let obs = Observation {
+            bearing: Vec2::new(-1.0, 0.0),
+            agent_velocity: Vec2::zeros(),
+            agent_position: Vec2::new(15.0, 0.0),
+        };
+        f.step(&obs).unwrap();
+        let before = f.state();
+        let e = f
+            .step(&Observation {
+                bearing: Vec2::new(Real::NAN, 0.0),
+                ..obs
+            })
+            .unwrap();
+        assert_eq!(f.state(), f.predict_mean(&before));
+        assert!(e.is_finite());
+        let before = f.state();
+        let lost = f.step(&Observation {
+            agent_position: Vec2::new(Real::NAN, 0.0),
+            ..obs
+        });
+        assert_eq!(
+            lost,
+            Err(EstimatorError::NumericalFailure("agent position"))
+        );
+        assert_eq!(f.state(), f.predict_mean(&before));
+        assert!(f.step(&obs).unwrap().is_finite());
+    }
+
+    #[test]
+    fn the_jacobian_matches_finite_differences() {
+        let f = NonholonomicEkf::new(NonholonomicParams::new(0.02, Vec2::zeros())).unwrap();
+        let x = NhState::from_column_slice(&[1.0, 2.0, 7.0, -5.0, 0.8, -2.0, 0.5]);
+        let j = f.jacobian(&x);
+        let eps = 1e-2;
+        for i in 0..7 {
+            let mut xp = x;
+            xp[i] += eps;
+            let mut xm = x;
+            xm[i] -= eps;
+            let fd = (f.predict_mean(&xp) - f.predict_mean(&xm)) / (2.0 * eps);
+            for r in 0..7 {
+                assert!(
+                    (fd[r] - j[(r, i)]).abs() < 1e-3,
+                    "({r}, {i}): {} vs {}",
+                    fd[r],
+                    j[(r, i)]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        let p = NonholonomicParams::new(0.02, Vec2::zeros());
+        assert!(NonholonomicEkf::new(NonholonomicParams { dt: 0.0, ..p }).is_err());
+        assert!(
+            NonholonomicEkf::new(NonholonomicParams {
+                velocity_std: -1.0,
+                ..p
+            })
+            .is_err()
+        );
+        assert!(
+            NonholonomicEkf::new(NonholonomicParams {
+                accel_psd: Real::NAN,
+                ..p
+            })
+            .is_err()
+        );
+        assert!(
+            NonholonomicEkf::new(NonholonomicParams {
+                initial_position: Vec2::new(Real::INFINITY, 0.0),
+                ..p
+            })
+            .is_err()
+        );
+    }
+}

@@ -428,15 +428,19 @@ proptest! {
         document.as_object_mut().unwrap().remove("base");
         prop_assert!(json_close(&from_json, &document), "{}", json);
 
-        // TOML integers are i64: a seed above i64::MAX has no TOML form
-        // (`toml::to_string` writes it anyway, and the parser rejects it).
-        if i64::try_from(s.seed).is_ok() {
-            let toml_text = format!("base = {:?}\n{}", preset, toml::to_string(&s).unwrap());
-            let path = scratch_file("toml", &toml_text);
-            let from_toml = Scenario::from_file(&path);
-            let _ = std::fs::remove_file(&path);
-            prop_assert_eq!(&from_toml.unwrap(), &s, "{}", toml_text);
+        // TOML integers are i64: a seed above i64::MAX is written as a
+        // string (`toml::to_string` writes the integer, which the parser
+        // rejects).
+        let mut toml_text = format!("base = {:?}\n{}", preset, toml::to_string(&s).unwrap());
+        if i64::try_from(s.seed).is_err() {
+            let line = format!("\nseed = {}\n", s.seed);
+            prop_assert!(toml_text.contains(&line), "{}", toml_text);
+            toml_text = toml_text.replace(&line, &format!("\nseed = \"{}\"\n", s.seed));
         }
+        let path = scratch_file("toml", &toml_text);
+        let from_toml = Scenario::from_file(&path);
+        let _ = std::fs::remove_file(&path);
+        prop_assert_eq!(&from_toml.unwrap(), &s, "{}", toml_text);
     }
 }
 

@@ -12,7 +12,7 @@
 //! |---|---|---|
 //! | [`check_weights`] | a weights file | the loader never panics; it accepts what it writes and reads back the same model; the loaded model's `WindowedLstm` steps without failing |
 //! | [`check_scenario_toml`], [`check_scenario_json`] | a scenario file | `Scenario::parse_file` never panics; a valid scenario builds every method (`Method::check`) without a panic, runs a short trial, gives the same bits through the lane and lock-step runners and survives a JSON round trip |
-//! | [`check_estimators`] | observations | every estimator of `bn-estimators` steps without a panic; the observers and the LSTM never fail; a filter never returns a NaN estimate for a finite agent position and velocity; no estimator returns a NaN estimate for observations in their documented domain; `reset` gives the run of a new estimator |
+//! | [`check_estimators`] | observations | every estimator of `bn-estimators` steps without a panic; the observers and the LSTM never fail; a filter never returns a NaN estimate (a non-finite agent position is an error); no estimator returns a NaN estimate for observations in their documented domain; `reset` gives the run of a new estimator |
 
 extern crate alloc;
 
@@ -407,19 +407,6 @@ pub fn in_domain(obs: &Observation) -> bool {
         && within(&obs.agent_position, DOMAIN_POSITION)
 }
 
-/// True when the agent's own position and velocity are finite (the bearing
-/// may be anything: a non-finite one means no measurement).
-pub fn agent_finite(obs: &Observation) -> bool {
-    [
-        obs.agent_velocity.x,
-        obs.agent_velocity.y,
-        obs.agent_position.x,
-        obs.agent_position.y,
-    ]
-    .iter()
-    .all(|v| v.is_finite())
-}
-
 /// True when any component of the estimate (covariance included) is NaN.
 pub fn has_nan(e: &Estimate) -> bool {
     let vectors = [e.relative_position, e.target_velocity];
@@ -547,7 +534,7 @@ fn run_subject(subject: &mut Subject<'_>, observations: &[Observation]) -> Vec<S
             (Err(e), Kind::NeverFails) => {
                 panic!("{name} never fails, but step {k} gave {e:?} for {obs:?}")
             }
-            (Ok(e), Kind::Filter) if agent_finite(obs) && has_nan(e) => panic!(
+            (Ok(e), Kind::Filter) if has_nan(e) => panic!(
                 "filter {name} returned a NaN estimate without an error at step {k}: \
                  {e:?} for {obs:?}"
             ),
@@ -568,8 +555,9 @@ fn run_subject(subject: &mut Subject<'_>, observations: &[Observation]) -> Vec<S
 /// [`decode_observations`] makes of `data`.
 ///
 /// Checks at every step: no panic; Deghat, Sui and the LSTM return `Ok`;
-/// a filter's `Ok` estimate has no NaN (position, velocity, covariance)
-/// when the agent position and velocity are finite; no estimator's `Ok`
+/// a filter's `Ok` estimate has no NaN (position, velocity, covariance),
+/// whatever the observation (a non-finite agent position is an error); no
+/// estimator's `Ok`
 /// estimate has a NaN while every observation so far is [`in_domain`].
 /// Then `reset` and the same observations again must give the same bits
 /// at every step as the new estimator did.

@@ -774,8 +774,19 @@ fn default_methods_are_the_baselines_the_shipped_lstm_and_the_oracle() {
     assert_success(&out, "default methods");
     let stdout = stdout_of(&out);
     for label in [
-        "deghat", "sui", "lstm", "oracle", "ekf", "mp-ekf", "ukf", "plkf", "bc-plkf", "imm",
-        "nonholonomic", "Truth", "bearing-nav",
+        "deghat",
+        "sui",
+        "lstm",
+        "oracle",
+        "ekf",
+        "mp-ekf",
+        "ukf",
+        "plkf",
+        "bc-plkf",
+        "imm",
+        "nonholonomic",
+        "Truth",
+        "bearing-nav",
     ] {
         assert!(stdout.contains(label), "no `{label}` column:\n{stdout}");
     }

@@ -217,7 +217,11 @@ fn quick_report_writes_every_file_with_eval_numbers() {
     check(&eval, "bn-cli eval nonholonomic --trials 50");
     assert_eq!(read_json(&eval_json)["summary"], t1["summary"]);
     let cells = eval_cells(&String::from_utf8_lossy(&eval.stdout));
-    assert_eq!(cells.len(), 10, "eval prints the ten default methods");
+    assert_eq!(
+        cells.len(),
+        bn_sim::method::DEFAULT_METHODS.split(',').count(),
+        "eval prints every default method"
+    );
     for (label, control, estimation) in cells {
         let row = md
             .lines()

@@ -17,16 +17,16 @@ use crate::gains::Gains;
 /// agent on the orbit the continuous law describes:
 ///
 /// ```text
-/// p̂⁺  = d̂_φ + v̂_T dt                       predicted target, from the agent
+/// p̂⁺  = ‖d̂‖ e + v̂_T dt                      predicted target, from the agent
 /// r⁺  = d* + (‖d̂‖ − d*) e^(−k_r dt)          the range closes exponentially
 /// θ⁺  = k_t dt / d*                          and the agent turns about the target
-/// u   = (p̂⁺ + r⁺ R(θ⁺) (−φ)) / dt
+/// u   = (p̂⁺ + r⁺ R(θ⁺) (−e)) / dt
 /// ```
 ///
-/// where `φ` is the measured bearing, `d̂_φ = ‖d̂‖ φ` the estimated target
-/// position seen along it (the bearing's direction, the estimate's range,
-/// as in the paper's law), and `R(θ)` a counter-clockwise rotation (the
-/// paper's sense: the tangential term `k_t φ̄` of eq. 2). With a perfect
+/// where `e` is the direction to the target the law steers by
+/// ([`Steering`]: the estimate's `d̂ / ‖d̂‖` by default, or the measured
+/// bearing `φ`), `‖d̂‖` the estimated range, and `R(θ)` a counter-clockwise
+/// rotation (the paper's sense: the tangential term `k_t φ̄` of eq. 2). With a perfect
 /// estimate the range at step `k + 1` is exactly `r⁺`: the range error
 /// decays as `e^(−k_r k dt)` with no steady offset, where the Euler law
 /// keeps ≈0.35 m. The agent's speed on the orbit is `k_t r⁺ / d*` plus the
@@ -51,6 +51,7 @@ use crate::gains::Gains;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExactOrbitController {
     gains: Gains,
+    steer: Steering,
     /// `1 / dt`.
     rate: f32,
     dt: f32,
@@ -61,8 +62,24 @@ pub struct ExactOrbitController {
     sin: f32,
 }
 
+/// Which direction to the target the law steers by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Steering {
+    /// The measured bearing `φ` (the paper's law's choice).
+    Bearing,
+    /// The estimate's direction `d̂ / ‖d̂‖` (the default): through a sensor
+    /// that drops, delays or corrupts bearings the controller would
+    /// otherwise hold or follow a wrong one, and with an exact sensor it
+    /// is as good (0.191 against 0.196 m of control error on 1000 Table I
+    /// trials at seed 1000). Falls back to the bearing where `d̂ = 0` or is
+    /// not finite.
+    #[default]
+    Estimate,
+}
+
 impl ExactOrbitController {
-    /// Builds the law for gains `gains` at period `dt` (s).
+    /// Builds the law for gains `gains` at period `dt` (s), steering by the
+    /// estimate's direction ([`Steering::Estimate`]).
     ///
     /// # Errors
     /// [`ControlError::BadParameter`] for a non-finite or non-positive gain
@@ -74,12 +91,18 @@ impl ExactOrbitController {
         check_positive("k_t dt / d_star", turn)?;
         Ok(Self {
             gains,
+            steer: Steering::Estimate,
             rate: 1.0 / dt,
             dt,
             decay: libm::expf(-gains.k_r * dt),
             cos: libm::cosf(turn),
             sin: libm::sinf(turn),
         })
+    }
+
+    /// The same law steering by `steer`.
+    pub fn steering(self, steer: Steering) -> Self {
+        Self { steer, ..self }
     }
 
     /// The gains the law was built with.
@@ -106,9 +129,20 @@ fn command(law: &ExactOrbitController, bx: f32, by: f32, range: f32, vx: f32, vy
 impl Controller for ExactOrbitController {
     #[inline(always)]
     fn control(&mut self, input: &ControlInput) -> Vec2 {
-        let b = &input.bearing;
         let v = &input.estimate.target_velocity;
-        command(self, b.x, b.y, input.estimate.range(), v.x, v.y)
+        let range = input.estimate.range();
+        let b = match self.steer {
+            Steering::Bearing => input.bearing,
+            Steering::Estimate => {
+                let d = input.estimate.relative_position;
+                if range > 0.0 && range.is_finite() {
+                    d / range
+                } else {
+                    input.bearing
+                }
+            }
+        };
+        command(self, b.x, b.y, range, v.x, v.y)
     }
 
     fn reset(&mut self) {}

@@ -46,7 +46,7 @@ pub mod torok;
 pub use controller::{ControlInput, Controller};
 pub use deghat::DeghatController;
 pub use error::ControlError;
-pub use exact::ExactOrbitController;
+pub use exact::{ExactOrbitController, Steering};
 pub use gains::Gains;
 pub use sui::{SuiController, SuiVariant};
 pub use torok::TorokController;

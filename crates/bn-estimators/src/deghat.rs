@@ -15,6 +15,12 @@ use crate::observation::{Estimate, Observation};
 ///
 /// The paper's setting is `k = 12`, `dt = 0.02 s`, `p̂_T(0) = [5, 0]`.
 ///
+/// A non-finite bearing is a missing measurement: the estimate is kept.
+/// So is a non-finite agent position (the bearing's origin is unknown):
+/// the estimate `p̂_T` stays finite and the next step carries on from it,
+/// but that step's returned relative position `p̂_T − p_A` is not finite
+/// (there is no agent to be relative to). The agent velocity is not used.
+///
 /// ```
 /// use bn_estimators::{Deghat, Estimator, Observation, math::Vec2};
 /// let mut est = Deghat::new(12.0, 0.02, Vec2::new(5.0, 0.0))?;
@@ -58,8 +64,9 @@ impl Deghat {
 }
 
 /// One Euler step of Deghat's observer on scalars, the law's only home:
-/// `p̂ + (k dt) Q(φ) (p_A − p̂)`, or `p̂` unchanged when the bearing is not
-/// finite (no measurement).
+/// `p̂ + (k dt) Q(φ) (p_A − p̂)`, or `p̂` unchanged when the bearing or the
+/// agent position is not finite (no measurement: a bearing from an unknown
+/// origin measures nothing).
 ///
 /// [`Deghat::step`] calls it, and so does the simulator's lane runner
 /// (eight trials at a time), which is why it takes scalars and selects
@@ -77,7 +84,10 @@ pub fn position_step(
     let (xx, xy) = (agent_x - px, agent_y - py);
     let dot = bearing_x * xx + bearing_y * xy;
     let (cx, cy) = (xx - bearing_x * dot, xy - bearing_y * dot);
-    let finite = bearing_x.is_finite() && bearing_y.is_finite();
+    let finite = bearing_x.is_finite()
+        && bearing_y.is_finite()
+        && agent_x.is_finite()
+        && agent_y.is_finite();
     (
         select(finite, px + cx * gain_dt, px),
         select(finite, py + cy * gain_dt, py),
@@ -128,5 +138,22 @@ mod tests {
         assert_eq!(est.position(), Vec2::new(5.0, 0.0));
         est.reset();
         assert_eq!(est.position(), Vec2::new(5.0, 0.0));
+    }
+
+    /// A non-finite agent position is a missing bearing: the estimate is
+    /// kept (finite), and the run carries on as after a missing bearing.
+    #[test]
+    fn a_non_finite_agent_is_a_missing_bearing() {
+        let make = || Deghat::new(12.0, 0.02, Vec2::new(5.0, 0.0)).unwrap();
+        crate::filter::testing::check_observer_non_finite_agent(make, (0.5, 0.0));
+        let mut est = make();
+        let obs = Observation {
+            bearing: Vec2::new(0.0, 1.0),
+            agent_velocity: Vec2::zeros(),
+            agent_position: Vec2::new(f32::INFINITY, 0.0),
+        };
+        let e = est.update(&obs);
+        assert_eq!(est.position(), Vec2::new(5.0, 0.0));
+        assert!(!e.is_finite(), "no agent to be relative to: {e:?}");
     }
 }

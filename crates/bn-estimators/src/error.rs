@@ -9,7 +9,8 @@ use core::fmt;
 /// Why an estimator could not be built, or could not take a step.
 ///
 /// Configuration errors come from the constructors;
-/// [`NumericalFailure`](Self::NumericalFailure) from a fallible
+/// [`NumericalFailure`](Self::NumericalFailure) and
+/// [`NonFiniteObservation`](Self::NonFiniteObservation) from a fallible
 /// [`Estimator::step`](crate::Estimator::step). New variants may be added.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
@@ -28,6 +29,11 @@ pub enum EstimatorError {
     /// A step could not be computed: the named quantity became singular,
     /// indefinite or non-finite (a filter's innovation covariance, say).
     NumericalFailure(&'static str),
+    /// A step's observation has a non-finite component the estimator
+    /// cannot do without (a filter's agent position, say: its estimate is
+    /// relative to the agent). The step still predicts, so the next
+    /// observation carries on from there.
+    NonFiniteObservation(&'static str),
 }
 
 impl fmt::Display for EstimatorError {
@@ -48,6 +54,9 @@ impl fmt::Display for EstimatorError {
                     f,
                     "estimator step failed: `{what}` is singular or not finite"
                 )
+            }
+            Self::NonFiniteObservation(what) => {
+                write!(f, "estimator step failed: observed `{what}` is not finite")
             }
         }
     }

@@ -22,6 +22,19 @@ use crate::observation::{Estimate, Observation};
 /// filter whose covariance lost positive definiteness, say); the
 /// deterministic observers and the LSTM never fail. A missing bearing
 /// (non-finite) is not an error: the estimator predicts without correcting.
+///
+/// A non-finite agent position or velocity never leaves an estimator's
+/// state non-finite: the next step with finite ones carries on.
+/// * Deghat and Sui treat a non-finite agent position as a missing bearing
+///   (the bearing's origin is unknown); that step's relative position
+///   `p̂_T − p_A` is not finite. They do not use the agent velocity.
+/// * The LSTM holds the last finite agent velocity, as it holds the last
+///   finite bearing; its agent position enters only the estimate held while
+///   its window fills.
+/// * A filter predicts without correcting, keeps the prediction and fails
+///   that step with
+///   [`EstimatorError::NonFiniteObservation`]`("agent position")`: its
+///   estimate is relative to the agent, and it never returns a NaN one.
 pub trait Estimator {
     /// Consumes the observation of step `k` and returns the estimate that
     /// applies at step `k`, or why there is none.

@@ -10,6 +10,9 @@ use crate::math::{Real, Vec2};
 ///
 /// A non-finite bearing means "no measurement this step": estimators then
 /// predict without correcting.
+/// A non-finite agent position or velocity is a corrupt observation, not a
+/// lost estimator: see [`Estimator`](crate::Estimator)'s errors for what
+/// each estimator does with one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
     /// Unit vector from the agent to the target, `φ = d / ‖d‖`.

@@ -21,6 +21,13 @@ use crate::observation::{Estimate, Observation};
 /// posterior velocity `v̂(k+1)`, which is what the Sui-T-PI controller of the
 /// code lineage uses (spec §6).
 ///
+/// A non-finite bearing is a missing measurement: no correction, so the
+/// position moves with `v̂_T` and `v̂_T` is kept. So is a non-finite agent
+/// position (the bearing's origin is unknown): the state stays finite and
+/// the next step carries on from it, but that step's returned relative
+/// position `p̂_T − p_A` is not finite (there is no agent to be relative
+/// to). The agent velocity is not used.
+///
 /// ```
 /// use bn_estimators::{Sui, Estimator, Observation, math::Vec2};
 /// let mut est = Sui::new(12.0, 6.0, 0.02, Vec2::new(5.0, 0.0))?;
@@ -80,7 +87,8 @@ impl Estimator for Sui {
     #[inline(always)]
     fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         let prior = self.position;
-        let correction = if is_finite(&obs.bearing) {
+        // A bearing from an unknown agent position measures nothing.
+        let correction = if is_finite(&obs.bearing) && is_finite(&obs.agent_position) {
             project_across(&obs.bearing, &(obs.agent_position - prior))
         } else {
             Vec2::zeros()
@@ -119,5 +127,25 @@ mod tests {
         est.update(&obs);
         assert_eq!(est.position(), Vec2::new(1.0, 0.0));
         assert_eq!(est.velocity(), Vec2::new(2.0, 0.0));
+    }
+
+    /// A non-finite agent position is a missing bearing: the position is
+    /// predicted with the velocity, the velocity kept, and the run carries
+    /// on as after a missing bearing.
+    #[test]
+    fn a_non_finite_agent_is_a_missing_bearing() {
+        let make = || Sui::new(12.0, 6.0, 0.02, Vec2::new(5.0, 0.0)).unwrap();
+        crate::filter::testing::check_observer_non_finite_agent(make, (0.5, 0.5));
+        let mut est = Sui::new(12.0, 6.0, 0.5, Vec2::zeros()).unwrap();
+        est.velocity = Vec2::new(2.0, 0.0);
+        let obs = Observation {
+            bearing: Vec2::new(0.0, 1.0),
+            agent_velocity: Vec2::zeros(),
+            agent_position: Vec2::new(f32::NAN, 3.0),
+        };
+        let e = est.update(&obs);
+        assert_eq!(est.position(), Vec2::new(1.0, 0.0));
+        assert_eq!(est.velocity(), Vec2::new(2.0, 0.0));
+        assert_eq!(e.target_velocity, Vec2::new(2.0, 0.0));
     }
 }

@@ -40,6 +40,11 @@ pub struct Scenario {
     /// A short name, shown in tables and reports.
     pub name: String,
     /// The seed of every random stream; trial `i` depends only on `(seed, i)`.
+    /// Any `u64`. TOML integers stop at `i64::MAX` (9223372036854775807), so
+    /// a scenario file writes a larger seed as a decimal string,
+    /// `seed = "18446744073709551615"` (accepted in JSON too); JSON numbers
+    /// and `bn-cli --seed` take every `u64`. Written back as a number.
+    #[serde(deserialize_with = "seed_from_number_or_string")]
     pub seed: u64,
     /// Number of trials (the number of swept values for a sweep).
     pub trials: usize,
@@ -55,11 +60,16 @@ pub struct Scenario {
     pub control: ControlParams,
     /// Window length `l` of the LSTM method: its controller is tangential
     /// only while `k < l`, and its estimate is held at `p̂_T(0)` until then;
-    /// also the oracle's default `hold_steps`. At most `1e8`. Not checked
-    /// against `steps`: a trial of at most `warmup_steps` steps runs the
-    /// tangential-only law (and the oracle holds `p̂_T(0)`) throughout, which
-    /// short test runs of the presets (`--steps 30`) rely on. The LSTM's own
-    /// window (its weights' `horizon`) must be shorter than the trial
+    /// also the oracle's default `hold_steps`. In `0..=1e8`.
+    ///
+    /// It may exceed `steps`, by rule rather than by accident: the law is
+    /// "tangential while `k < warmup_steps`", so a `warmup_steps ≥ steps`
+    /// means the whole trial (tangential-only throughout, the oracle holding
+    /// `p̂_T(0)` throughout), exactly as `warmup_steps = steps` does. Every
+    /// shortened run of a preset (preset 60, `--steps 30`, Python
+    /// `steps=10`) and the 40-step collection trials of `configs/tiny.toml`
+    /// rely on it. The LSTM's own window (its weights' `horizon`) must be
+    /// shorter than the trial
     /// ([`Models::check_lstm`](crate::Models::check_lstm)).
     pub warmup_steps: u32,
     /// Parameters of estimators by name (`[estimators.deghat] gain = 12`);
@@ -183,7 +193,8 @@ pub const MAX_K_R: f64 = 1e6;
 pub const MAX_POSITION: f64 = 1e7;
 /// The most trials and steps per trial a scenario may have, and the largest
 /// step count any other field (`warmup_steps`, `metric.last_steps`, the
-/// loss test's steps) may name.
+/// loss test's steps) may name. Those fields are not bounded by `steps`:
+/// one longer than the trial covers all of it (see each field).
 pub const MAX_STEPS: usize = 100_000_000;
 
 impl Default for ControlParams {
@@ -338,9 +349,17 @@ pub struct MetricSpec {
     /// The average the tables report; both are always computed.
     pub average: Average,
     /// Length of the "last N steps" window (the paper: 250 = 5 s), in
-    /// `1..=1e8`. A trial shorter than this averages all its steps (the
-    /// tables then say "last `steps` steps"): it is not an error, since the
-    /// presets' 250 would otherwise forbid every short run (`--steps 100`).
+    /// `1..=1e8`.
+    ///
+    /// It may exceed `steps`, by rule: the window is the last
+    /// `min(last_steps, steps)` steps, so a trial shorter than it averages
+    /// all its steps (the "last" mean is then the whole-trial mean, and the
+    /// tables say "mean over the last `steps` steps"). It is not an error,
+    /// since every preset carries 250 and a shortened run (`--steps 100`,
+    /// Python `steps=90`, a file's `steps = 90` over `base = "circle"`)
+    /// would otherwise be refused; and a scenario echoed by a report or by
+    /// Python's `scenario()` must read back. The echo keeps the value as
+    /// written (250), not the window it gave.
     pub last_steps: usize,
 }
 
@@ -560,7 +579,7 @@ impl Scenario {
         let value: serde_json::Value = if is_toml {
             let table: toml::Table = toml::from_str(&text).map_err(|e| SimError::Parse {
                 path: shown.clone(),
-                message: e.to_string(),
+                message: toml_error_message(&text, &e),
             })?;
             // JSON has no NaN or infinity: converted, they would become
             // `null` and fail later with a message that hides them.
@@ -839,6 +858,91 @@ fn deserialize_merged(merged: &serde_json::Value) -> Result<Scenario, String> {
         }
         format!("at `{path}`: {}", e.into_inner())
     })
+}
+
+/// A seed: a `u64` number, or a string of decimal digits for one (TOML
+/// integers stop at `i64::MAX`).
+fn seed_from_number_or_string<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+    struct Seed;
+    impl serde::de::Visitor<'_> for Seed {
+        type Value = u64;
+        fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+            f.write_str(
+                "an integer in 0..=18446744073709551615, or one as a string of decimal \
+                 digits (`seed = \"18446744073709551615\"`)",
+            )
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+        }
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<u64, E> {
+            // Digits only: no sign, no `_`, no spaces (what `u64::from_str`
+            // would let through besides digits is a leading `+`).
+            if !v.is_empty()
+                && v.bytes().all(|b| b.is_ascii_digit())
+                && let Ok(n) = v.parse()
+            {
+                return Ok(n);
+            }
+            Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+        }
+    }
+    d.deserialize_any(Seed)
+}
+
+/// The TOML parser's message for `e` in `text`, except for an integer
+/// literal above `i64::MAX`, which TOML cannot hold (the parser only says
+/// "u64 value was too large"): then a message that says so, with the key,
+/// and for `seed` how to write it instead.
+fn toml_error_message(text: &str, e: &toml::de::Error) -> String {
+    let too_large = e.span().and_then(|span| {
+        let literal = text.get(span.clone())?.trim();
+        let digits = literal
+            .strip_prefix('+')
+            .unwrap_or(literal)
+            .replace('_', "");
+        let (radix, digits) = match digits.get(..2) {
+            Some("0x") => (16, &digits[2..]),
+            Some("0o") => (8, &digits[2..]),
+            Some("0b") => (2, &digits[2..]),
+            _ => (10, &digits[..]),
+        };
+        let value = u128::from_str_radix(digits, radix).ok()?;
+        if value <= i64::MAX as u128 {
+            return None;
+        }
+        // The key: the last name before the `=` on the literal's line
+        // (`seed = …`, `a.seed = …`, `scenario = { seed = … }`).
+        let before = &text[..span.start];
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        let line = before.matches('\n').count() + 1;
+        let key = before[line_start..]
+            .trim_end()
+            .strip_suffix('=')?
+            .trim_end()
+            .rsplit(['{', ',', ' ', '\t'])
+            .next()?
+            .trim_matches('"');
+        Some((line, key.to_string(), literal.to_string(), value))
+    });
+    let Some((line, key, literal, value)) = too_large else {
+        return e.to_string();
+    };
+    let field = key.rsplit('.').next().unwrap_or(&key).trim_matches('"');
+    let mut message = format!(
+        "at line {line}: `{key} = {literal}`: TOML integers are at most {} (i64::MAX)",
+        i64::MAX
+    );
+    if field == "seed" && u64::try_from(value).is_ok() {
+        message.push_str(&format!(
+            "; write a larger seed as a string, `{key} = \"{value}\"`, or give it as a \
+             number outside the file (`bn-cli --seed {value}`, Python `seed={value}`)"
+        ));
+    }
+    message
 }
 
 /// The error in a `target` table, with the path of the field inside it, as
@@ -1327,5 +1431,86 @@ mod tests {
             }
         }
         assert!(documents >= 20, "{documents} embedded scenarios");
+    }
+
+    /// TOML integers stop at `i64::MAX`: a larger seed in a TOML file is
+    /// an error that says so and how to write it; as a string it loads, in
+    /// TOML and JSON, as does a JSON number; written back it is a number.
+    #[test]
+    fn seeds_above_i64_max_are_written_as_strings() {
+        let max = u64::MAX;
+        for (name, text) in [
+            (
+                "big.toml",
+                format!("base = \"nonholonomic\"\nseed = {max}\n"),
+            ),
+            (
+                "hex.toml",
+                "base = \"nonholonomic\"\nseed = 0xFFFF_FFFF_FFFF_FFFF\n".into(),
+            ),
+        ] {
+            let e = parse_text(name, &text).unwrap_err().to_string();
+            for needle in [
+                name,
+                "at line 2",
+                "TOML integers are at most 9223372036854775807",
+                &format!("`seed = \"{max}\"`"),
+                &format!("--seed {max}"),
+            ] {
+                assert!(e.contains(needle), "{name}: `{needle}` not in: {e}");
+            }
+        }
+        // Another integer field, nested: the key, without seed advice.
+        let e = parse_text(
+            "nested.toml",
+            "base = \"nonholonomic\"\ntrack_loss = { after_step = 9223372036854775808 }\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("`after_step = 9223372036854775808`: TOML integers are at most")
+                && !e.contains("--seed"),
+            "{e}"
+        );
+        // At i64::MAX it is an integer still.
+        let at_limit = parse_text(
+            "max.toml",
+            "base = \"nonholonomic\"\nseed = 9223372036854775807\n",
+        );
+        assert_eq!(at_limit.unwrap().seed, i64::MAX as u64);
+
+        let quoted = format!("base = \"nonholonomic\"\nseed = \"{max}\"\n");
+        let s = parse_text("quoted.toml", &quoted).unwrap();
+        assert_eq!(s.seed, max);
+        let json = format!("{{\"base\": \"nonholonomic\", \"seed\": \"{max}\"}}");
+        assert_eq!(parse_text("quoted.json", &json).unwrap().seed, max);
+        let json = format!("{{\"base\": \"nonholonomic\", \"seed\": {max}}}");
+        assert_eq!(parse_text("number.json", &json).unwrap().seed, max);
+        assert_eq!(
+            serde_json::to_value(&s).unwrap()["seed"],
+            serde_json::json!(max)
+        );
+        // Not a decimal u64: an error naming the field and the forms taken.
+        for bad in [
+            "\"-1\"",
+            "\"+5\"",
+            "\"1_000\"",
+            "\"\"",
+            "\"0x10\"",
+            "\"18446744073709551616\"",
+            "-1",
+            "1.5",
+        ] {
+            let e = parse_text(
+                "bad.toml",
+                &format!("base = \"nonholonomic\"\nseed = {bad}\n"),
+            )
+            .unwrap_err()
+            .to_string();
+            assert!(
+                e.contains("at `seed`") && e.contains("as a string of decimal digits"),
+                "{bad}: {e}"
+            );
+        }
     }
 }

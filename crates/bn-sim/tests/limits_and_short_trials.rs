@@ -116,3 +116,39 @@ fn short_diverging_trials_are_lost() {
         assert_eq!(report.common_trials, 0, "{what}");
     }
 }
+
+/// `warmup_steps` and `metric.last_steps` longer than the trial are valid
+/// and mean the whole trial (the rule in their docs and spec §5), which
+/// every shortened run of a preset relies on: the results are bit for bit
+/// those of windows of exactly `steps`, and the last-N mean is the
+/// whole-trial mean.
+#[test]
+fn windows_longer_than_the_trial_cover_all_of_it() {
+    let mut long = Scenario::preset("circle").unwrap();
+    long.trials = 2;
+    long.steps = 100;
+    long.warmup_steps = 1000;
+    assert_eq!(long.metric.last_steps, 250);
+    long.validate().unwrap();
+    let mut exact = long.clone();
+    exact.warmup_steps = 100;
+    exact.metric.last_steps = 100;
+    let methods = "deghat,sui,oracle,oracle+sui-t-pi,ekf";
+    let a = run(&long, methods, &Models::default()).unwrap();
+    let b = run(&exact, methods, &Models::default()).unwrap();
+    let bits = |r: &bn_sim::eval::EvalReport| {
+        serde_json::to_string(&(&r.trials, &r.summary, r.common_trials)).unwrap()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    for r in a.trials.iter().flat_map(|t| &t.results) {
+        assert_eq!(r.control.last, r.control.whole, "{r:?}");
+        assert_eq!(r.estimation.last, r.estimation.whole, "{r:?}");
+    }
+    // A window inside the trial is another matter: one step shorter than
+    // the trial, the warmup ends at its last step and the means differ.
+    exact.warmup_steps = 99;
+    exact.metric.last_steps = 99;
+    let c = run(&exact, "oracle", &Models::default()).unwrap();
+    let r = &c.trials[0].results[0];
+    assert_ne!(r.control.last, r.control.whole, "{r:?}");
+}

@@ -4,12 +4,12 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    Row, bearing_jacobian, check_covariance, check_state, estimate_of, gated_update, innovation,
-    measured_bearing, predicted_bearing,
+    Row, bearing_jacobian, check_agent_position, check_covariance, check_state, estimate_of,
+    gated_update, innovation, measured_bearing, predicted_bearing, usable_bearing,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
-use crate::math::{Real, Vec2};
+use crate::math::{Real, Vec2, is_finite};
 use crate::observation::{Estimate, Observation};
 
 /// The extended Kalman filter (EKF): state `[p_T, v_T]` in the world frame,
@@ -25,7 +25,12 @@ use crate::observation::{Estimate, Observation};
 /// [`FilterConfig::innovation_gate`] (an outlier). The
 /// returned [`Estimate`] is the posterior at this step, with its
 /// covariance. A step whose innovation variance or covariance is not
-/// positive definite fails and leaves the filter as it was.
+/// positive definite fails and leaves the filter as it was. A step whose
+/// agent position is not finite predicts without correcting (as for a
+/// missing bearing), keeps that prediction and fails with
+/// [`EstimatorError::NonFiniteObservation`], so the next step carries on;
+/// with a latency, the bearing taken from that position `n` steps later is
+/// not used either.
 ///
 /// ```
 /// use bn_estimators::filter::{Ekf, FilterConfig};
@@ -158,9 +163,9 @@ impl Estimator for Ekf {
         let ring = Self::MAX_LATENCY + 1;
         let mut positions = self.agent_positions;
         positions[self.steps_seen % ring] = obs.agent_position;
-        if let Some(z) = measured_bearing(obs) {
-            let c = &self.config;
-            if self.latency == 0 {
+        let c = &self.config;
+        if self.latency == 0 {
+            if let Some(z) = usable_bearing(obs) {
                 correct(
                     &mut x,
                     &mut p,
@@ -169,8 +174,14 @@ impl Estimator for Ekf {
                     c.bearing_variance(),
                     c.innovation_gate,
                 )?;
-            } else if self.steps_seen >= self.latency {
-                let a = positions[(self.steps_seen - self.latency) % ring];
+            }
+        } else if let Some(z) = measured_bearing(obs)
+            && self.steps_seen >= self.latency
+        {
+            // The bearing's origin is the agent of `n` steps ago: one that
+            // was not finite leaves nothing to correct with.
+            let a = positions[(self.steps_seen - self.latency) % ring];
+            if is_finite(&a) {
                 let lag = self.latency as Real * c.dt;
                 self.correct_delayed(&mut x, &mut p, z, &a, lag)?;
             }
@@ -182,6 +193,7 @@ impl Estimator for Ekf {
         self.started = true;
         self.agent_positions = positions;
         self.steps_seen = self.steps_seen.saturating_add(1);
+        check_agent_position(obs)?;
         Ok(estimate_of(&x, &p, &obs.agent_position))
     }
 
@@ -196,7 +208,7 @@ impl Estimator for Ekf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::filter::testing::run_noisy_cv;
+    use crate::filter::testing::{check_non_finite_agent_position, run_noisy_cv};
     use crate::math::Vec2;
 
     fn config(bearing_std: Real) -> FilterConfig {
@@ -319,5 +331,18 @@ mod tests {
             "unaware {unaware} m vs aware {aware} m"
         );
         assert!(Ekf::with_latency(config(0.01), Ekf::MAX_LATENCY + 1).is_err());
+    }
+
+    /// A non-finite agent position: that step fails after predicting, the
+    /// rest of the run is that of a missing bearing there.
+    #[test]
+    fn a_non_finite_agent_position_fails_the_step_after_predicting() {
+        let make = || Ekf::new(config(0.01)).unwrap();
+        check_non_finite_agent_position(make, (0.1, 0.25), (1e-3, 1e-3), true);
+        // With a latency the bearing of the spoiled step is still used (its
+        // origin is the agent of three steps ago); the one taken from the
+        // spoiled position, three steps later, is not.
+        let make = || Ekf::with_latency(config(0.01), 3).unwrap();
+        check_non_finite_agent_position(make, (0.3, 0.6), (1e-3, 1e-3), false);
     }
 }

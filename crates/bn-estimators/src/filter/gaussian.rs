@@ -1,11 +1,12 @@
 //! Pieces every Gaussian filter shares: the bearing measurement and its
 //! Jacobian, a wrap-safe innovation, a scalar Kalman update in Joseph form,
 //! and the positive-definiteness checks that turn a numerical failure into
-//! an error value.
+//! an error value. The particle filter shares the observation checks
+//! ([`usable_bearing`], [`check_agent_position`]).
 
 use super::config::{Matrix, State};
 use crate::error::EstimatorError;
-use crate::math::{Real, Vec2, wrap_angle};
+use crate::math::{Real, Vec2, is_finite, wrap_angle};
 use crate::observation::{Estimate, Observation};
 
 /// A row of the measurement Jacobian (`1 × 4`).
@@ -27,6 +28,42 @@ pub fn measured_bearing(obs: &Observation) -> Option<Real> {
         Some(libm::atan2f(b.y, b.x))
     } else {
         None
+    }
+}
+
+/// The bearing a filter corrects with at this step: the
+/// [`measured_bearing`], or `None` (predict only) when the observation's
+/// agent position is not finite as well, since a bearing from an unknown
+/// origin measures nothing. Such a step then fails with
+/// [`check_agent_position`] once it has predicted.
+#[inline]
+pub fn usable_bearing(obs: &Observation) -> Option<Real> {
+    if is_finite(&obs.agent_position) {
+        measured_bearing(obs)
+    } else {
+        None
+    }
+}
+
+/// Checks that the observation's agent position is finite: a filter's
+/// estimate is relative to it (`d̂ = p̂_T − p_A`), so without it there is no
+/// estimate to return.
+///
+/// A filter calls it after it has stored this step's prediction (the step
+/// corrected with [`usable_bearing`], which is `None` then): the step
+/// returns the error, the filter's state is the one a missing bearing would
+/// have left, and the next step with a finite agent position carries on
+/// from it.
+///
+/// # Errors
+/// [`EstimatorError::NonFiniteObservation`]`("agent position")` when a
+/// component is NaN or infinite.
+#[inline]
+pub fn check_agent_position(obs: &Observation) -> Result<(), EstimatorError> {
+    if is_finite(&obs.agent_position) {
+        Ok(())
+    } else {
+        Err(EstimatorError::NonFiniteObservation("agent position"))
     }
 }
 

@@ -6,8 +6,8 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    bearing_jacobian, check_covariance, check_state, estimate_of, innovation, measured_bearing,
-    predicted_bearing, scalar_update,
+    bearing_jacobian, check_agent_position, check_covariance, check_state, estimate_of, innovation,
+    predicted_bearing, scalar_update, usable_bearing,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -283,7 +283,9 @@ impl ImmParams {
 /// The returned [`Estimate`] is the moment-matched combination of the two
 /// posteriors (mean and covariance with the spread-of-means term). A step
 /// whose innovation variance or any covariance is not positive definite
-/// fails and leaves the filter as it was.
+/// fails and leaves the filter as it was. A step whose agent position is
+/// not finite mixes and predicts as without a bearing, keeps that and fails
+/// with [`EstimatorError::NonFiniteObservation`].
 ///
 /// ```
 /// use bn_estimators::filter::{FilterConfig, Imm, ImmParams};
@@ -512,7 +514,7 @@ impl Estimator for Imm {
             )
         };
 
-        let measured = measured_bearing(obs).and_then(|z| {
+        let measured = usable_bearing(obs).and_then(|z| {
             // An outlier for both modes (`ν² / S` above the gate in each) is
             // rejected: the step only predicts and mixes.
             let r = self.config.bearing_variance();
@@ -580,6 +582,7 @@ impl Estimator for Imm {
         self.state = x;
         self.covariance = p;
         self.started = true;
+        check_agent_position(obs)?;
         Ok(estimate_of(&x, &p, &obs.agent_position))
     }
 
@@ -608,7 +611,7 @@ impl Estimator for Imm {
 mod tests {
     use super::*;
     use crate::filter::Ekf;
-    use crate::filter::testing::{run_noisy_cv, run_turning};
+    use crate::filter::testing::{check_non_finite_agent_position, run_noisy_cv, run_turning};
     use crate::math::Vec2;
     use std::println;
 
@@ -897,5 +900,13 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    /// A non-finite agent position: that step fails after predicting (and
+    /// mixing), the rest of the run is that of a missing bearing there.
+    #[test]
+    fn a_non_finite_agent_position_fails_the_step_after_predicting() {
+        let make = || Imm::new(config(), ImmParams::default()).unwrap();
+        check_non_finite_agent_position(make, (0.1, 0.25), (1e-3, 1e-3), true);
     }
 }

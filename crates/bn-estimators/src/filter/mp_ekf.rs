@@ -6,11 +6,12 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    Row, check_covariance, check_state, gated_update, innovation, measured_bearing, symmetrised,
+    Row, check_agent_position, check_covariance, check_state, gated_update, innovation,
+    measured_bearing, symmetrised,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
-use crate::math::{Vec2, wrap_angle};
+use crate::math::{Real, Vec2, is_finite, wrap_angle};
 use crate::observation::{Estimate, Observation};
 
 /// The relative Cartesian state `[d, w]` (agent-to-target vector
@@ -180,6 +181,12 @@ const H_BEARING: Row = Row::new(1.0, 0.0, 0.0, 0.0);
 /// innovation variance or covariance is not positive definite, fails with
 /// [`EstimatorError::NumericalFailure`] and leaves the filter as it was.
 ///
+/// A step whose agent position is not finite fails with
+/// [`EstimatorError::NonFiniteObservation`] after predicting without a
+/// correction, relative to the last known agent position (the next step's
+/// shift is from there); at the first step, where there is nothing to
+/// predict, it leaves the filter unstarted.
+///
 /// ```
 /// use bn_estimators::filter::{FilterConfig, MpEkf};
 /// use bn_estimators::{Estimator, Observation, math::Vec2};
@@ -292,7 +299,27 @@ impl MpEkf {
 }
 
 impl Estimator for MpEkf {
-    fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
+    fn step(&mut self, observed: &Observation) -> Result<Estimate, EstimatorError> {
+        let agent_known = check_agent_position(observed);
+        let frame = match agent_known {
+            Ok(()) => *observed,
+            // Nothing to predict from: the prior waits for a known agent.
+            Err(e) if !self.started => return Err(e),
+            // No agent position: predict only, in the frame of the last one
+            // (the relative state stays relative to it, so the next step's
+            // shift is from there), with this step's agent velocity where it
+            // is finite.
+            Err(_) => Observation {
+                bearing: Vec2::new(Real::NAN, Real::NAN),
+                agent_velocity: if is_finite(&observed.agent_velocity) {
+                    observed.agent_velocity
+                } else {
+                    self.agent_velocity
+                },
+                agent_position: self.agent_position,
+            },
+        };
+        let obs = &frame;
         let (mut y, mut p) = if self.started {
             let (y, a, jc) = self.propagate(&self.state, obs)?;
             let p = a * self.covariance * a.transpose() + jc * self.process_noise * jc.transpose();
@@ -337,6 +364,7 @@ impl Estimator for MpEkf {
         self.agent_position = obs.agent_position;
         self.agent_velocity = obs.agent_velocity;
         self.started = true;
+        agent_known?;
         Ok(estimate)
     }
 
@@ -352,7 +380,7 @@ impl Estimator for MpEkf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::filter::testing::run_noisy_cv;
+    use crate::filter::testing::{check_non_finite_agent_position, run_noisy_cv};
     use crate::math::Real;
 
     fn config(bearing_std: Real) -> FilterConfig {
@@ -542,5 +570,43 @@ mod tests {
         f.reset();
         assert!(!f.started);
         assert!(f.step(&obs).is_ok());
+    }
+
+    /// A non-finite agent position: that step fails after predicting in the
+    /// last agent's frame, and the run carries on (not bit for bit that of
+    /// a missing bearing: the Jacobians are taken in another frame); at the
+    /// first step the filter waits for a known agent.
+    #[test]
+    fn a_non_finite_agent_position_fails_the_step_after_predicting() {
+        let make = || MpEkf::new(config(0.01)).unwrap();
+        check_non_finite_agent_position(make, (0.1, 0.25), (1e-3, 1e-3), false);
+
+        let mut f = make();
+        let obs = Observation {
+            bearing: Vec2::new(-1.0, 0.0),
+            agent_velocity: Vec2::zeros(),
+            agent_position: Vec2::new(15.0, 0.0),
+        };
+        let unknown = Observation {
+            agent_position: Vec2::new(Real::NAN, 0.0),
+            agent_velocity: Vec2::new(Real::INFINITY, 0.0),
+            ..obs
+        };
+        assert_eq!(
+            f.step(&unknown),
+            Err(EstimatorError::NonFiniteObservation("agent position"))
+        );
+        assert_eq!(f, make());
+        assert_eq!(f.step(&obs), make().step(&obs));
+        // Started: the prediction is kept, relative to the last agent, and
+        // a non-finite agent velocity is the last one.
+        let before = f.clone();
+        assert!(f.step(&unknown).is_err());
+        assert!(f.started);
+        assert_eq!(f.agent_position, before.agent_position);
+        assert_eq!(f.agent_velocity, before.agent_velocity);
+        let (predicted, _, _) = before.propagate(&before.state, &obs).unwrap();
+        assert_eq!(f.state(), predicted);
+        assert!(f.step(&obs).unwrap().is_finite());
     }
 }

@@ -2,7 +2,7 @@
 //! heading, yaw rate and both accelerations in the state.
 
 use super::config::Matrix;
-use super::gaussian::measured_bearing;
+use super::gaussian::{check_agent_position, usable_bearing};
 use crate::error::{EstimatorError, check_gain};
 use crate::estimator::Estimator;
 use crate::math::{Real, Vec2, is_finite, wrap_angle};
@@ -94,6 +94,17 @@ pub struct NonholonomicParams {
     pub max_accel: Real,
     /// The target's largest `|α|` (rad/s²), clipped likewise.
     pub max_angular_accel: Real,
+    /// Steps by which the bearing arrives late (at most
+    /// [`NonholonomicEkf::MAX_LATENCY`]): the bearing seen at step `k` was
+    /// taken from the agent's position of step `k − n` to the target
+    /// there, retrodicted from the current state as `p − n dt v`, as
+    /// [`Ekf::with_latency`](super::Ekf::with_latency) does.
+    pub latency_steps: u32,
+    /// After this many consecutive bearings rejected by the gate, the next
+    /// one is taken ungated: an outlier is a rare, isolated event (a wrong
+    /// detection), while a run of "outliers" means the filter, not the
+    /// sensor, is wrong. 0 never overrides the gate.
+    pub gate_patience: u32,
 }
 
 impl NonholonomicParams {
@@ -118,6 +129,8 @@ impl NonholonomicParams {
             max_yaw_rate: core::f32::consts::FRAC_PI_2,
             max_accel: 5.0,
             max_angular_accel: core::f32::consts::FRAC_PI_2,
+            latency_steps: 0,
+            gate_patience: 10,
         }
     }
 
@@ -142,6 +155,12 @@ impl NonholonomicParams {
         check_gain("max_yaw_rate", self.max_yaw_rate)?;
         check_gain("max_accel", self.max_accel)?;
         check_gain("max_angular_accel", self.max_angular_accel)?;
+        if self.latency_steps as usize > NonholonomicEkf::MAX_LATENCY {
+            return Err(EstimatorError::BadGain {
+                name: "nh-ekf latency_steps",
+                value: self.latency_steps as Real,
+            });
+        }
         for (name, value) in [
             ("accel_psd", self.accel_psd),
             ("angular_accel_psd", self.angular_accel_psd),
@@ -200,7 +219,7 @@ impl NonholonomicParams {
 /// first step), then corrects with this step's bearing (wrapped
 /// innovation, Joseph form, behind the outlier gate). A non-finite
 /// bearing means no correction. A non-finite agent position makes the
-/// step predict only and return [`EstimatorError::NumericalFailure`]
+/// step predict only and return [`EstimatorError::NonFiniteObservation`]
 /// (there is no estimate relative to an unknown agent); a step whose
 /// innovation variance or covariance is not positive definite fails and
 /// leaves the filter as it was. The returned estimate's velocity is
@@ -226,9 +245,17 @@ pub struct NonholonomicEkf {
     state: NhState,
     covariance: NhMatrix,
     started: bool,
+    /// The last `MAX_LATENCY + 1` agent positions, a ring indexed by step.
+    agent_positions: [Vec2; NonholonomicEkf::MAX_LATENCY + 1],
+    steps_seen: usize,
+    /// Bearings rejected by the gate in a row.
+    rejected: u32,
 }
 
 impl NonholonomicEkf {
+    /// The largest bearing latency (steps).
+    pub const MAX_LATENCY: usize = 31;
+
     /// Builds the filter from `params` (checked).
     pub fn new(params: NonholonomicParams) -> Result<Self, EstimatorError> {
         let params = params.validated()?;
@@ -238,6 +265,9 @@ impl NonholonomicEkf {
             state: params.initial_state(),
             covariance: params.initial_covariance(),
             started: false,
+            agent_positions: [Vec2::zeros(); Self::MAX_LATENCY + 1],
+            steps_seen: 0,
+            rejected: 0,
         })
     }
 
@@ -321,16 +351,18 @@ impl NonholonomicEkf {
         (self.predict_mean(&self.state), symmetrised(&p))
     }
 
-    /// The bearing correction of `(x, p)` seen from `agent`.
+    /// The bearing correction of `(x, p)` seen from `agent`, `lag` seconds
+    /// late; counts rejections for [`NonholonomicParams::gate_patience`].
     fn correct(
-        &self,
+        &mut self,
         x: &mut NhState,
         p: &mut NhMatrix,
         z: Real,
         agent: &Vec2,
+        lag: Real,
     ) -> Result<(), EstimatorError> {
-        let dx = x[0] - agent.x;
-        let dy = x[1] - agent.y;
+        let dx = x[0] - lag * x[2] - agent.x;
+        let dy = x[1] - lag * x[3] - agent.y;
         let r2 = dx * dx + dy * dy;
         if !(r2 > 0.0 && r2.is_finite()) {
             return Err(EstimatorError::NumericalFailure("estimated range"));
@@ -338,6 +370,8 @@ impl NonholonomicEkf {
         let mut h = NhRow::zeros();
         h[0] = -dy / r2;
         h[1] = dx / r2;
+        h[2] = lag * dy / r2;
+        h[3] = -lag * dx / r2;
         let nu = wrap_angle(z - libm::atan2f(dy, dx));
         let r = self.params.bearing_std * self.params.bearing_std;
         let ph = *p * h.transpose();
@@ -345,9 +379,13 @@ impl NonholonomicEkf {
         if !(s > 0.0 && s.is_finite()) {
             return Err(EstimatorError::NumericalFailure("innovation variance"));
         }
-        if nu * nu > self.params.innovation_gate * s {
+        let patience = self.params.gate_patience;
+        let overridden = patience > 0 && self.rejected >= patience;
+        if nu * nu > self.params.innovation_gate * s && !overridden {
+            self.rejected = self.rejected.saturating_add(1);
             return Ok(());
         }
+        self.rejected = 0;
         let k = ph / s;
         *x += k * nu;
         let a = NhMatrix::identity() - k * h;
@@ -405,18 +443,27 @@ fn check(x: &NhState, p: &NhMatrix) -> Result<(), EstimatorError> {
 impl Estimator for NonholonomicEkf {
     fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         let (mut x, mut p) = self.predicted();
-        let agent_known = is_finite(&obs.agent_position);
-        if agent_known && let Some(z) = measured_bearing(obs) {
-            self.correct(&mut x, &mut p, z, &obs.agent_position)?;
+        let ring = Self::MAX_LATENCY + 1;
+        let mut positions = self.agent_positions;
+        positions[self.steps_seen % ring] = obs.agent_position;
+        let n = self.params.latency_steps as usize;
+        if self.steps_seen >= n
+            && let Some(z) = usable_bearing(obs)
+        {
+            let origin = positions[(self.steps_seen - n) % ring];
+            if is_finite(&origin) {
+                let lag = n as Real * self.params.dt;
+                self.correct(&mut x, &mut p, z, &origin, lag)?;
+            }
         }
         check(&x, &p)?;
         self.clip(&mut x);
         self.state = x;
         self.covariance = p;
         self.started = true;
-        if !agent_known {
-            return Err(EstimatorError::NumericalFailure("agent position"));
-        }
+        self.agent_positions = positions;
+        self.steps_seen = self.steps_seen.saturating_add(1);
+        check_agent_position(obs)?;
         Ok(Self::estimate(&x, &p, &obs.agent_position))
     }
 
@@ -424,6 +471,8 @@ impl Estimator for NonholonomicEkf {
         self.state = self.params.initial_state();
         self.covariance = self.params.initial_covariance();
         self.started = false;
+        self.steps_seen = 0;
+        self.rejected = 0;
     }
 }
 
@@ -508,7 +557,7 @@ mod tests {
         });
         assert_eq!(
             lost,
-            Err(EstimatorError::NumericalFailure("agent position"))
+            Err(EstimatorError::NonFiniteObservation("agent position"))
         );
         assert_eq!(f.state(), f.predict_mean(&before));
         assert!(f.step(&obs).unwrap().is_finite());

@@ -2,7 +2,7 @@
 
 use super::config::{FilterConfig, Matrix, State};
 use super::fast;
-use super::gaussian::{cholesky, estimate_of, measured_bearing};
+use super::gaussian::{check_agent_position, cholesky, estimate_of, usable_bearing};
 use super::rng::SplitMix64;
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -70,7 +70,9 @@ impl<const N: usize> Cloud<N> {
 ///   [`ParticleParams::resample_threshold`]` · N`; optionally regularised.
 ///
 /// The estimate is the weighted mean, with the weighted covariance.
-/// Deterministic given [`ParticleParams::seed`].
+/// Deterministic given [`ParticleParams::seed`]. A non-finite bearing
+/// means no correction; so does a non-finite agent position, and that step
+/// (its prediction kept) fails with [`EstimatorError::NonFiniteObservation`].
 ///
 /// ```
 /// use bn_estimators::filter::{FilterConfig, ParticleFilter, ParticleParams};
@@ -328,7 +330,7 @@ impl<const N: usize> ParticleFilter<N> {
             self.predict();
         }
         self.started = true;
-        if let Some(z) = measured_bearing(obs) {
+        if let Some(z) = usable_bearing(obs) {
             self.weigh(z, obs)?;
             if self.effective_sample_size() < self.params.resample_threshold * N as Real {
                 let kernel = if self.params.regularise {
@@ -349,6 +351,7 @@ impl<const N: usize> ParticleFilter<N> {
         if !(mean.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())) {
             return Err(EstimatorError::NumericalFailure("particle moments"));
         }
+        check_agent_position(obs)?;
         Ok(estimate_of(&mean, &cov, &obs.agent_position))
     }
 }
@@ -541,5 +544,20 @@ mod tests {
             .unwrap();
         assert_eq!(pf.weights, w);
         assert!(e.is_finite());
+    }
+
+    /// A non-finite agent position: that step fails after predicting, the
+    /// rest of the run is that of a missing bearing there (the same random
+    /// draws); the cloud, without that one reweighting, resamples
+    /// differently, so it stays a few centimetres from the unspoiled run.
+    #[test]
+    fn a_non_finite_agent_position_fails_the_step_after_predicting() {
+        let make = || ParticleFilter::<1000>::new(config(), ParticleParams::default()).unwrap();
+        crate::filter::testing::check_non_finite_agent_position(
+            make,
+            (0.1, 0.25),
+            (0.05, 0.1),
+            true,
+        );
     }
 }

@@ -53,7 +53,8 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    Row, check_covariance, check_state, estimate_of, gated_update, measured_bearing,
+    Row, check_agent_position, check_covariance, check_state, estimate_of, gated_update,
+    usable_bearing,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -85,7 +86,8 @@ pub enum PlkfVariant {
 /// wrapped), check, and return the posterior with its covariance. A step
 /// whose innovation variance or covariance is not positive definite
 /// fails with [`EstimatorError::NumericalFailure`] and leaves the filter
-/// as it was.
+/// as it was; one whose agent position is not finite predicts only, keeps
+/// the prediction and fails with [`EstimatorError::NonFiniteObservation`].
 ///
 /// ```
 /// use bn_estimators::filter::{FilterConfig, Plkf};
@@ -198,7 +200,7 @@ impl Estimator for Plkf {
             &self.covariance,
             &self.process_noise,
         );
-        if let Some(theta) = measured_bearing(obs) {
+        if let Some(theta) = usable_bearing(obs) {
             self.correct(&mut x, &mut p, theta, obs)?;
         }
         check_state(&x)?;
@@ -206,6 +208,7 @@ impl Estimator for Plkf {
         self.state = x;
         self.covariance = p;
         self.started = true;
+        check_agent_position(obs)?;
         Ok(estimate_of(&x, &p, &obs.agent_position))
     }
 
@@ -219,7 +222,7 @@ impl Estimator for Plkf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::filter::testing::run_noisy_cv;
+    use crate::filter::testing::{check_non_finite_agent_position, run_noisy_cv};
     use crate::math::Vec2;
 
     fn config(bearing_std: Real) -> FilterConfig {
@@ -408,6 +411,16 @@ mod tests {
             assert!(f.step(&on).unwrap().is_finite());
             f.reset();
             assert_eq!(f.state(), f.config().initial_state());
+        }
+    }
+
+    /// A non-finite agent position: that step fails after predicting, the
+    /// rest of the run is that of a missing bearing there.
+    #[test]
+    fn a_non_finite_agent_position_fails_the_step_after_predicting() {
+        for variant in [PlkfVariant::Plain, PlkfVariant::BiasCompensated] {
+            let make = || Plkf::new(config(0.01), variant).unwrap();
+            check_non_finite_agent_position(make, (0.1, 0.25), (1e-3, 1e-3), true);
         }
     }
 }

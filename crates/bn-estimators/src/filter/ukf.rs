@@ -4,7 +4,8 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    check_covariance, check_state, cholesky, estimate_of, innovation, measured_bearing, symmetrised,
+    check_agent_position, check_covariance, check_state, cholesky, estimate_of, innovation,
+    symmetrised, usable_bearing,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -80,6 +81,10 @@ impl Weights {
 /// bearings are averaged on the circle (the weighted mean of their unit
 /// vectors, as Stone Soup does) and their deviations from that mean are
 /// wrapped into `(−π, π]`, so a spread across ±π averages correctly.
+///
+/// As the [`Ekf`](super::Ekf), a step whose agent position is not finite
+/// predicts only, keeps the prediction and fails with
+/// [`EstimatorError::NonFiniteObservation`].
 ///
 /// ```
 /// use bn_estimators::filter::{FilterConfig, Ukf, UnscentedParams};
@@ -205,7 +210,7 @@ impl Estimator for Ukf {
             &self.covariance,
             &self.process_noise,
         );
-        if let Some(z) = measured_bearing(obs) {
+        if let Some(z) = usable_bearing(obs) {
             self.correct(&mut x, &mut p, z, obs)?;
         }
         check_state(&x)?;
@@ -213,6 +218,7 @@ impl Estimator for Ukf {
         self.state = x;
         self.covariance = p;
         self.started = true;
+        check_agent_position(obs)?;
         Ok(estimate_of(&x, &p, &obs.agent_position))
     }
 
@@ -227,7 +233,7 @@ impl Estimator for Ukf {
 mod tests {
     use super::*;
     use crate::filter::Ekf;
-    use crate::filter::testing::run_noisy_cv;
+    use crate::filter::testing::{check_non_finite_agent_position, run_noisy_cv};
     use crate::math::Vec2;
 
     fn config() -> FilterConfig {
@@ -295,5 +301,13 @@ mod tests {
         ] {
             assert!(Ukf::new(config(), p).is_err());
         }
+    }
+
+    /// A non-finite agent position: that step fails after predicting, the
+    /// rest of the run is that of a missing bearing there.
+    #[test]
+    fn a_non_finite_agent_position_fails_the_step_after_predicting() {
+        let make = || Ukf::new(config(), UnscentedParams::default()).unwrap();
+        check_non_finite_agent_position(make, (0.1, 0.25), (1e-3, 1e-3), true);
     }
 }

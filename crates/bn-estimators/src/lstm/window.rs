@@ -54,9 +54,14 @@ impl Rotation {
 /// of `4 l` floats that the caller owns and passes to every call (the same
 /// slice each time), plus what is needed to turn them into network inputs.
 ///
-/// A non-finite bearing (a missed measurement) repeats the last bearing; a
-/// non-finite agent velocity is read as 0. Until `l` observations have been
-/// seen the estimate is held at `p̂_T(0)` with `v̂_T = 0`.
+/// A non-finite bearing (a missed measurement) repeats the last finite
+/// bearing, and a non-finite agent velocity the last finite velocity (0
+/// before any), so a window never holds a non-finite input. The agent
+/// position is not an input: it enters only the estimate [`held`]
+/// (`p̂_T(0) − p_A`) until `l` observations have been seen, with
+/// `v̂_T = 0`.
+///
+/// [`held`]: Self::held
 #[derive(Debug, Clone)]
 pub struct ObservationWindow {
     config: ModelConfig,
@@ -64,6 +69,7 @@ pub struct ObservationWindow {
     next: usize,
     held_position: Vec2,
     last_bearing: Vec2,
+    last_velocity: Vec2,
 }
 
 impl ObservationWindow {
@@ -86,6 +92,7 @@ impl ObservationWindow {
             next: 0,
             held_position,
             last_bearing: Vec2::new(1.0, 0.0),
+            last_velocity: Vec2::zeros(),
         })
     }
 
@@ -117,8 +124,9 @@ impl ObservationWindow {
         let velocity = if is_finite(&obs.agent_velocity) {
             obs.agent_velocity
         } else {
-            Vec2::zeros()
+            self.last_velocity
         };
+        self.last_velocity = velocity;
         let (ring, _) = ring.as_chunks_mut::<INPUT_SIZE>();
         if let Some(slot) = ring.get_mut(self.next) {
             *slot = [bearing.x, bearing.y, velocity.x, velocity.y];
@@ -196,6 +204,7 @@ impl ObservationWindow {
         self.filled = 0;
         self.next = 0;
         self.last_bearing = Vec2::new(1.0, 0.0);
+        self.last_velocity = Vec2::zeros();
     }
 }
 

@@ -21,6 +21,11 @@ use super::window::ObservationWindow;
 /// at `p̂_T(0)` with `v̂_T = 0`, and the paper's controller acts tangentially
 /// only.
 ///
+/// A non-finite bearing or agent velocity repeats the last finite one in
+/// the window (see [`ObservationWindow`]); the agent position is not an
+/// input, so a non-finite one only makes a held estimate non-finite. The
+/// estimator never fails.
+///
 /// All memory is one caller-provided `f32` buffer `B` of at least
 /// [`buffer_len`](Self::buffer_len) elements (a `Vec` on a host, an array on
 /// a microcontroller), so an update never allocates and never panics.
@@ -103,5 +108,69 @@ impl<W: AsRef<[f32]>, B: AsRef<[f32]> + AsMut<[f32]>> Estimator for WindowedLstm
 
     fn reset(&mut self) {
         self.window.reset();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use alloc::vec;
+    use alloc::vec::Vec;
+
+    use super::*;
+    use crate::filter::testing::{NON_FINITE_POSITIONS, cv_observations, feed};
+    use crate::lstm::LoadedModel;
+
+    /// The H = 16, l = 30 parity fixture.
+    fn fixture() -> LoadedModel {
+        LoadedModel::from_safetensors(include_bytes!("../../tests/data/lstm_h16_l30.safetensors"))
+            .expect("the committed fixture loads")
+    }
+
+    fn lstm(m: &LoadedModel) -> WindowedLstm<&[f32], Vec<f32>> {
+        let c = m.config;
+        let buffer =
+            vec![0.0; WindowedLstm::<&[f32], Vec<f32>>::buffer_len(c.hidden_size, c.horizon)];
+        WindowedLstm::new(m.model.view(), c, buffer, Vec2::new(5.0, 0.0)).expect("builds")
+    }
+
+    /// A non-finite agent velocity is held at the last finite one (as a
+    /// missing bearing is): every step stays finite, and the run is that of
+    /// the observations with the last velocity in its place. A non-finite
+    /// agent position does not enter the window: once it is full, nothing
+    /// changes; while it fills, only that step's held estimate is not
+    /// finite (there is no agent to be relative to).
+    #[test]
+    fn a_non_finite_agent_input_holds_the_last_one() {
+        let m = fixture();
+        let l = m.config.horizon;
+        let observations = cv_observations(3 * l, 7);
+        let reference = feed(lstm(&m), &observations);
+        assert!(reference.iter().all(|r| r.is_ok_and(|e| e.is_finite())));
+        let at = 2 * l;
+        for bad in NON_FINITE_POSITIONS {
+            let mut spoiled = observations.clone();
+            spoiled[at].agent_velocity = bad;
+            let out = feed(lstm(&m), &spoiled);
+            for (k, r) in out.iter().enumerate() {
+                assert!(
+                    r.is_ok_and(|e| e.is_finite()),
+                    "step {k} after {bad:?}: {r:?}"
+                );
+            }
+            let mut held = observations.clone();
+            held[at].agent_velocity = observations[at - 1].agent_velocity;
+            assert_eq!(out, feed(lstm(&m), &held), "velocity {bad:?}");
+            // Once the spoiled step has left the window, the run is the
+            // unspoiled one again.
+            assert_eq!(out[at + l..], reference[at + l..]);
+
+            let mut spoiled = observations.clone();
+            spoiled[at].agent_position = bad;
+            spoiled[1].agent_position = bad;
+            let out = feed(lstm(&m), &spoiled);
+            assert!(out[1].is_ok_and(|e| !e.is_finite()));
+            assert_eq!(out[..1], reference[..1]);
+            assert_eq!(out[2..], reference[2..], "position {bad:?}");
+        }
     }
 }

@@ -17,7 +17,7 @@
 use alloc::vec;
 
 use bn_control::{
-    DeghatController, ExactOrbitController, SuiController, SuiVariant, TorokController,
+    DeghatController, ExactOrbitController, Steering, SuiController, SuiVariant, TorokController,
 };
 use bn_estimators::{Deghat, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
@@ -185,12 +185,35 @@ fn build_torok_k0(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     )?))
 }
 
+/// `[controllers.exact-orbit]`: which direction the law steers by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExactOrbitParams {
+    /// `"estimate"` (the estimate's direction, default) or `"bearing"`
+    /// (the measured bearing).
+    pub steer: SteerBy,
+}
+
+/// The choices of [`ExactOrbitParams::steer`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SteerBy {
+    /// The measured bearing.
+    Bearing,
+    /// The estimate's direction.
+    #[default]
+    Estimate,
+}
+
 fn build_exact_orbit(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
-    let _: NoParams = setup.params()?;
-    Ok(BuiltController::from(ExactOrbitController::new(
-        setup.gains(),
-        setup.dt(),
-    )?))
+    let p: ExactOrbitParams = setup.params()?;
+    let steer = match p.steer {
+        SteerBy::Bearing => Steering::Bearing,
+        SteerBy::Estimate => Steering::Estimate,
+    };
+    Ok(BuiltController::from(
+        ExactOrbitController::new(setup.gains(), setup.dt())?.steering(steer),
+    ))
 }
 
 fn build_truth<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {

@@ -286,6 +286,13 @@ pub struct NonholonomicTable {
     /// The target's largest `|α|` (rad/s²); default: the largest
     /// `|angular_accel|` bound of a nonholonomic scenario, else π/2.
     pub max_angular_accel: Option<f64>,
+    /// Steps by which the bearing arrives late, modelled (at most 31);
+    /// default: the scenario's `[sensor] latency_steps` (the filter knows
+    /// its sensor).
+    pub latency_steps: Option<u32>,
+    /// Consecutive gated bearings after which the next is taken ungated
+    /// (0: never).
+    pub gate_patience: u32,
 }
 
 impl Default for NonholonomicTable {
@@ -307,6 +314,8 @@ impl Default for NonholonomicTable {
             max_yaw_rate: None,
             max_accel: None,
             max_angular_accel: None,
+            latency_steps: None,
+            gate_patience: p.gate_patience,
         }
     }
 }
@@ -436,6 +445,19 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
         max_yaw_rate: limit("max_yaw_rate", t.max_yaw_rate, limits[1])?,
         max_accel: limit("max_accel", t.max_accel, limits[2])?,
         max_angular_accel: limit("max_angular_accel", t.max_angular_accel, limits[3])?,
+        latency_steps: {
+            let n = t
+                .latency_steps
+                .unwrap_or(setup.scenario.sensor.latency_steps);
+            if n as usize > NonholonomicEkf::MAX_LATENCY {
+                return Err(crate::error::invalid(
+                    alloc::format!("{}.latency_steps", setup.table_path()),
+                    alloc::format!("must be at most {}, got {n}", NonholonomicEkf::MAX_LATENCY),
+                ));
+            }
+            n
+        },
+        gate_patience: t.gate_patience,
         dt: setup.dt(),
         bearing_std: setup.positive("bearing_std", t.bearing_std)?,
         innovation_gate: setup.positive("innovation_gate", t.innovation_gate)?,

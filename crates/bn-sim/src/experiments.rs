@@ -195,7 +195,8 @@ fn eval_command(scenario: &str, s: &Scenario, methods: &str, weights: Option<&st
 
 /// The report's `eval` runs, in report order.
 pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
-    let all = "deghat,sui,lstm,oracle";
+    // The paper's three, the oracle, and bearing-nav (our own method).
+    let all = "deghat,sui,lstm,oracle,bearing-nav";
     let methods = Method::parse_list(all)?;
     let mut out = Vec::new();
     for (id, name) in [
@@ -239,7 +240,7 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
         methods: crate::method::Registry::builtin().methods(filters_list)?,
         weights: None,
     });
-    let k60_list = "lstm,oracle,filters";
+    let k60_list = "lstm,oracle,filters,truth,bearing-nav";
     let mut k60 = table1;
     k60.name = "nonholonomic-k60".into();
     k60.metric.average = crate::scenario::Average::Last;
@@ -272,11 +273,13 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
         scenario.seed = seed;
         scenario.trials = size.table2_trials;
         let file = format!("configs/eval/table2-sigma{}.toml", sigma_tag(sigma));
+        // The LSTM first: the noise histogram plots each run's first method.
+        let table2_methods = "lstm,bearing-nav";
         out.push(Experiment {
             id: format!("table2-sigma{}", sigma_tag(sigma)),
-            command: eval_command(&file, &scenario, "lstm", Some(weights)),
+            command: eval_command(&file, &scenario, table2_methods, Some(weights)),
             scenario: scenario.clone(),
-            methods: vec![Method::LSTM],
+            methods: Method::parse_list(table2_methods)?,
             weights: Some(weights),
         });
         // The caption's protocol (1000 × 1000), for comparison.

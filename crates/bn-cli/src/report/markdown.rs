@@ -313,7 +313,7 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
     };
     let _ = writeln!(
         out,
-        "\n## Table II: input noise ({} trials × {} steps per σ, the LSTM only)\n\n\
+        "\n## Table II: input noise ({} trials × {} steps per σ)\n\n\
          One model per σ, trained with the noise in data collection and evaluated with it \
          (spec §4(d)): i.i.d. N(0, σ²) on each of φ_x, φ_y, v_Ax, v_Ay of the network's input; \
          the controller sees the true bearing. Every σ runs on the same targets and initial \
@@ -326,6 +326,7 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
     for (e, _) in &rows {
         command(out, e);
     }
+    bearing_nav_noise_rows(out, &rows);
     let caption: Vec<&(Experiment, EvalReport)> = inputs
         .runs
         .iter()
@@ -369,6 +370,35 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
          - The noise models share the shipped model's recipe and budget (H = 64; see \
            `configs/lstm-h64-noise*.toml`); the paper's models are H = 512 trained far longer."
     );
+}
+
+/// bearing-nav beside each σ's LSTM, from the same runs.
+fn bearing_nav_noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)]) {
+    let _ = writeln!(
+        out,
+        "\nbearing-nav (our own method; its filter assumes the scenario's noise level) on the \
+         same trials, beside each σ's LSTM:\n\n\
+         | σ | LSTM control | bearing-nav control | LSTM estimation | bearing-nav estimation | bearing-nav lost |\n\
+         |---|---|---|---|---|---|"
+    );
+    for (_, r) in rows {
+        let (Some(l), Some(b)) = (
+            summary(r, Method::LSTM),
+            r.summary.iter().find(|m| is_bearing_nav(m.method)),
+        ) else {
+            continue;
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} |",
+            r.scenario.noise.input_std,
+            pm(&l.control),
+            pm(&b.control),
+            pm(&l.estimation),
+            pm(&b.estimation),
+            lost(b, r.scenario.trials)
+        );
+    }
 }
 
 /// Table II rows: σ, the paper's and our numbers with the differences, the
@@ -436,6 +466,38 @@ fn sweep_table(out: &mut String, r: &EvalReport) {
     out.push('\n');
 }
 
+/// True for the project's own `bearing-nav` pair.
+fn is_bearing_nav(method: Method) -> bool {
+    method.name() == "bearing-nav"
+}
+
+/// Where bearing-nav is in a sweep: lowest at how many swept values.
+fn bearing_nav_sweep(out: &mut String, r: &EvalReport) {
+    let Some(b) = r.methods.iter().position(|&m| is_bearing_nav(m)) else {
+        return;
+    };
+    let others: Vec<usize> = (0..r.methods.len())
+        .filter(|&i| i != b && r.methods[i] != Method::ORACLE)
+        .collect();
+    let (mut control, mut estimation) = (0, 0);
+    for t in &r.trials {
+        let mine = &t.results[b];
+        let lowest = |pick: &dyn Fn(&bn_sim::metrics::TrialSummary) -> f64| {
+            others.iter().all(|&i| pick(mine) <= pick(&t.results[i]))
+        };
+        control += usize::from(lowest(&|x| x.control.get(r.average)));
+        estimation += usize::from(lowest(&|x| x.estimation.get(r.average)));
+    }
+    let _ = writeln!(
+        out,
+        "
+**bearing-nav** (our own method, see `docs/bearing-nav-mode.md`): lowest control \
+         error at {control} and lowest estimation error at {estimation} of the {} swept values \
+         (ties count), against the paper's three methods.",
+        r.trials.len()
+    );
+}
+
 fn sweeps(out: &mut String, inputs: &Inputs<'_>) {
     let _ = writeln!(
         out,
@@ -475,7 +537,7 @@ fn sweeps(out: &mut String, inputs: &Inputs<'_>) {
         let best = |pick: fn(&MethodSummary) -> f64| {
             r.summary
                 .iter()
-                .filter(|m| m.method != Method::ORACLE)
+                .filter(|m| m.method != Method::ORACLE && !is_bearing_nav(m.method))
                 .min_by(|a, b| pick(a).total_cmp(&pick(b)))
                 .map_or("-".into(), |m| m.method.label())
         };
@@ -488,6 +550,7 @@ fn sweeps(out: &mut String, inputs: &Inputs<'_>) {
             best(|m| m.control.mean),
             best(|m| m.estimation.mean)
         );
+        bearing_nav_sweep(out, r);
     }
     let _ = writeln!(
         out,

@@ -252,8 +252,12 @@ impl Default for ImmTable {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NonholonomicTable {
-    /// See [`FilterParams::bearing_std`].
-    pub bearing_std: f64,
+    /// The bearing noise the filter assumes (rad). Default: the scenario's
+    /// own sensor, `sqrt([sensor] bearing_std² + [noise] input_std²)` (noise
+    /// of `input_std` on each component of the unit bearing is about as
+    /// much on its angle), and at least 0.01 rad (below about 0.003 rad
+    /// the first corrections are overconfident).
+    pub bearing_std: Option<f64>,
     /// See [`FilterParams::position_std`].
     pub position_std: f64,
     /// See [`FilterParams::innovation_gate`].
@@ -274,17 +278,18 @@ pub struct NonholonomicTable {
     pub yaw_rate_psd: f64,
     /// White-acceleration density on `[p, v]` (m²/s³).
     pub velocity_psd: f64,
-    /// The target's largest speed (m/s); default: the scenario's
-    /// nonholonomic `speed_limits[1]`, else 20.
+    /// The target's largest speed (m/s). Default, from the scenario's
+    /// target: a nonholonomic target's `speed_limits[1]`, a straight
+    /// line's largest speed, a circle's largest `r ω`.
     pub max_speed: Option<f64>,
-    /// The target's largest `|ω|` (rad/s); default: the scenario's
-    /// nonholonomic `max_yaw_rate`, else π/2.
+    /// The target's largest `|ω|` (rad/s). Default: a nonholonomic
+    /// target's `max_yaw_rate`, a circle's largest `ω`, 0 for a line.
     pub max_yaw_rate: Option<f64>,
-    /// The target's largest `|a|` (m/s²); default: the largest `|accel|`
-    /// bound of a nonholonomic scenario, else 5.
+    /// The target's largest `|a|` (m/s²). Default: the largest `|accel|`
+    /// bound of a nonholonomic target, else 0.
     pub max_accel: Option<f64>,
-    /// The target's largest `|α|` (rad/s²); default: the largest
-    /// `|angular_accel|` bound of a nonholonomic scenario, else π/2.
+    /// The target's largest `|α|` (rad/s²). Default: the largest
+    /// `|angular_accel|` bound of a nonholonomic target, else 0.
     pub max_angular_accel: Option<f64>,
     /// Steps by which the bearing arrives late, modelled (at most 31);
     /// default: the scenario's `[sensor] latency_steps` (the filter knows
@@ -299,7 +304,7 @@ impl Default for NonholonomicTable {
     fn default() -> Self {
         let p = NonholonomicParams::new(0.02, bn_estimators::math::Vec2::zeros());
         Self {
-            bearing_std: f64::from(p.bearing_std),
+            bearing_std: None,
             position_std: f64::from(p.position_std),
             innovation_gate: f64::from(p.innovation_gate),
             velocity_std: f64::from(p.velocity_std),
@@ -417,10 +422,10 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
             ))
         }
     };
-    // The limits default to the scenario's own target where it is a
-    // nonholonomic one (the model-matched filter knows its target's
-    // model), else to the preset's.
-    let defaults = NonholonomicParams::new(setup.dt(), setup.initial_estimate());
+    // The limits default to the scenario's own target (the model-matched
+    // filter knows its target's model): a nonholonomic target's speed,
+    // yaw-rate and input bounds; a straight line's speed (it never turns
+    // or accelerates); a circle's largest `r ω` and `ω`.
     let limits = match &setup.scenario.target {
         crate::target::TargetSpec::Nonholonomic(n) => [
             n.speed_limits[1],
@@ -428,12 +433,16 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
             n.accel[0].abs().max(n.accel[1].abs()),
             n.angular_accel[0].abs().max(n.angular_accel[1].abs()),
         ],
-        _ => [
-            f64::from(defaults.max_speed),
-            f64::from(defaults.max_yaw_rate),
-            f64::from(defaults.max_accel),
-            f64::from(defaults.max_angular_accel),
-        ],
+        crate::target::TargetSpec::ConstantVelocity(c) => {
+            let (lo, hi) = c.speed.bounds();
+            [lo.abs().max(hi.abs()), 0.0, 0.0, 0.0]
+        }
+        crate::target::TargetSpec::Circle(c) => {
+            let (r0, r1) = c.radius.bounds();
+            let (w0, w1) = c.omega.bounds();
+            let (r, w) = (r0.abs().max(r1.abs()), w0.abs().max(w1.abs()));
+            [r * w, w, 0.0, 0.0]
+        }
     };
     // A zero limit (a target that never turns, say) is kept just above 0.
     let limit = |name: &str, value: Option<f64>, default: f64| match value {
@@ -459,7 +468,18 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
         },
         gate_patience: t.gate_patience,
         dt: setup.dt(),
-        bearing_std: setup.positive("bearing_std", t.bearing_std)?,
+        bearing_std: match t.bearing_std {
+            Some(b) => setup.positive("bearing_std", b)?,
+            None => {
+                let (sensor, input) = (
+                    setup.scenario.sensor.bearing_std,
+                    setup.scenario.noise.input_std,
+                );
+                (sensor * sensor + input * input)
+                    .sqrt()
+                    .max(f64::from(FilterConfig::DEFAULT_BEARING_STD)) as f32
+            }
+        },
         innovation_gate: setup.positive("innovation_gate", t.innovation_gate)?,
         initial_position: setup.initial_estimate(),
         position_std: setup.positive("position_std", t.position_std)?,

@@ -540,7 +540,7 @@ def replay(
     ``[N, T, 2]`` in the same world frame.
 
     ``estimator`` is a registry name (``ekf``, ``mp-ekf``, ``ukf``, ``pf``,
-    ``plkf``, ``bc-plkf``, ``imm``, ``deghat``, ``sui``, ``lstm``);
+    ``plkf``, ``bc-plkf``, ``imm``, ``nh-ekf``, ``deghat``, ``sui``, ``lstm``);
     ``params`` its parameter table (as ``[estimators.NAME]`` in a scenario
     file). The scenario supplies ``dt``, the prior ``p_hat_T(0)``
     (``initial.estimate_position``) and the seed (trial ``i`` of the batch

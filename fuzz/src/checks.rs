@@ -22,8 +22,8 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use bn_estimators::filter::{
-    Ekf, FilterConfig, Imm, ImmParams, MpEkf, ParticleFilter, ParticleParams, Plkf, Ukf,
-    UnscentedParams,
+    Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams, ParticleFilter,
+    ParticleParams, Plkf, Ukf, UnscentedParams,
 };
 use bn_estimators::lstm::{LoadedModel, WindowedLstm};
 use bn_estimators::math::Vec2;
@@ -417,7 +417,8 @@ pub fn has_nan(e: &Estimate) -> bool {
 /// What the documentation promises about an estimator's failures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
-    /// Deghat, Sui and the LSTM: "never fail" (`Estimator` docs).
+    /// Deghat, Sui and the LSTM: "never fail" but for a non-finite agent
+    /// position (`Estimator` docs).
     NeverFails,
     /// A Bayesian filter: may fail, but "never a panic or a NaN estimate"
     /// (`bn_estimators::filter` docs).
@@ -493,6 +494,10 @@ pub fn subjects() -> Vec<Subject<'static>> {
             Box::new(Imm::new(filter, ImmParams::default()).expect(built)),
         ),
         filt(
+            "nh-ekf",
+            Box::new(NonholonomicEkf::new(NonholonomicParams::new(0.02, held)).expect(built)),
+        ),
+        filt(
             "pf",
             Box::new(
                 ParticleFilter::<PARTICLES>::new(pf_config, ParticleParams::default())
@@ -531,6 +536,10 @@ fn run_subject(subject: &mut Subject<'_>, observations: &[Observation]) -> Vec<S
         let r = subject.estimator.step(obs);
         let name = subject.name;
         match (&r, subject.kind) {
+            // The observers and the LSTM fail only where their estimate,
+            // relative to the agent, cannot be finite.
+            (Err(EstimatorError::NonFiniteObservation("agent position")), Kind::NeverFails)
+                if !(obs.agent_position.x.is_finite() && obs.agent_position.y.is_finite()) => {}
             (Err(e), Kind::NeverFails) => {
                 panic!("{name} never fails, but step {k} gave {e:?} for {obs:?}")
             }

@@ -18,7 +18,7 @@ use crate::observation::{Estimate, Observation};
 /// A non-finite bearing is a missing measurement: the estimate is kept.
 /// So is a non-finite agent position (the bearing's origin is unknown):
 /// the estimate `p̂_T` stays finite and the next step carries on from it,
-/// but that step's returned relative position `p̂_T − p_A` is not finite
+/// but that step fails with `EstimatorError::NonFiniteObservation`
 /// (there is no agent to be relative to). The agent velocity is not used.
 ///
 /// ```
@@ -101,6 +101,7 @@ impl Estimator for Deghat {
         let (b, a) = (&obs.bearing, &obs.agent_position);
         let (x, y) = position_step(prior.x, prior.y, b.x, b.y, a.x, a.y, self.gain * self.dt);
         self.position = Vec2::new(x, y);
+        crate::filter::gaussian::check_agent_position(obs)?;
         Ok(Estimate::new(prior - obs.agent_position, Vec2::zeros()))
     }
 

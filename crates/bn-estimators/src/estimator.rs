@@ -19,18 +19,22 @@ use crate::observation::{Estimate, Observation};
 ///
 /// # Errors
 /// [`step`](Self::step) fails only where the estimator cannot go on (a
-/// filter whose covariance lost positive definiteness, say); the
-/// deterministic observers and the LSTM never fail. A missing bearing
-/// (non-finite) is not an error: the estimator predicts without correcting.
+/// filter whose covariance lost positive definiteness, say) or where its
+/// estimate, relative to the agent, would not be finite because the agent
+/// position is not (below); the deterministic observers and the LSTM fail
+/// for nothing else. A missing bearing (non-finite) is not an error: the
+/// estimator predicts without correcting. No estimator returns a
+/// non-finite estimate from `Ok`.
 ///
 /// A non-finite agent position or velocity never leaves an estimator's
 /// state non-finite: the next step with finite ones carries on.
 /// * Deghat and Sui treat a non-finite agent position as a missing bearing
-///   (the bearing's origin is unknown); that step's relative position
+///   (the bearing's origin is unknown) and fail that step with
+///   [`EstimatorError::NonFiniteObservation`]`("agent position")`, as
 ///   `p̂_T − p_A` is not finite. They do not use the agent velocity.
 /// * The LSTM holds the last finite agent velocity, as it holds the last
 ///   finite bearing; its agent position enters only the estimate held while
-///   its window fills.
+///   its window fills, which then fails the same way.
 /// * A filter predicts without correcting, keeps the prediction and fails
 ///   that step with
 ///   [`EstimatorError::NonFiniteObservation`]`("agent position")`: its

@@ -24,9 +24,9 @@ use crate::observation::{Estimate, Observation};
 /// A non-finite bearing is a missing measurement: no correction, so the
 /// position moves with `v̂_T` and `v̂_T` is kept. So is a non-finite agent
 /// position (the bearing's origin is unknown): the state stays finite and
-/// the next step carries on from it, but that step's returned relative
-/// position `p̂_T − p_A` is not finite (there is no agent to be relative
-/// to). The agent velocity is not used.
+/// the next step carries on from it, but that step fails with
+/// `EstimatorError::NonFiniteObservation` (there is no agent to be
+/// relative to). The agent velocity is not used.
 ///
 /// ```
 /// use bn_estimators::{Sui, Estimator, Observation, math::Vec2};
@@ -95,6 +95,7 @@ impl Estimator for Sui {
         };
         self.position = prior + (correction * self.position_gain + self.velocity) * self.dt;
         self.velocity += correction * (self.velocity_gain * self.dt);
+        crate::filter::gaussian::check_agent_position(obs)?;
         Ok(Estimate::new(prior - obs.agent_position, self.velocity))
     }
 
@@ -143,9 +144,11 @@ mod tests {
             agent_velocity: Vec2::zeros(),
             agent_position: Vec2::new(f32::NAN, 3.0),
         };
-        let e = est.update(&obs);
+        assert_eq!(
+            est.step(&obs),
+            Err(EstimatorError::NonFiniteObservation("agent position"))
+        );
         assert_eq!(est.position(), Vec2::new(1.0, 0.0));
         assert_eq!(est.velocity(), Vec2::new(2.0, 0.0));
-        assert_eq!(e.target_velocity, Vec2::new(2.0, 0.0));
     }
 }

@@ -304,7 +304,11 @@ pub(crate) fn check_observer_non_finite_agent<E: Estimator>(
         spoiled[SPOILED_STEP].agent_position = bad;
         let out = feed(make(), &spoiled);
         assert_eq!(out[..SPOILED_STEP], reference[..SPOILED_STEP]);
-        assert!(out[SPOILED_STEP].is_ok(), "agent position {bad:?}");
+        assert_eq!(
+            out[SPOILED_STEP],
+            Err(EstimatorError::NonFiniteObservation("agent position")),
+            "agent position {bad:?}"
+        );
         assert_eq!(
             out[SPOILED_STEP + 1..],
             missing[SPOILED_STEP + 1..],

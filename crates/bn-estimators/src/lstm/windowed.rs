@@ -23,8 +23,9 @@ use super::window::ObservationWindow;
 ///
 /// A non-finite bearing or agent velocity repeats the last finite one in
 /// the window (see [`ObservationWindow`]); the agent position is not an
-/// input, so a non-finite one only makes a held estimate non-finite. The
-/// estimator never fails.
+/// input, so a non-finite one matters only while the estimate is held,
+/// where that step fails with `EstimatorError::NonFiniteObservation`. The
+/// estimator fails for nothing else.
 ///
 /// All memory is one caller-provided `f32` buffer `B` of at least
 /// [`buffer_len`](Self::buffer_len) elements (a `Vec` on a host, an array on
@@ -93,6 +94,8 @@ impl<W: AsRef<[f32]>, B: AsRef<[f32]> + AsMut<[f32]>> Estimator for WindowedLstm
             return Ok(self.window.held(&obs.agent_position));
         };
         if !self.window.push(ring, obs) {
+            // The held estimate is relative to the agent: none without one.
+            crate::filter::gaussian::check_agent_position(obs)?;
             return Ok(self.window.held(&obs.agent_position));
         }
         let Some((inputs, scratch)) = rest.split_at_mut_checked(ring_len) else {
@@ -168,7 +171,10 @@ mod tests {
             spoiled[at].agent_position = bad;
             spoiled[1].agent_position = bad;
             let out = feed(lstm(&m), &spoiled);
-            assert!(out[1].is_ok_and(|e| !e.is_finite()));
+            assert_eq!(
+                out[1],
+                Err(EstimatorError::NonFiniteObservation("agent position"))
+            );
             assert_eq!(out[..1], reference[..1]);
             assert_eq!(out[2..], reference[2..], "position {bad:?}");
         }

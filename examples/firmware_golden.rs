@@ -21,16 +21,21 @@
 //! `replay` (the default) prints, for each step of such a file,
 //!
 //! ```text
-//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx … deghat_dx deghat_dy ekf_dx … pf_vy
+//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx … deghat_dx deghat_dy ekf_dx … pf_vy nh_ekf_dx … nh_ekf_vy exact_orbit_ux exact_orbit_uy
 //! ```
 //!
 //! with every float in full precision (`{:?}`): the LSTM columns are the
 //! closed loop's own estimates (checked here to equal a fresh replay of the
 //! observations through `WindowedLstm`), the other columns are Sui 2024,
 //! Deghat 2014 and every Bayesian filter (EKF, UKF, MP-EKF, PLKF, BC-PLKF,
-//! IMM, the 1000-particle filter; default configurations) run over the same
-//! observations. `run.sh` compares
-//! these lines with the firmware's. Lines starting with `#` are comments.
+//! IMM, the 1000-particle filter, the model-matched nonholonomic EKF;
+//! default configurations) run over the same observations, and the
+//! exact-orbit law's command (`ExactOrbitController`, `Gains::PAPER`) on the
+//! nonholonomic EKF's estimate. The nonholonomic EKF is built with the plain
+//! `NonholonomicParams::new(dt, p̂_T(0))` defaults, as in the firmware (the
+//! `nh-ekf` method of `bn-sim` takes its limits and bearing noise from the
+//! scenario). `run.sh` compares these lines with the firmware's. Lines
+//! starting with `#` are comments.
 //!
 //! ```text
 //! cargo run --release --example firmware_golden -- replay \
@@ -39,9 +44,10 @@
 
 use std::path::{Path, PathBuf};
 
+use bearing_nav::control::{ControlInput, Controller, ExactOrbitController, Gains};
 use bearing_nav::estimators::filter::{
-    Ekf, FilterConfig, Imm, ImmParams, MpEkf, ParticleFilter, ParticleParams, Plkf, Ukf,
-    UnscentedParams,
+    Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams, ParticleFilter,
+    ParticleParams, Plkf, Ukf, UnscentedParams,
 };
 use bearing_nav::estimators::lstm::{LoadedModel, SafeTensors, WindowedLstm};
 use bearing_nav::estimators::math::Vec2;
@@ -56,7 +62,8 @@ type Error = Box<dyn core::error::Error>;
 const COLUMNS: &str = " lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy \
 ekf_dx ekf_dy ekf_vx ekf_vy ukf_dx ukf_dy ukf_vx ukf_vy mp_ekf_dx mp_ekf_dy mp_ekf_vx mp_ekf_vy \
 plkf_dx plkf_dy plkf_vx plkf_vy bc_plkf_dx bc_plkf_dy bc_plkf_vx bc_plkf_vy \
-imm_dx imm_dy imm_vx imm_vy pf_dx pf_dy pf_vx pf_vy";
+imm_dx imm_dy imm_vx imm_vy pf_dx pf_dy pf_vx pf_vy nh_ekf_dx nh_ekf_dy nh_ekf_vx nh_ekf_vy \
+exact_orbit_ux exact_orbit_uy";
 
 /// Particles of the particle filter (as `bn-sim`'s `pf` method).
 const PARTICLES: usize = 1000;
@@ -331,9 +338,11 @@ fn replay(o: &Options) -> Result<(), Error> {
         pf_config,
         ParticleParams::default(),
     )?);
+    let mut nh_ekf = NonholonomicEkf::new(NonholonomicParams::new(0.02, held))?;
+    let mut exact_orbit = ExactOrbitController::new(Gains::PAPER, 0.02)?;
 
     println!(
-        "# firmware_golden (host): LSTM H={} l={} ({}), Sui, Deghat and the filters on {} observations of {} trial {} (closed loop, seed {})",
+        "# firmware_golden (host): LSTM H={} l={} ({}), Sui, Deghat, the filters and exact-orbit on {} observations of {} trial {} (closed loop, seed {})",
         config.hidden_size,
         config.horizon,
         o.weights,
@@ -365,6 +374,12 @@ fn replay(o: &Options) -> Result<(), Error> {
         }
         let s = four(&sui.update(&obs));
         let d = four(&deghat.update(&obs));
+        let nh = nh_ekf.update(&obs);
+        let command = exact_orbit.control(&ControlInput {
+            step: step as u32,
+            bearing: obs.bearing,
+            estimate: nh,
+        });
         let mut line = format!("{step}");
         let filters = [
             ekf.update(&obs),
@@ -374,13 +389,15 @@ fn replay(o: &Options) -> Result<(), Error> {
             bc_plkf.update(&obs),
             imm.update(&obs),
             pf.update(&obs),
+            nh,
         ];
         let values = l
             .iter()
             .chain(&s)
             .chain(&d[..2])
             .copied()
-            .chain(filters.iter().flat_map(four));
+            .chain(filters.iter().flat_map(four))
+            .chain([command.x, command.y]);
         for v in values {
             line.push_str(&format!(" {v:?}"));
         }

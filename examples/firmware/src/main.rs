@@ -4,13 +4,16 @@
 //! the file in `BN_FIRMWARE_WEIGHTS`, compiled in as `static` arrays by
 //! `build.rs`; working memory one stack array), Sui 2024, Deghat 2014 and
 //! every Bayesian filter of `bn_estimators::filter` (EKF, UKF, MP-EKF, PLKF,
-//! BC-PLKF, IMM and the 1000-particle filter, default configurations) run
-//! over the observations of a closed-loop trial recorded on the host (trial 0
-//! of Table I with the embedded model in the loop, see `build.rs`). Each step
-//! prints one line over semihosting:
+//! BC-PLKF, IMM, the 1000-particle filter and the model-matched nonholonomic
+//! EKF, default configurations) run over the observations of a closed-loop
+//! trial recorded on the host (trial 0 of Table I with the embedded model in
+//! the loop, see `build.rs`), and bearing-nav's control law
+//! (`bn_control::ExactOrbitController`, `Gains::PAPER`) turns the
+//! nonholonomic EKF's estimate into a velocity command. Each step prints one
+//! line over semihosting:
 //!
 //! ```text
-//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx … deghat_dx deghat_dy ekf_dx … pf_vy
+//! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx … deghat_dx deghat_dy ekf_dx … pf_vy nh_ekf_dx … nh_ekf_vy exact_orbit_ux exact_orbit_uy
 //! ```
 //!
 //! with every float in full precision (`{:?}`), which `run.sh` compares with
@@ -22,9 +25,10 @@
 #![no_std]
 #![no_main]
 
+use bn_control::{ControlInput, Controller, ExactOrbitController, Gains};
 use bn_estimators::filter::{
-    Ekf, FilterConfig, Imm, ImmParams, MpEkf, ParticleFilter, ParticleParams, Plkf, Ukf,
-    UnscentedParams,
+    Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams, ParticleFilter,
+    ParticleParams, Plkf, Ukf, UnscentedParams,
 };
 use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization};
 use bn_estimators::math::Vec2;
@@ -80,7 +84,8 @@ mod stack {
 const COLUMNS: &str = " lstm_dx lstm_dy lstm_vx lstm_vy sui_dx sui_dy sui_vx sui_vy deghat_dx deghat_dy \
 ekf_dx ekf_dy ekf_vx ekf_vy ukf_dx ukf_dy ukf_vx ukf_vy mp_ekf_dx mp_ekf_dy mp_ekf_vx mp_ekf_vy \
 plkf_dx plkf_dy plkf_vx plkf_vy bc_plkf_dx bc_plkf_dy bc_plkf_vx bc_plkf_vy \
-imm_dx imm_dy imm_vx imm_vy pf_dx pf_dy pf_vx pf_vy";
+imm_dx imm_dy imm_vx imm_vy pf_dx pf_dy pf_vx pf_vy nh_ekf_dx nh_ekf_dy nh_ekf_vx nh_ekf_vy \
+exact_orbit_ux exact_orbit_uy";
 
 /// `f32` elements of working memory the windowed LSTM needs.
 const BUFFER_LEN: usize =
@@ -208,6 +213,16 @@ mod mark {
     pub fn pf() -> u32 {
         core::hint::black_box(11)
     }
+    /// Opens the nonholonomic EKF's span.
+    #[inline(never)]
+    pub fn nh_ekf() -> u32 {
+        core::hint::black_box(12)
+    }
+    /// Opens the exact-orbit control law's span.
+    #[inline(never)]
+    pub fn exact_orbit() -> u32 {
+        core::hint::black_box(13)
+    }
     /// Closes the open span.
     #[inline(never)]
     pub fn end() -> u32 {
@@ -234,6 +249,23 @@ fn timed<E: Estimator>(
     timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
     core::hint::black_box(mark::end());
     e
+}
+
+/// [`timed`] for a control law: runs `law` on `input`.
+fn timed_control<C: Controller>(
+    law: &mut C,
+    input: &ControlInput,
+    timing: &mut Timing,
+    begin: fn() -> u32,
+) -> Vec2 {
+    core::hint::black_box(begin());
+    let (start, tick) = (DWT::cycle_count(), SYST::get_current());
+    let u = core::hint::black_box(law.control(core::hint::black_box(input)));
+    let (end, tock) = (DWT::cycle_count(), SYST::get_current());
+    timing.cycles.add(end.wrapping_sub(start));
+    timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
+    core::hint::black_box(mark::end());
+    u
 }
 
 /// Particles of the particle filter (as `bn-sim`'s `pf` method).
@@ -369,9 +401,20 @@ fn main() -> ! {
         Ok(e) => e,
         Err(e) => fail("pf", &e),
     };
+    // The plain defaults (the host's `nh-ekf` method derives its limits and
+    // bearing noise from the scenario instead); `firmware_golden` uses the
+    // same.
+    let mut nh_ekf = match NonholonomicEkf::new(NonholonomicParams::new(0.02, held)) {
+        Ok(e) => e,
+        Err(e) => fail("nh-ekf", &e),
+    };
+    let mut exact_orbit = match ExactOrbitController::new(Gains::PAPER, 0.02) {
+        Ok(c) => c,
+        Err(e) => fail("exact-orbit", &e),
+    };
 
     hprintln!(
-        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, EKF on {} observations of {}",
+        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, the filters and exact-orbit on {} observations of {}",
         HIDDEN_SIZE,
         HORIZON,
         fixture::WEIGHTS_NAME,
@@ -385,6 +428,7 @@ fn main() -> ! {
     let (mut c_ekf, mut c_ukf, mut c_mp_ekf) = (Timing::new(), Timing::new(), Timing::new());
     let (mut c_plkf, mut c_bc_plkf) = (Timing::new(), Timing::new());
     let (mut c_imm, mut c_pf) = (Timing::new(), Timing::new());
+    let (mut c_nh_ekf, mut c_exact_orbit) = (Timing::new(), Timing::new());
     let run_start = DWT::cycle_count();
     for (step, o) in fixture::OBSERVATIONS.iter().enumerate() {
         let obs = Observation {
@@ -407,6 +451,18 @@ fn main() -> ! {
         let b = timed(&mut bc_plkf, &obs, &mut c_bc_plkf, mark::bc_plkf);
         let i = timed(&mut imm, &obs, &mut c_imm, mark::imm);
         let f = timed(&mut pf, &obs, &mut c_pf, mark::pf);
+        let n = timed(&mut nh_ekf, &obs, &mut c_nh_ekf, mark::nh_ekf);
+        let control = ControlInput {
+            step: step as u32,
+            bearing: obs.bearing,
+            estimate: n,
+        };
+        let cmd = timed_control(
+            &mut exact_orbit,
+            &control,
+            &mut c_exact_orbit,
+            mark::exact_orbit,
+        );
         let mut line = Line::new();
         {
             use core::fmt::Write as _;
@@ -415,9 +471,10 @@ fn main() -> ! {
         line.values(&four(&l));
         line.values(&four(&s));
         line.values(&four(&d)[..2]);
-        for e in [&k, &u, &m, &p, &b, &i, &f] {
+        for e in [&k, &u, &m, &p, &b, &i, &f, &n] {
             line.values(&four(e));
         }
+        line.values(&[cmd.x, cmd.y]);
         hprintln!("{}", line.as_str());
     }
     let run_cycles = DWT::cycle_count().wrapping_sub(run_start);
@@ -436,6 +493,8 @@ fn main() -> ! {
         ("bc_plkf", &c_bc_plkf),
         ("imm", &c_imm),
         ("pf", &c_pf),
+        ("nh_ekf", &c_nh_ekf),
+        ("exact_orbit", &c_exact_orbit),
     ];
     if run_cycles == 0 || c_lstm.cycles.total == 0 {
         hprintln!("# cycles: DWT CYCCNT did not advance on this machine; timing skipped");

@@ -4,8 +4,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use bn_sim::eval::evaluate;
+use bn_sim::eval::{EvalReport, evaluate};
 use bn_sim::method::Registry;
+use bn_sim::pcrb::PcrbReport;
+use bn_sim::scenario::Average;
 use bn_sim::{Method, Models, Scenario, SimError};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -51,6 +53,15 @@ pub struct EvalArgs {
     /// is refused before it starts.
     #[arg(long, value_name = "BYTES", default_value_t = bn_sim::limits::DEFAULT_MAX_OUTPUT_BYTES)]
     pub max_bytes: u64,
+    /// Also compute the posterior Cramér–Rao bound (PCRB) of target position along
+    /// each method's own path, for the nonholonomic EKF's Gaussian surrogate model
+    /// (docs/pcrb.md), and print it after the table beside each method's RMS error
+    /// (with --json, as the report's "pcrb" field). Its bearing noise σ is the
+    /// scenario's [sensor] bearing_std where that is above 0, else the 0.01 rad the
+    /// filters assume (the bound of an exact sensor would be 0). Runs every trial
+    /// once more.
+    #[arg(long)]
+    pub pcrb: bool,
 }
 
 /// Bytes of JSON or CSV text per trial and method, an upper estimate (a
@@ -201,6 +212,21 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     .map_err(|e| {
         anyhow::anyhow!("{e} (pass a larger --max-bytes to allow it, or fewer --trials)")
     })?;
+    if args.pcrb {
+        bn_sim::limits::check_output_bytes(
+            &format!(
+                "the PCRB's per-step terms of {} trials × {} methods × {} steps",
+                scenario.trials,
+                methods.len(),
+                scenario.steps
+            ),
+            bn_sim::pcrb::pcrb_bytes(scenario.trials, scenario.steps, methods.len()),
+            args.max_bytes,
+        )
+        .map_err(|e| {
+            anyhow::anyhow!("{e} (pass a larger --max-bytes to allow it, or fewer --steps)")
+        })?;
+    }
     // Open the outputs before the run, so a bad path fails in a second, not
     // after an hour; they are only created at their final path on success.
     let mut outputs = Outputs::new();
@@ -219,8 +245,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .num_threads(args.threads)
         .build()
         .context("cannot start the worker threads")?;
+    // The PCRB runs every (trial, method) pair once more.
+    let passes = 1 + u64::from(args.pcrb);
     let progress = ProgressBar::with_draw_target(
-        Some(progress_total(&scenario, &methods)),
+        Some(passes * progress_total(&scenario, &methods)),
         ProgressDrawTarget::stderr(),
     );
     progress.set_style(
@@ -234,18 +262,41 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let started = Instant::now();
     let report =
         pool.install(|| evaluate(&scenario, &methods, &models, &|n| progress.inc(n as u64)))?;
-    progress.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
+    let pcrb = if args.pcrb {
+        let (sigma, source) = bn_sim::pcrb::default_bearing_std(&scenario);
+        let mut bound = pool
+            .install(|| {
+                bn_sim::pcrb::pcrb(&scenario, &methods, &models, sigma, &|n| {
+                    progress.inc(n as u64);
+                })
+            })
+            .context("cannot compute the PCRB (--pcrb)")?;
+        bound.bearing_std_source = Some(source);
+        Some(bound)
+    } else {
+        None
+    };
+    progress.finish_and_clear();
 
     // The files first: they are complete whatever becomes of stdout.
     if let Some(file) = json {
-        let text = serde_json::to_string_pretty(&report)?;
+        let text = match &pcrb {
+            None => serde_json::to_string_pretty(&report)?,
+            Some(pcrb) => serde_json::to_string_pretty(&WithPcrb {
+                report: &report,
+                pcrb,
+            })?,
+        };
         file.commit(text.as_bytes())?;
     }
     if let Some(file) = csv {
         file.commit(report.to_csv()?.as_bytes())?;
     }
     output::print(&table::render(&report))?;
+    if let Some(pcrb) = &pcrb {
+        output::print(&render_pcrb(pcrb))?;
+    }
     let trial_steps = (scenario.trials * scenario.steps * methods.len()) as f64;
     output::note(format_args!(
         "{} trial-steps in {elapsed:.2} s ({} trial-steps/s on {} threads)",
@@ -254,6 +305,67 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         pool.current_num_threads()
     ));
     Ok(())
+}
+
+/// The JSON report with the PCRB (`--json` with `--pcrb`): the report's
+/// fields, in their order, then `"pcrb"`.
+#[derive(serde::Serialize)]
+struct WithPcrb<'a> {
+    #[serde(flatten)]
+    report: &'a EvalReport,
+    pcrb: &'a PcrbReport,
+}
+
+/// The PCRB block printed after the table (`--pcrb`): one group of rows
+/// per average (the whole trial, and the metric's last-N window where the
+/// scenario reports it).
+fn render_pcrb(pcrb: &PcrbReport) -> String {
+    use core::fmt::Write;
+    let mut out = String::new();
+    let source = pcrb
+        .bearing_std_source
+        .map_or("as given", bn_sim::pcrb::NoiseSource::describe);
+    let _ = writeln!(
+        out,
+        "\nPCRB of position (σ = {} rad: {source}; the nonholonomic EKF's surrogate model; \
+         along each method's own path; m):",
+        pcrb.bearing_std
+    );
+    let mut groups = vec![("whole-trial mean".to_string(), Average::Whole)];
+    if pcrb.average == Average::Last {
+        groups.push((format!("last {} steps", pcrb.last_steps), Average::Last));
+    }
+    for (label, average) in groups {
+        let _ = writeln!(
+            out,
+            "  {label:<20} | {:>15} | {:>11} | {:>9} | {:>15} | {:>12}",
+            "per-trial bound", "pooled PCRB", "RMS error", "RMS / per-trial", "RMS / pooled"
+        );
+        for row in &pcrb.methods {
+            let _ = writeln!(
+                out,
+                "  {:<20} | {:>15.4} | {:>11.4} | {:>9.4} | {:>15.3} | {:>12.3}",
+                row.method.label(),
+                row.bound.get(average),
+                row.pooled_bound.get(average),
+                row.rms_error.get(average),
+                row.ratio(average),
+                row.pooled_ratio(average)
+            );
+        }
+    }
+    let _ = writeln!(
+        out,
+        "per-trial bound: the mean over steps of sqrt(mean over {} trials of tr[J_k^-1]_pos), \
+         J_k each trial's own information along its path; pooled PCRB: the same from the \
+         information averaged over trials (the Monte Carlo PCRB proper, lower); RMS error: the \
+         mean over steps of sqrt(mean over trials of the squared position error) (the table's \
+         estimation error is a mean of Euclidean errors, not an RMS). Floors for the EKF's \
+         Gaussian surrogate (random-walk inputs), not strict bounds for the simulated target: \
+         see docs/pcrb.md.",
+        pcrb.trials
+    );
+    out
 }
 
 /// The progress bar's length: `evaluate` reports one step per finished

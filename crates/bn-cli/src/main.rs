@@ -4,6 +4,7 @@
 //! bn-cli eval nonholonomic --trials 1000          # the paper's Table I
 //! bn-cli eval constant-velocity --json cv.json    # a sweep, saved
 //! bn-cli eval my-scenario.toml --methods deghat,sui,oracle
+//! bn-cli eval nonholonomic --pcrb                 # + the position PCRB per method
 //! bn-cli scenario circle > circle.toml            # a preset as a file to edit
 //! bn-cli simulate circle --trial 14 --mcap run.mcap   # a run for Foxglove
 //! bn-cli replay run.mcap --estimators ekf,ukf,pf      # estimators on recorded bearings

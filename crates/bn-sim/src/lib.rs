@@ -43,7 +43,7 @@
 //! | loop | [`estimator`], [`truth`], [`metrics`], [`episode`] |
 //! | methods | [`method`] |
 //! | runners | [`batch`], [`lockstep`], [`collect`], [`runner`] |
-//! | outputs | [`eval`], [`record`], `mcap_log` (feature `mcap`), [`experiments`] |
+//! | outputs | [`eval`], [`record`], `mcap_log` (feature `mcap`), [`experiments`], [`pcrb`] |
 //!
 //! The world is simulated in `f64`; estimators and controllers run in `f32`,
 //! as they would on a vehicle.
@@ -80,6 +80,7 @@ pub mod method;
 pub mod metrics;
 pub mod models;
 pub mod param;
+pub mod pcrb;
 pub mod record;
 pub mod replay;
 pub mod rng;

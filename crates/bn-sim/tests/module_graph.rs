@@ -8,7 +8,7 @@
 //! | 2 loop | `estimator`, `truth`, `metrics`, `episode` |
 //! | 3 methods | `method` |
 //! | 4 runners | `batch`, `lockstep`, `collect`, `runner` |
-//! | 5 outputs | `eval`, `record`, `mcap_log`, `experiments` |
+//! | 5 outputs | `eval`, `record`, `mcap_log`, `experiments`, `pcrb` |
 //!
 //! A module is a top-level file or directory of `src/`; an import is any
 //! `crate::NAME` outside comments.
@@ -24,7 +24,14 @@ const LAYERS: [&[&str]; 6] = [
     &["estimator", "truth", "metrics", "episode"],
     &["method"],
     &["batch", "lockstep", "collect", "runner"],
-    &["eval", "record", "replay", "mcap_log", "experiments"],
+    &[
+        "eval",
+        "record",
+        "replay",
+        "mcap_log",
+        "experiments",
+        "pcrb",
+    ],
 ];
 
 fn layer(module: &str) -> Option<usize> {

@@ -57,7 +57,7 @@ pub struct EvalArgs {
     /// each method's own path, for the nonholonomic EKF's Gaussian surrogate model
     /// (docs/pcrb.md), and print it after the table beside each method's RMS error
     /// (with --json, as the report's "pcrb" field). Its bearing noise σ is the
-    /// scenario's [sensor] bearing_std where that is above 0, else the 0.01 rad the
+    /// scenario's `[sensor] bearing_std` where that is above 0, else the 0.01 rad the
     /// filters assume (the bound of an exact sensor would be 0). Runs every trial
     /// once more.
     #[arg(long)]

@@ -102,12 +102,14 @@ pub fn scalar_update(
 
 /// [`scalar_update`] behind an outlier gate: when `ν² / S` exceeds `gate`
 /// the state is left as it is and `Ok(None)` says the bearing was
-/// rejected; otherwise the update is made and its `S` returned.
+/// rejected; otherwise the update is made and its `S` returned. Generic
+/// over the state's dimension `N` (4 for the Cartesian filters, 7 for
+/// [`NonholonomicEkf`](super::NonholonomicEkf)).
 #[inline]
-pub fn gated_update(
-    x: &mut State,
-    p: &mut Matrix,
-    h: &Row,
+pub fn gated_update<const N: usize>(
+    x: &mut nalgebra::SVector<Real, N>,
+    p: &mut nalgebra::SMatrix<Real, N, N>,
+    h: &nalgebra::SMatrix<Real, 1, N>,
     nu: Real,
     r: Real,
     gate: Real,
@@ -118,10 +120,10 @@ pub fn gated_update(
 /// The one home of the scalar update: `P hᵀ` and `S` computed once, the
 /// gate checked on them, then the Joseph-form correction.
 #[inline(always)]
-fn update(
-    x: &mut State,
-    p: &mut Matrix,
-    h: &Row,
+fn update<const N: usize>(
+    x: &mut nalgebra::SVector<Real, N>,
+    p: &mut nalgebra::SMatrix<Real, N, N>,
+    h: &nalgebra::SMatrix<Real, 1, N>,
     nu: Real,
     r: Real,
     gate: Real,
@@ -136,7 +138,7 @@ fn update(
     }
     let k = ph / s;
     *x += k * nu;
-    let a = Matrix::identity() - k * h;
+    let a = nalgebra::SMatrix::<Real, N, N>::identity() - k * h;
     *p = symmetrised(&(a * *p * a.transpose() + k * (r * k.transpose())));
     Ok(Some(s))
 }
@@ -147,9 +149,11 @@ pub fn innovation(measured: Real, predicted: Real) -> Real {
     wrap_angle(measured - predicted)
 }
 
-/// `(P + Pᵀ) / 2`.
+/// `(P + Pᵀ) / 2`, for a covariance of any dimension.
 #[inline]
-pub fn symmetrised(p: &Matrix) -> Matrix {
+pub fn symmetrised<const N: usize>(
+    p: &nalgebra::SMatrix<Real, N, N>,
+) -> nalgebra::SMatrix<Real, N, N> {
     (p + p.transpose()) * 0.5
 }
 

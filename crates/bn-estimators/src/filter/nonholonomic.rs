@@ -2,7 +2,7 @@
 //! heading, yaw rate and both accelerations in the state.
 
 use super::config::Matrix;
-use super::gaussian::{check_agent_position, usable_bearing};
+use super::gaussian::{check_agent_position, gated_update, symmetrised, usable_bearing};
 use crate::error::{EstimatorError, check_gain};
 use crate::estimator::Estimator;
 use crate::math::{Real, Vec2, is_finite, wrap_angle};
@@ -374,22 +374,16 @@ impl NonholonomicEkf {
         h[3] = -lag * dx / r2;
         let nu = wrap_angle(z - libm::atan2f(dy, dx));
         let r = self.params.bearing_std * self.params.bearing_std;
-        let ph = *p * h.transpose();
-        let s = (h * ph)[0] + r;
-        if !(s > 0.0 && s.is_finite()) {
-            return Err(EstimatorError::NumericalFailure("innovation variance"));
-        }
         let patience = self.params.gate_patience;
-        let overridden = patience > 0 && self.rejected >= patience;
-        if nu * nu > self.params.innovation_gate * s && !overridden {
-            self.rejected = self.rejected.saturating_add(1);
-            return Ok(());
+        let gate = if patience > 0 && self.rejected >= patience {
+            Real::INFINITY
+        } else {
+            self.params.innovation_gate
+        };
+        match gated_update(x, p, &h, nu, r, gate)? {
+            Some(_) => self.rejected = 0,
+            None => self.rejected = self.rejected.saturating_add(1),
         }
-        self.rejected = 0;
-        let k = ph / s;
-        *x += k * nu;
-        let a = NhMatrix::identity() - k * h;
-        *p = symmetrised(&(a * *p * a.transpose() + k * (r * k.transpose())));
         Ok(())
     }
 
@@ -402,12 +396,6 @@ impl NonholonomicEkf {
         )
         .with_covariance(cov)
     }
-}
-
-/// `(P + Pᵀ) / 2`.
-#[inline]
-fn symmetrised(p: &NhMatrix) -> NhMatrix {
-    (p + p.transpose()) * 0.5
 }
 
 impl NonholonomicEkf {

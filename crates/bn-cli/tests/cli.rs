@@ -1808,7 +1808,7 @@ mod pcrb {
 
         // The table comes first, unchanged: the same run without --pcrb prints
         // exactly the text before the block.
-        let plain = bn_cli(&RUN);
+        let plain = bn_cli(RUN);
         assert_success(&plain, "eval");
         let plain = stdout_of(&plain);
         let start = stdout
@@ -1868,7 +1868,7 @@ mod pcrb {
             "base = \"circle\"\ntrials = 3\nsteps = 300\n[sensor]\nbearing_std = 0.02\n",
         )
         .unwrap();
-        let out = bn_cli(&[
+        let out = bn_cli([
             "eval",
             scenario.to_str().unwrap(),
             "--methods",

@@ -10,7 +10,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-step() { printf '\n==> %s\n' "$*"; }
+# Each step is stamped with the seconds since the start (to see where CI time goes).
+step() { printf '\n==> [%4ds] %s\n' "$SECONDS" "$*"; }
 
 step "toolchain"
 if ! command -v cargo >/dev/null 2>&1; then

@@ -100,10 +100,14 @@ pub struct NonholonomicParams {
     /// there, retrodicted from the current state as `p − n dt v`, as
     /// [`Ekf::with_latency`](super::Ekf::with_latency) does.
     pub latency_steps: u32,
-    /// After this many consecutive bearings rejected by the gate, the next
-    /// one is taken ungated: an outlier is a rare, isolated event (a wrong
-    /// detection), while a run of "outliers" means the filter, not the
-    /// sensor, is wrong. 0 never overrides the gate.
+    /// After this many consecutive bearings rejected by the gate, the track
+    /// is re-initialised on the next one: an outlier is a rare, isolated
+    /// event (a wrong detection), while a run of "outliers" means the
+    /// filter, not the sensor, is wrong. The re-initialised track is the
+    /// prior (velocity, yaw rate and accelerations zero, the prior's
+    /// covariance) with its position put on the measured bearing at the
+    /// current estimate's range, then corrected by that bearing (gated as
+    /// any other); see [`NonholonomicEkf`]. 0 never overrides the gate.
     pub gate_patience: u32,
 }
 
@@ -226,6 +230,17 @@ impl NonholonomicParams {
 /// `v [cos θ, sin θ]` and its covariance that of `[d̂, v̂_T]`, propagated
 /// through the same Jacobian.
 ///
+/// After [`gate_patience`](NonholonomicParams::gate_patience) bearings in
+/// a row fail the gate, the track is re-initialised on the next bearing
+/// (classical track re-initialisation) rather than updated ungated: a
+/// linearised update with an innovation of a radian or more (an estimate
+/// on the wrong side of the agent, say) moves the mean along the tangent
+/// of the wrong circle, tens of metres at a time, and leaves a velocity
+/// and a covariance that no longer mean anything. Instead the state is
+/// reset to the prior, the position placed on the measured bearing at the
+/// estimated range (the one quantity a bearing does not give), and the
+/// usual correction follows.
+///
 /// ```
 /// use bn_estimators::filter::{NonholonomicEkf, NonholonomicParams};
 /// use bn_estimators::{Estimator, Observation, math::Vec2};
@@ -250,6 +265,8 @@ pub struct NonholonomicEkf {
     steps_seen: usize,
     /// Bearings rejected by the gate in a row.
     rejected: u32,
+    /// Track re-initialisations so far.
+    reinitialisations: u32,
 }
 
 impl NonholonomicEkf {
@@ -268,6 +285,7 @@ impl NonholonomicEkf {
             agent_positions: [Vec2::zeros(); Self::MAX_LATENCY + 1],
             steps_seen: 0,
             rejected: 0,
+            reinitialisations: 0,
         })
     }
 
@@ -352,7 +370,9 @@ impl NonholonomicEkf {
     }
 
     /// The bearing correction of `(x, p)` seen from `agent`, `lag` seconds
-    /// late; counts rejections for [`NonholonomicParams::gate_patience`].
+    /// late; counts rejections for [`NonholonomicParams::gate_patience`]
+    /// and, once they reach it, re-initialises the track on `z` first. The
+    /// counters change only when the correction succeeds.
     fn correct(
         &mut self,
         x: &mut NhState,
@@ -361,12 +381,13 @@ impl NonholonomicEkf {
         agent: &Vec2,
         lag: Real,
     ) -> Result<(), EstimatorError> {
-        let dx = x[0] - lag * x[2] - agent.x;
-        let dy = x[1] - lag * x[3] - agent.y;
-        let r2 = dx * dx + dy * dy;
-        if !(r2 > 0.0 && r2.is_finite()) {
-            return Err(EstimatorError::NumericalFailure("estimated range"));
+        let patience = self.params.gate_patience;
+        let reinitialise = patience > 0 && self.rejected >= patience;
+        if reinitialise {
+            let (_, _, r2) = Self::lagged_offset(x, agent, lag)?;
+            self.reinitialised(x, p, z, agent, libm::sqrtf(r2));
         }
+        let (dx, dy, r2) = Self::lagged_offset(x, agent, lag)?;
         let mut h = NhRow::zeros();
         h[0] = -dy / r2;
         h[1] = dx / r2;
@@ -374,17 +395,52 @@ impl NonholonomicEkf {
         h[3] = -lag * dx / r2;
         let nu = wrap_angle(z - libm::atan2f(dy, dx));
         let r = self.params.bearing_std * self.params.bearing_std;
-        let patience = self.params.gate_patience;
-        let gate = if patience > 0 && self.rejected >= patience {
-            Real::INFINITY
-        } else {
-            self.params.innovation_gate
-        };
-        match gated_update(x, p, &h, nu, r, gate)? {
+        match gated_update(x, p, &h, nu, r, self.params.innovation_gate)? {
             Some(_) => self.rejected = 0,
             None => self.rejected = self.rejected.saturating_add(1),
         }
+        if reinitialise {
+            self.rejected = 0;
+            self.reinitialisations = self.reinitialisations.saturating_add(1);
+        }
         Ok(())
+    }
+
+    /// The offset `(dx, dy)` from `agent` to the target of `x` retrodicted
+    /// `lag` seconds (`p − lag v − agent`) and its squared norm; fails on a
+    /// zero or non-finite range.
+    fn lagged_offset(
+        x: &NhState,
+        agent: &Vec2,
+        lag: Real,
+    ) -> Result<(Real, Real, Real), EstimatorError> {
+        let dx = x[0] - lag * x[2] - agent.x;
+        let dy = x[1] - lag * x[3] - agent.y;
+        let r2 = dx * dx + dy * dy;
+        if !(r2 > 0.0 && r2.is_finite()) {
+            return Err(EstimatorError::NumericalFailure("estimated range"));
+        }
+        Ok((dx, dy, r2))
+    }
+
+    /// Track re-initialisation on bearing `z` seen from `agent`: the
+    /// prior (zero velocity, yaw rate and accelerations, the prior's
+    /// covariance), with the position on the bearing at `range`. The
+    /// velocity being zero, the retrodicted position is the position
+    /// itself, so the innovation of `z` is zero and the correction that
+    /// follows only narrows the spread across the bearing.
+    fn reinitialised(&self, x: &mut NhState, p: &mut NhMatrix, z: Real, agent: &Vec2, range: Real) {
+        let mut y = NhState::zeros();
+        y[0] = agent.x + range * libm::cosf(z);
+        y[1] = agent.y + range * libm::sinf(z);
+        *x = y;
+        *p = self.params.initial_covariance();
+    }
+
+    /// How many times the track has been re-initialised (see
+    /// [`NonholonomicParams::gate_patience`]) since it was built or reset.
+    pub fn reinitialisations(&self) -> u32 {
+        self.reinitialisations
     }
 
     /// The estimate of `x` with covariance `p` seen from `agent`.
@@ -461,6 +517,7 @@ impl Estimator for NonholonomicEkf {
         self.started = false;
         self.steps_seen = 0;
         self.rejected = 0;
+        self.reinitialisations = 0;
     }
 }
 
@@ -549,6 +606,68 @@ mod tests {
         );
         assert_eq!(f.state(), f.predict_mean(&before));
         assert!(f.step(&obs).unwrap().is_finite());
+    }
+
+    /// A still target 10 m east of a still agent, tracked, then bearings
+    /// from due north: the first `gate_patience` fail the gate (predict
+    /// only), the next re-initialises the track on it, at the range it had.
+    fn reinitialised_track(patience: u32) -> (NonholonomicEkf, Vec2, Real) {
+        let mut f = NonholonomicEkf::new(NonholonomicParams {
+            gate_patience: patience,
+            ..NonholonomicParams::new(0.02, Vec2::new(10.0, 0.0))
+        })
+        .unwrap();
+        let east = Observation {
+            bearing: Vec2::new(1.0, 0.0),
+            agent_velocity: Vec2::zeros(),
+            agent_position: Vec2::zeros(),
+        };
+        let north = Observation {
+            bearing: Vec2::new(0.0, 1.0),
+            ..east
+        };
+        for _ in 0..50 {
+            f.step(&east).unwrap();
+        }
+        let tracked = f.state();
+        let range = libm::sqrtf(tracked[0] * tracked[0] + tracked[1] * tracked[1]);
+        for _ in 0..10 {
+            let before = f.state();
+            f.step(&north).unwrap();
+            assert_eq!(
+                f.state(),
+                f.predict_mean(&before),
+                "a gated bearing predicts only"
+            );
+        }
+        assert_eq!(f.reinitialisations(), 0);
+        let e = f.step(&north).unwrap();
+        (f, e.relative_position, range)
+    }
+
+    #[test]
+    fn a_run_of_gated_bearings_reinitialises_the_track_on_the_next() {
+        let (f, d, range) = reinitialised_track(10);
+        assert_eq!(f.reinitialisations(), 1);
+        // On the new bearing, at the old range, with the prior's velocity,
+        // yaw rate and accelerations.
+        assert!(
+            d.x.abs() < 1e-3 && (d.y - range).abs() < 1e-3,
+            "{d:?}, range {range}"
+        );
+        let x = f.state();
+        assert!((2..7).all(|i| x[i].abs() < 1e-3), "{x:?}");
+        // The prior's spread along the bearing (the range is unobserved),
+        // a bearing's across it.
+        let p = f.covariance();
+        let prior = NonholonomicParams::new(0.02, Vec2::zeros()).position_std;
+        assert!((p[(1, 1)] - prior * prior).abs() < 1e-3, "{p}");
+        assert!(p[(0, 0)] < 0.05, "{p}");
+        assert!((2..7).all(|i| p[(i, i)] > 0.1), "{p}");
+        // Patience 0: every such bearing stays gated, the track where it was.
+        let (f, d, range) = reinitialised_track(0);
+        assert_eq!(f.reinitialisations(), 0);
+        assert!((d.x - range).abs() < 1e-2 && d.y.abs() < 1e-2, "{d:?}");
     }
 
     #[test]

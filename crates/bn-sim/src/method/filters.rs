@@ -295,8 +295,8 @@ pub struct NonholonomicTable {
     /// default: the scenario's `[sensor] latency_steps` (the filter knows
     /// its sensor).
     pub latency_steps: Option<u32>,
-    /// Consecutive gated bearings after which the next is taken ungated
-    /// (0: never).
+    /// Consecutive gated bearings after which the track is re-initialised
+    /// on the next (0: never).
     pub gate_patience: u32,
 }
 

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use bn_sim::eval::{EvalReport, evaluate};
+use bn_sim::grid::Grid;
 use bn_sim::method::Registry;
 use bn_sim::pcrb::PcrbReport;
 use bn_sim::scenario::Average;
@@ -88,9 +89,7 @@ pub fn scenario_with(
     seed: Option<u64>,
 ) -> Result<Scenario> {
     let path = Path::new(name);
-    let looks_like_file =
-        path.extension().is_some() || name.contains(std::path::MAIN_SEPARATOR) || path.is_file();
-    let (mut scenario, source) = if looks_like_file {
+    let (mut scenario, source) = if looks_like_file(name) {
         (
             Scenario::parse_file(path)?,
             format!("scenario file `{}`", path.display()),
@@ -129,6 +128,45 @@ pub fn scenario_with(
         return Err(anyhow::Error::new(e).context(context));
     }
     Ok(scenario)
+}
+
+/// Whether the scenario argument names a file rather than a preset.
+fn looks_like_file(name: &str) -> bool {
+    let path = Path::new(name);
+    path.extension().is_some() || name.contains(std::path::MAIN_SEPARATOR) || path.is_file()
+}
+
+/// The grid named on the command line, with the overrides applied to its
+/// base and every point checked; `None` for a preset or a file without a
+/// `[grid]` table.
+fn load_grid(args: &EvalArgs) -> Result<Option<Grid>> {
+    if !looks_like_file(&args.scenario) {
+        return Ok(None);
+    }
+    let path = Path::new(&args.scenario);
+    let source = || format!("scenario file `{}`", path.display());
+    let Some(mut grid) = Grid::parse_file(path).with_context(source)? else {
+        return Ok(None);
+    };
+    if let Some(trials) = args.trials {
+        grid.base.trials = trials;
+    }
+    if let Some(steps) = args.steps {
+        grid.base.steps = steps;
+    }
+    if let Some(seed) = args.seed {
+        grid.base.seed = seed;
+    }
+    if args.pcrb {
+        anyhow::bail!(
+            "--pcrb bounds one scenario, and `{}` is a grid (it has a `[grid]` table): \
+             run --pcrb on a single scenario",
+            path.display()
+        );
+    }
+    grid.points()
+        .with_context(|| format!("{} (with the command-line overrides)", source()))?;
+    Ok(Some(grid))
 }
 
 /// The shipped model, used when `--weights` is not given.
@@ -194,8 +232,11 @@ pub fn methods_and_models(
     Ok((methods, models))
 }
 
-/// Runs `bn-cli eval`.
+/// Runs `bn-cli eval`: one scenario, or every point of a grid.
 pub fn run(args: &EvalArgs) -> Result<()> {
+    if let Some(grid) = load_grid(args)? {
+        return run_grid(args, &grid);
+    }
     let scenario = load_scenario(args)?;
     let (methods, models) =
         methods_and_models(args.methods.as_deref(), args.weights.as_deref(), &scenario)?;
@@ -227,38 +268,15 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             anyhow::anyhow!("{e} (pass a larger --max-bytes to allow it, or fewer --steps)")
         })?;
     }
-    // Open the outputs before the run, so a bad path fails in a second, not
-    // after an hour; they are only created at their final path on success.
     let mut outputs = Outputs::new();
-    let json = args
-        .json
-        .as_deref()
-        .map(|p| outputs.add("--json", p))
-        .transpose()?;
-    let csv = args
-        .csv
-        .as_deref()
-        .map(|p| outputs.add("--csv", p))
-        .transpose()?;
-
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()
-        .context("cannot start the worker threads")?;
+    let (json, csv) = open_outputs(args, &mut outputs)?;
+    let pool = worker_pool(args)?;
     // The PCRB runs every (trial, method) pair once more.
     let passes = 1 + u64::from(args.pcrb);
-    let progress = ProgressBar::with_draw_target(
-        Some(passes * progress_total(&scenario, &methods)),
-        ProgressDrawTarget::stderr(),
+    let progress = progress_bar(
+        passes * progress_total(&scenario, &methods),
+        scenario.name.clone(),
     );
-    progress.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {msg} [{bar:40}] {pos}/{len} trial-method runs, {elapsed} elapsed, eta {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    progress.set_message(scenario.name.clone());
     let started = Instant::now();
     let report =
         pool.install(|| evaluate(&scenario, &methods, &models, &|n| progress.inc(n as u64)))?;
@@ -298,13 +316,106 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         output::print(&render_pcrb(pcrb))?;
     }
     let trial_steps = (scenario.trials * scenario.steps * methods.len()) as f64;
+    note_rate(trial_steps, elapsed, &pool);
+    Ok(())
+}
+
+/// Runs `bn-cli eval` on a grid: every point, one table of the three
+/// errors against the stepped value, and one JSON/CSV file for all points.
+fn run_grid(args: &EvalArgs, grid: &Grid) -> Result<()> {
+    let base = &grid.base;
+    let (methods, models) =
+        methods_and_models(args.methods.as_deref(), args.weights.as_deref(), base)?;
+    let files = usize::from(args.json.is_some()) + usize::from(args.csv.is_some());
+    let trials = base.trials.saturating_mul(grid.len());
+    bn_sim::limits::check_output_bytes(
+        &format!(
+            "the results of {} values × {} trials × {} methods",
+            grid.len(),
+            base.trials,
+            methods.len()
+        ),
+        run_bytes(trials, methods.len(), files),
+        args.max_bytes,
+    )
+    .map_err(|e| {
+        anyhow::anyhow!("{e} (pass a larger --max-bytes to allow it, or fewer --trials)")
+    })?;
+    let mut outputs = Outputs::new();
+    let (json, csv) = open_outputs(args, &mut outputs)?;
+    let pool = worker_pool(args)?;
+    let progress = progress_bar(
+        grid.len() as u64 * progress_total(base, &methods),
+        format!("{} over {}", base.name, grid.spec.parameter),
+    );
+    let started = Instant::now();
+    let report = pool.install(|| {
+        bn_sim::eval::evaluate_grid(grid, &methods, &models, &|n| progress.inc(n as u64))
+    })?;
+    let elapsed = started.elapsed().as_secs_f64();
+    progress.finish_and_clear();
+    if let Some(file) = json {
+        file.commit(serde_json::to_string_pretty(&report)?.as_bytes())?;
+    }
+    if let Some(file) = csv {
+        file.commit(report.to_csv()?.as_bytes())?;
+    }
+    output::print(&table::render_grid(&report))?;
+    let trial_steps = (trials * base.steps * methods.len()) as f64;
+    note_rate(trial_steps, elapsed, &pool);
+    Ok(())
+}
+
+/// Opens `--json` and `--csv` before the run, so a bad path fails in a
+/// second, not after an hour; they are only created at their final path
+/// on success.
+fn open_outputs(
+    args: &EvalArgs,
+    outputs: &mut Outputs,
+) -> Result<(Option<output::PendingFile>, Option<output::PendingFile>)> {
+    let json = args
+        .json
+        .as_deref()
+        .map(|p| outputs.add("--json", p))
+        .transpose()?;
+    let csv = args
+        .csv
+        .as_deref()
+        .map(|p| outputs.add("--csv", p))
+        .transpose()?;
+    Ok((json, csv))
+}
+
+/// The pool of `--threads` workers.
+fn worker_pool(args: &EvalArgs) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("cannot start the worker threads")
+}
+
+/// The progress bar on stderr, `total` trial-method runs long.
+fn progress_bar(total: u64, message: String) -> ProgressBar {
+    let progress = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+    progress.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg} [{bar:40}] {pos}/{len} trial-method runs, {elapsed} elapsed, eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    progress.set_message(message);
+    progress
+}
+
+/// The closing note: how many trial-steps ran, how fast, on how many threads.
+fn note_rate(trial_steps: f64, elapsed: f64, pool: &rayon::ThreadPool) {
     output::note(format_args!(
         "{} trial-steps in {elapsed:.2} s ({} trial-steps/s on {} threads)",
         trial_steps,
         rate(trial_steps / elapsed.max(1e-9)),
         pool.current_num_threads()
     ));
-    Ok(())
 }
 
 /// The JSON report with the PCRB (`--json` with `--pcrb`): the report's

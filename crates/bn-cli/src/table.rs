@@ -2,7 +2,7 @@
 
 use core::fmt::Write;
 
-use bn_sim::eval::EvalReport;
+use bn_sim::eval::{EvalReport, GridReport};
 use bn_sim::metrics::Stats;
 use bn_sim::scenario::Average;
 
@@ -121,5 +121,105 @@ pub fn render(report: &EvalReport) -> String {
             );
         }
     }
+    out
+}
+
+/// Renders a grid evaluation: per method, at each value of the stepped
+/// field, its loss rate and its control and estimation errors over the
+/// trials it kept ([`EvalReport::tracked`]: a diverged track would swamp
+/// a mean over all trials, and is counted in the loss rate instead).
+pub fn render_grid(report: &GridReport) -> String {
+    let mut out = String::new();
+    let Some(first) = report.points.first() else {
+        return out;
+    };
+    let s = &first.scenario;
+    let average = match first.average {
+        Average::Whole => "whole-trial mean".to_string(),
+        Average::Last => format!(
+            "mean over the last {} steps",
+            s.metric.last_steps.min(s.steps)
+        ),
+    };
+    let parameter = &report.grid.parameter;
+    let _ = writeln!(
+        out,
+        "{}: {} trials × {} steps (dt {} s) at each of {} values of {parameter}, seed {}, \
+         per-trial metric: {average}",
+        s.name,
+        s.trials,
+        s.steps,
+        s.dt,
+        report.points.len(),
+        s.seed
+    );
+    let _ = writeln!(
+        out,
+        "gains k_t = {}, k_r = {}, d* = {} m; errors are means over the trials each method kept \
+         (not lost)\n",
+        s.control.k_t, s.control.k_r, s.control.d_star
+    );
+    let width = report
+        .grid
+        .values
+        .iter()
+        .map(|v| v.to_string().len())
+        .max()
+        .unwrap_or(0)
+        .max(7);
+    let label_width = first
+        .methods
+        .iter()
+        .map(|m| m.label().len() + 2)
+        .chain([parameter.len(), 22])
+        .max()
+        .unwrap_or(22);
+    let _ = write!(out, "{parameter:<label_width$}");
+    for v in &report.grid.values {
+        let _ = write!(out, " | {:>width$}", v.to_string());
+    }
+    out.push('\n');
+    let _ = writeln!(
+        out,
+        "{}",
+        "-".repeat(label_width + report.grid.values.len() * (width + 3))
+    );
+    type Cell = fn(&EvalReport, usize) -> String;
+    fn error(s: Stats) -> String {
+        if s.count == 0 {
+            "-".to_string()
+        } else {
+            format!("{:.3}", s.mean)
+        }
+    }
+    let sections: [(&str, Cell); 3] = [
+        ("lost (% of trials)", |r, i| {
+            r.summary
+                .get(i)
+                .map_or_else(|| "-".into(), |m| format!("{:.1}", 100.0 * m.lost_fraction))
+        }),
+        ("control error (m), kept tracks", |r, i| {
+            error(r.tracked(i).0)
+        }),
+        ("estimation error (m), kept tracks", |r, i| {
+            error(r.tracked(i).1)
+        }),
+    ];
+    for (title, cell) in sections {
+        let _ = writeln!(out, "{title}");
+        for (i, method) in first.methods.iter().enumerate() {
+            let _ = write!(out, "{:<label_width$}", format!("  {}", method.label()));
+            for point in &report.points {
+                let _ = write!(out, " | {:>width$}", cell(point, i));
+            }
+            out.push('\n');
+        }
+    }
+    let _ = writeln!(
+        out,
+        "\nlost: range > {} m for {} consecutive steps after step {}. Every value runs the same \
+         targets and the same per-trial random streams (seed {}).",
+        s.track_loss.max_range, s.track_loss.consecutive_steps, s.track_loss.after_step, s.seed
+    );
     out
 }

@@ -1911,3 +1911,152 @@ mod pcrb {
         assert_success(&bn_cli(&args), "eval --max-bytes 200000");
     }
 }
+
+/// `eval` on a scenario file with a `[grid]` table (the sensor-fault grids).
+mod grid {
+    use super::*;
+
+    const GRID: &str = "base = \"nonholonomic\"\nname = \"dropout-grid\"\ntrials = 3\n\
+        steps = 200\n[sensor]\ndropout_burst = 5.0\n\
+        [grid]\nparameter = \"sensor.dropout\"\nvalues = [0.0, 0.2, 0.4]\n";
+
+    fn grid_file(dir: &TempDir, text: &str) -> PathBuf {
+        let path = dir.path().join("grid.toml");
+        fs::write(&path, text).expect("the temporary directory is writable");
+        path
+    }
+
+    /// One table for every value, and each value's JSON report the same as
+    /// `eval` of the scenario with that value written in.
+    #[test]
+    fn each_value_is_the_scenario_with_that_value() {
+        let dir = TempDir::new().unwrap();
+        let grid = grid_file(&dir, GRID);
+        let json = dir.path().join("grid.json");
+        let csv = dir.path().join("grid.csv");
+        let out = bn_cli([
+            "eval",
+            grid.to_str().unwrap(),
+            "--methods",
+            "deghat,ekf",
+            "--json",
+            json.to_str().unwrap(),
+            "--csv",
+            csv.to_str().unwrap(),
+        ]);
+        assert_success(&out, "eval grid.toml");
+        let stdout = stdout_of(&out);
+        for needle in [
+            "at each of 3 values of sensor.dropout",
+            "lost (% of trials)",
+            "control error (m), kept tracks",
+            "estimation error (m), kept tracks",
+            "EKF (CV)",
+        ] {
+            assert!(stdout.contains(needle), "no `{needle}` in:\n{stdout}");
+        }
+        let report: Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+        assert_eq!(report["grid"]["parameter"], "sensor.dropout");
+        let points = report["points"].as_array().unwrap();
+        assert_eq!(points.len(), 3);
+        // Point 1 is the scenario with dropout = 0.2: the same trials, bit
+        // for bit, as eval of that scenario.
+        let single = dir.path().join("single.toml");
+        fs::write(
+            &single,
+            "base = \"nonholonomic\"\nname = \"dropout-grid\"\ntrials = 3\nsteps = 200\n\
+             [sensor]\ndropout_burst = 5.0\ndropout = 0.2\n",
+        )
+        .unwrap();
+        let single_json = dir.path().join("single.json");
+        let out = bn_cli([
+            "eval",
+            single.to_str().unwrap(),
+            "--methods",
+            "deghat,ekf",
+            "--json",
+            single_json.to_str().unwrap(),
+        ]);
+        assert_success(&out, "eval single.toml");
+        let single: Value =
+            serde_json::from_str(&fs::read_to_string(&single_json).unwrap()).unwrap();
+        assert_eq!(points[1]["trials"], single["trials"]);
+        assert_eq!(points[1]["summary"], single["summary"]);
+        assert_eq!(points[1]["scenario"]["sensor"]["dropout"], 0.2);
+        // The CSV: one header, a row per (value, trial, method).
+        let csv = fs::read_to_string(&csv).unwrap();
+        let mut lines = csv.lines();
+        assert!(lines.next().unwrap().starts_with("grid_value,trial,"));
+        let rows: Vec<&str> = lines.collect();
+        assert_eq!(rows.len(), 3 * 3 * 2);
+        assert!(rows[6].starts_with("0.2,0,,deghat,"), "{}", rows[6]);
+    }
+
+    #[test]
+    fn bad_grids_fail_with_the_field_named_and_no_output() {
+        let dir = TempDir::new().unwrap();
+        let json = dir.path().join("out.json");
+        for (text, needles) in [
+            (
+                GRID.replace("sensor.dropout", "sensor.dropuot"),
+                vec!["dropuot"],
+            ),
+            (
+                GRID.replace("[0.0, 0.2, 0.4]", "[0.0, 1.5]"),
+                vec!["sensor.dropout", "1.5"],
+            ),
+            (GRID.replace("[0.0, 0.2, 0.4]", "[]"), vec!["grid.values"]),
+            (
+                GRID.replace("parameter = ", "junk = 1\nparameter = "),
+                vec!["junk"],
+            ),
+        ] {
+            let grid = grid_file(&dir, &text);
+            let out = bn_cli([
+                "eval",
+                grid.to_str().unwrap(),
+                "--methods",
+                "deghat",
+                "--json",
+                json.to_str().unwrap(),
+            ]);
+            assert_failure(&out, &needles, &text);
+            assert!(!json.exists(), "{text}: an output was written");
+        }
+        let grid = grid_file(&dir, GRID);
+        let out = bn_cli(["eval", grid.to_str().unwrap(), "--pcrb"]);
+        assert_failure(&out, &["--pcrb", "grid"], "eval grid --pcrb");
+        // A grid is not one scenario: simulate refuses it by name.
+        let mcap = dir.path().join("run.mcap");
+        let out = bn_cli([
+            "simulate",
+            grid.to_str().unwrap(),
+            "--mcap",
+            mcap.to_str().unwrap(),
+        ]);
+        assert_failure(&out, &["grid of scenarios"], "simulate grid.toml");
+    }
+
+    /// Every shipped fault grid parses and runs (one short trial per value).
+    #[test]
+    fn the_shipped_fault_grids_run() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        for name in [
+            "noise", "dropout", "burst", "outlier", "latency", "bias", "velocity",
+        ] {
+            let file = root.join(format!("configs/eval/faults-{name}.toml"));
+            let out = bn_cli([
+                "eval",
+                file.to_str().unwrap(),
+                "--trials",
+                "1",
+                "--steps",
+                "150",
+                "--methods",
+                "deghat,bearing-nav",
+            ]);
+            assert_success(&out, &format!("eval faults-{name}.toml"));
+            assert!(stdout_of(&out).contains("kept tracks"), "{name}");
+        }
+    }
+}

@@ -250,6 +250,80 @@ pub fn evaluate(
     Ok(summarise(scenario.clone(), methods.to_vec(), trials))
 }
 
+impl EvalReport {
+    /// Control and estimation error of method `method` (a column index)
+    /// over the trials it did not lose: its error while it keeps the
+    /// track, the companion of its loss rate (`count` 0 and NaN means when
+    /// it lost every trial, or past the last column).
+    pub fn tracked(&self, method: usize) -> (Stats, Stats) {
+        let average = self.average;
+        let kept = || {
+            self.trials
+                .iter()
+                .filter_map(move |t| t.results.get(method))
+                .filter(|r| !r.lost)
+        };
+        (
+            Stats::of(kept().map(|r| r.control.get(average))),
+            Stats::of(kept().map(|r| r.estimation.get(average))),
+        )
+    }
+}
+
+/// Everything a [`Grid`](crate::grid::Grid) evaluation produced: one
+/// [`EvalReport`] per value of the stepped field, in order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GridReport {
+    /// [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// The stepped field and its values.
+    pub grid: crate::grid::GridSpec,
+    /// One report per value (each with its scenario as run).
+    pub points: Vec<EvalReport>,
+}
+
+impl GridReport {
+    /// [`EvalReport::to_csv`] of every point, one header, with a first
+    /// column `grid_value` (the stepped field's value of the row).
+    pub fn to_csv(&self) -> Result<String, SimError> {
+        let mut out = format!("grid_value,{}\n", CSV_COLUMNS.join(","));
+        for (value, point) in self.grid.values.iter().zip(&self.points) {
+            let csv = point.to_csv()?;
+            for row in csv.lines().skip(1) {
+                out.push_str(&format!("{value},{row}\n"));
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Runs [`evaluate`] at every point of a grid, in order; `on_progress` as
+/// there, adding up to `points × trials × methods.len()`.
+pub fn evaluate_grid(
+    grid: &crate::grid::Grid,
+    methods: &[Method],
+    models: &Models,
+    on_progress: &(dyn Fn(usize) + Sync),
+) -> Result<GridReport, SimError> {
+    let points = grid.points()?;
+    // Every point's parameters are checked before the first one runs.
+    for scenario in &points {
+        scenario.validate()?;
+        for &method in methods {
+            check_request(scenario, method, models, None, &[])?;
+        }
+    }
+    let points = points
+        .iter()
+        .map(|scenario| evaluate(scenario, methods, models, on_progress))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(GridReport {
+        format_version: FORMAT_VERSION,
+        grid: grid.spec.clone(),
+        points,
+    })
+}
+
 /// Builds the report from per-trial records (in index order).
 pub fn summarise(scenario: Scenario, methods: Vec<Method>, trials: Vec<TrialRecord>) -> EvalReport {
     let average = scenario.metric.average;

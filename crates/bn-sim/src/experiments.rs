@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
 use crate::error::SimError;
+use crate::grid::Grid;
 use crate::method::Method;
 use crate::models::Models;
 use crate::record::{MethodRun, record_methods};
@@ -45,6 +46,77 @@ pub const NOISE_LEVELS: [(f64, &str, &str); 4] = [
         "lstm-h64-noise03.safetensors",
     ),
 ];
+
+/// One sensor-fault grid of the report (`configs/eval/faults-NAME.toml`).
+#[derive(Debug, Clone, Copy)]
+pub struct FaultGrid {
+    /// File-name part and id prefix (`faults-NAME-II`).
+    pub name: &'static str,
+    /// What the fault is, for a table or figure.
+    pub title: &'static str,
+    /// The grid's scenario document (TOML).
+    pub document: &'static str,
+}
+
+impl FaultGrid {
+    /// The grid as written in its file.
+    pub fn grid(&self) -> Result<Grid, SimError> {
+        Grid::from_value(document(self.document)?)?.ok_or_else(|| SimError::Document {
+            message: format!("configs/eval/faults-{}.toml has no [grid] table", self.name),
+        })
+    }
+
+    /// The id of point `index` in the report's plan.
+    pub fn point_id(&self, index: usize) -> String {
+        format!("faults-{}-{index:02}", self.name)
+    }
+}
+
+/// The sensor-fault grids, one fault stepped at a time.
+pub const FAULT_GRIDS: [FaultGrid; 7] = [
+    FaultGrid {
+        name: "noise",
+        title: "Bearing noise",
+        document: include_str!("../../../configs/eval/faults-noise.toml"),
+    },
+    FaultGrid {
+        name: "dropout",
+        title: "Dropouts (bursts of 5)",
+        document: include_str!("../../../configs/eval/faults-dropout.toml"),
+    },
+    FaultGrid {
+        name: "burst",
+        title: "Burst length (10 % dropped)",
+        document: include_str!("../../../configs/eval/faults-burst.toml"),
+    },
+    FaultGrid {
+        name: "outlier",
+        title: "Outliers",
+        document: include_str!("../../../configs/eval/faults-outlier.toml"),
+    },
+    FaultGrid {
+        name: "latency",
+        title: "Latency",
+        document: include_str!("../../../configs/eval/faults-latency.toml"),
+    },
+    FaultGrid {
+        name: "bias",
+        title: "Bearing bias",
+        document: include_str!("../../../configs/eval/faults-bias.toml"),
+    },
+    FaultGrid {
+        name: "velocity",
+        title: "Agent-velocity noise",
+        document: include_str!("../../../configs/eval/faults-velocity.toml"),
+    },
+];
+
+/// The combined "field" sensor (`configs/eval/faults-field.toml`).
+pub const FAULTS_FIELD: &str = include_str!("../../../configs/eval/faults-field.toml");
+
+/// The methods of the fault grids: the paper's three, the Bayesian
+/// filters that the field compares, and bearing-nav.
+pub const FAULT_METHODS: &str = "deghat,sui,lstm,ekf,ukf,imm,bearing-nav";
 
 /// The three fast-target patterns (spec §4(e)).
 pub const FAST_PRESETS: [&str; 3] = ["fast-constant-velocity", "fast-circle", "fast-nonholonomic"];
@@ -157,6 +229,11 @@ pub struct Size {
     pub table2_trials: usize,
     /// Table II trials per σ under the caption's 1000-step protocol (1000).
     pub table2_caption_trials: usize,
+    /// Trials at each value of each sensor-fault grid (200; absent from
+    /// the manifests of reports older than the fault experiment, whose
+    /// data is then not reused).
+    #[serde(default)]
+    pub fault_trials: usize,
 }
 
 impl Size {
@@ -165,13 +242,16 @@ impl Size {
         table1_trials: 1000,
         table2_trials: 500,
         table2_caption_trials: 1000,
+        fault_trials: 200,
     };
     /// A quick run for the tests: everything else is unchanged (the sweeps
-    /// and the fast-target sets are small already).
+    /// and the fast-target sets are small already; the field case runs
+    /// Table I's trial count).
     pub const QUICK: Self = Self {
         table1_trials: 50,
         table2_trials: 25,
         table2_caption_trials: 25,
+        fault_trials: 2,
     };
 }
 
@@ -305,6 +385,40 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
             weights: Some(WEIGHTS_FAST),
         });
     }
+    // Sensor faults: the combined field case at Table I's scale with every
+    // default method, then each fault's grid.
+    let mut field = noise_scenario(FAULTS_FIELD)?;
+    field.seed = seed;
+    field.trials = size.table1_trials;
+    out.push(Experiment {
+        id: "faults-field".into(),
+        command: eval_command(
+            "configs/eval/faults-field.toml",
+            &field,
+            crate::method::DEFAULT_METHODS,
+            Some(WEIGHTS_MAIN),
+        ),
+        scenario: field,
+        methods: Method::parse_list(crate::method::DEFAULT_METHODS)?,
+        weights: Some(WEIGHTS_MAIN),
+    });
+    let fault_methods = Method::parse_list(FAULT_METHODS)?;
+    for fault in FAULT_GRIDS {
+        let mut grid = fault.grid()?;
+        grid.base.trials = size.fault_trials;
+        grid.base.seed = seed;
+        let file = format!("configs/eval/faults-{}.toml", fault.name);
+        let command = eval_command(&file, &grid.base, FAULT_METHODS, Some(WEIGHTS_MAIN));
+        for (index, scenario) in grid.points()?.into_iter().enumerate() {
+            out.push(Experiment {
+                id: fault.point_id(index),
+                command: command.clone(),
+                scenario,
+                methods: fault_methods.clone(),
+                weights: Some(WEIGHTS_MAIN),
+            });
+        }
+    }
     Ok(out)
 }
 
@@ -314,11 +428,15 @@ pub fn sigma_tag(sigma: f64) -> String {
 }
 
 fn noise_scenario(doc: &str) -> Result<Scenario, SimError> {
-    let value: serde_json::Value = toml::from_str(doc).map_err(|e| SimError::Parse {
+    Scenario::from_value(document(doc)?)
+}
+
+/// An embedded `configs/eval/*.toml` document, parsed.
+fn document(doc: &str) -> Result<Value, SimError> {
+    toml::from_str(doc).map_err(|e| SimError::Parse {
         path: "configs/eval/*.toml (embedded)".into(),
         message: e.to_string(),
-    })?;
-    Scenario::from_value(value)
+    })
 }
 
 /// The trajectory figures (the paper's Figs. 3, 5, 7, 9 and 12).

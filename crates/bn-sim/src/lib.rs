@@ -39,7 +39,7 @@
 //! | layer | modules |
 //! |---|---|
 //! | basics | [`error`], [`input`], [`limits`], [`math`], [`rng`], [`param`] |
-//! | world | [`target`], [`sensor`], [`agent`], [`scenario`], [`models`] |
+//! | world | [`target`], [`sensor`], [`agent`], [`scenario`], [`grid`], [`models`] |
 //! | loop | [`estimator`], [`truth`], [`metrics`], [`episode`] |
 //! | methods | [`method`] |
 //! | runners | [`batch`], [`lockstep`], [`collect`], [`runner`] |
@@ -70,6 +70,7 @@ pub mod error;
 pub mod estimator;
 pub mod eval;
 pub mod experiments;
+pub mod grid;
 pub mod input;
 pub mod limits;
 pub mod lockstep;

@@ -568,45 +568,8 @@ impl Scenario {
     /// callers that override fields first; call [`validate`](Self::validate)
     /// afterwards.
     pub fn parse_file(path: &Path) -> Result<Self, SimError> {
-        let shown = path.display().to_string();
-        // A regular file of at most 64 MiB (`bn_sim::input`): a FIFO, a
-        // device or a huge file is refused before it is read.
-        let text =
-            crate::input::read_text(path, "scenario file", crate::input::MAX_DOCUMENT_BYTES)?;
-        let is_toml = path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
-        let value: serde_json::Value = if is_toml {
-            let table: toml::Table = toml::from_str(&text).map_err(|e| SimError::Parse {
-                path: shown.clone(),
-                message: toml_error_message(&text, &e),
-            })?;
-            // JSON has no NaN or infinity: converted, they would become
-            // `null` and fail later with a message that hides them.
-            let document = toml::Value::Table(table);
-            if let Some((at, v)) = non_finite(&document, &mut Vec::new()) {
-                return Err(SimError::Parse {
-                    path: shown,
-                    message: format!("at `{at}`: must be a finite number, found {}", show(v)),
-                });
-            }
-            serde_json::to_value(document).map_err(|e| SimError::Parse {
-                path: shown.clone(),
-                message: e.to_string(),
-            })?
-        } else {
-            serde_json::from_str(&text).map_err(|e| SimError::Parse {
-                path: shown.clone(),
-                message: e.to_string(),
-            })?
-        };
-        Self::parse_value(value).map_err(|e| match e {
-            SimError::Document { message } => SimError::Parse {
-                path: shown,
-                message,
-            },
-            other => other,
-        })
+        let value = read_document(path)?;
+        Self::parse_value(value).map_err(|e| in_file(path, e))
     }
 
     /// Builds a scenario from a parsed document (`base` preset plus
@@ -652,6 +615,13 @@ impl Scenario {
                     "the `[{legacy}]` table has moved: use {now}"
                 )));
             }
+        }
+        if overrides.contains_key("grid") {
+            return Err(parse_error(
+                "this document has a `[grid]` table, so it is a grid of scenarios (one per \
+                 value), not one scenario: run it with `bn-cli eval` (or bn_sim::grid::Grid)"
+                    .into(),
+            ));
         }
         let base = Self::preset(&base_name)?;
         let mut merged = serde_json::to_value(&base).map_err(|e| parse_error(e.to_string()))?;
@@ -992,6 +962,53 @@ fn non_finite(value: &toml::Value, path: &mut Vec<String>) -> Option<(String, f6
             found
         }),
         _ => None,
+    }
+}
+
+/// Reads a TOML (`.toml`) or JSON (any other extension) scenario document
+/// from a regular file of at most 64 MiB (`bn_sim::input`: a FIFO, a device
+/// or a huge file is refused before it is read), without interpreting it.
+/// TOML's NaN and infinities are refused (JSON has none: converted, they
+/// would become `null` and fail later with a message that hides them).
+pub fn read_document(path: &Path) -> Result<serde_json::Value, SimError> {
+    let shown = path.display().to_string();
+    let text = crate::input::read_text(path, "scenario file", crate::input::MAX_DOCUMENT_BYTES)?;
+    let is_toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    if is_toml {
+        let table: toml::Table = toml::from_str(&text).map_err(|e| SimError::Parse {
+            path: shown.clone(),
+            message: toml_error_message(&text, &e),
+        })?;
+        let document = toml::Value::Table(table);
+        if let Some((at, v)) = non_finite(&document, &mut Vec::new()) {
+            return Err(SimError::Parse {
+                path: shown,
+                message: format!("at `{at}`: must be a finite number, found {}", show(v)),
+            });
+        }
+        serde_json::to_value(document).map_err(|e| SimError::Parse {
+            path: shown,
+            message: e.to_string(),
+        })
+    } else {
+        serde_json::from_str(&text).map_err(|e| SimError::Parse {
+            path: shown,
+            message: e.to_string(),
+        })
+    }
+}
+
+/// A [`SimError::Document`] about the document read from `path`, as the
+/// [`SimError::Parse`] that names the file; other errors unchanged.
+pub(crate) fn in_file(path: &Path, e: SimError) -> SimError {
+    match e {
+        SimError::Document { message } => SimError::Parse {
+            path: path.display().to_string(),
+            message,
+        },
+        other => other,
     }
 }
 

@@ -4,7 +4,7 @@
 //! | layer | modules |
 //! |---|---|
 //! | 0 basics | `error`, `input`, `limits`, `math`, `rng`, `param` |
-//! | 1 world | `target`, `sensor`, `agent`, `scenario`, `models` |
+//! | 1 world | `target`, `sensor`, `agent`, `scenario`, `grid`, `models` |
 //! | 2 loop | `estimator`, `truth`, `metrics`, `episode` |
 //! | 3 methods | `method` |
 //! | 4 runners | `batch`, `lockstep`, `collect`, `runner` |
@@ -20,7 +20,7 @@ use std::path::Path;
 
 const LAYERS: [&[&str]; 6] = [
     &["error", "input", "limits", "math", "rng", "param"],
-    &["target", "sensor", "agent", "scenario", "models"],
+    &["target", "sensor", "agent", "scenario", "grid", "models"],
     &["estimator", "truth", "metrics", "episode"],
     &["method"],
     &["batch", "lockstep", "collect", "runner"],

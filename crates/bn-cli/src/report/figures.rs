@@ -76,6 +76,8 @@ pub enum Figure<'a> {
     },
     /// [`fast`].
     Fast(&'a [(&'a str, &'a EvalReport)]),
+    /// [`faults`].
+    Faults(&'a [FaultCurves<'a>]),
     /// [`histograms`].
     Histograms {
         /// Title prefix.
@@ -93,6 +95,7 @@ impl Figure<'_> {
             Self::Trajectory(t) => trajectory(area, t),
             Self::Sweep { report, title } => sweep(area, report, title),
             Self::Fast(reports) => fast(area, reports),
+            Self::Faults(grids) => faults(area, grids),
             Self::Histograms {
                 title,
                 control,
@@ -192,6 +195,7 @@ pub fn log_chart<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
+        .y_label_formatter(&|v| tick(*v))
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 16))
         .draw()
@@ -244,6 +248,21 @@ pub fn log_chart<DB: DrawingBackend>(
             .map_err(draw_err)?;
     }
     Ok(())
+}
+
+/// A log axis' tick label: three significant digits at most, trailing
+/// zeros dropped (`0.3`, not `0.30000000000000004`).
+fn tick(v: f64) -> String {
+    if !(v.is_finite() && v > 0.0) {
+        return format!("{v}");
+    }
+    let decimals = (2 - v.log10().floor() as i32).clamp(0, 12) as usize;
+    let text = format!("{v:.decimals$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
 }
 
 /// One legend row across the top of a figure: a line sample and a label
@@ -595,6 +614,116 @@ pub fn fast<DB: DrawingBackend>(area: &Area<DB>, reports: &[(&str, &EvalReport)]
     Ok(())
 }
 
+/// One sensor-fault grid's runs, for [`faults`].
+pub struct FaultCurves<'a> {
+    /// The row's title (the fault).
+    pub title: String,
+    /// The x axis: the stepped field.
+    pub parameter: String,
+    /// Each value of the field with its run, in order.
+    pub points: Vec<(f64, &'a EvalReport)>,
+}
+
+/// Sensor faults, one row per fault grid: against the fault's level, each
+/// method's control and estimation error over the trials it kept (log
+/// scale; [`EvalReport::tracked`]) and its loss rate.
+pub fn faults<DB: DrawingBackend>(area: &Area<DB>, grids: &[FaultCurves<'_>]) -> Result<()> {
+    let (strip, body) = with_strip(area);
+    let Some(methods) = grids
+        .first()
+        .and_then(|g| g.points.first())
+        .map(|(_, r)| r.methods.clone())
+    else {
+        return Ok(());
+    };
+    method_strip(&strip, &methods)?;
+    let panels = body.split_evenly((grids.len(), 3));
+    for (row, grid) in grids.iter().enumerate() {
+        let series = |value: &dyn Fn(&EvalReport, usize) -> f64| -> Vec<Series> {
+            methods
+                .iter()
+                .enumerate()
+                .map(|(m, &method)| Series {
+                    label: method.label().to_string(),
+                    color: method_color(method),
+                    points: grid.points.iter().map(|(x, r)| (*x, value(r, m))).collect(),
+                    markers: true,
+                    lost: Vec::new(),
+                })
+                .collect()
+        };
+        let panel = |c: usize| &panels[row * 3 + c];
+        log_chart(
+            panel(0),
+            &format!("{}: control error", grid.title),
+            &grid.parameter,
+            "m, kept tracks (log scale)",
+            &series(&|r, m| r.tracked(m).0.mean),
+        )?;
+        log_chart(
+            panel(1),
+            &format!("{}: estimation error", grid.title),
+            &grid.parameter,
+            "m, kept tracks (log scale)",
+            &series(&|r, m| r.tracked(m).1.mean),
+        )?;
+        percent_chart(
+            panel(2),
+            &format!("{}: trials lost", grid.title),
+            &grid.parameter,
+            &series(&|r, m| {
+                r.summary
+                    .get(m)
+                    .map_or(f64::NAN, |s| 100.0 * s.lost_fraction)
+            }),
+        )?;
+    }
+    Ok(())
+}
+
+/// A line chart of percentages (y from 0 to 100) with a title and axis
+/// labels; the figure's legend strip names the series.
+fn percent_chart<DB: DrawingBackend>(
+    area: &Area<DB>,
+    title: &str,
+    x_desc: &str,
+    series: &[Series],
+) -> Result<()> {
+    let ((x0, x1), _) = bounds(series);
+    let (x0, x1) = padded(x0, x1, false);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 20))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, -3.0..103.0)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("% of trials")
+        .y_label_formatter(&|v| format!("{v:.0}"))
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
+        .draw()
+        .map_err(draw_err)?;
+    for s in series {
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.1.is_finite())
+            .collect();
+        chart
+            .draw_series(pts.iter().map(|p| Circle::new(*p, 3, s.color.filled())))
+            .map_err(draw_err)?;
+        chart
+            .draw_series(LineSeries::new(pts, s.color.stroke_width(2)))
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
 /// Histograms of per-trial errors (the paper's Figs. 8 and 10), one
 /// outline per series: `(label, colour, values)`.
 pub fn histograms<DB: DrawingBackend>(
@@ -686,4 +815,19 @@ pub fn histograms<DB: DrawingBackend>(
 /// Series colours for the noise levels, in order.
 pub fn palette(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn log_ticks_keep_three_significant_digits() {
+        assert_eq!(tick(0.300_000_000_000_000_04), "0.3");
+        assert_eq!(tick(0.7), "0.7");
+        assert_eq!(tick(1.0), "1");
+        assert_eq!(tick(20.0), "20");
+        assert_eq!(tick(0.012_34), "0.0123");
+        assert_eq!(tick(1234.0), "1234");
+    }
 }

@@ -26,6 +26,9 @@ pub struct Inputs<'a> {
 pub fn pm(s: &Stats) -> String {
     if s.count == 0 {
         "-".into()
+    } else if !s.mean.is_finite() {
+        // A diverged trial (an infinite or NaN error) in the mean.
+        "diverged (NaN)".into()
     } else {
         format!("{:.3} ± {:.3}", s.mean, s.std)
     }
@@ -98,6 +101,7 @@ pub fn render(inputs: &Inputs<'_>) -> String {
     table2(&mut out, inputs);
     sweeps(&mut out, inputs);
     fast(&mut out, inputs);
+    faults(&mut out, inputs);
     files(&mut out);
     out
 }
@@ -618,6 +622,130 @@ fn fast(out: &mut String, inputs: &Inputs<'_>) {
          The caption's \"four target trajectory cases\" lists three in the text; these are the \
          three."
     );
+}
+
+/// Sensor faults: the combined field case beside the same methods on a
+/// perfect sensor (Table I's run: the same seed and trials), then one
+/// table per fault grid and the curves.
+fn faults(out: &mut String, inputs: &Inputs<'_>) {
+    let Some((fe, field)) = find(inputs, "faults-field") else {
+        return;
+    };
+    let s = &field.scenario.sensor;
+    let _ = writeln!(
+        out,
+        "\n## Sensor faults\n\n\
+         The scenario's `[sensor]` table (docs/sensor-faults.md) adds the faults of a real \
+         bearing sensor: Gaussian noise on the angle, dropouts (i.i.d. or in bursts), outliers \
+         (a uniformly random bearing), latency, a constant bias, and noise on the agent \
+         velocity the estimators are given. Each fault draws from its own per-trial stream, \
+         so every method and every fault level sees the same targets.\n\n\
+         ### The field case ({} trials × {} steps)\n\n\
+         σ = {} rad, {} % dropouts in bursts of {} steps on average, {} % outliers, {} steps \
+         of latency. \"Perfect sensor\" is the same method in Table I's run (same seed and \
+         trials).\n\n\
+         | Method | Control | Estimation | Lost | Control, perfect sensor | Estimation, perfect sensor |\n\
+         |---|---|---|---|---|---|",
+        field.scenario.trials,
+        field.scenario.steps,
+        s.bearing_std,
+        100.0 * s.dropout,
+        s.dropout_burst,
+        100.0 * s.outlier,
+        s.latency_steps,
+    );
+    let clean = find(inputs, "table1-nonholonomic").map(|(_, r)| r);
+    for m in &field.summary {
+        let perfect = clean.and_then(|r| summary(r, m.method));
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} |",
+            m.method.label(),
+            pm(&m.control),
+            pm(&m.estimation),
+            lost(m, field.scenario.trials),
+            perfect.map_or_else(|| "-".into(), |p| pm(&p.control)),
+            perfect.map_or_else(|| "-".into(), |p| pm(&p.estimation)),
+        );
+    }
+    command(out, fe);
+    let keepers: Vec<String> = field
+        .summary
+        .iter()
+        .filter(|m| m.lost == 0)
+        .map(|m| m.method.label().to_string())
+        .collect();
+    let _ = writeln!(
+        out,
+        "\nEvery track kept: {}.",
+        if keepers.is_empty() {
+            "no method".to_string()
+        } else {
+            keepers.join(", ")
+        }
+    );
+    let mut first = true;
+    for fault in bn_sim::experiments::FAULT_GRIDS {
+        let Ok(grid) = fault.grid() else { continue };
+        let points: Vec<&(Experiment, EvalReport)> = (0..grid.len())
+            .filter_map(|i| find(inputs, &fault.point_id(i)))
+            .collect();
+        let Some((e0, r0)) = points.first() else {
+            continue;
+        };
+        if first {
+            first = false;
+            let _ = writeln!(
+                out,
+                "\n### One fault at a time ({} trials × {} steps per level)\n\n\
+                 Each cell: control / estimation error (m), means over the trials the method \
+                 kept, then the share of trials it lost when it lost any (a diverged track \
+                 would swamp a mean over all trials, so it is counted there instead). Every \
+                 other fault is at its default.",
+                r0.scenario.trials, r0.scenario.steps
+            );
+        }
+        let _ = write!(
+            out,
+            "\n#### {} (`{}`)\n\n| Method |",
+            fault.title, grid.spec.parameter
+        );
+        for v in &grid.spec.values {
+            let _ = write!(out, " {v} |");
+        }
+        let _ = write!(out, "\n|---|");
+        for _ in &grid.spec.values {
+            let _ = write!(out, "---|");
+        }
+        out.push('\n');
+        for (i, method) in r0.methods.iter().enumerate() {
+            let _ = write!(out, "| {} |", method.label());
+            for (_, r) in &points {
+                let (c, e) = r.tracked(i);
+                let cell = if c.count == 0 {
+                    "-".to_string()
+                } else {
+                    format!("{:.3} / {:.3}", c.mean, e.mean)
+                };
+                let lost = r.summary.get(i).map_or(0.0, |m| m.lost_fraction);
+                if lost > 0.0 {
+                    let _ = write!(out, " {cell} · {:.1} % lost |", 100.0 * lost);
+                } else {
+                    let _ = write!(out, " {cell} |");
+                }
+            }
+            out.push('\n');
+        }
+        command(out, e0);
+    }
+    if !first {
+        figure(
+            out,
+            "faults-grid",
+            "Sensor faults, one at a time: control and estimation error over the kept tracks \
+             (log scale) and the share of trials lost, against each fault's level",
+        );
+    }
 }
 
 fn files(out: &mut String) {

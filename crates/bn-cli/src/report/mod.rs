@@ -85,7 +85,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::Value;
 
 use bn_sim::experiments::{Experiment, Size, Trajectory, TrajectorySpec};
-use figures::{Figure, Histogram, method_color, palette};
+use figures::{FaultCurves, Figure, Histogram, method_color, palette};
 use manifest::{Entry, Manifest};
 use publish::{Existing, Target};
 
@@ -555,6 +555,24 @@ fn per_trial(
     ((label.clone(), color, c), (label, color, e))
 }
 
+/// The fault grids' runs, in [`bn_sim::experiments::FAULT_GRIDS`] order,
+/// each point's value read back from its scenario's stepped field.
+fn fault_curves(runs: &[(Experiment, EvalReport)]) -> Result<Vec<FaultCurves<'_>>> {
+    let mut grids = Vec::new();
+    for fault in bn_sim::experiments::FAULT_GRIDS {
+        let grid = fault.grid()?;
+        let points = (0..grid.len())
+            .map(|i| Ok((grid.value(i), report(runs, &fault.point_id(i))?)))
+            .collect::<Result<Vec<_>>>()?;
+        grids.push(FaultCurves {
+            title: fault.title.to_string(),
+            parameter: grid.spec.parameter,
+            points,
+        });
+    }
+    Ok(grids)
+}
+
 fn draw_figures(
     stage: &Path,
     runs: &[(Experiment, EvalReport)],
@@ -581,6 +599,11 @@ fn draw_figures(
         .map(|name| Ok((*name, report(runs, &format!("fig11-{name}"))?)))
         .collect::<Result<_>>()?;
     Figure::Fast(&fast).write(&dir.join("fig11-fast-target"), (1800, 900))?;
+    let grids = fault_curves(runs)?;
+    Figure::Faults(&grids).write(
+        &dir.join("faults-grid"),
+        (1500, 40 + 300 * grids.len() as u32),
+    )?;
 
     let t1 = report(runs, "table1-nonholonomic")?;
     let (control, estimation): (Vec<_>, Vec<_>) = t1

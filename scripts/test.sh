@@ -30,14 +30,17 @@ cargo fmt --all -- --check
 
 step "cargo clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-# `bn-cli train` is behind a feature (it keeps Burn out of `eval`).
-cargo clippy -p bn-cli --all-targets --features train --locked -- -D warnings
+# `bn-cli train` is behind a feature (it keeps Burn out of `eval`). Run from
+# the workspace (not `-p bn-cli`), so the dependencies keep the features they
+# were just checked with and only bn-cli is checked again.
+cargo clippy --workspace --all-targets --features bn-cli/train --locked -- -D warnings
 
 step "cargo test (workspace)"
 cargo test --workspace --locked
 
 step "cargo test: bn-cli train (feature train)"
-cargo test -p bn-cli --features train --locked --test cli train
+# From the workspace, as the clippy step: only bn-cli is built again.
+cargo test --workspace --features bn-cli/train --locked --test cli train
 
 step "rustdoc (broken links are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps --workspace

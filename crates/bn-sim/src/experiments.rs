@@ -251,7 +251,7 @@ impl Size {
         table1_trials: 50,
         table2_trials: 25,
         table2_caption_trials: 25,
-        fault_trials: 2,
+        fault_trials: 1,
     };
 }
 

@@ -261,6 +261,28 @@ mod tests {
         assert!(e.contains("1 to 64"), "{e}");
     }
 
+    /// Every committed grid file parses, and every value is a valid
+    /// scenario.
+    #[test]
+    fn committed_grids_parse_and_every_point_validates() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/eval");
+        let mut grids = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "toml") {
+                continue;
+            }
+            if let Some(grid) = Grid::parse_file(&path).unwrap() {
+                let points = grid
+                    .points()
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert!(points.len() >= 2, "{}", path.display());
+                grids += 1;
+            }
+        }
+        assert!(grids >= 7, "{grids} grids in configs/eval");
+    }
+
     #[test]
     fn a_single_scenario_reader_refuses_a_grid() {
         let e = Scenario::from_value(json!({

@@ -1423,6 +1423,11 @@ mod tests {
         scenario_files.extend(files_in("examples/scenarios"));
         assert!(scenario_files.len() >= 8, "{scenario_files:?}");
         for path in &scenario_files {
+            // Grids (a `[grid]` table) are checked in `grid`'s tests.
+            let document = read_document(path).unwrap();
+            if document.get("grid").is_some() {
+                continue;
+            }
             if let Err(e) = Scenario::from_file(path) {
                 panic!("{}: {e}", path.display());
             }

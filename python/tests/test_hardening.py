@@ -205,6 +205,10 @@ def test_directories_and_devices_are_named_as_such(tmp_path):
 LONG_RUN = "bn_sim.{}('nonholonomic', 'pf', trials=400, steps=1000)"
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt(code: str, delay: float) -> tuple[subprocess.CompletedProcess, float]:
     """Runs ``code``, which prints ``go`` before the part to interrupt; sends
     SIGINT ``delay`` seconds after ``go``; returns the process and the
@@ -215,6 +219,10 @@ def _interrupt(code: str, delay: float) -> tuple[subprocess.CompletedProcess, fl
         stderr=subprocess.PIPE,
         text=True,
         cwd=os.path.dirname(sys.executable),
+        # As in a terminal: a test runner started in the background of a
+        # non-interactive shell inherits SIGINT ignored, and Python then
+        # never raises KeyboardInterrupt at all.
+        preexec_fn=_default_sigint,
     )
     try:
         assert child.stdout is not None

@@ -21,7 +21,10 @@ use crate::table;
 pub struct EvalArgs {
     /// A preset (constant-velocity, circle, nonholonomic, fast-constant-velocity,
     /// fast-circle, fast-nonholonomic) or a scenario file (.toml or .json) that
-    /// names the preset it starts from (`base = "circle"`).
+    /// names the preset it starts from (`base = "circle"`). A file with a
+    /// `grid` table (`parameter = "sensor.dropout"`, `values = [...]`) runs
+    /// every value and prints loss and errors per value (the fault grids
+    /// `configs/eval/faults-*.toml`; docs/sensor-faults.md).
     pub scenario: String,
     /// Number of trials (for a sweep: the number of swept values). Default: the preset's.
     #[arg(long)]

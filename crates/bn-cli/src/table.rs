@@ -153,10 +153,15 @@ pub fn render_grid(report: &GridReport) -> String {
         report.points.len(),
         s.seed
     );
+    let stepped = if parameter.starts_with("control.") {
+        " (at the first value)"
+    } else {
+        ""
+    };
     let _ = writeln!(
         out,
-        "gains k_t = {}, k_r = {}, d* = {} m; errors are means over the trials each method kept \
-         (not lost)\n",
+        "gains k_t = {}, k_r = {}, d* = {} m{stepped}; errors are means over the trials each \
+         method kept (not lost)\n",
         s.control.k_t, s.control.k_r, s.control.d_star
     );
     let width = report

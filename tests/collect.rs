@@ -2,7 +2,7 @@
 
 #![allow(clippy::unwrap_used)] // tests may unwrap
 
-use bearing_nav::estimators::lstm::{Frame, ModelConfig, Normalization};
+use bearing_nav::estimators::lstm::{Frame, ModelConfig, Normalization, PartialWindows};
 use bearing_nav::sim::collect::{Collection, collect_windows};
 use bearing_nav::sim::{Models, Scenario, SimError};
 
@@ -31,6 +31,7 @@ fn encoding() -> ModelConfig {
         k_r: 10.0,
         d_star: 10.0,
         dt: 0.02,
+        partial_windows: PartialWindows::Hold,
     }
 }
 
@@ -72,6 +73,7 @@ fn any_split_of_the_trials_gives_the_same_windows() {
         truth_probability: 0.5,
         first_step: 40,
         stride: 3,
+        ..Collection::default()
     };
     let enc = models.lstm.as_ref().unwrap().config;
     let all = collect_windows(&s, &models, &enc, &c, &[0, 1, 2, 3, 4, 5]).unwrap();
@@ -146,6 +148,7 @@ fn recorded_trials_cut_the_same_windows_as_collection() {
         truth_probability: 0.4,
         first_step: 40,
         stride: 3,
+        ..Collection::default()
     };
     let indices = [1, 3, 4];
     let collected = collect_windows(&s, &models, &enc, &c, &indices).unwrap();
@@ -190,4 +193,50 @@ fn recorded_trials_cut_the_same_windows_as_collection() {
         (mean - summary.control.whole).abs() < 1e-4,
         "{mean} vs {summary:?}"
     );
+}
+
+/// A zero-pad model gets windows from step 0 (left-padded with zero rows
+/// while they fill), and the collection's method puts its controller in the
+/// loop: the exact orbit law gives other trajectories than the paper's; a
+/// method whose estimator is not the LSTM is refused.
+#[test]
+fn partial_windows_and_the_method_in_the_loop() {
+    use bearing_nav::sim::Method;
+    let s = scenario();
+    let padded = ModelConfig {
+        partial_windows: PartialWindows::ZeroPad,
+        ..encoding()
+    };
+    let c = Collection {
+        first_step: 0,
+        ..Collection::default()
+    };
+    let w = collect_windows(&s, &Models::default(), &padded, &c, &[0]).unwrap();
+    assert_eq!(w.len(), 200);
+    assert_eq!(w.step[0], 0);
+    for k in 0..30 {
+        let window = &w.inputs[k * 30..(k + 1) * 30];
+        let padding = 30 - (k + 1);
+        assert!(window[..padding].iter().all(|row| *row == [0.0; 4]), "{k}");
+        assert!(window[padding..].iter().all(|row| row[0] != 0.0), "{k}");
+    }
+    // From step 29 on, the windows are those of the paper's rule.
+    let full = collect_windows(&s, &Models::default(), &encoding(), &c, &[0]).unwrap();
+    assert_eq!(full.step[0], 29);
+    assert_eq!(&w.inputs[29 * 30..], &full.inputs[..]);
+
+    let registry = bearing_nav::sim::method::Registry::builtin();
+    let exact = Collection {
+        method: registry.method("lstm+exact-orbit").unwrap(),
+        ..c
+    };
+    let orbit = collect_windows(&s, &Models::default(), &padded, &exact, &[0]).unwrap();
+    assert_eq!(orbit.len(), 200);
+    assert_ne!(orbit.targets, w.targets);
+    let not_lstm = Collection {
+        method: Method::DEGHAT,
+        ..c
+    };
+    let e = collect_windows(&s, &Models::default(), &padded, &not_lstm, &[0]).unwrap_err();
+    assert!(e.to_string().contains("collection.method"), "{e}");
 }

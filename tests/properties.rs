@@ -31,7 +31,9 @@ use core::f32::consts::PI;
 use std::sync::OnceLock;
 
 use bearing_nav::estimators::Observation;
-use bearing_nav::estimators::lstm::{Frame, LoadedModel, LstmModel, ModelConfig, Normalization};
+use bearing_nav::estimators::lstm::{
+    Frame, LoadedModel, LstmModel, ModelConfig, Normalization, PartialWindows,
+};
 use bearing_nav::estimators::math::Vec2;
 use bearing_nav::sim::eval::{EvalReport, evaluate};
 use bearing_nav::sim::metrics::TrialSummary;
@@ -523,15 +525,16 @@ fn json_floats_read_back_bit_for_bit() {
 // ---------------------------------------------------------------- weights
 
 /// A small random model: H in 1..=4, l in 1..=8, any finite weights, any
-/// valid normalisation and gains, any training-config text.
+/// valid normalisation and gains, either partial-window rule, any
+/// training-config text.
 fn small_model() -> impl Strategy<Value = LoadedModel> {
     let positive = || prop_oneof![f32::MIN_POSITIVE..f32::MAX, 1e-3f32..1e3];
     let nonzero = || finite_f32().prop_filter("zero", |v| *v != 0.0);
-    (1usize..=4, 1usize..=8, prop::bool::ANY)
-        .prop_flat_map(move |(h, l, world)| {
+    (1usize..=4, 1usize..=8, prop::bool::ANY, prop::bool::ANY)
+        .prop_flat_map(move |(h, l, world, padded)| {
             let g = 4 * h;
             (
-                Just((h, l, world)),
+                Just((h, l, world, padded)),
                 prop::collection::vec(finite_f32(), g * 4 + g * h + 2 * g + 4 * h + 4),
                 (
                     prop::array::uniform4(finite_f32()),
@@ -543,47 +546,54 @@ fn small_model() -> impl Strategy<Value = LoadedModel> {
                 prop::collection::vec(any::<char>(), 0..40),
             )
         })
-        .prop_map(|((h, l, world), w, (io, is, oo, os), gains, text)| {
-            let g = 4 * h;
-            let (w_ih, rest) = w.split_at(g * 4);
-            let (w_hh, rest) = rest.split_at(g * h);
-            let (b_ih, rest) = rest.split_at(g);
-            let (b_hh, rest) = rest.split_at(g);
-            let (head_w, head_b) = rest.split_at(4 * h);
-            let model = LstmModel::from_pytorch(
-                h,
-                w_ih,
-                w_hh,
-                b_ih.to_vec(),
-                b_hh.to_vec(),
-                head_w.to_vec(),
-                head_b.to_vec(),
-            )
-            .unwrap();
-            LoadedModel {
-                model,
-                config: ModelConfig {
-                    hidden_size: h,
-                    horizon: l,
-                    frame: if world {
-                        Frame::World
-                    } else {
-                        Frame::LatestBearing
+        .prop_map(
+            |((h, l, world, padded), w, (io, is, oo, os), gains, text)| {
+                let g = 4 * h;
+                let (w_ih, rest) = w.split_at(g * 4);
+                let (w_hh, rest) = rest.split_at(g * h);
+                let (b_ih, rest) = rest.split_at(g);
+                let (b_hh, rest) = rest.split_at(g);
+                let (head_w, head_b) = rest.split_at(4 * h);
+                let model = LstmModel::from_pytorch(
+                    h,
+                    w_ih,
+                    w_hh,
+                    b_ih.to_vec(),
+                    b_hh.to_vec(),
+                    head_w.to_vec(),
+                    head_b.to_vec(),
+                )
+                .unwrap();
+                LoadedModel {
+                    model,
+                    config: ModelConfig {
+                        hidden_size: h,
+                        horizon: l,
+                        frame: if world {
+                            Frame::World
+                        } else {
+                            Frame::LatestBearing
+                        },
+                        normalization: Normalization {
+                            input_offset: io,
+                            input_scale: is,
+                            output_offset: oo,
+                            output_scale: os,
+                        },
+                        k_t: gains[0],
+                        k_r: gains[1],
+                        d_star: gains[2],
+                        dt: gains[3],
+                        partial_windows: if padded {
+                            PartialWindows::ZeroPad
+                        } else {
+                            PartialWindows::Hold
+                        },
                     },
-                    normalization: Normalization {
-                        input_offset: io,
-                        input_scale: is,
-                        output_offset: oo,
-                        output_scale: os,
-                    },
-                    k_t: gains[0],
-                    k_r: gains[1],
-                    d_star: gains[2],
-                    dt: gains[3],
-                },
-                training_config: text.into_iter().collect(),
-            }
-        })
+                    training_config: text.into_iter().collect(),
+                }
+            },
+        )
 }
 
 /// Every float of a model, by its bits (`==` on `f32` equates -0 and +0).

@@ -25,7 +25,7 @@ use core::error::Error;
 use core::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use bn_estimators::lstm::{Frame, LoadedModel, SafeTensors};
+use bn_estimators::lstm::{Frame, LoadedModel, PartialWindows, SafeTensors};
 
 /// The embedded model unless `BN_FIRMWARE_WEIGHTS` says otherwise.
 const DEFAULT_WEIGHTS: &str = "weights/lstm-h64.safetensors";
@@ -126,6 +126,10 @@ fn main() -> Result<(), Box<dyn Error>> {
         Frame::World => "Frame::World",
         Frame::LatestBearing => "Frame::LatestBearing",
     };
+    let partial_windows = match c.partial_windows {
+        PartialWindows::Hold => "PartialWindows::Hold",
+        PartialWindows::ZeroPad => "PartialWindows::ZeroPad",
+    };
     let mut out = String::new();
     writeln!(
         out,
@@ -141,6 +145,11 @@ fn main() -> Result<(), Box<dyn Error>> {
     writeln!(out, "pub const HORIZON: usize = {};", c.horizon)?;
     writeln!(out, "/// Input/output frame.")?;
     writeln!(out, "pub const FRAME: Frame = {frame};")?;
+    writeln!(out, "/// What the model does while its window fills.")?;
+    writeln!(
+        out,
+        "pub const PARTIAL_WINDOWS: PartialWindows = {partial_windows};"
+    )?;
     for (name, q) in [
         ("INPUT_OFFSET", &n.input_offset),
         ("INPUT_SCALE", &n.input_scale),
@@ -167,7 +176,8 @@ fn main() -> Result<(), Box<dyn Error>> {
          normalization: Normalization {{\n        input_offset: INPUT_OFFSET,\n        \
          input_scale: INPUT_SCALE,\n        output_offset: OUTPUT_OFFSET,\n        \
          output_scale: OUTPUT_SCALE,\n    }},\n    \
-         k_t: K_T,\n    k_r: K_R,\n    d_star: D_STAR,\n    dt: DT,\n}};\n"
+         k_t: K_T,\n    k_r: K_R,\n    d_star: D_STAR,\n    dt: DT,\n    \
+         partial_windows: PARTIAL_WINDOWS,\n}};\n"
     )?;
 
     let names = [

@@ -426,7 +426,9 @@ def record_mcap(
 
 def weights_config(weights: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
     """The encoding stored in a weights file: hidden size, window length,
-    frame, normalisation, and the gains and ``dt`` it was trained for."""
+    frame, normalisation, the gains and ``dt`` it was trained for, and
+    ``partial_windows`` (``"hold"``: no estimate until the window is full, as
+    in the paper; ``"zero-pad"``: estimates from the first step on)."""
     path = _weights_path(weights)
     assert path is not None
     return json.loads(_native.weights_config(path))

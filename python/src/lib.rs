@@ -541,6 +541,7 @@ fn encoding_json(c: &ModelConfig) -> serde_json::Value {
         "hidden_size": c.hidden_size,
         "horizon": c.horizon,
         "frame": c.frame.name(),
+        "partial_windows": c.partial_windows.name(),
         "input_offset": c.normalization.input_offset,
         "input_scale": c.normalization.input_scale,
         "output_offset": c.normalization.output_offset,
@@ -631,6 +632,7 @@ fn windows<'py>(
                         k_r: 1.0,
                         d_star,
                         dt: 0.02,
+                        partial_windows: bn_estimators::lstm::PartialWindows::Hold,
                     })
                 }
             }

@@ -92,6 +92,7 @@ def test_lstm_with_mixing_uses_the_truth_at_the_given_rate():
     assert not np.array_equal(plain["agent_position"], data["agent_position"])
     config = bn_sim.weights_config(SHIPPED)
     assert config["horizon"] == 60 and config["frame"] == "latest-bearing"
+    assert config["partial_windows"] == "hold"
 
 
 def test_windows_are_encoded_as_the_model_sees_them():

@@ -15,8 +15,8 @@ use std::panic::catch_unwind;
 use std::path::Path;
 
 use bn_estimators::lstm::{
-    HeaderKey, LoadedModel, LstmModel, MAX_HEADER_KEYS, MAX_RANK, ModelConfig, SafeTensors,
-    WeightsError, WindowedLstm, names,
+    HeaderKey, LoadedModel, LstmModel, MAX_HEADER_KEYS, MAX_RANK, ModelConfig, PartialWindows,
+    SafeTensors, WeightsError, WindowedLstm, names,
 };
 use bn_estimators::math::Vec2;
 
@@ -1405,5 +1405,41 @@ mod known_bugs {
         let t = [empty(), empty(), empty(), empty(), empty(), vec![0.0; 4]];
         let result = from_parts(1 << 63, t);
         assert!(result.is_err(), "accepted hidden = 2^63");
+    }
+}
+
+/// `partial_windows` is optional: absent means `hold` and is not written for
+/// `hold` (a paper-style model's file is unchanged by the key's existence);
+/// `zero-pad` round-trips; anything else is bad metadata naming the key.
+#[test]
+fn partial_windows_metadata_round_trips_and_is_checked() {
+    let original = LoadedModel::from_safetensors(&fixture()).unwrap();
+    assert_eq!(original.config.partial_windows, PartialWindows::Hold);
+    let written = original.to_safetensors().unwrap();
+    assert!(!String::from_utf8_lossy(&written).contains("partial_windows"));
+
+    let mut padded = original.clone();
+    padded.config.partial_windows = PartialWindows::ZeroPad;
+    let bytes = padded.to_safetensors().unwrap();
+    let key = b"\"partial_windows\":\"zero-pad\"";
+    let at = bytes
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("the key is written");
+    assert_eq!(LoadedModel::from_safetensors(&bytes).unwrap(), padded);
+
+    for bad in ["zero-pod", "Zero-pad", "hold    "] {
+        let mut spoiled = bytes.clone();
+        let value = at + key.len() - 1 - 8;
+        spoiled[value..value + 8].copy_from_slice(bad.as_bytes());
+        let e = LoadedModel::from_safetensors(&spoiled).unwrap_err();
+        assert_eq!(
+            e,
+            WeightsError::BadMetadata {
+                key: "partial_windows"
+            },
+            "{bad}"
+        );
+        assert_mentions(&e, &["partial_windows"]);
     }
 }

@@ -2,19 +2,22 @@
 //! ground-truth/estimate mixing (seed §II-C, spec §3).
 //!
 //! At every step a uniform `r` is drawn from the trial's own mixing stream;
-//! the controller (the paper's, with its `t < l` switch) acts on the ground
+//! the controller (by default the paper's, with its `t < l` switch; any
+//! registry controller through [`Collection::method`]) acts on the ground
 //! truth `[d, v_T]` when `r < s` and on the current model's estimate
 //! otherwise. With `s ≥ 1` no model is needed. Windows are cut as the model
 //! sees them: rotated into its frame and normalised, with the target
 //! `[d, v_T]` encoded the same way, so a trainer feeds them to the network
-//! as they are.
+//! as they are. A model trained on partial windows
+//! ([`PartialWindows::ZeroPad`](bn_estimators::lstm::PartialWindows)) gets
+//! windows from step 0 on, left-padded with zero rows.
 
-use bn_control::TorokController;
 use bn_estimators::lstm::{INPUT_SIZE, ModelConfig, OUTPUT_SIZE, ObservationWindow};
 
 use crate::episode::{Episode, Mixing};
 use crate::error::{SimError, invalid};
 use crate::limits::product;
+use crate::method::Method;
 use crate::models::Models;
 use crate::scenario::Scenario;
 
@@ -29,15 +32,22 @@ pub struct Collection {
     pub first_step: usize,
     /// Cut a window every `stride` steps.
     pub stride: usize,
+    /// The method in the loop: its controller acts (built from the
+    /// scenario's `[controllers.NAME]` table, as in an evaluation) and its
+    /// estimator must be the LSTM, the model being trained. Default
+    /// [`Method::LSTM`], the paper's controller.
+    pub method: Method,
 }
 
 impl Default for Collection {
-    /// Ground truth only; windows from step 60 on, every step.
+    /// Ground truth only; windows from step 60 on, every step; the paper's
+    /// controller.
     fn default() -> Self {
         Self {
             truth_probability: 1.0,
             first_step: 60,
             stride: 1,
+            method: Method::LSTM,
         }
     }
 }
@@ -107,7 +117,8 @@ impl Windows {
 /// `k` with `k ≥ first_step`, `k ≥ horizon − 1` (a full window) and
 /// `(k − first_step) % stride == 0`, as [`collect_windows`] and
 /// [`Recording::windows`](crate::record::Recording::windows) cut them (0
-/// for `stride = 0`).
+/// for `stride = 0`). For a model trained on partial windows, pass
+/// `horizon = 1`: every step is ready.
 ///
 /// ```
 /// use bn_sim::collect::window_count;
@@ -152,6 +163,17 @@ pub fn collect_windows(
     if !collection.truth_probability.is_finite() {
         return Err(invalid("collection.truth_probability", "must be finite"));
     }
+    if !collection.method.needs_lstm() {
+        return Err(invalid(
+            "collection.method",
+            format!(
+                "`{}` does not run the LSTM being trained (its estimator must need weights)",
+                collection.method
+            ),
+        ));
+    }
+    // Bad controller parameters fail here, before any trial runs.
+    collection.method.build_controller(scenario, models)?;
     if let Some(&bad) = indices.iter().find(|&&i| i >= scenario.trials) {
         return Err(invalid(
             "trial index",
@@ -175,6 +197,7 @@ pub fn collect_windows(
     let per_trial = crate::runner::par_map(indices.to_vec(), |index| {
         collect_trial(
             scenario,
+            models,
             model.map(|m| &m.model),
             encoding,
             collection,
@@ -194,6 +217,7 @@ pub fn collect_windows(
 
 fn collect_trial(
     scenario: &Scenario,
+    models: &Models,
     model: Option<&bn_estimators::LstmModel<Vec<f32>>>,
     encoding: &ModelConfig,
     collection: &Collection,
@@ -204,7 +228,7 @@ fn collect_trial(
     let mut episode = Episode::new(scenario, index);
     let mut window = ObservationWindow::new(*encoding, scenario.initial_estimate())?;
     let mut ring = vec![0.0f32; ObservationWindow::ring_len(l)];
-    let mut controller = TorokController::new(scenario.gains(), scenario.warmup_steps)?;
+    let mut controller = collection.method.build_controller(scenario, models)?;
     let mut mixing = Mixing::new(scenario, index, s);
     let mut network_inputs = vec![[0.0f32; INPUT_SIZE]; l];
     let mut scratch = vec![0.0f32; model.map_or(0, |m| m.scratch_len())];

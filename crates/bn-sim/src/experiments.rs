@@ -47,6 +47,27 @@ pub const NOISE_LEVELS: [(f64, &str, &str); 4] = [
     ),
 ];
 
+/// Table II's trials with the noise on the sensor (the controller sees it
+/// too) instead of the network's input, per σ > 0: the scenario file and
+/// that σ's model (`configs/eval/table2-sensor-sigmaNN.toml`).
+pub const SENSOR_NOISE_LEVELS: [(f64, &str, &str); 3] = [
+    (
+        0.1,
+        include_str!("../../../configs/eval/table2-sensor-sigma01.toml"),
+        "lstm-h64-noise01.safetensors",
+    ),
+    (
+        0.2,
+        include_str!("../../../configs/eval/table2-sensor-sigma02.toml"),
+        "lstm-h64-noise02.safetensors",
+    ),
+    (
+        0.3,
+        include_str!("../../../configs/eval/table2-sensor-sigma03.toml"),
+        "lstm-h64-noise03.safetensors",
+    ),
+];
+
 /// One sensor-fault grid of the report (`configs/eval/faults-NAME.toml`).
 #[derive(Debug, Clone, Copy)]
 pub struct FaultGrid {
@@ -372,6 +393,22 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
             command,
             scenario,
             methods: vec![Method::LSTM],
+            weights: Some(weights),
+        });
+    }
+    // The same trials with the noise on the sensor, which the controller
+    // sees too: no clean bearing reaches the loop.
+    for (sigma, doc, weights) in SENSOR_NOISE_LEVELS {
+        let mut scenario = noise_scenario(doc)?;
+        scenario.seed = seed;
+        scenario.trials = size.table2_trials;
+        let file = format!("configs/eval/table2-sensor-sigma{}.toml", sigma_tag(sigma));
+        let methods = "lstm,bearing-nav";
+        out.push(Experiment {
+            id: format!("table2s-sigma{}", sigma_tag(sigma)),
+            command: eval_command(&file, &scenario, methods, Some(weights)),
+            scenario,
+            methods: Method::parse_list(methods)?,
             weights: Some(weights),
         });
     }

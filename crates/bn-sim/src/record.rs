@@ -397,6 +397,7 @@ mod tests {
             k_r: 1.0,
             d_star: 10.0,
             dt: 0.02,
+            partial_windows: bn_estimators::lstm::PartialWindows::Hold,
         };
         for (horizon, first_step, stride) in
             [(30, 50, 10), (30, 0, 1), (1, 0, 7), (90, 0, 1), (30, 89, 3)]

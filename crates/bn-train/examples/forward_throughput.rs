@@ -78,6 +78,7 @@ fn main() {
         k_r: 10.0,
         d_star: 10.0,
         dt: 0.02,
+        partial_windows: bn_estimators::lstm::PartialWindows::Hold,
     };
     let loaded = to_loaded_model(&model, config).unwrap();
     let flat = inputs.try_into_vec_as::<f32>().unwrap();

@@ -8,6 +8,7 @@
 //! horizon = 60
 //! frame = "latest-bearing"      # or "world"
 //! normalization = "gains"       # or "identity"
+//! partial_windows = "hold"      # or "zero-pad": estimates from step 0
 //!
 //! [schedule]
 //! iterations = 10               # I; s = 1 − 2i/I at iteration i
@@ -22,6 +23,7 @@
 //! [collection]
 //! steps = 360
 //! first_step = 60
+//! controller = "torok"          # the law in the loop (any registry controller)
 //!
 //! [[collection.families]]
 //! trials = 28
@@ -41,8 +43,9 @@ use alloc::string::{String, ToString};
 use alloc::vec::Vec;
 use std::path::Path;
 
-use bn_estimators::lstm::{Frame, ModelConfig, Normalization};
+use bn_estimators::lstm::{Frame, ModelConfig, Normalization, PartialWindows};
 use bn_sim::Scenario;
+use bn_sim::method::{Method, Registry};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
@@ -80,6 +83,23 @@ pub struct ModelSection {
     /// `"identity"`.
     #[serde(default = "default_normalization")]
     pub normalization: String,
+    /// `"hold"` (the paper: no estimate until the window is full, `p̂_T(0)`
+    /// held) or `"zero-pad"` (trained on left-padded partial windows too,
+    /// so the model estimates from step 0; collect with `first_step = 0`).
+    /// Written into the weights' metadata.
+    #[serde(
+        default = "default_partial_windows",
+        skip_serializing_if = "is_default_partial_windows"
+    )]
+    pub partial_windows: String,
+}
+
+fn default_partial_windows() -> String {
+    "hold".into()
+}
+
+fn is_default_partial_windows(name: &String) -> bool {
+    *name == default_partial_windows()
 }
 
 fn default_frame() -> String {
@@ -169,12 +189,28 @@ pub struct CollectionSection {
     /// Cut a window every `stride` steps.
     #[serde(default = "one")]
     pub stride: usize,
+    /// The controller in the loop, by registry name (default `"torok"`,
+    /// the paper's law); the closed-loop validation uses it too. Its
+    /// parameters come from each family's `[controllers.NAME]` table.
+    #[serde(
+        default = "default_controller",
+        skip_serializing_if = "is_default_controller"
+    )]
+    pub controller: String,
     /// Target families; each iteration runs `trials` new trials of each.
     pub families: Vec<Family>,
 }
 
 fn sixty() -> usize {
     60
+}
+
+fn default_controller() -> String {
+    "torok".into()
+}
+
+fn is_default_controller(name: &String) -> bool {
+    *name == default_controller()
 }
 
 /// One family of collected trials.
@@ -201,6 +237,11 @@ pub struct Validation {
     /// A scenario document (default: the `nonholonomic` preset).
     #[serde(default = "nonholonomic")]
     pub scenario: serde_json::Value,
+    /// The method validated, by name (default: the LSTM with the
+    /// collection's controller); its estimator must be the LSTM, as in
+    /// `lstm+exact-orbit`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<String>,
 }
 
 fn nonholonomic() -> serde_json::Value {
@@ -219,6 +260,12 @@ pub struct Plan {
     pub families: Vec<Scenario>,
     /// The validation scenario, if any.
     pub validation: Option<Scenario>,
+    /// The LSTM with the collection's controller: the method in the loop
+    /// while collecting.
+    pub method: Method,
+    /// The method of the closed-loop validation (`[validation] method`,
+    /// default [`method`](Self::method)).
+    pub validation_method: Method,
 }
 
 impl TrainConfig {
@@ -281,11 +328,15 @@ impl TrainConfig {
         let reference = &families[0];
         let encoding = self.encoding(frame, reference)?;
         let validation = self.validation_scenario(reference)?;
+        let method = self.method()?;
+        let validation_method = self.validation_method(method)?;
         Ok(Plan {
             config: self.clone(),
             encoding,
             families,
             validation,
+            method,
+            validation_method,
         })
     }
 
@@ -434,11 +485,43 @@ impl TrainConfig {
             k_r: gains.k_r,
             d_star: gains.d_star,
             dt: reference.dt as f32,
+            partial_windows: PartialWindows::from_name(&m.partial_windows).ok_or_else(|| {
+                bad(
+                    "model.partial_windows",
+                    format!("`{}` is not `hold` or `zero-pad`", m.partial_windows),
+                )
+            })?,
         };
         encoding
             .validate()
             .map_err(|e| bad("model", e.to_string()))?;
         Ok(encoding)
+    }
+
+    /// The LSTM with the collection's controller.
+    fn method(&self) -> Result<Method, TrainError> {
+        let registry = Registry::builtin();
+        let controller = registry
+            .controller(&self.collection.controller)
+            .map_err(|e| bad("collection.controller", e.to_string()))?;
+        Ok(Method::new(Method::LSTM.estimator(), controller))
+    }
+
+    /// `[validation] method`, checked to run the LSTM; `collection` without one.
+    fn validation_method(&self, collection: Method) -> Result<Method, TrainError> {
+        let Some(name) = self.validation.as_ref().and_then(|v| v.method.as_deref()) else {
+            return Ok(collection);
+        };
+        let method = Registry::builtin()
+            .method(name)
+            .map_err(|e| bad("validation.method", e.to_string()))?;
+        if !method.needs_lstm() {
+            return Err(bad(
+                "validation.method",
+                format!("`{name}` does not run the LSTM being trained"),
+            ));
+        }
+        Ok(method)
     }
 
     /// The validation scenario, if any, with the gains and period of
@@ -508,6 +591,61 @@ first_step = 10
 trials = 2
 scenario = { base = "circle" }
 "#;
+
+    const VALIDATION: &str = "[validation]\ntrials = 2\nseed = 5\n";
+
+    /// `partial_windows` and `controller` reach the plan; their defaults
+    /// are not serialised (a paper-style config's stored text is unchanged);
+    /// bad names are errors naming the field.
+    #[test]
+    fn partial_windows_and_the_controller_in_the_loop() {
+        let plain = TrainConfig::from_toml(TINY).unwrap();
+        let plan = plain.plan().unwrap();
+        assert_eq!(plan.encoding.partial_windows, PartialWindows::Hold);
+        assert_eq!(plan.method, Method::LSTM);
+        let json = serde_json::to_string(&plain).unwrap();
+        assert!(!json.contains("partial_windows") && !json.contains("controller"));
+
+        let text = TINY
+            .replace("horizon = 5", "horizon = 5\npartial_windows = \"zero-pad\"")
+            .replace(
+                "first_step = 10",
+                "first_step = 0\ncontroller = \"exact-orbit\"",
+            );
+        let k0 = TrainConfig::from_toml(&text).unwrap();
+        let plan = k0.plan().unwrap();
+        assert_eq!(plan.encoding.partial_windows, PartialWindows::ZeroPad);
+        assert_eq!(plan.method.name(), "lstm+exact-orbit");
+        let back: TrainConfig = serde_json::from_str(&serde_json::to_string(&k0).unwrap()).unwrap();
+        assert_eq!(back, k0);
+
+        assert_eq!(plan.validation_method, plan.method);
+        let validated = format!("{TINY}{VALIDATION}method = \"lstm+torok-k0\"\n");
+        let plan = TrainConfig::from_toml(&validated).unwrap().plan().unwrap();
+        assert_eq!(plan.method, Method::LSTM);
+        assert_eq!(plan.validation_method.name(), "lstm+torok-k0");
+        for (method, why) in [("deghat", "does not run the LSTM"), ("lstm+nope", "nope")] {
+            let text = format!("{TINY}{VALIDATION}method = \"{method}\"\n");
+            let e = TrainConfig::from_toml(&text)
+                .unwrap()
+                .plan()
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("validation.method") && e.contains(why), "{e}");
+        }
+
+        for (from, to, field) in [
+            ("zero-pad", "zero", "model.partial_windows"),
+            ("exact-orbit", "exact", "collection.controller"),
+        ] {
+            let e = TrainConfig::from_toml(&text.replace(from, to))
+                .unwrap()
+                .plan()
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(field) && e.contains(to), "{e}");
+        }
+    }
 
     #[test]
     fn schedule_values() {

@@ -33,6 +33,7 @@ pub fn collect_iteration(
         truth_probability: s,
         first_step: plan.config.collection.first_step,
         stride: plan.config.collection.stride,
+        method: plan.method,
     };
     plan.config
         .collection

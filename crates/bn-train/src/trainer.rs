@@ -19,7 +19,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use bn_estimators::lstm::{INPUT_SIZE, LoadedModel, OUTPUT_SIZE};
-use bn_sim::{Method, Models};
+use bn_sim::Models;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Bytes, Device, Tensor, TensorData};
 
@@ -495,7 +495,9 @@ fn export(
     Ok(loaded)
 }
 
-/// Closed-loop validation with the paper's controller and the LSTM.
+/// Closed-loop validation of the LSTM with `[validation] method` (default:
+/// the collection's controller, the paper's unless `[collection]
+/// controller` says otherwise).
 fn validate(plan: &Plan, model: &LoadedModel) -> Result<ValidationRecord, TrainError> {
     let Some(scenario) = &plan.validation else {
         return Err(TrainError::Backend("no validation scenario".into()));
@@ -504,7 +506,7 @@ fn validate(plan: &Plan, model: &LoadedModel) -> Result<ValidationRecord, TrainE
         lstm: Some(Arc::new(model.clone())),
         ..Models::default()
     };
-    let report = bn_sim::eval::evaluate(scenario, &[Method::LSTM], &models, &|_| {})?;
+    let report = bn_sim::eval::evaluate(scenario, &[plan.validation_method], &models, &|_| {})?;
     let summary = report
         .summary
         .first()

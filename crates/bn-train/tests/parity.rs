@@ -89,6 +89,7 @@ fn config(hidden_size: usize, horizon: usize) -> ModelConfig {
         k_r: 10.0,
         d_star: 10.0,
         dt: 0.02,
+        partial_windows: bn_estimators::lstm::PartialWindows::Hold,
     }
 }
 

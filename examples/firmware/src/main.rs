@@ -30,7 +30,7 @@ use bn_estimators::filter::{
     Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams, ParticleFilter,
     ParticleParams, Plkf, Ukf, UnscentedParams,
 };
-use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization};
+use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization, PartialWindows};
 use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, Estimator, Observation, Sui, WindowedLstm};
 use cortex_m::peripheral::syst::SystClkSource;

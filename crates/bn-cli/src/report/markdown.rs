@@ -331,6 +331,7 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
         command(out, e);
     }
     bearing_nav_noise_rows(out, &rows);
+    sensor_noise_rows(out, inputs);
     let caption: Vec<&(Experiment, EvalReport)> = inputs
         .runs
         .iter()
@@ -402,6 +403,52 @@ fn bearing_nav_noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)]) 
             pm(&b.estimation),
             lost(b, r.scenario.trials)
         );
+    }
+}
+
+/// Table II's trials with the noise on the sensor, where the controller sees
+/// it too, beside the paper's protocol.
+fn sensor_noise_rows(out: &mut String, inputs: &Inputs<'_>) {
+    let rows: Vec<&(Experiment, EvalReport)> = inputs
+        .runs
+        .iter()
+        .filter(|(e, _)| e.id.starts_with("table2s-"))
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "\nIn Table II's protocol the controller sees the true bearing, and the network's \
+         agent-velocity input is the controller's previous command, computed from that clean \
+         bearing; a filter that is given the noisy bearing alone cannot use it. The same \
+         trials with the noise on the sensor instead (`[sensor] bearing_std = σ` rad on the \
+         bearing angle, seen by every estimator and by the controller; each σ's model, not \
+         retrained for this):\n\n\
+         | σ (rad) | LSTM control | bearing-nav control | LSTM estimation | bearing-nav estimation | LSTM lost | bearing-nav lost |\n\
+         |---|---|---|---|---|---|---|"
+    );
+    for (_, r) in &rows {
+        let (Some(l), Some(b)) = (
+            summary(r, Method::LSTM),
+            r.summary.iter().find(|m| is_bearing_nav(m.method)),
+        ) else {
+            continue;
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            r.scenario.sensor.bearing_std,
+            pm(&l.control),
+            pm(&b.control),
+            pm(&l.estimation),
+            pm(&b.estimation),
+            lost(l, r.scenario.trials),
+            lost(b, r.scenario.trials)
+        );
+    }
+    for (e, _) in &rows {
+        command(out, e);
     }
 }
 

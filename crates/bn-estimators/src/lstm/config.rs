@@ -40,6 +40,42 @@ impl Frame {
     }
 }
 
+/// What the model does while its window is still filling (the first
+/// `l − 1` steps of a trial), from the weights' `partial_windows` metadata.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PartialWindows {
+    /// The paper's rule: no estimate until `l` observations have been seen;
+    /// the estimate is held at `p̂_T(0)` (with `v̂_T = 0`) until then. The
+    /// default, and what a weights file without the key means.
+    #[default]
+    Hold,
+    /// An estimate from the first observation on: a window of `n < l`
+    /// observations is run as a full window whose oldest `l − n` rows are
+    /// zero *after* normalisation (left-padded). Only models trained that
+    /// way (`[model] partial_windows = "zero-pad"` in a training config)
+    /// say so in their metadata.
+    ZeroPad,
+}
+
+impl PartialWindows {
+    /// The name used in metadata (`hold`, `zero-pad`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Hold => "hold",
+            Self::ZeroPad => "zero-pad",
+        }
+    }
+
+    /// Parses a metadata name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "hold" => Some(Self::Hold),
+            "zero-pad" => Some(Self::ZeroPad),
+            _ => None,
+        }
+    }
+}
+
 /// Affine input and output normalisation, part of the model:
 /// `net_in = (x − input_offset) / input_scale` and
 /// `y = net_out · output_scale + output_offset`, per component, in the
@@ -120,6 +156,9 @@ pub struct ModelConfig {
     pub d_star: f32,
     /// Control period `dt` the model was trained with (s).
     pub dt: f32,
+    /// What the model does while its window fills (metadata
+    /// `partial_windows`; absent means [`PartialWindows::Hold`]).
+    pub partial_windows: PartialWindows,
 }
 
 impl ModelConfig {
@@ -192,6 +231,12 @@ impl ModelConfig {
             k_r: real("k_r")?,
             d_star: real("d_star")?,
             dt: real("dt")?,
+            partial_windows: match file.metadata("partial_windows")? {
+                None => PartialWindows::Hold,
+                Some(name) => PartialWindows::from_name(name).ok_or(WeightsError::BadMetadata {
+                    key: "partial_windows",
+                })?,
+            },
         };
         config.validate()?;
         Ok(config)

@@ -12,13 +12,14 @@
 //! | `input_offset`, `input_scale`, `output_offset`, `output_scale` | `[a, b, c, d]` |
 //! | `k_t`, `k_r`, `d_star`, `dt` | the gains and period the model was trained for |
 //! | `training_config` | free text (the training config, TOML or JSON), optional |
+//! | `partial_windows` | `hold` (the default when absent) or `zero-pad`: see [`PartialWindows`] |
 
 use alloc::format;
 use alloc::string::String;
 use alloc::vec;
 use alloc::vec::Vec;
 
-use super::config::{FORMAT_NAME, FORMAT_VERSION, ModelConfig};
+use super::config::{FORMAT_NAME, FORMAT_VERSION, ModelConfig, PartialWindows};
 use super::model::{INPUT_SIZE, LstmModel, OUTPUT_SIZE, names};
 use super::safetensors::SafeTensors;
 use super::weights_error::{HeaderKey, WeightsError};
@@ -112,7 +113,7 @@ impl LoadedModel {
         c.validate()?;
         let quad = |q: &[f32; 4]| format!("[{:?}, {:?}, {:?}, {:?}]", q[0], q[1], q[2], q[3]);
         let n = &c.normalization;
-        let metadata: [(&str, String); 14] = [
+        let mut metadata: Vec<(&str, String)> = vec![
             ("format", FORMAT_NAME.into()),
             ("format_version", format!("{FORMAT_VERSION}")),
             ("hidden_size", format!("{}", c.hidden_size)),
@@ -128,6 +129,11 @@ impl LoadedModel {
             ("dt", format!("{:?}", c.dt)),
             ("training_config", self.training_config.clone()),
         ];
+        // Written only when it is not the default, so that a paper-style
+        // model's file reads back byte for byte as before the key existed.
+        if c.partial_windows != PartialWindows::Hold {
+            metadata.push(("partial_windows", c.partial_windows.name().into()));
+        }
         let mut header = String::from("{\"__metadata__\":{");
         for (i, (k, v)) in metadata.iter().enumerate() {
             if i > 0 {

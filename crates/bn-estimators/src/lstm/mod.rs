@@ -35,7 +35,7 @@ mod window;
 mod windowed;
 
 pub use activation::{exp, sigmoid, tanh};
-pub use config::{FORMAT_NAME, FORMAT_VERSION, Frame, ModelConfig, Normalization};
+pub use config::{FORMAT_NAME, FORMAT_VERSION, Frame, ModelConfig, Normalization, PartialWindows};
 #[cfg(feature = "alloc")]
 pub use io::LoadedModel;
 pub use model::{INPUT_SIZE, LstmModel, OUTPUT_SIZE, names};

@@ -9,7 +9,7 @@
 use crate::math::{Vec2, is_finite};
 use crate::observation::{Estimate, Observation};
 
-use super::config::{Frame, ModelConfig};
+use super::config::{Frame, ModelConfig, PartialWindows};
 use super::model::{INPUT_SIZE, OUTPUT_SIZE};
 use super::weights_error::WeightsError;
 
@@ -101,9 +101,15 @@ impl ObservationWindow {
         &self.config
     }
 
-    /// True once `l` observations have been seen.
+    /// True once the window can be run: after `l` observations, or after
+    /// the first one for a model trained on partial windows
+    /// ([`PartialWindows::ZeroPad`]).
     pub fn is_ready(&self) -> bool {
-        self.filled >= self.config.horizon
+        let needed = match self.config.partial_windows {
+            PartialWindows::Hold => self.config.horizon,
+            PartialWindows::ZeroPad => 1,
+        };
+        self.filled >= needed
     }
 
     /// Adds the observation of this step to `ring` (at least
@@ -144,7 +150,9 @@ impl ObservationWindow {
 
     /// Writes the window held in `ring`, oldest first, rotated into the
     /// model's frame and normalised, into `inputs`, and returns the rotation
-    /// used.
+    /// used. A window of `n < l` observations (only with
+    /// [`PartialWindows::ZeroPad`]) fills the last `n` rows; the first
+    /// `l − n` are zero.
     ///
     /// ## Parameters
     /// - `ring`: the ring passed to [`push`](Self::push).
@@ -157,6 +165,12 @@ impl ObservationWindow {
         let (ring, _) = ring.as_chunks::<INPUT_SIZE>();
         let ring = &ring[..l.min(ring.len())];
         let (oldest, newest) = ring.split_at(self.next.min(ring.len()));
+        // Until the ring has wrapped, `newest` (the slots at and after
+        // `next`) holds no observation yet: zero rows.
+        let missing = l.saturating_sub(self.filled);
+        let (padding, inputs) = inputs.split_at_mut(missing.min(inputs.len()));
+        padding.fill([0.0; INPUT_SIZE]);
+        let newest = newest.get(missing..).unwrap_or(&[]);
         for (dst, src) in inputs.iter_mut().zip(newest.iter().chain(oldest)) {
             let (a, b) = rotation.apply(src[0], src[1]);
             let (c, d) = rotation.apply(src[2], src[3]);
@@ -229,6 +243,7 @@ mod tests {
             k_r: 10.0,
             d_star: 10.0,
             dt: 0.02,
+            partial_windows: PartialWindows::Hold,
         };
         let window = ObservationWindow::new(config, Vec2::zeros()).unwrap();
         let rotation = Rotation::for_frame(Frame::LatestBearing, &Vec2::new(0.6, -0.8));
@@ -236,5 +251,72 @@ mod tests {
         let back = window.finish(&window.encode_target(&truth, rotation), rotation);
         assert!((back.relative_position - truth.relative_position).norm() < 1e-5);
         assert!((back.target_velocity - truth.target_velocity).norm() < 1e-5);
+    }
+
+    fn padded_config(horizon: usize) -> ModelConfig {
+        ModelConfig {
+            hidden_size: 4,
+            horizon,
+            frame: Frame::LatestBearing,
+            normalization: Normalization::for_gains(60.0, 10.0),
+            k_t: 60.0,
+            k_r: 10.0,
+            d_star: 10.0,
+            dt: 0.02,
+            partial_windows: PartialWindows::ZeroPad,
+        }
+    }
+
+    fn observation(k: usize) -> Observation {
+        let angle = 0.1 * k as f32;
+        Observation {
+            bearing: Vec2::new(libm::cosf(angle), libm::sinf(angle)),
+            agent_position: Vec2::new(15.0, k as f32),
+            agent_velocity: Vec2::new(k as f32, -(k as f32)),
+        }
+    }
+
+    /// A zero-padded window is ready from the first observation; while it
+    /// fills, its oldest rows are zero and the rest are the observations so
+    /// far, oldest first, exactly the rows the full window will hold at
+    /// the same positions once more observations arrive; from `l` on it is
+    /// the paper's window.
+    #[test]
+    fn partial_windows_are_left_padded_with_zero_rows() {
+        let l = 4;
+        let mut padded = ObservationWindow::new(padded_config(l), Vec2::zeros()).unwrap();
+        let hold_config = ModelConfig {
+            partial_windows: PartialWindows::Hold,
+            ..padded_config(l)
+        };
+        let mut hold = ObservationWindow::new(hold_config, Vec2::zeros()).unwrap();
+        let mut ring = [0.0f32; 16];
+        let mut hold_ring = [0.0f32; 16];
+        for k in 0..2 * l {
+            let obs = observation(k);
+            assert!(padded.push(&mut ring, &obs), "ready at step {k}");
+            assert_eq!(hold.push(&mut hold_ring, &obs), k + 1 >= l);
+            let mut inputs = [[f32::NAN; INPUT_SIZE]; 4];
+            let rotation = padded.write_inputs(&ring, &mut inputs);
+            let seen = (k + 1).min(l);
+            for row in &inputs[..l - seen] {
+                assert_eq!(*row, [0.0; INPUT_SIZE], "step {k}");
+            }
+            // The real rows: the newest observation last, rotated onto [1, 0].
+            let newest = inputs[l - 1];
+            assert!((newest[0] - 1.0).abs() < 1e-6 && newest[1].abs() < 1e-6);
+            assert!(inputs.iter().flatten().all(|v| v.is_finite()));
+            assert_eq!(
+                rotation,
+                Rotation::for_frame(Frame::LatestBearing, &obs.bearing)
+            );
+            if k + 1 >= l {
+                let mut full = [[f32::NAN; INPUT_SIZE]; 4];
+                hold.write_inputs(&hold_ring, &mut full);
+                assert_eq!(inputs, full, "step {k}: a full window is the paper's");
+            }
+        }
+        padded.reset();
+        assert!(!padded.is_ready());
     }
 }

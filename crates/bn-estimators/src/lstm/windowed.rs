@@ -19,7 +19,9 @@ use super::window::ObservationWindow;
 /// normalised, run through the network from a zero state, de-normalised and
 /// rotated back. Before that (the first `l − 1` steps) the estimate is held
 /// at `p̂_T(0)` with `v̂_T = 0`, and the paper's controller acts tangentially
-/// only.
+/// only; a model trained on partial windows
+/// ([`PartialWindows::ZeroPad`](super::PartialWindows)) instead runs the
+/// window so far, left-padded with zero rows, from the first step on.
 ///
 /// A non-finite bearing or agent velocity repeats the last finite one in
 /// the window (see [`ObservationWindow`]); the agent position is not an
@@ -81,7 +83,8 @@ impl<W: AsRef<[f32]>, B: AsRef<[f32]> + AsMut<[f32]>> WindowedLstm<W, B> {
         &self.model
     }
 
-    /// True once `l` observations have been seen.
+    /// True once the network runs: after `l` observations, or from the
+    /// first for a model trained on partial windows.
     pub fn is_ready(&self) -> bool {
         self.window.is_ready()
     }
@@ -178,5 +181,30 @@ mod tests {
             assert_eq!(out[..1], reference[..1]);
             assert_eq!(out[2..], reference[2..], "position {bad:?}");
         }
+    }
+
+    /// A model whose metadata says `zero-pad` estimates from the first
+    /// step (never the held `p̂_T(0)`), and from step `l − 1` on gives the
+    /// same bits as the same network under the paper's rule.
+    #[test]
+    fn a_zero_pad_model_estimates_from_the_first_step() {
+        let m = fixture();
+        let l = m.config.horizon;
+        let mut padded = m.clone();
+        padded.config.partial_windows = crate::lstm::PartialWindows::ZeroPad;
+        let observations = cv_observations(2 * l, 3);
+        let hold = feed(lstm(&m), &observations);
+        let early = feed(lstm(&padded), &observations);
+        let held = Estimate::new(
+            Vec2::new(5.0, 0.0) - observations[0].agent_position,
+            Vec2::zeros(),
+        );
+        assert_eq!(hold[0], Ok(held));
+        for k in 0..l - 1 {
+            let e = early[k].expect("no error");
+            assert!(e.is_finite(), "step {k}");
+            assert_ne!(early[k], hold[k], "step {k} is estimated, not held");
+        }
+        assert_eq!(early[l - 1..], hold[l - 1..]);
     }
 }

@@ -41,7 +41,7 @@ use panic_semihosting as _;
 
 /// The compiled-in model and observations (see `build.rs`).
 mod fixture {
-    use super::{Frame, ModelConfig, Normalization};
+    use super::{Frame, ModelConfig, Normalization, PartialWindows};
     include!(concat!(env!("OUT_DIR"), "/model.rs"));
 }
 

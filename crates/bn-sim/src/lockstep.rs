@@ -1,6 +1,7 @@
-//! The LSTM method for many trials stepped in lock step: at each step the
-//! windows of all trials in a chunk go through the network as one batch
-//! ([`BatchedLstm`]), which loads each weight once for several windows.
+//! The LSTM, with any controller, for many trials stepped in lock step: at
+//! each step the windows of all trials in a chunk go through the network as
+//! one batch ([`BatchedLstm`]), which loads each weight once for several
+//! windows.
 //! [`summarize_trials`](crate::runner::summarize_trials) (so `evaluate` and
 //! the wheel alike) runs the LSTM this way unless
 //! [`Models::lockstep_batch`](crate::Models::lockstep_batch) is 1; the
@@ -11,28 +12,39 @@
 //! give the same bits, for any chunk size and thread count (the runner's
 //! tests check the closed loop at H = 64 and H = 256).
 
-use bn_control::TorokController;
 use bn_estimators::lstm::batch::{BatchWorkspace, BatchedLstm};
 use bn_estimators::lstm::{INPUT_SIZE, LoadedModel, OUTPUT_SIZE, ObservationWindow, Rotation};
 
 use crate::episode::{Episode, Measurement, StepRecorder};
 use crate::error::SimError;
+use crate::method::Method;
 use crate::metrics::TrialSummary;
+use crate::models::Models;
 use crate::scenario::Scenario;
 
-/// Runs the LSTM method over chunks of trials in lock step.
+/// Runs the LSTM with a controller over chunks of trials in lock step.
 #[derive(Debug, Clone)]
 pub struct LstmLockstep<'m> {
     loaded: &'m LoadedModel,
     batched: BatchedLstm,
+    method: Method,
 }
 
 impl<'m> LstmLockstep<'m> {
-    /// Prepares the batched network for `loaded` (copies its weights once).
+    /// Prepares the batched network for `loaded` (copies its weights once),
+    /// with the paper's controller ([`Method::LSTM`]).
     pub fn new(loaded: &'m LoadedModel) -> Self {
+        Self::with_method(loaded, Method::LSTM)
+    }
+
+    /// As [`new`](Self::new), with `method`'s controller (built per trial
+    /// from the scenario's `[controllers.NAME]` table, as the per-trial
+    /// runner builds it); `method`'s estimator is taken to be the LSTM.
+    pub fn with_method(loaded: &'m LoadedModel, method: Method) -> Self {
         Self {
             loaded,
             batched: BatchedLstm::new(&loaded.model),
+            method,
         }
     }
 
@@ -49,12 +61,14 @@ impl<'m> LstmLockstep<'m> {
         let n = indices.len();
         let ring_len = ObservationWindow::ring_len(l);
         let p_hat0 = scenario.initial_estimate();
-        let gains = scenario.gains();
 
         let mut episodes: Vec<Episode<'_>> =
             indices.iter().map(|&i| Episode::new(scenario, i)).collect();
         let mut windows = vec![ObservationWindow::new(config, p_hat0)?; n];
-        let mut controllers = vec![TorokController::new(gains, scenario.warmup_steps)?; n];
+        let models = Models::default();
+        let mut controllers = (0..n)
+            .map(|_| self.method.build_controller(scenario, &models))
+            .collect::<Result<Vec<_>, _>>()?;
         let mut rings = vec![0.0f32; n * ring_len];
         let mut inputs = vec![[0.0f32; INPUT_SIZE]; n * l];
         let mut outputs = vec![[0.0f32; OUTPUT_SIZE]; n];

@@ -5,8 +5,9 @@
 //! [`summarize_trials`] picks the runner by a documented rule:
 //! - Deghat's own pair without mixing: the lane runner ([`batch`](crate::batch)),
 //!   eight trials in lock step, bit-identical to the per-trial runner;
-//! - the LSTM without mixing, when [`Models::effective_lockstep_batch`] is
-//!   above 1 (the default): the lock-step runner
+//! - the built-in LSTM estimator with any controller, without mixing, when
+//!   [`Models::effective_lockstep_batch`] is above 1 (the default): the
+//!   lock-step runner
 //!   ([`lockstep`](crate::lockstep)), one batched network call per step,
 //!   bit-identical to the per-trial runner;
 //! - anything else: trial by trial through [`Method::run_trial_mixed`].
@@ -76,7 +77,7 @@ pub fn runner_for(
         return RunnerKind::Lanes;
     }
     let batch = models.effective_lockstep_batch();
-    if method.is(Method::LSTM) && batch > 1 {
+    if core::ptr::eq(method.estimator(), Method::LSTM.estimator()) && batch > 1 {
         return RunnerKind::Lockstep(batch);
     }
     RunnerKind::PerTrial
@@ -157,7 +158,7 @@ pub(crate) fn summarize_checked(
             crate::batch::deghat_summaries(scenario, chunk)
         }),
         RunnerKind::Lockstep(batch) => {
-            let runner = LstmLockstep::new(models.check_lstm(scenario)?);
+            let runner = LstmLockstep::with_method(models.check_lstm(scenario)?, method);
             in_chunks(batch, &|chunk| runner.run::<()>(scenario, chunk, None))
         }
         RunnerKind::PerTrial => par_map(indices.to_vec(), |index| {
@@ -239,7 +240,9 @@ mod tests {
     /// The lock-step runner (one batched network call per step) and the
     /// per-trial batch-1 kernel give the same bits in closed loop, whatever
     /// the chunk size: at H = 256 (two column blocks and several gate tiles
-    /// in the batched kernel) and with the shipped H = 64 model.
+    /// in the batched kernel), with the shipped H = 64 model and with it as
+    /// a zero-pad (partial-window) model, for the paper's pair and for the
+    /// LSTM with the exact orbit law.
     #[test]
     fn lockstep_equals_the_per_trial_lstm_bit_for_bit() {
         let mut scenario = Scenario::preset("nonholonomic").unwrap();
@@ -261,7 +264,10 @@ mod tests {
             ]
             .map(f64::to_bits)
         };
-        for lstm in [small.lstm.clone().unwrap(), loaded.clone()] {
+        // The shipped network as a zero-pad model: estimates from step 0.
+        let mut padded = (**small.lstm.as_ref().unwrap()).clone();
+        padded.config.partial_windows = bn_estimators::lstm::PartialWindows::ZeroPad;
+        for lstm in [small.lstm.clone().unwrap(), loaded.clone(), Arc::new(padded)] {
             let with = |lockstep_batch| Models {
                 lstm: Some(lstm.clone()),
                 lockstep_batch,
@@ -281,28 +287,31 @@ mod tests {
                 runner_for(&scenario, Method::LSTM, &with(0), None),
                 RunnerKind::Lockstep(auto)
             );
-            let run = |batch| {
-                summarize_trials(
-                    &scenario,
-                    Method::LSTM,
-                    &with(batch),
-                    None,
-                    &indices,
-                    &|_| {},
-                )
-                .unwrap()
-            };
-            let per_trial = run(1);
-            for batch in [0, 3, 7] {
-                let lockstep = run(batch);
-                for (x, y) in per_trial.iter().zip(&lockstep) {
-                    assert_eq!(
-                        bits(x),
-                        bits(y),
-                        "H {} batch {batch}",
-                        lstm.config.hidden_size
-                    );
-                    assert_eq!(x.lost, y.lost);
+            // The paper's pair, and the LSTM with another controller.
+            let exact = crate::method::Registry::builtin()
+                .method("lstm+exact-orbit")
+                .unwrap();
+            assert_eq!(
+                runner_for(&scenario, exact, &with(0), None),
+                RunnerKind::Lockstep(auto)
+            );
+            for method in [Method::LSTM, exact] {
+                let run = |batch| {
+                    summarize_trials(&scenario, method, &with(batch), None, &indices, &|_| {})
+                        .unwrap()
+                };
+                let per_trial = run(1);
+                for batch in [0, 3, 7] {
+                    let lockstep = run(batch);
+                    for (x, y) in per_trial.iter().zip(&lockstep) {
+                        assert_eq!(
+                            bits(x),
+                            bits(y),
+                            "{method} H {} batch {batch}",
+                            lstm.config.hidden_size
+                        );
+                        assert_eq!(x.lost, y.lost);
+                    }
                 }
             }
         }

@@ -233,6 +233,47 @@ fn partial_windows_and_the_method_in_the_loop() {
     let orbit = collect_windows(&s, &Models::default(), &padded, &exact, &[0]).unwrap();
     assert_eq!(orbit.len(), 200);
     assert_ne!(orbit.targets, w.targets);
+    // Exploration: with the exact law on the truth the agent holds d*;
+    // with the range jitter it is driven to other ranges (the targets'
+    // |d| spread), and a jitter of 0 is no jitter.
+    let spread = |w: &bearing_nav::sim::collect::Windows| {
+        let ranges: Vec<f32> = (0..w.len())
+            .filter(|&n| w.step[n] >= 50)
+            .map(|n| (w.targets[n][0].powi(2) + w.targets[n][1].powi(2)).sqrt())
+            .collect();
+        let max = ranges.iter().copied().fold(f32::MIN, f32::max);
+        let min = ranges.iter().copied().fold(f32::MAX, f32::min);
+        max - min
+    };
+    let trials = [0, 1, 2, 3, 4, 5];
+    let jittered = Collection {
+        range_jitter: 0.3,
+        ..exact
+    };
+    let held = collect_windows(&s, &Models::default(), &padded, &exact, &trials).unwrap();
+    let explored = collect_windows(&s, &Models::default(), &padded, &jittered, &trials).unwrap();
+    // Normalised ranges |d| / d*: the law holds d* within a few cm; with
+    // the jitter the agent is driven to d* / f for f in [0.7, 1.3].
+    assert!(
+        spread(&held) < 0.05,
+        "the exact law holds d*: {}",
+        spread(&held)
+    );
+    assert!(spread(&explored) > 0.2, "jitter: {}", spread(&explored));
+    let none = Collection {
+        range_jitter: 0.0,
+        ..exact
+    };
+    let again = collect_windows(&s, &Models::default(), &padded, &none, &[0]).unwrap();
+    assert_eq!(again, orbit);
+    for bad in [-0.1, 1.0, f64::NAN] {
+        let c = Collection {
+            range_jitter: bad,
+            ..exact
+        };
+        let e = collect_windows(&s, &Models::default(), &padded, &c, &[0]).unwrap_err();
+        assert!(e.to_string().contains("range_jitter"), "{e}");
+    }
     let not_lstm = Collection {
         method: Method::DEGHAT,
         ..c

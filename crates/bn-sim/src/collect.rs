@@ -37,6 +37,57 @@ pub struct Collection {
     /// estimator must be the LSTM, the model being trained. Default
     /// [`Method::LSTM`], the paper's controller.
     pub method: Method,
+    /// Exploration `j` in `[0, 1)`: while the controller acts on the ground
+    /// truth, the range it is given is scaled by a factor drawn uniformly
+    /// from `[1 − j, 1 + j]`, redrawn every [`JITTER_PERIOD`] steps, from
+    /// the trial's own stream. A law that holds the range exactly (such as
+    /// `exact-orbit`) would otherwise put every truth-driven trial on the
+    /// orbit within a few steps, and the windows would show one range
+    /// only. `0` (the default) draws nothing.
+    pub range_jitter: f64,
+}
+
+/// Steps between two draws of the range jitter's factor (1.5 s at the
+/// presets' `dt`, the nonholonomic target's redraw period).
+pub const JITTER_PERIOD: usize = 75;
+
+/// The range jitter of one trial (see [`Collection::range_jitter`]).
+#[derive(Debug, Clone)]
+struct RangeJitter {
+    rng: crate::rng::CounterRng,
+    jitter: f64,
+    factor: f32,
+}
+
+impl RangeJitter {
+    fn new(scenario: &Scenario, index: usize, jitter: f64) -> Self {
+        Self {
+            rng: crate::rng::CounterRng::new(
+                scenario.seed,
+                index as u64,
+                crate::rng::Stream::Exploration,
+            ),
+            jitter,
+            factor: 1.0,
+        }
+    }
+
+    /// Redraws the factor at every [`JITTER_PERIOD`]-th step (whether or not
+    /// the truth is used at it, so the draws do not depend on the mixing).
+    fn advance(&mut self, step: usize) {
+        if self.jitter > 0.0 && step.is_multiple_of(JITTER_PERIOD) {
+            self.factor = self.rng.uniform(1.0 - self.jitter, 1.0 + self.jitter) as f32;
+        }
+    }
+
+    /// `truth` with its range scaled by the current factor (as is without
+    /// jitter).
+    fn apply(&self, truth: bn_estimators::Estimate) -> bn_estimators::Estimate {
+        if self.jitter <= 0.0 {
+            return truth;
+        }
+        bn_estimators::Estimate::new(truth.relative_position * self.factor, truth.target_velocity)
+    }
 }
 
 impl Default for Collection {
@@ -48,6 +99,7 @@ impl Default for Collection {
             first_step: 60,
             stride: 1,
             method: Method::LSTM,
+            range_jitter: 0.0,
         }
     }
 }
@@ -163,6 +215,12 @@ pub fn collect_windows(
     if !collection.truth_probability.is_finite() {
         return Err(invalid("collection.truth_probability", "must be finite"));
     }
+    if !(0.0..1.0).contains(&collection.range_jitter) {
+        return Err(invalid(
+            "collection.range_jitter",
+            format!("must be in [0, 1), got {}", collection.range_jitter),
+        ));
+    }
     if !collection.method.needs_lstm() {
         return Err(invalid(
             "collection.method",
@@ -230,6 +288,7 @@ fn collect_trial(
     let mut ring = vec![0.0f32; ObservationWindow::ring_len(l)];
     let mut controller = collection.method.build_controller(scenario, models)?;
     let mut mixing = Mixing::new(scenario, index, s);
+    let mut jitter = RangeJitter::new(scenario, index, collection.range_jitter);
     let mut network_inputs = vec![[0.0f32; INPUT_SIZE]; l];
     let mut scratch = vec![0.0f32; model.map_or(0, |m| m.scratch_len())];
     let mut out = Windows {
@@ -246,9 +305,10 @@ fn collect_trial(
         {
             out.cut(&window, &ring, &m.truth, index, k);
         }
+        jitter.advance(k);
         let use_truth = mixing.use_truth();
         let estimate = match (use_truth, model, ready) {
-            (true, _, _) => m.truth,
+            (true, _, _) => jitter.apply(m.truth),
             (false, Some(model), true) => {
                 let rotation = window.write_inputs(&ring, &mut network_inputs);
                 let raw = model.forward(&network_inputs, &mut scratch)?;

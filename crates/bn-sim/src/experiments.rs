@@ -22,6 +22,11 @@ use crate::scenario::Scenario;
 pub const WEIGHTS_MAIN: &str = "lstm-h64.safetensors";
 /// The fast-target model (k_t = 25, k_r = 4).
 pub const WEIGHTS_FAST: &str = "lstm-h64-fast.safetensors";
+/// The learned estimator of bearing-nav mode: partial windows (estimates
+/// from step 0), validated with the exact orbit law.
+pub const WEIGHTS_K0: &str = "lstm-h64-k0.safetensors";
+/// The learned pair the report runs with [`WEIGHTS_K0`].
+pub const LEARNED_METHOD: &str = "lstm+exact-orbit";
 
 /// Table II's noise levels, each with its scenario file and model.
 pub const NOISE_LEVELS: [(f64, &str, &str); 4] = [
@@ -342,6 +347,7 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
         weights: None,
     });
     let k60_list = "lstm,oracle,filters,truth,bearing-nav";
+    let table1_scenario = table1.clone();
     let mut k60 = table1;
     k60.name = "nonholonomic-k60".into();
     k60.metric.average = crate::scenario::Average::Last;
@@ -354,10 +360,29 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
             k60_list,
             Some(WEIGHTS_MAIN),
         ),
-        scenario: k60,
+        scenario: k60.clone(),
         methods: crate::method::Registry::builtin().methods(k60_list)?,
         weights: Some(WEIGHTS_MAIN),
     });
+    let k60_scenario = k60;
+    // The learned estimator from step 0 with the exact orbit law, whole
+    // trial and k >= 60, on the same trials.
+    for (id, scenario, file) in [
+        ("learned-whole", &table1_scenario, "nonholonomic"),
+        (
+            "learned-k60",
+            &k60_scenario,
+            "configs/eval/filters-k60.toml",
+        ),
+    ] {
+        out.push(Experiment {
+            id: id.into(),
+            command: eval_command(file, scenario, LEARNED_METHOD, Some(WEIGHTS_K0)),
+            scenario: scenario.clone(),
+            methods: Method::parse_list(LEARNED_METHOD)?,
+            weights: Some(WEIGHTS_K0),
+        });
+    }
     // Consistency on a target that matches the constant-velocity model.
     let nees_list = "filters";
     let mut nees = noise_scenario(include_str!("../../../configs/eval/filters-nees-cv.toml"))?;

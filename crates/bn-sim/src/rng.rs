@@ -29,6 +29,9 @@ pub enum Stream {
     /// Noise on the agent velocity given to estimators (`[sensor]
     /// velocity_std`).
     VelocityNoise = 10,
+    /// Exploration during training data collection (the range jitter of
+    /// [`Collection`](crate::collect::Collection)).
+    Exploration = 11,
 }
 
 const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;

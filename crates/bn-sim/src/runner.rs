@@ -267,7 +267,11 @@ mod tests {
         // The shipped network as a zero-pad model: estimates from step 0.
         let mut padded = (**small.lstm.as_ref().unwrap()).clone();
         padded.config.partial_windows = bn_estimators::lstm::PartialWindows::ZeroPad;
-        for lstm in [small.lstm.clone().unwrap(), loaded.clone(), Arc::new(padded)] {
+        for lstm in [
+            small.lstm.clone().unwrap(),
+            loaded.clone(),
+            Arc::new(padded),
+        ] {
             let with = |lockstep_batch| Models {
                 lstm: Some(lstm.clone()),
                 lockstep_batch,

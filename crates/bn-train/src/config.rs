@@ -24,6 +24,7 @@
 //! steps = 360
 //! first_step = 60
 //! controller = "torok"          # the law in the loop (any registry controller)
+//! range_jitter = 0.0            # exploration: truth's range scaled by U[1 − j, 1 + j]
 //!
 //! [[collection.families]]
 //! trials = 28
@@ -197,12 +198,21 @@ pub struct CollectionSection {
         skip_serializing_if = "is_default_controller"
     )]
     pub controller: String,
+    /// Exploration: while the controller acts on the ground truth, the range
+    /// it is given is scaled by a factor from `[1 − j, 1 + j]`, redrawn
+    /// every 1.5 s (`bn_sim::collect::Collection::range_jitter`). Default 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub range_jitter: f64,
     /// Target families; each iteration runs `trials` new trials of each.
     pub families: Vec<Family>,
 }
 
 fn sixty() -> usize {
     60
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 fn default_controller() -> String {
@@ -414,6 +424,12 @@ impl TrainConfig {
         if c.stride == 0 {
             return Err(bad("collection.stride", "must be >= 1".into()));
         }
+        if !(0.0..1.0).contains(&c.range_jitter) {
+            return Err(bad(
+                "collection.range_jitter",
+                format!("must be in [0, 1), got {}", c.range_jitter),
+            ));
+        }
         if c.families.is_empty() {
             return Err(bad(
                 "collection.families",
@@ -620,6 +636,16 @@ scenario = { base = "circle" }
         assert_eq!(back, k0);
 
         assert_eq!(plan.validation_method, plan.method);
+        let jitter = text.replace("first_step = 0", "first_step = 0\nrange_jitter = 1.5");
+        let e = TrainConfig::from_toml(&jitter)
+            .unwrap()
+            .plan()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("collection.range_jitter") && e.contains("1.5"),
+            "{e}"
+        );
         let validated = format!("{TINY}{VALIDATION}method = \"lstm+torok-k0\"\n");
         let plan = TrainConfig::from_toml(&validated).unwrap().plan().unwrap();
         assert_eq!(plan.method, Method::LSTM);

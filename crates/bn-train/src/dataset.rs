@@ -34,6 +34,7 @@ pub fn collect_iteration(
         first_step: plan.config.collection.first_step,
         stride: plan.config.collection.stride,
         method: plan.method,
+        range_jitter: plan.config.collection.range_jitter,
     };
     plan.config
         .collection

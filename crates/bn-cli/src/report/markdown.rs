@@ -159,8 +159,28 @@ fn filters(out: &mut String, inputs: &Inputs<'_>) {
             pm(&m.estimation),
         );
     }
+    if let (Some((_, lw)), Some((_, lk))) =
+        (find(inputs, "learned-whole"), find(inputs, "learned-k60"))
+        && let (Some(w), Some(k)) = (lw.summary.first(), lk.summary.first())
+    {
+        let _ = writeln!(
+            out,
+            "| learned: LSTM from step 0 (`{}`) + exact orbit | {} | {} | {} | {} | {} | - |",
+            bn_sim::experiments::WEIGHTS_K0,
+            pm(&w.control),
+            pm(&w.estimation),
+            pm(&k.control),
+            pm(&k.estimation),
+            lost(w, lw.scenario.trials)
+        );
+    }
     command(out, ew);
     command(out, ek);
+    for id in ["learned-whole", "learned-k60"] {
+        if let Some((e, _)) = find(inputs, id) {
+            command(out, e);
+        }
+    }
     if let Some((en, nees)) = find(inputs, "filters-nees-cv") {
         let _ = writeln!(
             out,

@@ -534,6 +534,7 @@ fn next_run_cleans_up_after_a_killed_swap() {
         "lstm-h64-noise01.safetensors",
         "lstm-h64-noise02.safetensors",
         "lstm-h64-noise03.safetensors",
+        "lstm-h64-k0.safetensors",
     ] {
         fs::write(weights.join(w), "not safetensors").expect("write");
     }
@@ -578,6 +579,7 @@ fn a_failed_report_leaves_no_directory_behind() {
         "lstm-h64-noise01.safetensors",
         "lstm-h64-noise02.safetensors",
         "lstm-h64-noise03.safetensors",
+        "lstm-h64-k0.safetensors",
     ] {
         fs::write(weights.join(w), "not safetensors").expect("write");
     }

@@ -148,9 +148,13 @@ impl<'s> Group<'s> {
             let m = self.world.measure();
             // Deghat's update, its estimate and its controller (which sees
             // the true bearing in f32): each law from its one home.
+            let mut failed = [false; LANES];
             for l in 0..LANES {
                 let (prx, pry) = (self.px[l], self.py[l]);
                 let (ox, oy, ax, ay) = (m.bearing_x[l], m.bearing_y[l], m.agent_x[l], m.agent_y[l]);
+                // `Deghat::step` fails the step for a non-finite agent
+                // position (a diverged trial); the per-trial loop counts it.
+                failed[l] = !(ax.is_finite() && ay.is_finite());
                 (self.px[l], self.py[l]) = position_step(prx, pry, ox, oy, ax, ay, g);
                 // The estimate that applies at k: d̂ = p̂(k) − p_A.
                 let (rx, ry) = (prx - ax, pry - ay);
@@ -164,6 +168,7 @@ impl<'s> Group<'s> {
                     &gains,
                 );
             }
+            self.world.push_failures(&failed);
             self.world.act(&estimate, &command);
         }
         self.world.summaries()

@@ -452,6 +452,13 @@ impl<'s, const N: usize> EpisodeLanes<'s, N> {
         &self.measurement
     }
 
+    /// Counts a failed estimator step in every lane where `failed` is set,
+    /// as the per-trial loop does when its estimator returns an error.
+    #[inline(always)]
+    pub fn push_failures(&mut self, failed: &[bool; N]) {
+        self.acc.push_failures(failed);
+    }
+
     /// Steps (2)–(8) for every lane, as [`Episode::act`]: logs the errors
     /// of `estimate` (`d̂` per lane), moves the agents by `command` and
     /// advances the targets.

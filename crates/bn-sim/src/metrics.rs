@@ -226,6 +226,7 @@ pub struct LaneAccumulator<const N: usize> {
     speed: [f64; N],
     run: [u32; N],
     lost_at: [u32; N],
+    failed: [u32; N],
 }
 
 /// `lost_at` of a lane that has not lost track.
@@ -247,6 +248,16 @@ impl<const N: usize> LaneAccumulator<N> {
             speed: [0.0; N],
             run: [0; N],
             lost_at: [NOT_LOST; N],
+            failed: [0; N],
+        }
+    }
+
+    /// Counts a failed estimator step in every lane where `failed` is set
+    /// (as [`TrialAccumulator::push_failure`] does for one trial).
+    #[inline(always)]
+    pub fn push_failures(&mut self, failed: &[bool; N]) {
+        for (count, &f) in self.failed.iter_mut().zip(failed) {
+            *count = count.saturating_add(u32::from(f));
         }
     }
 
@@ -313,7 +324,7 @@ impl<const N: usize> LaneAccumulator<N> {
                 lost_at_step: lost_at,
                 mean_target_speed: self.speed[l] / n,
                 mean_nees: None,
-                failed_steps: 0,
+                failed_steps: self.failed[l],
             }
         })
     }

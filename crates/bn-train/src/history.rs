@@ -166,6 +166,10 @@ pub struct EncodingSummary {
     pub horizon: usize,
     /// The frame's name (`world`, `latest-bearing`).
     pub frame: String,
+    /// What the model does while its window fills (`hold`, `zero-pad`);
+    /// written only when not `hold`.
+    #[serde(default = "hold", skip_serializing_if = "is_hold")]
+    pub partial_windows: String,
     /// Tangential gain `k_t` the model was trained for.
     pub k_t: f32,
     /// Radial gain `k_r`.
@@ -174,6 +178,14 @@ pub struct EncodingSummary {
     pub d_star: f32,
     /// Control period `dt`.
     pub dt: f32,
+}
+
+fn hold() -> String {
+    "hold".into()
+}
+
+fn is_hold(name: &String) -> bool {
+    name == "hold"
 }
 
 /// The timing block of a [`RunSummary`] (s).
@@ -203,6 +215,7 @@ impl RunSummary {
                 hidden_size: encoding.hidden_size,
                 horizon: encoding.horizon,
                 frame: encoding.frame.name().to_string(),
+                partial_windows: encoding.partial_windows.name().to_string(),
                 k_t: encoding.k_t,
                 k_r: encoding.k_r,
                 d_star: encoding.d_star,

@@ -73,6 +73,22 @@ pub const SENSOR_NOISE_LEVELS: [(f64, &str, &str); 3] = [
     ),
 ];
 
+/// Table II's noise levels with a model of the learned pair (the exact law
+/// steering by the controller's true bearing), per σ: the scenario file
+/// (`configs/eval/table2-learned-sigmaNN.toml`) and that σ's model.
+pub const LEARNED_NOISE_LEVELS: [(f64, &str, &str); 2] = [
+    (
+        0.2,
+        include_str!("../../../configs/eval/table2-learned-sigma02.toml"),
+        "lstm-h64-k0-noise02.safetensors",
+    ),
+    (
+        0.3,
+        include_str!("../../../configs/eval/table2-learned-sigma03.toml"),
+        "lstm-h64-k0-noise03.safetensors",
+    ),
+];
+
 /// One sensor-fault grid of the report (`configs/eval/faults-NAME.toml`).
 #[derive(Debug, Clone, Copy)]
 pub struct FaultGrid {
@@ -418,6 +434,20 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
             command,
             scenario,
             methods: vec![Method::LSTM],
+            weights: Some(weights),
+        });
+    }
+    // The learned pair trained with each σ, in Table II's protocol.
+    for (sigma, doc, weights) in LEARNED_NOISE_LEVELS {
+        let mut scenario = noise_scenario(doc)?;
+        scenario.seed = seed;
+        scenario.trials = size.table2_trials;
+        let file = format!("configs/eval/table2-learned-sigma{}.toml", sigma_tag(sigma));
+        out.push(Experiment {
+            id: format!("table2k-sigma{}", sigma_tag(sigma)),
+            command: eval_command(&file, &scenario, LEARNED_METHOD, Some(weights)),
+            scenario,
+            methods: Method::parse_list(LEARNED_METHOD)?,
             weights: Some(weights),
         });
     }

@@ -351,6 +351,7 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
         command(out, e);
     }
     bearing_nav_noise_rows(out, &rows);
+    learned_noise_rows(out, &rows, inputs);
     sensor_noise_rows(out, inputs);
     let caption: Vec<&(Experiment, EvalReport)> = inputs
         .runs
@@ -423,6 +424,55 @@ fn bearing_nav_noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)]) 
             pm(&b.estimation),
             lost(b, r.scenario.trials)
         );
+    }
+}
+
+/// The learned pair trained with each σ, in Table II's protocol, beside that
+/// σ's LSTM (from `rows`, the same trials).
+fn learned_noise_rows(
+    out: &mut String,
+    rows: &[&(Experiment, EvalReport)],
+    inputs: &Inputs<'_>,
+) {
+    let learned: Vec<&(Experiment, EvalReport)> = inputs
+        .runs
+        .iter()
+        .filter(|(e, _)| e.id.starts_with("table2k-"))
+        .collect();
+    if learned.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "\nThe learned pair (an LSTM from step 0 with the exact orbit law), trained with each \
+         σ as the paper's models are and steering by the controller's true bearing as the \
+         paper's law does, on the same trials:\n\n\
+         | σ | LSTM control | learned control | LSTM estimation | learned estimation | learned lost | weights |\n\
+         |---|---|---|---|---|---|---|"
+    );
+    for (e, r) in &learned {
+        let sigma = r.scenario.noise.input_std;
+        let (Some(k), Some(l)) = (
+            r.summary.first(),
+            rows.iter()
+                .find(|(_, t)| t.scenario.noise.input_std == sigma)
+                .and_then(|(_, t)| summary(t, Method::LSTM)),
+        ) else {
+            continue;
+        };
+        let _ = writeln!(
+            out,
+            "| {sigma} | {} | {} | {} | {} | {} | `{}` |",
+            pm(&l.control),
+            pm(&k.control),
+            pm(&l.estimation),
+            pm(&k.estimation),
+            lost(k, r.scenario.trials),
+            e.weights.unwrap_or("-")
+        );
+    }
+    for (e, _) in &learned {
+        command(out, e);
     }
 }
 

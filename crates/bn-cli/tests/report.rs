@@ -535,6 +535,8 @@ fn next_run_cleans_up_after_a_killed_swap() {
         "lstm-h64-noise02.safetensors",
         "lstm-h64-noise03.safetensors",
         "lstm-h64-k0.safetensors",
+        "lstm-h64-k0-noise02.safetensors",
+        "lstm-h64-k0-noise03.safetensors",
     ] {
         fs::write(weights.join(w), "not safetensors").expect("write");
     }
@@ -580,6 +582,8 @@ fn a_failed_report_leaves_no_directory_behind() {
         "lstm-h64-noise02.safetensors",
         "lstm-h64-noise03.safetensors",
         "lstm-h64-k0.safetensors",
+        "lstm-h64-k0-noise02.safetensors",
+        "lstm-h64-k0-noise03.safetensors",
     ] {
         fs::write(weights.join(w), "not safetensors").expect("write");
     }

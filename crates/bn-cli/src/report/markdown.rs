@@ -429,11 +429,7 @@ fn bearing_nav_noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)]) 
 
 /// The learned pair trained with each σ, in Table II's protocol, beside that
 /// σ's LSTM (from `rows`, the same trials).
-fn learned_noise_rows(
-    out: &mut String,
-    rows: &[&(Experiment, EvalReport)],
-    inputs: &Inputs<'_>,
-) {
+fn learned_noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)], inputs: &Inputs<'_>) {
     let learned: Vec<&(Experiment, EvalReport)> = inputs
         .runs
         .iter()

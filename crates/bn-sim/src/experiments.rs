@@ -437,35 +437,33 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
             weights: Some(weights),
         });
     }
-    // The learned pair trained with each σ, in Table II's protocol.
-    for (sigma, doc, weights) in LEARNED_NOISE_LEVELS {
-        let mut scenario = noise_scenario(doc)?;
-        scenario.seed = seed;
-        scenario.trials = size.table2_trials;
-        let file = format!("configs/eval/table2-learned-sigma{}.toml", sigma_tag(sigma));
-        out.push(Experiment {
-            id: format!("table2k-sigma{}", sigma_tag(sigma)),
-            command: eval_command(&file, &scenario, LEARNED_METHOD, Some(weights)),
-            scenario,
-            methods: Method::parse_list(LEARNED_METHOD)?,
-            weights: Some(weights),
-        });
-    }
-    // The same trials with the noise on the sensor, which the controller
-    // sees too: no clean bearing reaches the loop.
-    for (sigma, doc, weights) in SENSOR_NOISE_LEVELS {
-        let mut scenario = noise_scenario(doc)?;
-        scenario.seed = seed;
-        scenario.trials = size.table2_trials;
-        let file = format!("configs/eval/table2-sensor-sigma{}.toml", sigma_tag(sigma));
-        let methods = "lstm,bearing-nav";
-        out.push(Experiment {
-            id: format!("table2s-sigma{}", sigma_tag(sigma)),
-            command: eval_command(&file, &scenario, methods, Some(weights)),
-            scenario,
-            methods: Method::parse_list(methods)?,
-            weights: Some(weights),
-        });
+    // The learned pair trained with each σ, in Table II's protocol; then
+    // the same trials with the noise on the sensor, which the controller
+    // sees too (no clean bearing reaches the loop).
+    let variants: [(&str, &str, &[(f64, &str, &str)], &str); 2] = [
+        ("table2k", "learned", &LEARNED_NOISE_LEVELS, LEARNED_METHOD),
+        (
+            "table2s",
+            "sensor",
+            &SENSOR_NOISE_LEVELS,
+            "lstm,bearing-nav",
+        ),
+    ];
+    for (id, file, levels, methods) in variants {
+        for &(sigma, doc, weights) in levels {
+            let mut scenario = noise_scenario(doc)?;
+            scenario.seed = seed;
+            scenario.trials = size.table2_trials;
+            let tag = sigma_tag(sigma);
+            let file = format!("configs/eval/table2-{file}-sigma{tag}.toml");
+            out.push(Experiment {
+                id: format!("{id}-sigma{tag}"),
+                command: eval_command(&file, &scenario, methods, Some(weights)),
+                scenario,
+                methods: Method::parse_list(methods)?,
+                weights: Some(weights),
+            });
+        }
     }
     for name in FAST_PRESETS {
         let scenario = preset(name, seed)?;

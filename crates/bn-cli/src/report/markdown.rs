@@ -51,6 +51,15 @@ fn find<'a>(inputs: &'a Inputs<'_>, id: &str) -> Option<&'a (Experiment, EvalRep
     inputs.runs.iter().find(|(e, _)| e.id == id)
 }
 
+/// The runs whose id starts with `prefix`, in plan order.
+fn runs_with<'a>(inputs: &'a Inputs<'_>, prefix: &str) -> Vec<&'a (Experiment, EvalReport)> {
+    inputs
+        .runs
+        .iter()
+        .filter(|(e, _)| e.id.starts_with(prefix))
+        .collect()
+}
+
 fn summary(report: &EvalReport, method: Method) -> Option<&MethodSummary> {
     report.summary.iter().find(|m| m.method == method)
 }
@@ -327,11 +336,7 @@ fn table1(out: &mut String, inputs: &Inputs<'_>) {
 }
 
 fn table2(out: &mut String, inputs: &Inputs<'_>) {
-    let rows: Vec<&(Experiment, EvalReport)> = inputs
-        .runs
-        .iter()
-        .filter(|(e, _)| e.id.starts_with("table2-"))
-        .collect();
+    let rows = runs_with(inputs, "table2-");
     let Some((_, first)) = rows.first() else {
         return;
     };
@@ -353,11 +358,7 @@ fn table2(out: &mut String, inputs: &Inputs<'_>) {
     bearing_nav_noise_rows(out, &rows);
     learned_noise_rows(out, &rows, inputs);
     sensor_noise_rows(out, inputs);
-    let caption: Vec<&(Experiment, EvalReport)> = inputs
-        .runs
-        .iter()
-        .filter(|(e, _)| e.id.starts_with("table2c-"))
-        .collect();
+    let caption = runs_with(inputs, "table2c-");
     if let Some((_, c0)) = caption.first() {
         let _ = writeln!(
             out,
@@ -430,11 +431,7 @@ fn bearing_nav_noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)]) 
 /// The learned pair trained with each σ, in Table II's protocol, beside that
 /// σ's LSTM (from `rows`, the same trials).
 fn learned_noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)], inputs: &Inputs<'_>) {
-    let learned: Vec<&(Experiment, EvalReport)> = inputs
-        .runs
-        .iter()
-        .filter(|(e, _)| e.id.starts_with("table2k-"))
-        .collect();
+    let learned = runs_with(inputs, "table2k-");
     if learned.is_empty() {
         return;
     }
@@ -475,11 +472,7 @@ fn learned_noise_rows(out: &mut String, rows: &[&(Experiment, EvalReport)], inpu
 /// Table II's trials with the noise on the sensor, where the controller sees
 /// it too, beside the paper's protocol.
 fn sensor_noise_rows(out: &mut String, inputs: &Inputs<'_>) {
-    let rows: Vec<&(Experiment, EvalReport)> = inputs
-        .runs
-        .iter()
-        .filter(|(e, _)| e.id.starts_with("table2s-"))
-        .collect();
+    let rows = runs_with(inputs, "table2s-");
     if rows.is_empty() {
         return;
     }

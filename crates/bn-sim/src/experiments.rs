@@ -28,8 +28,11 @@ pub const WEIGHTS_K0: &str = "lstm-h64-k0.safetensors";
 /// The learned pair the report runs with [`WEIGHTS_K0`].
 pub const LEARNED_METHOD: &str = "lstm+exact-orbit";
 
+/// A noise level σ of the report, its scenario file and the model run at it.
+pub type NoiseLevel = (f64, &'static str, &'static str);
+
 /// Table II's noise levels, each with its scenario file and model.
-pub const NOISE_LEVELS: [(f64, &str, &str); 4] = [
+pub const NOISE_LEVELS: [NoiseLevel; 4] = [
     (
         0.0,
         include_str!("../../../configs/eval/table2-sigma00.toml"),
@@ -55,7 +58,7 @@ pub const NOISE_LEVELS: [(f64, &str, &str); 4] = [
 /// Table II's trials with the noise on the sensor (the controller sees it
 /// too) instead of the network's input, per σ > 0: the scenario file and
 /// that σ's model (`configs/eval/table2-sensor-sigmaNN.toml`).
-pub const SENSOR_NOISE_LEVELS: [(f64, &str, &str); 3] = [
+pub const SENSOR_NOISE_LEVELS: [NoiseLevel; 3] = [
     (
         0.1,
         include_str!("../../../configs/eval/table2-sensor-sigma01.toml"),
@@ -76,7 +79,7 @@ pub const SENSOR_NOISE_LEVELS: [(f64, &str, &str); 3] = [
 /// Table II's noise levels with a model of the learned pair (the exact law
 /// steering by the controller's true bearing), per σ: the scenario file
 /// (`configs/eval/table2-learned-sigmaNN.toml`) and that σ's model.
-pub const LEARNED_NOISE_LEVELS: [(f64, &str, &str); 2] = [
+pub const LEARNED_NOISE_LEVELS: [NoiseLevel; 2] = [
     (
         0.2,
         include_str!("../../../configs/eval/table2-learned-sigma02.toml"),
@@ -440,7 +443,7 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
     // The learned pair trained with each σ, in Table II's protocol; then
     // the same trials with the noise on the sensor, which the controller
     // sees too (no clean bearing reaches the loop).
-    let variants: [(&str, &str, &[(f64, &str, &str)], &str); 2] = [
+    let variants: [(&str, &str, &[NoiseLevel], &str); 2] = [
         ("table2k", "learned", &LEARNED_NOISE_LEVELS, LEARNED_METHOD),
         (
             "table2s",

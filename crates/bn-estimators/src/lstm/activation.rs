@@ -7,9 +7,19 @@
 
 use super::kernel::{MulAdd, Separate};
 
-const LOG2E: f32 = core::f32::consts::LOG2_E;
-const LN2_HI: f32 = 0.693_359_4;
-const LN2_LO: f32 = -2.121_944_4e-4;
+pub(crate) const LOG2E: f32 = core::f32::consts::LOG2_E;
+pub(crate) const LN2_HI: f32 = 0.693_359_4;
+pub(crate) const LN2_LO: f32 = -2.121_944_4e-4;
+/// The Cephes polynomial's coefficients, highest degree first: `p(r)` by
+/// Horner's rule, then `e^r ≈ p(r) r² + r + 1`.
+pub(crate) const EXP_POLY: [f32; 6] = [
+    1.987_569_1e-4,
+    1.398_199_9e-3,
+    8.333_452e-3,
+    4.166_579_6e-2,
+    1.666_666_5e-1,
+    0.5,
+];
 /// 1.5 · 2^23: adding it rounds to an integer held in the low mantissa bits.
 const ROUND_MAGIC: f32 = 12_582_912.0;
 const MAGIC_BITS: u32 = 0x4B40_0000;
@@ -30,10 +40,8 @@ pub(crate) fn exp_with<M: MulAdd>(x: f32) -> f32 {
     let n = shifted - ROUND_MAGIC;
     let r = M::mul_add(-n, LN2_HI, x) - n * LN2_LO;
     let r2 = r * r;
-    let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
-        + 1.666_666_5e-1)
-        * r
-        + 0.5;
+    let c = EXP_POLY;
+    let p = ((((c[0] * r + c[1]) * r + c[2]) * r + c[3]) * r + c[4]) * r + c[5];
     let poly = p * r2 + r + 1.0;
     // 2^n from n's integer bits: (n + 127) << 23.
     let n_bits = shifted.to_bits().wrapping_sub(MAGIC_BITS);

@@ -18,7 +18,7 @@
 //! batch it is in, nor on its position there, nor on the tile shape the CPU
 //! gets, nor on the thread count: it equals the batch-1 result bit for bit.
 
-use super::kernel::{MulAdd, Separate, Weights, update_cell};
+use super::kernel::{CellUpdate, MulAdd, Separate, Weights};
 use super::model::{INPUT_SIZE, OUTPUT_SIZE, head_output};
 
 /// Windows stepped together at hidden size `hidden` (a multiple of every
@@ -225,7 +225,7 @@ fn sweep<T: Tile<R, C> + Tile<1, C>, const R: usize, const C: usize>(
 /// state and writes their head outputs: gates in tiles of `C` (kernel `T`),
 /// then `C2`, then single gates.
 #[inline(always)]
-fn run_group<M: MulAdd, T, const R: usize, const C: usize, const C2: usize>(
+fn run_group<M: MulAdd, U: CellUpdate, T, const R: usize, const C: usize, const C2: usize>(
     w: &Weights<'_>,
     head: (&[f32], &[f32]),
     inputs: &[[f32; INPUT_SIZE]],
@@ -249,7 +249,7 @@ where
             .zip(group.h.chunks_exact_mut(hidden))
             .zip(group.c.chunks_exact_mut(hidden));
         for ((gates, h), c) in cells {
-            update_cell::<M>(gates, h, c);
+            U::update(gates, h, c);
         }
     }
     for (o, h) in out.iter_mut().zip(group.h.chunks_exact(hidden)) {
@@ -262,7 +262,7 @@ where
 /// checked by the caller) in groups of [`group_len`]; `scratch` holds at least
 /// [`scratch_len`] elements. `None` only if a buffer is shorter than that.
 #[inline(always)]
-fn forward_generic<M: MulAdd, T, const R: usize, const C: usize, const C2: usize>(
+fn forward_generic<M: MulAdd, U: CellUpdate, T, const R: usize, const C: usize, const C2: usize>(
     w: &Weights<'_>,
     head: (&[f32], &[f32]),
     inputs: &[[f32; INPUT_SIZE]],
@@ -287,7 +287,7 @@ where
             h: &mut h[..n * hidden],
             c: &mut c[..n * hidden],
         };
-        run_group::<M, T, R, C, C2>(w, head, inputs, steps, &mut group, out)?;
+        run_group::<M, U, T, R, C, C2>(w, head, inputs, steps, &mut group, out)?;
     }
     Some(())
 }
@@ -301,7 +301,8 @@ mod dispatch {
         _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
     };
 
-    use super::super::kernel::{Fused, PANEL, Weights, has_avx2_fma};
+    use super::super::cell_avx512::Avx512Cell;
+    use super::super::kernel::{Fused, PANEL, PortableCell, Weights, has_avx2_fma};
     use super::{INPUT_SIZE, OUTPUT_SIZE, Portable, Separate, Span, Tile, forward_generic};
 
     /// Whether every buffer a tile at `offset` reads or writes for `span`
@@ -487,7 +488,9 @@ mod dispatch {
         out: &mut [[f32; OUTPUT_SIZE]],
         scratch: &mut [f32],
     ) -> Option<()> {
-        forward_generic::<Fused, Avx512, 6, 64, 16>(w, head, inputs, steps, out, scratch)
+        forward_generic::<Fused, Avx512Cell, Avx512, 6, 64, 16>(
+            w, head, inputs, steps, out, scratch,
+        )
     }
 
     /// Tiles of 6 windows × 16 gates: 12 of the 16 vector registers.
@@ -500,7 +503,9 @@ mod dispatch {
         out: &mut [[f32; OUTPUT_SIZE]],
         scratch: &mut [f32],
     ) -> Option<()> {
-        forward_generic::<Fused, Avx2, 6, 16, 8>(w, head, inputs, steps, out, scratch)
+        forward_generic::<Fused, PortableCell<Fused>, Avx2, 6, 16, 8>(
+            w, head, inputs, steps, out, scratch,
+        )
     }
 
     pub(super) fn forward(
@@ -520,7 +525,7 @@ mod dispatch {
             // SAFETY: `forward_avx2` needs AVX2 and FMA, checked just above.
             unsafe { forward_avx2(w, head, inputs, steps, out, scratch) }
         } else {
-            forward_generic::<Separate, Portable<Separate>, 2, 16, 4>(
+            forward_generic::<Separate, PortableCell<Separate>, Portable<Separate>, 2, 16, 4>(
                 w, head, inputs, steps, out, scratch,
             )
         }
@@ -542,5 +547,7 @@ pub(crate) fn forward_windows(
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     return dispatch::forward(w, head, inputs, steps, out, scratch);
     #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
-    forward_generic::<Separate, Portable<Separate>, 2, 16, 4>(w, head, inputs, steps, out, scratch)
+    forward_generic::<Separate, super::kernel::PortableCell<Separate>, Portable<Separate>, 2, 16, 4>(
+        w, head, inputs, steps, out, scratch,
+    )
 }

@@ -120,7 +120,7 @@ fn gates<M: MulAdd, const BLOCK: usize>(
 /// Runs a whole window from a zero state; `h` holds the last hidden state
 /// on return. `scratch` layout: gates `[4H]`, `h` `[H]`, `c` `[H]`.
 #[inline(always)]
-fn window<M: MulAdd, const BLOCK: usize>(
+fn window<M: MulAdd, U: CellUpdate, const BLOCK: usize>(
     inputs: &[[f32; 4]],
     w: &Weights<'_>,
     scratch: &mut [f32],
@@ -132,7 +132,24 @@ fn window<M: MulAdd, const BLOCK: usize>(
     c.fill(0.0);
     for (t, x) in inputs.iter().enumerate() {
         gates::<M, BLOCK>(gate_buf, w, x, h, t == 0, t % 2 == 1);
-        update_cell::<M>(gate_buf, h, c);
+        U::update(gate_buf, h, c);
+    }
+}
+
+/// A cell update: [`update_cell`] as written, or an explicit-SIMD version
+/// with the same bits.
+pub(crate) trait CellUpdate {
+    /// Turns the gates into the new `c` and `h` (see [`update_cell`]).
+    fn update(gates: &mut [f32], h: &mut [f32], c: &mut [f32]);
+}
+
+/// [`update_cell`] with multiply-add `M`.
+pub(crate) struct PortableCell<M>(core::marker::PhantomData<M>);
+
+impl<M: MulAdd> CellUpdate for PortableCell<M> {
+    #[inline(always)]
+    fn update(gates: &mut [f32], h: &mut [f32], c: &mut [f32]) {
+        update_cell::<M>(gates, h, c);
     }
 }
 
@@ -256,19 +273,20 @@ pub(crate) fn has_avx2_fma() -> bool {
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[allow(unsafe_code)]
 mod dispatch {
-    use super::{Fused, Separate};
+    use super::super::cell_avx512::Avx512Cell;
+    use super::{Fused, PortableCell, Separate};
 
     /// The window compiled for AVX2 + FMA.
     #[target_feature(enable = "avx2,fma")]
     fn window_avx2(inputs: &[[f32; 4]], w: &super::Weights<'_>, scratch: &mut [f32]) {
-        super::window::<Fused, { super::BLOCK }>(inputs, w, scratch);
+        super::window::<Fused, PortableCell<Fused>, { super::BLOCK }>(inputs, w, scratch);
     }
 
     /// The window compiled for AVX-512: 32 vector registers hold 256 gates,
     /// so for H ≤ 64 each step streams the weights once, in order.
     #[target_feature(enable = "avx512f,avx2,fma")]
     fn window_avx512(inputs: &[[f32; 4]], w: &super::Weights<'_>, scratch: &mut [f32]) {
-        super::window::<Fused, 256>(inputs, w, scratch);
+        super::window::<Fused, Avx512Cell, 256>(inputs, w, scratch);
     }
 
     #[inline]
@@ -282,7 +300,7 @@ mod dispatch {
             // SAFETY: `window_avx2` needs AVX2 and FMA, checked just above.
             unsafe { window_avx2(inputs, w, scratch) }
         } else {
-            super::window::<Separate, { super::BLOCK }>(inputs, w, scratch);
+            super::window::<Separate, PortableCell<Separate>, { super::BLOCK }>(inputs, w, scratch);
         }
     }
 }
@@ -293,7 +311,7 @@ pub(crate) fn run_window(inputs: &[[f32; 4]], w: &Weights<'_>, scratch: &mut [f3
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     dispatch::run_window(inputs, w, scratch);
     #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
-    window::<Separate, BLOCK>(inputs, w, scratch);
+    window::<Separate, PortableCell<Separate>, BLOCK>(inputs, w, scratch);
 }
 
 /// Transposes the row-major `rows × cols` matrix `src` into `dst`

@@ -23,6 +23,8 @@ mod activation;
 pub mod batch;
 #[cfg(feature = "alloc")]
 mod batch_kernel;
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+mod cell_avx512;
 mod config;
 #[cfg(feature = "alloc")]
 mod io;

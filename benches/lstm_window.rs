@@ -12,50 +12,16 @@
 //! `cargo bench --bench fma_peak` measures the yardstick for these FLOP
 //! rates: one core's f32 multiply-add peak.
 
-use bearing_nav::estimators::lstm::LstmModel;
+#[path = "support/lstm_fixture.rs"]
+mod lstm_fixture;
+
 use bearing_nav::estimators::lstm::batch::{BatchWorkspace, BatchedLstm};
 use core::hint::black_box;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use lstm_fixture::{HORIZON, model, windows};
 use rayon::prelude::*;
 
-const HORIZON: usize = 60;
 const BATCH: usize = 1000;
-
-/// Deterministic pseudo-random values in [-scale, scale].
-fn values(n: usize, seed: u64, scale: f32) -> Vec<f32> {
-    let mut state = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (0..n)
-        .map(|_| {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0) * scale
-        })
-        .collect()
-}
-
-fn model(h: usize) -> LstmModel<Vec<f32>> {
-    let k = 1.0 / (h as f32).sqrt();
-    LstmModel::from_parts(
-        h,
-        values(16 * h, 1, k),
-        values(4 * h * h, 2, k),
-        values(4 * h, 3, k),
-        values(4 * h, 4, k),
-        values(4 * h, 5, k),
-        values(4, 6, k),
-    )
-    .expect("consistent shapes")
-}
-
-fn windows(n: usize) -> Vec<[f32; 4]> {
-    values(4 * n * HORIZON, 7, 1.0)
-        .chunks_exact(4)
-        .map(|c| [c[0], c[1], c[2], c[3]])
-        .collect()
-}
 
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("lstm_window");

@@ -301,7 +301,7 @@ mod dispatch {
         _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
     };
 
-    use super::super::cell_avx512::Avx512Cell;
+    use super::super::cell_simd::{Avx2Cell, Avx512Cell};
     use super::super::kernel::{Fused, PANEL, PortableCell, Weights, has_avx2_fma};
     use super::{INPUT_SIZE, OUTPUT_SIZE, Portable, Separate, Span, Tile, forward_generic};
 
@@ -503,9 +503,7 @@ mod dispatch {
         out: &mut [[f32; OUTPUT_SIZE]],
         scratch: &mut [f32],
     ) -> Option<()> {
-        forward_generic::<Fused, PortableCell<Fused>, Avx2, 6, 16, 8>(
-            w, head, inputs, steps, out, scratch,
-        )
+        forward_generic::<Fused, Avx2Cell, Avx2, 6, 16, 8>(w, head, inputs, steps, out, scratch)
     }
 
     pub(super) fn forward(

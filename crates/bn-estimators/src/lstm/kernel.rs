@@ -273,13 +273,13 @@ pub(crate) fn has_avx2_fma() -> bool {
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[allow(unsafe_code)]
 mod dispatch {
-    use super::super::cell_avx512::Avx512Cell;
+    use super::super::cell_simd::{Avx2Cell, Avx512Cell};
     use super::{Fused, PortableCell, Separate};
 
     /// The window compiled for AVX2 + FMA.
     #[target_feature(enable = "avx2,fma")]
     fn window_avx2(inputs: &[[f32; 4]], w: &super::Weights<'_>, scratch: &mut [f32]) {
-        super::window::<Fused, PortableCell<Fused>, { super::BLOCK }>(inputs, w, scratch);
+        super::window::<Fused, Avx2Cell, { super::BLOCK }>(inputs, w, scratch);
     }
 
     /// The window compiled for AVX-512: 32 vector registers hold 256 gates,

@@ -24,7 +24,7 @@ pub mod batch;
 #[cfg(feature = "alloc")]
 mod batch_kernel;
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-mod cell_avx512;
+mod cell_simd;
 mod config;
 #[cfg(feature = "alloc")]
 mod io;

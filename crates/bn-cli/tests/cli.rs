@@ -8,6 +8,9 @@ use std::process::{Command, Output};
 use serde_json::Value;
 use tempfile::TempDir;
 
+#[path = "../../bn-sim/tests/support/mcap_check.rs"]
+mod mcap_check;
+
 /// Runs `bn-cli` with `args` in the current directory.
 fn bn_cli<I, S>(args: I) -> Output
 where
@@ -974,42 +977,58 @@ fn simulate_writes_an_mcap_that_the_mcap_crate_reads_back() {
     ]);
     assert_success(&out, "simulate");
     let bytes = fs::read(&path).unwrap();
-    let summary = mcap::Summary::read(&bytes)
-        .unwrap()
-        .expect("a summary section");
-    let topics: std::collections::HashMap<String, String> = summary
+    // Every message valid against the schema embedded in the file: the
+    // scene as the Foxglove SDK's protobuf, the project's channels as JSON.
+    let mut counts = std::collections::HashMap::<String, u64>::new();
+    let mut last = std::collections::HashMap::<String, u64>::new();
+    let checked = mcap_check::check(&bytes, |topic, log_time, body| {
+        let previous = last.insert(topic.to_string(), log_time).unwrap_or(0);
+        assert!(log_time >= previous, "{topic}: time goes back");
+        *counts.entry(topic.to_string()).or_default() += 1;
+        if let mcap_check::Body::Proto(scene) = body {
+            assert_eq!(topic, "/scene");
+            let entities = scene.get_field_by_name("entities").unwrap();
+            assert!(entities.as_list().unwrap().len() >= 5);
+        }
+    })
+    .unwrap();
+    let topics: std::collections::HashMap<&str, &str> = checked
         .channels
-        .values()
-        .map(|c| {
-            let schema = c.schema.as_ref().expect("every channel has a schema");
-            assert_eq!(schema.encoding, "jsonschema");
-            assert_eq!(c.message_encoding, "json");
-            (c.topic.clone(), schema.name.clone())
-        })
+        .iter()
+        .map(|(t, c)| (t.as_str(), c.schema.as_str()))
         .collect();
+    let scene = &checked.channels["/scene"];
+    assert_eq!(
+        (
+            scene.schema_encoding.as_str(),
+            scene.message_encoding.as_str()
+        ),
+        ("protobuf", "protobuf")
+    );
+    for (topic, c) in &checked.channels {
+        if topic != "/scene" {
+            assert_eq!(c.schema_encoding, "jsonschema", "{topic}");
+            assert_eq!(c.message_encoding, "json", "{topic}");
+        }
+    }
     assert_eq!(topics["/scene"], "foxglove.SceneUpdate");
     assert_eq!(topics["/truth"], "bn.Truth");
     let defaults: Vec<&str> = bn_sim::method::DEFAULT_METHODS.split(',').collect();
     for m in &defaults {
-        assert_eq!(topics[&format!("/errors/{m}")], "bn.StepErrors");
-        assert_eq!(topics[&format!("/observations/{m}")], "bn.Observation");
-    }
-    let mut counts = std::collections::HashMap::<String, u64>::new();
-    let mut last = std::collections::HashMap::<String, u64>::new();
-    for message in mcap::MessageStream::new(&bytes).unwrap() {
-        let message = message.unwrap();
-        let topic = message.channel.topic.clone();
-        let previous = last.insert(topic.clone(), message.log_time).unwrap_or(0);
-        assert!(message.log_time >= previous, "{topic}: time goes back");
-        *counts.entry(topic.clone()).or_default() += 1;
-        let body: Value = serde_json::from_slice(&message.data).unwrap();
-        if topic == "/scene" {
-            assert!(body["entities"].as_array().unwrap().len() >= 5);
-        }
+        assert_eq!(topics[format!("/errors/{m}").as_str()], "bn.StepErrors");
+        assert_eq!(
+            topics[format!("/observations/{m}").as_str()],
+            "bn.Observation"
+        );
     }
     assert_eq!(counts.len(), 2 + 2 * defaults.len());
     assert!(counts.values().all(|&n| n == 90), "{counts:?}");
-    assert_eq!(last["/truth"], (89.0_f64 * 0.02 * 1e9).round() as u64);
+    // Simulated time after the recordings' epoch, 2000-01-01T00:00:00Z.
+    assert_eq!(
+        last["/truth"],
+        bn_sim::mcap_log::EPOCH_NS + (89.0_f64 * 0.02 * 1e9).round() as u64
+    );
+    assert_eq!(bn_sim::mcap_log::EPOCH_NS, 946_684_800 * 1_000_000_000);
 
     let bad = dir.path().join("bad.mcap");
     let out = bn_cli([
@@ -1091,11 +1110,12 @@ fn replay_reproduces_a_recorded_closed_loop() {
     let mut truth = Vec::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        let v: Value = serde_json::from_slice(&m.data).unwrap();
+        // `/scene` is protobuf; the observations and the truth are JSON.
+        let json = || -> Value { serde_json::from_slice(&m.data).unwrap() };
         if m.channel.topic == "/observations/ekf" {
-            obs.push(v);
+            obs.push(json());
         } else if m.channel.topic == "/truth" {
-            truth.push(v);
+            truth.push(json());
         }
     }
     for (k, (o, t)) in obs.iter().zip(&truth).enumerate() {

@@ -17,6 +17,9 @@ use std::process::{Command, Output};
 use serde_json::Value;
 use tempfile::TempDir;
 
+#[path = "../../bn-sim/tests/support/mcap_check.rs"]
+mod mcap_check;
+
 fn bn_cli(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_bn-cli"))
         .args(args)
@@ -163,16 +166,24 @@ fn quick_report_writes_every_file_with_eval_numbers() {
             4,
             "{stem}: one error channel per method"
         );
+        // Every message valid against the schema embedded in the file (the
+        // scene: the Foxglove SDK's protobuf), in order of simulated time
+        // from the recordings' epoch.
         let mut last = 0u64;
         let mut scene = 0usize;
-        for message in mcap::MessageStream::new(&bytes).expect("messages") {
-            let message = message.expect("a message");
-            if message.channel.topic == "/scene" {
-                assert!(message.log_time >= last, "{stem}: time goes back");
-                last = message.log_time;
+        let checked = mcap_check::check(&bytes, |topic, log_time, _| {
+            if topic == "/scene" {
+                assert!(log_time >= last, "{stem}: time goes back");
+                assert!(
+                    log_time >= bn_sim::mcap_log::EPOCH_NS,
+                    "{stem}: before the epoch"
+                );
+                last = log_time;
                 scene += 1;
             }
-        }
+        })
+        .unwrap_or_else(|e| panic!("{stem}: {e}"));
+        assert_eq!(checked.channels["/scene"].message_encoding, "protobuf");
         let trajectory = read_json(&out.join("data").join(format!("{stem}.json")));
         let steps = trajectory["runs"][0]["agent"]
             .as_array()

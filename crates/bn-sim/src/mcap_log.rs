@@ -1,14 +1,31 @@
 //! One closed-loop run of every method as an MCAP file that Foxglove shows
 //! natively (feature `mcap`).
 //!
-//! Channels, all JSON, timestamps in simulated time (`k · dt`, in ns):
+//! Channels:
 //!
-//! | topic | schema | content |
+//! | topic | schema (encoding) | content |
 //! |---|---|---|
-//! | `/scene` | `foxglove.SceneUpdate` | the target and the desired orbit (radius `d*` around it); per method the agent and its estimate of the target |
-//! | `/errors/<method>` | `bn.StepErrors` | `control`, `estimation` (m) and `range` per step, for the Plot panel |
-//! | `/truth` | `bn.Truth` | target position and velocity per step |
-//! | `/observations/<method>` | `bn.Observation` | what the method's estimator saw: the bearing, the agent velocity `u(k−1)` and position, per step (read back by [`read_observations`] for `bn-cli replay`) |
+//! | `/scene` | `foxglove.SceneUpdate` (protobuf) | the target and the desired orbit (radius `d*` around it); per method the agent, its measured bearing (an arrow from the agent) and its estimate of the target |
+//! | `/errors/<method>` | `bn.StepErrors` (JSON) | `control`, `estimation` (m) and `range` per step, for the Plot panel |
+//! | `/truth` | `bn.Truth` (JSON) | target position and velocity per step |
+//! | `/observations/<method>` | `bn.Observation` (JSON) | what the method's estimator saw: the bearing, the agent velocity `u(k−1)` and position, per step (read back by [`read_observations`] for `bn-cli replay`) |
+//!
+//! `/scene` is written with the official types of the Foxglove SDK
+//! (`foxglove::schemas`), encoded as the SDK encodes them (protobuf), and
+//! its schema in the file is the SDK's own (a protobuf
+//! `FileDescriptorSet`). The project's `bn.*` channels, for which no
+//! official type fits, are JSON with complete JSON schemas (every field
+//! typed and required, no other fields).
+//!
+//! # Timestamps
+//!
+//! Every message's `log_time` and `publish_time`, and every scene entity's
+//! `timestamp`, is simulated time after a fixed epoch: step `k` is at
+//! [`EPOCH_NS`]` + k · dt`, with [`EPOCH_NS`] = 2000-01-01T00:00:00Z
+//! (946 684 800 s after the Unix epoch), so Foxglove shows the run as
+//! starting at midnight on 1 January 2000 rather than in 1970.
+//! [`read_observations`] subtracts the epoch again (and reads older
+//! recordings, which start at 0, as they are).
 //!
 //! Recording is separate from evaluation: [`record_methods`] (in
 //! [`record`](crate::record)) reruns the
@@ -20,13 +37,19 @@ use alloc::string::{String, ToString};
 use alloc::vec::Vec;
 use std::io::{Seek, Write};
 
+use foxglove::Encode;
+use foxglove::schemas::{
+    ArrowPrimitive, Color, KeyValuePair, LinePrimitive, Point3, Pose, Quaternion, SceneEntity,
+    SceneUpdate, SpherePrimitive, Timestamp, Vector3, line_primitive,
+};
 use serde_json::{Value, json};
 
 use crate::error::SimError;
 use crate::method::Method;
 pub use crate::record::{MethodRun, record_methods};
 
-/// Schema name of the scene channel (Foxglove's well-known type).
+/// Schema name of the scene channel (Foxglove's well-known type, from the
+/// SDK).
 pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
 /// Schema name of the per-method error channels.
 pub const ERRORS_SCHEMA: &str = "bn.StepErrors";
@@ -34,6 +57,12 @@ pub const ERRORS_SCHEMA: &str = "bn.StepErrors";
 pub const TRUTH_SCHEMA: &str = "bn.Truth";
 /// Schema name of the estimators' observations.
 pub const OBSERVATION_SCHEMA: &str = "bn.Observation";
+
+/// The recordings' epoch, 2000-01-01T00:00:00Z, in seconds after the Unix
+/// epoch: step `k` is at `EPOCH_SECONDS + k · dt`.
+pub const EPOCH_SECONDS: u64 = 946_684_800;
+/// [`EPOCH_SECONDS`] in nanoseconds (MCAP's unit of time).
+pub const EPOCH_NS: u64 = EPOCH_SECONDS * 1_000_000_000;
 
 /// What [`write_mcap`] wrote.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -52,137 +81,209 @@ fn mcap_error(e: mcap::McapError) -> SimError {
     }
 }
 
-fn scene_schema() -> Value {
-    let vec3 = json!({"type": "object", "properties": {
-        "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
-    let quat = json!({"type": "object", "properties": {
-        "x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}});
-    let pose = json!({"type": "object", "properties": {"position": vec3, "orientation": quat}});
-    let color = json!({"type": "object", "properties": {
-        "r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}});
-    let time = json!({"type": "object", "properties": {
-        "sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}}});
-    json!({
-        "title": "foxglove.SceneUpdate",
-        "description": "An update to the entities displayed in a 3D scene (the subset bearing-nav writes)",
-        "type": "object",
-        "properties": {
-            "deletions": {"type": "array", "items": {"type": "object"}},
-            "entities": {"type": "array", "items": {
-                "type": "object",
-                "properties": {
-                    "timestamp": time,
-                    "frame_id": {"type": "string"},
-                    "id": {"type": "string"},
-                    "lifetime": time,
-                    "frame_locked": {"type": "boolean"},
-                    "metadata": {"type": "array", "items": {"type": "object", "properties": {
-                        "key": {"type": "string"}, "value": {"type": "string"}}}},
-                    "spheres": {"type": "array", "items": {"type": "object", "properties": {
-                        "pose": pose, "size": vec3, "color": color}}},
-                    "lines": {"type": "array", "items": {"type": "object", "properties": {
-                        "type": {"type": "integer"}, "pose": pose, "thickness": {"type": "number"},
-                        "scale_invariant": {"type": "boolean"},
-                        "points": {"type": "array", "items": vec3},
-                        "color": color, "colors": {"type": "array", "items": color},
-                        "indices": {"type": "array", "items": {"type": "integer"}}}}},
-                    "arrows": {"type": "array"}, "cubes": {"type": "array"},
-                    "cylinders": {"type": "array"}, "triangles": {"type": "array"},
-                    "texts": {"type": "array"}, "models": {"type": "array"}
-                }
-            }}
-        }
-    })
+/// An error of the SDK's encoder (it has none with a growing buffer), as a
+/// [`SimError`].
+fn encode_error(e: &impl core::fmt::Display) -> SimError {
+    SimError::Io {
+        path: "<mcap>".into(),
+        source: std::io::Error::other(alloc::format!("encoding {SCENE_SCHEMA}: {e}")),
+    }
+}
+
+/// An `{x, y}` pair of numbers, both required.
+fn xy_schema(description: &str) -> Value {
+    json!({"type": "object", "description": description,
+           "properties": {"x": {"type": "number"}, "y": {"type": "number"}},
+           "required": ["x", "y"], "additionalProperties": false})
+}
+
+/// The step index every `bn.*` message carries.
+fn step_schema() -> Value {
+    json!({"type": "integer", "minimum": 0, "description": "step index k (the message is at k dt after the epoch)"})
 }
 
 fn errors_schema() -> Value {
     json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": ERRORS_SCHEMA,
         "description": "Per-step errors of one method (m)",
         "type": "object",
         "properties": {
-            "step": {"type": "integer"},
-            "control": {"type": "number", "description": "| ||d|| - d* | (m)"},
-            "estimation": {"type": "number", "description": "||p_T - p_hat_T|| (m)"},
-            "range": {"type": "number", "description": "||d|| (m)"}
-        }
+            "step": step_schema(),
+            "control": {"type": "number", "minimum": 0, "description": "| ||d|| - d* | (m)"},
+            "estimation": {"type": "number", "minimum": 0, "description": "||p_T - p_hat_T|| (m)"},
+            "range": {"type": "number", "minimum": 0, "description": "||d||, agent to target (m)"}
+        },
+        "required": ["step", "control", "estimation", "range"],
+        "additionalProperties": false
     })
 }
 
 fn truth_schema() -> Value {
     json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": TRUTH_SCHEMA,
         "description": "Ground truth of the target",
         "type": "object",
         "properties": {
-            "step": {"type": "integer"},
-            "target_position": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}}},
-            "target_velocity": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}}}
-        }
+            "step": step_schema(),
+            "target_position": xy_schema("target position p_T (m)"),
+            "target_velocity": xy_schema("target velocity v_T (m/s)")
+        },
+        "required": ["step", "target_position", "target_velocity"],
+        "additionalProperties": false
     })
 }
 
 fn observation_schema() -> Value {
-    let xy = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}},
-                    "required": ["x", "y"]});
     json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": OBSERVATION_SCHEMA,
         "description": "What an estimator saw at one step (f32 values)",
         "type": "object",
         "properties": {
-            "step": {"type": "integer"},
-            "bearing": xy.clone(),
-            "agent_velocity": xy.clone(),
-            "agent_position": xy
+            "step": step_schema(),
+            "bearing": xy_schema("measured bearing, a unit vector from the agent towards the target"),
+            "agent_velocity": xy_schema("agent velocity u(k-1) applied over the previous step (m/s)"),
+            "agent_position": xy_schema("agent position p_A (m)")
         },
-        "required": ["step", "bearing", "agent_velocity", "agent_position"]
+        "required": ["step", "bearing", "agent_velocity", "agent_position"],
+        "additionalProperties": false
     })
+}
+
+/// An opaque colour.
+fn rgb([r, g, b]: [f64; 3]) -> Color {
+    Color { r, g, b, a: 1.0 }
 }
 
 /// A method's colour (RGBA), from its registry entry (the figures' too).
-fn color(method: Method) -> Value {
-    let [r, g, b] = method.colour().unit();
-    json!({"r": r, "g": g, "b": b, "a": 1.0})
+fn color(method: Method) -> Color {
+    rgb(method.colour().unit())
 }
 
-/// A scene point, rounded to the millimetre (display only; the error and
-/// truth channels keep full precision).
-fn point(x: f64, y: f64) -> Value {
-    let mm = |v: f64| (v * 1e3).round() / 1e3;
-    json!({"x": mm(x), "y": mm(y), "z": 0.0})
+/// A scene coordinate, rounded to the millimetre (display only; the error
+/// and truth channels keep full precision).
+fn mm(v: f64) -> f64 {
+    (v * 1e3).round() / 1e3
 }
 
-fn sphere(x: f64, y: f64, size: f64, color: Value) -> Value {
-    json!({"pose": {"position": point(x, y), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-           "size": {"x": size, "y": size, "z": size}, "color": color})
+/// A scene point in the plane `z = 0`.
+fn point(x: f64, y: f64) -> Point3 {
+    Point3 {
+        x: mm(x),
+        y: mm(y),
+        z: 0.0,
+    }
 }
 
-fn entity(id: &str, time: Value, spheres: Vec<Value>, lines: Vec<Value>, label: &str) -> Value {
-    json!({
-        "timestamp": time, "frame_id": "world", "id": id,
-        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false,
-        "metadata": [{"key": "label", "value": label}],
-        "spheres": spheres, "lines": lines,
-        "arrows": [], "cubes": [], "cylinders": [], "triangles": [], "texts": [], "models": []
-    })
+/// A pose at `(x, y, 0)` turned by `yaw` (rad) about `z`.
+fn pose(x: f64, y: f64, yaw: f64) -> Pose {
+    let (s, c) = (0.5 * yaw).sin_cos();
+    Pose {
+        position: Some(Vector3 {
+            x: mm(x),
+            y: mm(y),
+            z: 0.0,
+        }),
+        orientation: Some(Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: s,
+            w: c,
+        }),
+    }
+}
+
+fn sphere(x: f64, y: f64, size: f64, color: Color) -> SpherePrimitive {
+    SpherePrimitive {
+        pose: Some(pose(x, y, 0.0)),
+        size: Some(Vector3 {
+            x: size,
+            y: size,
+            z: size,
+        }),
+        color: Some(color),
+    }
+}
+
+/// An entity in frame `world` that stays until replaced (zero lifetime),
+/// labelled in its metadata.
+fn entity(id: &str, timestamp: Timestamp, label: &str) -> SceneEntity {
+    SceneEntity {
+        timestamp: Some(timestamp),
+        frame_id: "world".into(),
+        id: id.into(),
+        lifetime: None,
+        frame_locked: false,
+        metadata: vec![KeyValuePair {
+            key: "label".into(),
+            value: label.into(),
+        }],
+        ..SceneEntity::default()
+    }
 }
 
 /// The desired orbit: a closed line strip of radius `d_star` around `(x, y)`.
-fn orbit(x: f64, y: f64, d_star: f64, color: Value) -> Value {
-    let points: Vec<Value> = (0..=48)
+fn orbit(x: f64, y: f64, d_star: f64, color: Color) -> LinePrimitive {
+    let points = (0..=48)
         .map(|i| {
             let a = core::f64::consts::TAU * f64::from(i) / 48.0;
             point(x + d_star * a.cos(), y + d_star * a.sin())
         })
         .collect();
-    json!({"type": 0, "pose": {"position": point(0.0, 0.0), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-           "thickness": 0.1, "scale_invariant": false, "points": points, "color": color,
-           "colors": [], "indices": []})
+    LinePrimitive {
+        r#type: line_primitive::Type::LineStrip as i32,
+        pose: Some(pose(0.0, 0.0, 0.0)),
+        thickness: 0.1,
+        scale_invariant: false,
+        points,
+        color: Some(color),
+        colors: Vec::new(),
+        indices: Vec::new(),
+    }
+}
+
+/// The measured bearing `(bx, by)` as an arrow of length `length` from the
+/// agent at `(x, y)`.
+fn bearing_arrow(x: f64, y: f64, bx: f64, by: f64, length: f64, color: Color) -> ArrowPrimitive {
+    ArrowPrimitive {
+        pose: Some(pose(x, y, by.atan2(bx))),
+        shaft_length: 0.8 * length,
+        shaft_diameter: 0.15,
+        head_length: 0.2 * length,
+        head_diameter: 0.4,
+        color: Some(color),
+    }
+}
+
+/// The time of step `k` after [`EPOCH_NS`] (ns).
+fn step_nanos(k: usize, dt: f64) -> Result<u64, SimError> {
+    let after = (k as f64 * dt * 1e9).round();
+    // Foxglove's timestamps have u32 seconds: up to 2106.
+    let last = f64::from(u32::MAX) * 1e9 - EPOCH_NS as f64;
+    if !(0.0..last).contains(&after) {
+        return Err(crate::error::invalid(
+            "dt",
+            alloc::format!("step {k} at {dt} s per step is past what an MCAP scene can time"),
+        ));
+    }
+    Ok(EPOCH_NS + after as u64)
+}
+
+/// A Foxglove timestamp from nanoseconds after the Unix epoch.
+fn timestamp(nanos: u64) -> Result<Timestamp, SimError> {
+    let sec = u32::try_from(nanos / 1_000_000_000)
+        .map_err(|_| crate::error::invalid("dt", "a step is past what an MCAP scene can time"))?;
+    // Below 10^9: no carry, so never `None`.
+    Timestamp::new_checked(sec, (nanos % 1_000_000_000) as u32)
+        .ok_or_else(|| crate::error::invalid("dt", "a step is past what an MCAP scene can time"))
 }
 
 /// Writes `runs` (the same trial, one run per method, as from
 /// [`record_methods`]) to `out` as MCAP. `d_star` draws the desired orbit
-/// and `dt` times the messages.
+/// (and the length of the bearing arrows) and `dt` times the messages,
+/// step `k` at [`EPOCH_NS`]` + k · dt`.
 pub fn write_mcap<W: Write + Seek>(
     out: W,
     runs: &[MethodRun],
@@ -196,13 +297,19 @@ pub fn write_mcap<W: Write + Seek>(
             "every method must record the same number of steps",
         ));
     }
+    // Every step's time is checked before anything is written.
+    step_nanos(steps.saturating_sub(1), dt)?;
     let options = mcap::WriteOptions::new()
         .compression(None)
         .profile("bearing-nav");
     let mut w = mcap::Writer::with_options(out, options).map_err(mcap_error)?;
     let encode = |v: &Value| v.to_string().into_bytes();
+    // The scene: the SDK's schema (a protobuf FileDescriptorSet) and
+    // message encoding.
+    let sdk_schema =
+        SceneUpdate::get_schema().ok_or_else(|| encode_error(&"the SDK has no schema"))?;
     let scene_schema = w
-        .add_schema(SCENE_SCHEMA, "jsonschema", &encode(&scene_schema()))
+        .add_schema(&sdk_schema.name, &sdk_schema.encoding, &sdk_schema.data)
         .map_err(mcap_error)?;
     let errors_schema = w
         .add_schema(ERRORS_SCHEMA, "jsonschema", &encode(&errors_schema()))
@@ -219,7 +326,12 @@ pub fn write_mcap<W: Write + Seek>(
         .map_err(mcap_error)?;
     let no_metadata = BTreeMap::new();
     let scene = w
-        .add_channel(scene_schema, "/scene", "json", &no_metadata)
+        .add_channel(
+            scene_schema,
+            "/scene",
+            &SceneUpdate::get_message_encoding(),
+            &no_metadata,
+        )
         .map_err(mcap_error)?;
     let truth = w
         .add_channel(truth_schema, "/truth", "json", &no_metadata)
@@ -243,9 +355,10 @@ pub fn write_mcap<W: Write + Seek>(
         steps,
     };
     let mut count = |topic: &str| *stats.messages.entry(topic.to_string()).or_insert(0) += 1;
+    let mut scene_bytes = Vec::new();
     for k in 0..steps {
-        let nanos = (k as f64 * dt * 1e9).round() as u64;
-        let time = json!({"sec": nanos / 1_000_000_000, "nsec": nanos % 1_000_000_000});
+        let nanos = step_nanos(k, dt)?;
+        let time = timestamp(nanos)?;
         let header = |channel_id: u16| mcap::records::MessageHeader {
             channel_id,
             sequence: k as u32,
@@ -254,57 +367,68 @@ pub fn write_mcap<W: Write + Seek>(
         };
         let reference = &runs[0].steps[k];
         let (tx, ty) = (reference.target_position.x, reference.target_position.y);
-        let mut entities = vec![entity(
-            "target",
-            time.clone(),
-            vec![sphere(
-                tx,
-                ty,
-                1.2,
-                json!({"r": 0.85, "g": 0.1, "b": 0.1, "a": 1.0}),
-            )],
-            vec![],
-            "target (truth)",
-        )];
+        let mut target = entity("target", time, "target (truth)");
+        target.spheres.push(sphere(
+            tx,
+            ty,
+            1.2,
+            Color {
+                r: 0.85,
+                g: 0.1,
+                b: 0.1,
+                a: 1.0,
+            },
+        ));
+        let mut entities = vec![target];
         for ((run, &channel), &obs_channel) in
             runs.iter().zip(&error_channels).zip(&observation_channels)
         {
             let s = &run.steps[k];
             let name = run.method.name();
+            let label = run.method.label();
             let c = color(run.method);
-            entities.push(entity(
+            let (ax, ay) = (s.agent_position.x, s.agent_position.y);
+            let mut agent = entity(
                 &alloc::format!("{name}/agent"),
-                time.clone(),
-                vec![sphere(
-                    s.agent_position.x,
-                    s.agent_position.y,
-                    0.8,
-                    c.clone(),
-                )],
-                vec![orbit(tx, ty, d_star, c.clone())],
-                &alloc::format!("{} agent, desired orbit", run.method.label()),
+                time,
+                &alloc::format!("{label} agent, desired orbit"),
+            );
+            agent.spheres.push(sphere(ax, ay, 0.8, c));
+            agent.lines.push(orbit(tx, ty, d_star, c));
+            entities.push(agent);
+            let o = &s.observation;
+            let mut bearing = entity(
+                &alloc::format!("{name}/bearing"),
+                time,
+                &alloc::format!("{label} measured bearing"),
+            );
+            bearing.arrows.push(bearing_arrow(
+                ax,
+                ay,
+                f64::from(o.bearing.x),
+                f64::from(o.bearing.y),
+                d_star,
+                Color { a: 0.7, ..c },
             ));
-            let mut faded = c.clone();
-            faded["a"] = json!(0.5);
-            entities.push(entity(
+            entities.push(bearing);
+            let mut estimate = entity(
                 &alloc::format!("{name}/estimate"),
-                time.clone(),
-                vec![sphere(
-                    s.estimate_position.x,
-                    s.estimate_position.y,
-                    0.8,
-                    faded,
-                )],
-                vec![],
-                &alloc::format!("{} estimate of the target", run.method.label()),
+                time,
+                &alloc::format!("{label} estimate of the target"),
+            );
+            estimate.spheres.push(sphere(
+                s.estimate_position.x,
+                s.estimate_position.y,
+                0.8,
+                Color { a: 0.5, ..c },
             ));
+            entities.push(estimate);
             let range = (s.target_position - s.agent_position).norm();
             let errors = json!({"step": k, "control": s.errors.control,
                                 "estimation": s.errors.estimation, "range": range});
             w.write_to_known_channel(&header(channel), &encode(&errors))
                 .map_err(mcap_error)?;
             count(&alloc::format!("/errors/{name}"));
-            let o = &s.observation;
             let xy = |v: &bn_estimators::math::Vec2| json!({"x": v.x, "y": v.y});
             let obs = json!({"step": k, "bearing": xy(&o.bearing),
                              "agent_velocity": xy(&o.agent_velocity),
@@ -313,8 +437,15 @@ pub fn write_mcap<W: Write + Seek>(
                 .map_err(mcap_error)?;
             count(&alloc::format!("/observations/{name}"));
         }
-        let update = json!({"deletions": [], "entities": entities});
-        w.write_to_known_channel(&header(scene), &encode(&update))
+        let update = SceneUpdate {
+            deletions: Vec::new(),
+            entities,
+        };
+        scene_bytes.clear();
+        update
+            .encode(&mut scene_bytes)
+            .map_err(|e| encode_error(&e))?;
+        w.write_to_known_channel(&header(scene), &scene_bytes)
             .map_err(mcap_error)?;
         count("/scene");
         let t = json!({"step": k,
@@ -338,7 +469,8 @@ pub struct RecordedRun {
     /// The target's true position and velocity per step (`/truth`), if
     /// the file has them.
     pub truth: Vec<([f64; 2], [f64; 2])>,
-    /// The step period from the timestamps (s), if there are two steps.
+    /// The step period from the timestamps (s, after [`EPOCH_NS`]), if
+    /// there are two steps.
     pub dt: Option<f64>,
 }
 
@@ -401,7 +533,12 @@ pub fn read_observations(bytes: &[u8], method: Option<&str>) -> Result<RecordedR
                 "{topic}: not a {OBSERVATION_SCHEMA} message"
             )));
         };
-        times.push(message.log_time);
+        // Simulated time: after the epoch (older recordings start at 0).
+        times.push(if message.log_time >= EPOCH_NS {
+            message.log_time - EPOCH_NS
+        } else {
+            message.log_time
+        });
         rows.insert(
             step,
             [
@@ -445,7 +582,10 @@ pub fn read_observations(bytes: &[u8], method: Option<&str>) -> Result<RecordedR
         } else {
             Vec::new()
         };
-    let dt = (times.len() >= 2).then(|| (times[1] - times[0]) as f64 * 1e-9);
+    let dt = (times.len() >= 2)
+        .then(|| times[1].checked_sub(times[0]))
+        .flatten()
+        .map(|n| n as f64 * 1e-9);
     Ok(RecordedRun {
         method: topic.trim_start_matches("/observations/").to_string(),
         observations,

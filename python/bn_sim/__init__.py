@@ -388,9 +388,11 @@ def record_mcap(
     **overrides: Any,
 ) -> Dict[str, int]:
     """Records trial ``trial`` of the scenario once per method as an MCAP file
-    that Foxglove opens natively (``/scene``: ``foxglove.SceneUpdate``;
-    ``/errors/<method>``: per-step errors; ``/truth``), in simulated time.
-    The same recording as ``bn-cli simulate``. Returns messages per topic.
+    that Foxglove opens natively (``/scene``: ``foxglove.SceneUpdate``,
+    protobuf, with the Foxglove SDK's schema; ``/errors/<method>``: per-step
+    errors; ``/observations/<method>``; ``/truth``: JSON), in simulated time
+    after the epoch 2000-01-01T00:00:00Z (step k at that epoch + k·dt). The
+    same recording as ``bn-cli simulate``. Returns messages per topic.
 
     The recorded steps are held in memory while the file is written
     (``methods × steps × 240`` bytes); ``max_bytes`` (default

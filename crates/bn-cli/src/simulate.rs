@@ -40,8 +40,9 @@ pub struct SimulateArgs {
     pub max_bytes: u64,
 }
 
-/// Bytes of MCAP per method and step, an upper estimate (about 3.5 KB
-/// measured: the scene, the observation, the estimate and the errors).
+/// Bytes of MCAP per method and step, an upper estimate (about 2.0 KB
+/// measured, 26.4 MB for 1000 steps of the 13 default methods: the scene
+/// in protobuf, the observation and the errors in JSON).
 const MCAP_BYTES_PER_STEP: usize = 4096;
 
 /// Runs `bn-cli simulate`.
@@ -98,7 +99,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             .join(", ")
     ));
     output::note(
-        "open it in Foxglove: File > Open local file, then a 3D panel on /scene and a Plot panel on /errors/*.control",
+        "open it in Foxglove: File > Open local file, then Layouts > Import from file: docs/foxglove-layout.json (a 3D panel on /scene, Plot panels on /errors/*.control and /errors/*.estimation)",
     );
     Ok(())
 }

@@ -106,8 +106,8 @@ fn every_message_is_valid_against_its_embedded_schema() {
             let yaw = 2.0 * f64_of(&q, "z").atan2(f64_of(&q, "w"));
             let b = &observations[observations.len() - METHODS.len()]["bearing"];
             let measured = b["y"].as_f64().unwrap().atan2(b["x"].as_f64().unwrap());
-            let diff = (yaw - measured + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
+            let diff = (yaw - measured + core::f64::consts::PI).rem_euclid(core::f64::consts::TAU)
+                - core::f64::consts::PI;
             assert!(
                 diff.abs() < 1e-9,
                 "step {k}: arrow {yaw}, bearing {measured}"

@@ -196,10 +196,9 @@ pub fn validate(schema: &Value, value: &Value, path: &str) -> Result<(), String>
     if let (Some(min), Some(v)) = (
         schema.get("minimum").and_then(Value::as_f64),
         value.as_f64(),
-    ) {
-        if v < min {
-            return Err(format!("{path}: {v} is below the minimum {min}"));
-        }
+    ) && v < min
+    {
+        return Err(format!("{path}: {v} is below the minimum {min}"));
     }
     if let Some(object) = value.as_object() {
         let properties = schema.get("properties").and_then(Value::as_object);

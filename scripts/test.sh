@@ -34,6 +34,8 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 # the workspace (not `-p bn-cli`), so the dependencies keep the features they
 # were just checked with and only bn-cli is checked again.
 cargo clippy --workspace --all-targets --features bn-cli/train --locked -- -D warnings
+# `bn-cli simulate --live` (the Foxglove SDK's WebSocket server) likewise.
+cargo clippy --workspace --all-targets --features bn-cli/live --locked -- -D warnings
 
 step "cargo test (workspace)"
 cargo test --workspace --locked
@@ -41,6 +43,10 @@ cargo test --workspace --locked
 step "cargo test: bn-cli train (feature train)"
 # From the workspace, as the clippy step: only bn-cli is built again.
 cargo test --workspace --features bn-cli/train --locked --test cli train
+
+step "cargo test: bn-cli simulate --live (feature live)"
+# The live view's test only (a few seconds); from the workspace, as above.
+cargo test --workspace --features bn-cli/live --locked --test live
 
 step "rustdoc (broken links are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps --workspace

@@ -43,7 +43,7 @@
 //! | loop | [`estimator`], [`truth`], [`metrics`], [`episode`] |
 //! | methods | [`method`] |
 //! | runners | [`batch`], [`lockstep`], [`collect`], [`runner`] |
-//! | outputs | [`eval`], [`record`], `mcap_log` (feature `mcap`), [`experiments`], [`pcrb`] |
+//! | outputs | [`eval`], [`record`], `mcap_log` (feature `mcap`), `live` (feature `live`), [`experiments`], [`pcrb`] |
 //!
 //! The world is simulated in `f64`; estimators and controllers run in `f32`,
 //! as they would on a vehicle.
@@ -73,6 +73,8 @@ pub mod experiments;
 pub mod grid;
 pub mod input;
 pub mod limits;
+#[cfg(feature = "live")]
+pub mod live;
 pub mod lockstep;
 pub mod math;
 #[cfg(feature = "mcap")]

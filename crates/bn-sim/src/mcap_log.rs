@@ -280,16 +280,44 @@ fn timestamp(nanos: u64) -> Result<Timestamp, SimError> {
         .ok_or_else(|| crate::error::invalid("dt", "a step is past what an MCAP scene can time"))
 }
 
-/// Writes `runs` (the same trial, one run per method, as from
-/// [`record_methods`]) to `out` as MCAP. `d_star` draws the desired orbit
-/// (and the length of the bearing arrows) and `dt` times the messages,
-/// step `k` at [`EPOCH_NS`]` + k · dt`.
-pub fn write_mcap<W: Write + Seek>(
-    out: W,
-    runs: &[MethodRun],
-    d_star: f64,
-    dt: f64,
-) -> Result<McapStats, SimError> {
+/// The JSON schema of a `bn.*` channel (`ERRORS_SCHEMA`, `TRUTH_SCHEMA`
+/// or `OBSERVATION_SCHEMA`), as the recordings embed it and the live
+/// server advertises it; `None` for any other name.
+#[must_use]
+pub fn json_schema(name: &str) -> Option<Value> {
+    match name {
+        ERRORS_SCHEMA => Some(errors_schema()),
+        TRUTH_SCHEMA => Some(truth_schema()),
+        OBSERVATION_SCHEMA => Some(observation_schema()),
+        _ => None,
+    }
+}
+
+/// The messages of one step, the same for the MCAP recording and the live
+/// server: one home for each message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepMessages {
+    /// The step's time, nanoseconds after the Unix epoch
+    /// ([`EPOCH_NS`]` + k · dt`).
+    pub nanos: u64,
+    /// `/scene`: the target, the orbit, and per method the agent, its
+    /// bearing and its estimate.
+    pub scene: SceneUpdate,
+    /// `/errors/<method>` (`bn.StepErrors`), one per run, in the runs' order.
+    pub errors: Vec<Value>,
+    /// `/observations/<method>` (`bn.Observation`), one per run.
+    pub observations: Vec<Value>,
+    /// `/truth` (`bn.Truth`).
+    pub truth: Value,
+}
+
+/// Checks that `runs` (one per method, as from [`record_methods`]) have the
+/// same number of steps, all of them timeable at `dt`, and returns it.
+///
+/// # Errors
+/// Runs of different lengths, or a step past what a Foxglove timestamp
+/// holds (the year 2106).
+pub fn checked_steps(runs: &[MethodRun], dt: f64) -> Result<usize, SimError> {
     let steps = runs.first().map_or(0, |r| r.steps.len());
     if runs.iter().any(|r| r.steps.len() != steps) {
         return Err(crate::error::invalid(
@@ -297,8 +325,122 @@ pub fn write_mcap<W: Write + Seek>(
             "every method must record the same number of steps",
         ));
     }
-    // Every step's time is checked before anything is written.
     step_nanos(steps.saturating_sub(1), dt)?;
+    Ok(steps)
+}
+
+/// The messages of step `k` of `runs` (checked with [`checked_steps`]).
+/// `d_star` draws the desired orbit (and the length of the bearing
+/// arrows) and `dt` times them, step `k` at [`EPOCH_NS`]` + k · dt`.
+///
+/// # Errors
+/// `k` is not a step of every run, or past what a timestamp holds.
+pub fn step_messages(
+    runs: &[MethodRun],
+    k: usize,
+    d_star: f64,
+    dt: f64,
+) -> Result<StepMessages, SimError> {
+    let nanos = step_nanos(k, dt)?;
+    let time = timestamp(nanos)?;
+    let missing = || crate::error::invalid("runs", alloc::format!("no step {k} in every run"));
+    let reference = runs
+        .first()
+        .and_then(|r| r.steps.get(k))
+        .ok_or_else(missing)?;
+    let (tx, ty) = (reference.target_position.x, reference.target_position.y);
+    let mut target = entity("target", time, "target (truth)");
+    target.spheres.push(sphere(
+        tx,
+        ty,
+        1.2,
+        Color {
+            r: 0.85,
+            g: 0.1,
+            b: 0.1,
+            a: 1.0,
+        },
+    ));
+    let mut entities = vec![target];
+    let mut errors = Vec::with_capacity(runs.len());
+    let mut observations = Vec::with_capacity(runs.len());
+    for run in runs {
+        let s = run.steps.get(k).ok_or_else(missing)?;
+        let name = run.method.name();
+        let label = run.method.label();
+        let c = color(run.method);
+        let (ax, ay) = (s.agent_position.x, s.agent_position.y);
+        let mut agent = entity(
+            &alloc::format!("{name}/agent"),
+            time,
+            &alloc::format!("{label} agent, desired orbit"),
+        );
+        agent.spheres.push(sphere(ax, ay, 0.8, c));
+        agent.lines.push(orbit(tx, ty, d_star, c));
+        entities.push(agent);
+        let o = &s.observation;
+        let mut bearing = entity(
+            &alloc::format!("{name}/bearing"),
+            time,
+            &alloc::format!("{label} measured bearing"),
+        );
+        bearing.arrows.push(bearing_arrow(
+            ax,
+            ay,
+            f64::from(o.bearing.x),
+            f64::from(o.bearing.y),
+            d_star,
+            Color { a: 0.7, ..c },
+        ));
+        entities.push(bearing);
+        let mut estimate = entity(
+            &alloc::format!("{name}/estimate"),
+            time,
+            &alloc::format!("{label} estimate of the target"),
+        );
+        estimate.spheres.push(sphere(
+            s.estimate_position.x,
+            s.estimate_position.y,
+            0.8,
+            Color { a: 0.5, ..c },
+        ));
+        entities.push(estimate);
+        let range = (s.target_position - s.agent_position).norm();
+        errors.push(json!({"step": k, "control": s.errors.control,
+                           "estimation": s.errors.estimation, "range": range}));
+        let xy = |v: &bn_estimators::math::Vec2| json!({"x": v.x, "y": v.y});
+        observations.push(json!({"step": k, "bearing": xy(&o.bearing),
+                                 "agent_velocity": xy(&o.agent_velocity),
+                                 "agent_position": xy(&o.agent_position)}));
+    }
+    let truth = json!({"step": k,
+        "target_position": {"x": tx, "y": ty},
+        "target_velocity": {"x": reference.target_velocity.x, "y": reference.target_velocity.y}});
+    Ok(StepMessages {
+        nanos,
+        scene: SceneUpdate {
+            deletions: Vec::new(),
+            entities,
+        },
+        errors,
+        observations,
+        truth,
+    })
+}
+
+/// Writes `runs` (the same trial, one run per method, as from
+/// [`record_methods`]) to `out` as MCAP, the messages of each step from
+/// [`step_messages`]. `d_star` draws the desired orbit (and the length of
+/// the bearing arrows) and `dt` times the messages, step `k` at
+/// [`EPOCH_NS`]` + k · dt`.
+pub fn write_mcap<W: Write + Seek>(
+    out: W,
+    runs: &[MethodRun],
+    d_star: f64,
+    dt: f64,
+) -> Result<McapStats, SimError> {
+    // Every step's time is checked before anything is written.
+    let steps = checked_steps(runs, dt)?;
     let options = mcap::WriteOptions::new()
         .compression(None)
         .profile("bearing-nav");
@@ -357,101 +499,33 @@ pub fn write_mcap<W: Write + Seek>(
     let mut count = |topic: &str| *stats.messages.entry(topic.to_string()).or_insert(0) += 1;
     let mut scene_bytes = Vec::new();
     for k in 0..steps {
-        let nanos = step_nanos(k, dt)?;
-        let time = timestamp(nanos)?;
+        let m = step_messages(runs, k, d_star, dt)?;
         let header = |channel_id: u16| mcap::records::MessageHeader {
             channel_id,
             sequence: k as u32,
-            log_time: nanos,
-            publish_time: nanos,
+            log_time: m.nanos,
+            publish_time: m.nanos,
         };
-        let reference = &runs[0].steps[k];
-        let (tx, ty) = (reference.target_position.x, reference.target_position.y);
-        let mut target = entity("target", time, "target (truth)");
-        target.spheres.push(sphere(
-            tx,
-            ty,
-            1.2,
-            Color {
-                r: 0.85,
-                g: 0.1,
-                b: 0.1,
-                a: 1.0,
-            },
-        ));
-        let mut entities = vec![target];
-        for ((run, &channel), &obs_channel) in
-            runs.iter().zip(&error_channels).zip(&observation_channels)
-        {
-            let s = &run.steps[k];
+        for (i, run) in runs.iter().enumerate() {
             let name = run.method.name();
-            let label = run.method.label();
-            let c = color(run.method);
-            let (ax, ay) = (s.agent_position.x, s.agent_position.y);
-            let mut agent = entity(
-                &alloc::format!("{name}/agent"),
-                time,
-                &alloc::format!("{label} agent, desired orbit"),
-            );
-            agent.spheres.push(sphere(ax, ay, 0.8, c));
-            agent.lines.push(orbit(tx, ty, d_star, c));
-            entities.push(agent);
-            let o = &s.observation;
-            let mut bearing = entity(
-                &alloc::format!("{name}/bearing"),
-                time,
-                &alloc::format!("{label} measured bearing"),
-            );
-            bearing.arrows.push(bearing_arrow(
-                ax,
-                ay,
-                f64::from(o.bearing.x),
-                f64::from(o.bearing.y),
-                d_star,
-                Color { a: 0.7, ..c },
-            ));
-            entities.push(bearing);
-            let mut estimate = entity(
-                &alloc::format!("{name}/estimate"),
-                time,
-                &alloc::format!("{label} estimate of the target"),
-            );
-            estimate.spheres.push(sphere(
-                s.estimate_position.x,
-                s.estimate_position.y,
-                0.8,
-                Color { a: 0.5, ..c },
-            ));
-            entities.push(estimate);
-            let range = (s.target_position - s.agent_position).norm();
-            let errors = json!({"step": k, "control": s.errors.control,
-                                "estimation": s.errors.estimation, "range": range});
-            w.write_to_known_channel(&header(channel), &encode(&errors))
+            w.write_to_known_channel(&header(error_channels[i]), &encode(&m.errors[i]))
                 .map_err(mcap_error)?;
             count(&alloc::format!("/errors/{name}"));
-            let xy = |v: &bn_estimators::math::Vec2| json!({"x": v.x, "y": v.y});
-            let obs = json!({"step": k, "bearing": xy(&o.bearing),
-                             "agent_velocity": xy(&o.agent_velocity),
-                             "agent_position": xy(&o.agent_position)});
-            w.write_to_known_channel(&header(obs_channel), &encode(&obs))
-                .map_err(mcap_error)?;
+            w.write_to_known_channel(
+                &header(observation_channels[i]),
+                &encode(&m.observations[i]),
+            )
+            .map_err(mcap_error)?;
             count(&alloc::format!("/observations/{name}"));
         }
-        let update = SceneUpdate {
-            deletions: Vec::new(),
-            entities,
-        };
         scene_bytes.clear();
-        update
+        m.scene
             .encode(&mut scene_bytes)
             .map_err(|e| encode_error(&e))?;
         w.write_to_known_channel(&header(scene), &scene_bytes)
             .map_err(mcap_error)?;
         count("/scene");
-        let t = json!({"step": k,
-            "target_position": {"x": tx, "y": ty},
-            "target_velocity": {"x": reference.target_velocity.x, "y": reference.target_velocity.y}});
-        w.write_to_known_channel(&header(truth), &encode(&t))
+        w.write_to_known_channel(&header(truth), &encode(&m.truth))
             .map_err(mcap_error)?;
         count("/truth");
     }

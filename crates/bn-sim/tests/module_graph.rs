@@ -8,7 +8,10 @@
 //! | 2 loop | `estimator`, `truth`, `metrics`, `episode` |
 //! | 3 methods | `method` |
 //! | 4 runners | `batch`, `lockstep`, `collect`, `runner` |
-//! | 5 outputs | `eval`, `record`, `mcap_log`, `experiments`, `pcrb` |
+//! | 5 outputs | `eval`, `record`, `mcap_log`, `live`, `experiments`, `pcrb` |
+//!
+//! `live` (feature `live`) serves what `mcap_log` records, with its
+//! message builders: an output beside it, importing across its layer.
 //!
 //! A module is a top-level file or directory of `src/`; an import is any
 //! `crate::NAME` outside comments.
@@ -29,6 +32,7 @@ const LAYERS: [&[&str]; 6] = [
         "record",
         "replay",
         "mcap_log",
+        "live",
         "experiments",
         "pcrb",
     ],

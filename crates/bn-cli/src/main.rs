@@ -7,6 +7,7 @@
 //! bn-cli eval nonholonomic --pcrb                 # + the position PCRB per method
 //! bn-cli scenario circle > circle.toml            # a preset as a file to edit
 //! bn-cli simulate circle --trial 14 --mcap run.mcap   # a run for Foxglove
+//! bn-cli simulate nonholonomic --live --speed 5      # the same, live on ws://localhost:8765 (built with --features live)
 //! bn-cli replay run.mcap --estimators ekf,ukf,pf      # estimators on recorded bearings
 //! bn-cli report --out report/                   # every experiment, figures, Markdown
 //! bn-cli train --config configs/lstm-h64.toml --out weights/lstm-h64.safetensors   # built with --features train
@@ -43,7 +44,8 @@ struct Cli {
 enum Command {
     /// Evaluate methods on a scenario and print a table like the paper's Table I.
     Eval(eval::EvalArgs),
-    /// Record one closed-loop run of every method as an MCAP file for Foxglove.
+    /// Record one closed-loop run of every method as an MCAP file for Foxglove, or serve it to
+    /// Foxglove live (`--live`, needs a build with `--features live`).
     Simulate(simulate::SimulateArgs),
     /// Run estimators open loop on recorded observations (an MCAP recording of `simulate`,
     /// or a CSV log) and report their estimates and errors.

@@ -2080,3 +2080,26 @@ mod grid {
         }
     }
 }
+
+/// `simulate` needs somewhere to put the run: `--mcap` or `--live`. In a
+/// build without the `live` feature, `--live` is refused up front with a
+/// message naming the feature (no panic, nothing simulated).
+#[test]
+fn simulate_needs_mcap_or_live_and_live_needs_the_feature() {
+    let out = bn_cli(["simulate", "nonholonomic", "--steps", "10"]);
+    assert_failure(&out, &["--mcap"], "simulate without --mcap or --live");
+    let out = bn_cli(["simulate", "nonholonomic", "--steps", "10", "--speed", "2"]);
+    assert_failure(&out, &["--live"], "simulate --speed without --live");
+    if cfg!(not(feature = "live")) {
+        let out = bn_cli(["simulate", "nonholonomic", "--steps", "10", "--live"]);
+        assert_failure(
+            &out,
+            &[
+                "--live needs a bn-cli built with the `live` feature",
+                "--features live",
+            ],
+            "simulate --live without the feature",
+        );
+        assert!(!stderr_of(&out).contains("panicked"));
+    }
+}

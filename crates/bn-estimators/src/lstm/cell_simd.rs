@@ -261,6 +261,29 @@ macro_rules! cell_update {
                 out
             }
 
+            /// σ and tanh of 64 values through this instruction set (the
+            /// activation tests' entry point).
+            #[cfg(test)]
+            #[target_feature(enable = $feature)]
+            pub(super) fn activations_64(xs: &[f32; 64]) -> ([f32; 64], [f32; 64]) {
+                const N: usize = 64 / L;
+                let mut v = [splat(0.0); N];
+                for k in 0..N {
+                    // SAFETY: 64 floats.
+                    v[k] = unsafe { load(xs.as_ptr().add(k * L)) };
+                }
+                let (a, b) = (sigmoid_n(v, false), sigmoid_n(v, true));
+                let (mut s, mut t) = ([0.0f32; 64], [0.0f32; 64]);
+                for k in 0..N {
+                    // SAFETY: 64 floats each.
+                    unsafe {
+                        store(s.as_mut_ptr().add(k * L), a[k]);
+                        store(t.as_mut_ptr().add(k * L), tanh_from_sigmoid(b[k]));
+                    }
+                }
+                (s, t)
+            }
+
             /// `2σ − 1` as one fused multiply-add (exact, as in `tanh_with`).
             #[target_feature(enable = $feature)]
             #[inline]
@@ -476,56 +499,15 @@ mod tests {
     /// Checks `xs` (64 values) through both instruction sets' sigmoid and
     /// tanh against the portable ones.
     fn check_activations(xs: &[f32; 64]) {
-        #[target_feature(enable = "avx512f,avx2,fma")]
-        fn via_avx512(xs: &[f32; 64], s: &mut [f32; 64], t: &mut [f32; 64]) {
-            use super::avx512::{LANES, load, splat, store};
-            let mut v = [splat(0.0); 4];
-            for k in 0..4 {
-                // SAFETY: 64 floats.
-                v[k] = unsafe { load(xs.as_ptr().add(k * LANES)) };
-            }
-            let (a, b) = (cell512::sigmoid_n(v, false), cell512::sigmoid_n(v, true));
-            for k in 0..4 {
-                // SAFETY: 64 floats each.
-                unsafe {
-                    store(s.as_mut_ptr().add(k * LANES), a[k]);
-                    store(
-                        t.as_mut_ptr().add(k * LANES),
-                        cell512::tanh_from_sigmoid(b[k]),
-                    );
-                }
-            }
-        }
-        #[target_feature(enable = "avx2,fma")]
-        fn via_avx2(xs: &[f32; 64], s: &mut [f32; 64], t: &mut [f32; 64]) {
-            use super::avx2::{LANES, load, splat, store};
-            let mut v = [splat(0.0); 8];
-            for k in 0..8 {
-                // SAFETY: 64 floats.
-                v[k] = unsafe { load(xs.as_ptr().add(k * LANES)) };
-            }
-            let (a, b) = (cell256::sigmoid_n(v, false), cell256::sigmoid_n(v, true));
-            for k in 0..8 {
-                // SAFETY: 64 floats each.
-                unsafe {
-                    store(s.as_mut_ptr().add(k * LANES), a[k]);
-                    store(
-                        t.as_mut_ptr().add(k * LANES),
-                        cell256::tanh_from_sigmoid(b[k]),
-                    );
-                }
-            }
-        }
         let mut runs = Vec::new();
-        let (mut s, mut t) = ([0.0f32; 64], [0.0f32; 64]);
         if has_avx512() {
             // SAFETY: detected.
-            unsafe { via_avx512(xs, &mut s, &mut t) };
+            let (s, t) = unsafe { cell512::activations_64(xs) };
             runs.push(("avx512", s, t));
         }
         if has_avx2() {
             // SAFETY: detected.
-            unsafe { via_avx2(xs, &mut s, &mut t) };
+            let (s, t) = unsafe { cell256::activations_64(xs) };
             runs.push(("avx2", s, t));
         }
         for (name, s, t) in runs {

@@ -10,8 +10,17 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# Each step is stamped with the seconds since the start (to see where CI time goes).
-step() { printf '\n==> [%4ds] %s\n' "$SECONDS" "$*"; }
+# Each step is stamped with the seconds since the start (to see where CI time
+# goes) and the disk space left where the build goes.
+step() {
+  local free
+  free="$(df -Ph "${CARGO_TARGET_DIR:-.}" 2>/dev/null | awk 'NR==2 {print $4}')"
+  printf '\n==> [%4ds, %s free] %s\n' "$SECONDS" "${free:-?}" "$*"
+}
+
+# One build from scratch: incremental compilation's caches (3.5 GB of the
+# test build) buy nothing here. A developer's own setting is kept.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
 
 step "toolchain"
 if ! command -v cargo >/dev/null 2>&1; then

@@ -14,13 +14,17 @@ cd "$(dirname "$0")/.."
 # goes) and the disk space left where the build goes.
 step() {
   local free
-  free="$(df -Ph "${CARGO_TARGET_DIR:-.}" 2>/dev/null | awk 'NR==2 {print $4}')"
+  # `.` until the target directory exists; never a reason to stop.
+  free="$( (df -Ph "${CARGO_TARGET_DIR:-.}" 2>/dev/null || df -Ph .) | awk 'NR==2 {print $4}' || true)"
   printf '\n==> [%4ds, %s free] %s\n' "$SECONDS" "${free:-?}" "$*"
 }
 
 # One build from scratch: incremental compilation's caches (3.5 GB of the
 # test build) buy nothing here. A developer's own setting is kept.
 export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
+
+# The optional features checked and tested beside the default build.
+EXTRA_FEATURES="bn-cli/train,bn-cli/live"
 
 step "toolchain"
 if ! command -v cargo >/dev/null 2>&1; then
@@ -39,23 +43,21 @@ cargo fmt --all -- --check
 
 step "cargo clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-# `bn-cli train` is behind a feature (it keeps Burn out of `eval`). Run from
-# the workspace (not `-p bn-cli`), so the dependencies keep the features they
-# were just checked with and only bn-cli is checked again.
-cargo clippy --workspace --all-targets --features bn-cli/train --locked -- -D warnings
-# `bn-cli simulate --live` (the Foxglove SDK's WebSocket server) likewise.
-cargo clippy --workspace --all-targets --features bn-cli/live --locked -- -D warnings
+# `bn-cli train` (Burn) and `bn-cli simulate --live` (the Foxglove SDK's
+# WebSocket server) are behind features, which keep them out of `eval`. The
+# two are independent (no code depends on both), so one run with both checks
+# what the default run does not. From the workspace (not `-p bn-cli`), so the
+# dependencies keep the features they were just checked with.
+cargo clippy --workspace --all-targets --features "$EXTRA_FEATURES" --locked -- -D warnings
 
 step "cargo test (workspace)"
 cargo test --workspace --locked
 
-step "cargo test: bn-cli train (feature train)"
-# From the workspace, as the clippy step: only bn-cli is built again.
-cargo test --workspace --features bn-cli/train --locked --test cli train
-
-step "cargo test: bn-cli simulate --live (feature live)"
-# The live view's test only (a few seconds); from the workspace, as above.
-cargo test --workspace --features bn-cli/live --locked --test live
+step "cargo test: bn-cli train and simulate --live (features train, live)"
+# Only the tests of the two features, with the features the clippy step
+# used: bn-cli (and bn-sim for `live`) is built once more, for both.
+cargo test --workspace --features "$EXTRA_FEATURES" --locked --test cli train
+cargo test --workspace --features "$EXTRA_FEATURES" --locked --test live
 
 step "rustdoc (broken links are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps --workspace

@@ -13,10 +13,10 @@ cd "$(dirname "$0")/.."
 # Each step is stamped with the seconds since the start (to see where CI time
 # goes) and the disk space left where the build goes.
 step() {
-  local free
-  # `.` until the target directory exists; never a reason to stop.
-  free="$( (df -Ph "${CARGO_TARGET_DIR:-.}" 2>/dev/null || df -Ph .) | awk 'NR==2 {print $4}' || true)"
-  printf '\n==> [%4ds, %s free] %s\n' "$SECONDS" "${free:-?}" "$*"
+  local dir="${CARGO_TARGET_DIR:-target}" free
+  [ -d "$dir" ] || dir=.
+  free="$(df -Ph "$dir" | awk 'NR==2 {print $4}')" || free="?"
+  printf '\n==> [%4ds, %s free] %s\n' "$SECONDS" "$free" "$*"
 }
 
 # One build from scratch: incremental compilation's caches (3.5 GB of the

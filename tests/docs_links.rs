@@ -1,11 +1,14 @@
 //! The documentation resolves inside a clone of the repository.
 //!
 //! * Every relative Markdown link (`[text](path)`, `![alt](path)` and
-//!   `[label]: path`) in `README.md`, `python/README.md`, `docs/*.md` and
-//!   `weights/*.md` names an existing file or directory. A link is relative
-//!   to the file that holds it and may not leave the repository; `#anchors`
-//!   and `?queries` are stripped, and links with a scheme (`https:`,
-//!   `mailto:`) and same-page anchors are not checked.
+//!   `[label]: path`) in `README.md`, `python/README.md`, `docs/*.md`,
+//!   `docs/guide/*.md` and `weights/*.md` names an existing file or
+//!   directory. A link is relative to the file that holds it and may not
+//!   leave the repository; `#anchors` and `?queries` are stripped, and links
+//!   with a scheme (`https:`, `mailto:`) and same-page anchors are not
+//!   checked here.
+//! * Every `#anchor` of such a link (same-page ones included) that points
+//!   into a Markdown file is the GitHub slug of one of that file's headings.
 //! * Every backticked repository path in those files (a code span whose
 //!   first word starts with `docs/`, `weights/`, `configs/`, `examples/`,
 //!   `crates/`, `scripts/` or `python/`) exists, relative to the repository
@@ -17,12 +20,18 @@
 //!   cites the out-of-tree `shared` directory of the original set-up.
 //! * Every "spec §N" citation (also `§N.M`, `§4(d)`, `§4d` and lists such as
 //!   "§0, §4") anywhere in the workspace names a heading of `docs/spec.md`.
+//! * The guide's index, `docs/guide/README.md`, links every heading the
+//!   README had before the guide (`OLD_README_HEADINGS`), in its section
+//!   "Where today's README sections went", to the chapter heading of the
+//!   same title that holds it now; the README stays a front
+//!   page (at most `README_MAX_LINES` lines), and every fenced code block of
+//!   the README and the guide names its language.
 //!
 //! Each failure lists every offending `file:line`.
 
 #![allow(clippy::unwrap_used)] // tests may unwrap
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -53,6 +62,53 @@ const SOURCE_DIRS: [&str; 10] = [
 /// This file: its parser tests spell out citations on purpose.
 const THIS_FILE: &str = "tests/docs_links.rs";
 
+/// The guide: one Markdown chapter per task, and its index.
+const GUIDE_DIR: &str = "docs/guide";
+
+/// The guide's index (its table of contents).
+const GUIDE_INDEX: &str = "docs/guide/README.md";
+
+/// The most lines the README may have: it is the front page, the guide
+/// holds the rest.
+const README_MAX_LINES: usize = 320;
+
+/// The section of the guide's index that says where the README's old
+/// sections went.
+const WHERE_WENT: &str = "Where today's README sections went";
+
+/// Every `##` and `###` heading of the README before its sections moved
+/// into the guide, by its exact title. The guide's index says where each
+/// one went.
+const OLD_README_HEADINGS: [&str; 27] = [
+    "The two commands",
+    "Results beside the paper",
+    "bearing-nav mode: our own method leads",
+    "Bayesian filters (beyond the paper)",
+    "Sensor faults: who keeps the track",
+    "Input noise (Table II)",
+    "Fast target (the paper's Fig. 11)",
+    "The LSTM estimator",
+    "Firmware",
+    "Performance",
+    "`bn-cli eval`",
+    "Methods: estimator × controller",
+    "Every experiment of the paper: `bn-cli report`",
+    "`bn-cli train`: the paper's on-policy training, on Burn",
+    "Python: `pip install ./python`",
+    "Replaying recorded bearings: `bn-cli replay`, `bn_sim.replay`",
+    "Recordings for Foxglove: `bn-cli simulate`",
+    "Viewing a recording in Foxglove",
+    "Watching a run live in Foxglove: `simulate --live`",
+    "Using the libraries",
+    "Architecture",
+    "Step order",
+    "Determinism",
+    "Reliability",
+    "Readings of the paper, and departures",
+    "Repository layout",
+    "Licence",
+];
+
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
@@ -76,10 +132,12 @@ fn markdown_in(dir: &str) -> Vec<PathBuf> {
     files
 }
 
-/// The documentation this test owns: the two READMEs, `docs/*.md`, `weights/*.md`.
+/// The documentation this test owns: the two READMEs, `docs/*.md`,
+/// `docs/guide/*.md`, `weights/*.md`.
 fn doc_files() -> Vec<PathBuf> {
     let mut files = vec![root().join("README.md"), root().join("python/README.md")];
     files.extend(markdown_in("docs"));
+    files.extend(markdown_in(GUIDE_DIR));
     files.extend(markdown_in("weights"));
     files
 }
@@ -357,6 +415,16 @@ fn dir_of(file: &Path) -> String {
         .map_or(String::new(), |(d, _)| d.to_owned())
 }
 
+/// Whether a link target starts with a URL scheme (`https:`, `mailto:`).
+fn has_scheme(target: &str) -> bool {
+    target.split_once(':').is_some_and(|(s, _)| {
+        !s.is_empty()
+            && s.starts_with(|c: char| c.is_ascii_alphabetic())
+            && s.chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '+' | '-' | '.'))
+    })
+}
+
 /// Checks one link target of `file`; `Ok(true)` if it was checked and
 /// resolves, `Ok(false)` if it is not a repository link.
 fn check_link(file: &Path, target: &str) -> Result<bool, String> {
@@ -364,16 +432,7 @@ fn check_link(file: &Path, target: &str) -> Result<bool, String> {
     if t.is_empty() {
         return Err("empty link target".into());
     }
-    if t.starts_with('#') {
-        return Ok(false);
-    }
-    let scheme = t.split_once(':').is_some_and(|(s, _)| {
-        !s.is_empty()
-            && s.starts_with(|c: char| c.is_ascii_alphabetic())
-            && s.chars()
-                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '+' | '-' | '.'))
-    });
-    if scheme {
+    if t.starts_with('#') || has_scheme(t) {
         return Ok(false);
     }
     let path = percent_decode(t.split(['#', '?']).next().unwrap_or(""));
@@ -423,10 +482,10 @@ fn check_code_path(file: &Path, span: &str) -> Result<bool, String> {
 #[test]
 fn markdown_links_and_repository_paths_resolve_inside_the_repository() {
     let files = doc_files();
-    for owned in ["docs/spec.md", "docs/training.md"] {
+    for owned in ["docs/spec.md", "docs/training.md", GUIDE_INDEX] {
         assert!(
             files.iter().any(|f| rel(f) == owned),
-            "{owned} is missing: the specification must live in the repository"
+            "{owned} is missing: the specification and the guide must live in the repository"
         );
     }
     let mut broken = Vec::new();
@@ -468,6 +527,240 @@ fn markdown_links_and_repository_paths_resolve_inside_the_repository() {
     assert!(
         links >= 10 && paths >= 10,
         "only {links} links and {paths} paths checked"
+    );
+}
+
+/// The text of each ATX heading (`#` to `######`, indented at most three
+/// spaces) of a Markdown text, outside fenced code blocks, without its
+/// closing `#`s.
+fn headings(text: &str) -> Vec<String> {
+    blank_fences(text)
+        .lines()
+        .filter_map(|line| {
+            let indent = line.len() - line.trim_start_matches(' ').len();
+            let line = line.trim_start_matches(' ');
+            let hashes = line.chars().take_while(|c| *c == '#').count();
+            if indent > 3 || hashes == 0 || hashes > 6 {
+                return None;
+            }
+            let rest = &line[hashes..];
+            if !rest.is_empty() && !rest.starts_with([' ', '\t']) {
+                return None;
+            }
+            let t = rest.trim();
+            let open = t.trim_end_matches('#');
+            let t = if open.is_empty() || open.ends_with([' ', '\t']) {
+                open.trim_end()
+            } else {
+                t
+            };
+            Some(t.to_owned())
+        })
+        .collect()
+}
+
+/// `s` with every inline link `[text](target)` replaced by its text.
+fn link_texts(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    let mut rest = s;
+    while let Some(open) = rest.find('[') {
+        let Some(mid) = rest[open..].find("](").map(|m| open + m) else {
+            break;
+        };
+        let Some(close) = rest[mid + 2..].find(')').map(|c| mid + 2 + c) else {
+            break;
+        };
+        out.push_str(&rest[..open]);
+        out.push_str(&rest[open + 1..mid]);
+        rest = &rest[close + 1..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// GitHub's anchor for a heading: its rendered text (code-span backticks
+/// and link targets dropped) in lower case, without any character but
+/// letters, digits, `_`, `-` and spaces, and each space turned into `-`.
+fn slug(heading: &str) -> String {
+    link_texts(heading)
+        .replace('`', "")
+        .chars()
+        .flat_map(char::to_lowercase)
+        .filter_map(|c| match c {
+            ' ' => Some('-'),
+            c if c.is_alphanumeric() || c == '_' || c == '-' => Some(c),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The anchors GitHub gives the headings of a Markdown text: each one's
+/// slug, with `-1`, `-2`, … appended to repeats.
+fn anchors(text: &str) -> HashSet<String> {
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    let mut out = HashSet::new();
+    for heading in headings(text) {
+        let base = slug(&heading);
+        let n = seen.entry(base.clone()).or_insert(0);
+        out.insert(if *n == 0 { base } else { format!("{base}-{n}") });
+        *n += 1;
+    }
+    out
+}
+
+/// Each fenced code block's opening line (1-based) and info string.
+fn fence_openings(text: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    let mut fence: Option<(char, usize)> = None;
+    for (n, line) in text.lines().enumerate() {
+        let t = line.trim_start();
+        let marker = t.chars().next().filter(|c| *c == '`' || *c == '~');
+        let run = marker.map_or(0, |m| t.chars().take_while(|c| *c == m).count());
+        match fence {
+            None if run >= 3 => {
+                fence = marker.map(|m| (m, run));
+                out.push((n + 1, t[run..].trim().to_owned()));
+            }
+            None => {}
+            Some((m, k)) => {
+                if marker == Some(m) && run >= k && t[run..].trim().is_empty() {
+                    fence = None;
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn markdown_anchors_name_headings_of_their_files() {
+    let mut broken = Vec::new();
+    let mut checked = 0;
+    for file in doc_files() {
+        let Some(text) = read(&file) else { continue };
+        for l in &scan_markdown(&text).links {
+            let t = l.text.trim();
+            let Some((path, anchor)) = t.split_once('#') else {
+                continue;
+            };
+            if has_scheme(t) {
+                continue;
+            }
+            let path = percent_decode(path.split('?').next().unwrap_or(""));
+            let target = if path.is_empty() {
+                Some(file.clone())
+            } else {
+                resolve(&dir_of(&file), &path)
+            };
+            // A missing file is the link test's to report.
+            let Some(target) = target.filter(|p| p.extension().is_some_and(|e| e == "md")) else {
+                continue;
+            };
+            let Some(target_text) = read(&target) else {
+                continue;
+            };
+            checked += 1;
+            let anchor = percent_decode(anchor);
+            if !anchors(&target_text).contains(&anchor) {
+                broken.push(format!(
+                    "{}:{}: link ({t}): `{}` has no heading with the anchor #{anchor}",
+                    rel(&file),
+                    l.line,
+                    rel(&target)
+                ));
+            }
+        }
+    }
+    assert!(
+        broken.is_empty(),
+        "{} link(s) to an anchor that no heading has (anchors are GitHub's: lower case, \
+         punctuation dropped, spaces as `-`):\n{}",
+        broken.len(),
+        broken.join("\n")
+    );
+    assert!(checked >= 20, "only {checked} anchors checked");
+}
+
+#[test]
+fn guide_index_says_where_every_old_readme_heading_went() {
+    let index = fs::read_to_string(root().join(GUIDE_INDEX))
+        .unwrap_or_else(|e| panic!("cannot read {GUIDE_INDEX}: {e}"));
+    let index = blank_fences(&index);
+    let heading = format!("## {WHERE_WENT}\n");
+    let start = index
+        .find(&heading)
+        .unwrap_or_else(|| panic!("{GUIDE_INDEX} has no section `{}`", heading.trim()));
+    let section = &index[start + heading.len()..];
+    let index = section.find("\n## ").map_or(section, |end| &section[..end]);
+    let mut problems = Vec::new();
+    for title in OLD_README_HEADINGS {
+        let needle = format!("[{title}](");
+        let Some(at) = index.find(&needle) else {
+            problems.push(format!("`{title}`: no link `{needle}…)`"));
+            continue;
+        };
+        let target = link_target(&index[at + needle.len()..]);
+        let Some((path, anchor)) = target.split_once('#') else {
+            problems.push(format!("`{title}`: the link ({target}) names no anchor"));
+            continue;
+        };
+        let Some(text) = resolve(GUIDE_DIR, path).and_then(|p| read(&p)) else {
+            problems.push(format!(
+                "`{title}`: the link ({target}) names no readable file"
+            ));
+            continue;
+        };
+        if !headings(&text).iter().any(|h| h == title) {
+            problems.push(format!(
+                "`{title}`: the link ({target}) leads to a file with no heading of that title"
+            ));
+        }
+        if anchor != slug(title) {
+            problems.push(format!(
+                "`{title}`: the link's anchor is #{anchor}, the heading's #{}",
+                slug(title)
+            ));
+        }
+    }
+    assert!(
+        problems.is_empty(),
+        "{GUIDE_INDEX} must link each old README heading to the chapter heading that holds it \
+         now ({} problem(s)):\n{}",
+        problems.len(),
+        problems.join("\n")
+    );
+}
+
+#[test]
+fn the_readme_is_a_front_page() {
+    let readme = fs::read_to_string(root().join("README.md")).unwrap();
+    let lines = readme.lines().count();
+    assert!(
+        lines <= README_MAX_LINES,
+        "README.md has {lines} lines, more than {README_MAX_LINES}: move the detail into a \
+         chapter of {GUIDE_DIR}/ and link it"
+    );
+}
+
+#[test]
+fn readme_and_guide_code_blocks_name_their_language() {
+    let mut files = vec![root().join("README.md")];
+    files.extend(markdown_in(GUIDE_DIR));
+    assert!(files.len() >= 10, "the guide's chapters are missing");
+    let mut bare = Vec::new();
+    for file in &files {
+        let text = fs::read_to_string(file).unwrap();
+        for (line, info) in fence_openings(&text) {
+            if info.is_empty() {
+                bare.push(format!("{}:{line}", rel(file)));
+            }
+        }
+    }
+    assert!(
+        bare.is_empty(),
+        "fenced code blocks without a language (rustdoc would compile them as Rust; use \
+         `text` for output):\n{}",
+        bare.join("\n")
     );
 }
 
@@ -721,5 +1014,60 @@ fn the_scanners_see_links_spans_and_citations_and_skip_code() {
             (4, "2".to_owned()),
             (4, "11.6".to_owned()),
         ]
+    );
+}
+
+#[test]
+fn the_heading_slug_and_fence_scanners() {
+    let md = "# Title #\n\
+              ## Methods: estimator × controller\n\
+              ```sh runnable\n\
+              # a comment, not a heading\n\
+              ```\n\
+              ### `bn-cli eval`\n\
+              #not a heading\n\
+              \x20\x20## Replaying: `bn-cli replay`, `bn_sim.replay`\n\
+              ## See [the spec](docs/spec.md)\n\
+              ## Step order\n\
+              ## Step order\n\
+              ~~~\n\
+              ~~~\n";
+    assert_eq!(
+        headings(md),
+        [
+            "Title",
+            "Methods: estimator × controller",
+            "`bn-cli eval`",
+            "Replaying: `bn-cli replay`, `bn_sim.replay`",
+            "See [the spec](docs/spec.md)",
+            "Step order",
+            "Step order",
+        ]
+    );
+    let mut a: Vec<String> = anchors(md).into_iter().collect();
+    a.sort();
+    assert_eq!(
+        a,
+        [
+            "bn-cli-eval",
+            "methods-estimator--controller",
+            "replaying-bn-cli-replay-bn_simreplay",
+            "see-the-spec",
+            "step-order",
+            "step-order-1",
+            "title",
+        ]
+    );
+    assert_eq!(
+        slug("Fast target (the paper's Fig. 11)"),
+        "fast-target-the-papers-fig-11"
+    );
+    assert_eq!(
+        slug("Python: `pip install ./python`"),
+        "python-pip-install-python"
+    );
+    assert_eq!(
+        fence_openings(md),
+        [(3, "sh runnable".to_owned()), (12, String::new())]
     );
 }

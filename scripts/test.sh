@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of bearing-nav on a fresh machine: formatting, lints, the
 # cargo tests (unit, integration, doc), the no_std build of the embeddable
-# crates for a Cortex-M4F, the firmware under QEMU, and the Python wheel with
-# pytest. It installs what it needs itself.
+# crates for a Cortex-M4F, the firmware under QEMU, Foxglove's npm client and
+# MCAP reader on bn-cli's output, and the Python wheel with pytest. It installs
+# what it needs itself (Node.js 20 or newer must be there).
 #
 #   ./scripts/test.sh
 #
@@ -58,6 +59,22 @@ step "cargo test: bn-cli train and simulate --live (features train, live)"
 # used: bn-cli (and bn-sim for `live`) is built once more, for both.
 cargo test --workspace --features "$EXTRA_FEATURES" --locked --test cli train
 cargo test --workspace --features "$EXTRA_FEATURES" --locked --test live
+
+step "Foxglove's npm client and reader: tests/js on the live server and a recording"
+# Foxglove's own JavaScript packages (pinned in tests/js/package-lock.json)
+# read what bn-cli serves and writes: the binary the live test just built
+# (features train and live).
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  echo "node or npm not found: install Node.js 20 or newer (tests/js checks the live server and recordings with Foxglove's npm packages)" >&2
+  exit 1
+fi
+BN_CLI="${CARGO_TARGET_DIR:-target}/debug/bn-cli"
+JS_RUN="${CARGO_TARGET_DIR:-target}/foxglove-js"
+(cd tests/js && npm ci --no-audit --no-fund --loglevel=error)
+mkdir -p "$JS_RUN"
+"$BN_CLI" simulate nonholonomic --steps 150 --methods deghat,sui --mcap "$JS_RUN/run.mcap" >/dev/null
+node tests/js/read_mcap.mjs "$JS_RUN/run.mcap" deghat,sui
+node tests/js/live_client.mjs "$BN_CLI"
 
 step "rustdoc (broken links are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps --workspace

@@ -1,5 +1,6 @@
 //! `bn-cli simulate --live` (feature `live`): the run served over the
-//! Foxglove SDK's WebSocket server, read by a plain WebSocket client.
+//! Foxglove SDK's WebSocket server, read by a plain WebSocket client
+//! (tests/js/live_client.mjs reads it with Foxglove's own npm client).
 
 extern crate alloc;
 
@@ -39,9 +40,10 @@ fn port_from(lines: &mpsc::Receiver<String>, seen: &mut Vec<String>) -> u16 {
 }
 
 /// Three simulated seconds (150 steps of 0.02 s) at 6x on an ephemeral
-/// port: the client subscribes to `/scene` and gets a SceneUpdate in every
-/// simulated second, then the server closes the connection by itself and
-/// the command exits 0.
+/// port: a client offering only `foxglove.websocket.v1` is refused with
+/// HTTP 400; one offering `foxglove.sdk.v1` subscribes to `/scene` and
+/// gets a SceneUpdate in every simulated second, then the server closes the
+/// connection by itself and the command exits 0.
 #[test]
 fn live_serves_a_scene_update_every_simulated_second_then_stops() {
     let mut child = Command::new(env!("CARGO_BIN_EXE_bn-cli"))
@@ -77,6 +79,25 @@ fn live_serves_a_scene_update_every_simulated_second_then_stops() {
     });
     let mut seen = Vec::new();
     let port = port_from(&lines, &mut seen);
+
+    // The subprotocol Foxglove's npm client (`@foxglove/ws-protocol`)
+    // offers by default is refused: the SDK's server speaks only
+    // `foxglove.sdk.v1` and `foxglove.sdk.v1.1` (docs/foxglove-compat.md).
+    let stream = TcpStream::connect(("127.0.0.1", port)).expect("connect to the live server");
+    let mut request = format!("ws://127.0.0.1:{port}")
+        .into_client_request()
+        .expect("request");
+    request.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        "foxglove.websocket.v1".parse().expect("header value"),
+    );
+    match tungstenite::client(request, stream) {
+        Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(response))) => {
+            assert_eq!(response.status(), 400);
+        }
+        Ok(_) => panic!("the server accepted foxglove.websocket.v1"),
+        Err(e) => panic!("offering foxglove.websocket.v1: {e}"),
+    }
 
     let stream = TcpStream::connect(("127.0.0.1", port)).expect("connect to the live server");
     stream

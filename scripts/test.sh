@@ -99,9 +99,10 @@ ROOT="$(pwd)"
 VENV="${CARGO_TARGET_DIR:-$ROOT/target}/test-venv"
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip
-# Ray for the scale-out test, mcap (and its protobuf decoder, for /scene) to read recordings back, Stone Soup for the filter cross-check. PyTorch is not installed here (several GB):
+# Ray for the scale-out test, mcap (and its protobuf decoder, for /scene) to read recordings back, Stone Soup for the filter cross-check,
+# nbclient, ipykernel, nbformat and matplotlib to execute python/examples/tutorial.ipynb headless. PyTorch is not installed here (several GB):
 # the PyTorch-path test is skipped without it; see python/README.md.
-"$VENV/bin/python" -m pip install -q ./python "pytest>=7" "ray>=2.9" "mcap>=1.1" "mcap-protobuf-support>=0.5" "stonesoup==1.9"
+"$VENV/bin/python" -m pip install -q ./python "pytest>=7" "ray>=2.9" "mcap>=1.1" "mcap-protobuf-support>=0.5" "stonesoup==1.9" "nbclient>=0.7" "ipykernel>=6" "nbformat>=5.1" "matplotlib>=3.5"
 # From outside the source tree, so that `import bn_sim` is the installed wheel.
 (cd "$VENV" && "$VENV/bin/python" -m pytest -q "$ROOT/python/tests")
 

@@ -22,10 +22,12 @@ use bn_estimators::filter::{Ekf, Imm, MpEkf, NonholonomicEkf, ParticleFilter, Pl
 use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, EstimatorError, Sui, WindowedLstm};
 
-use super::filters::PARTICLES;
-
 use crate::estimator::{Measurement, TrialEstimator};
 use crate::truth::Oracle;
+
+/// The particle count of the `pf` entry (its particles are held by value
+/// in [`BuiltEstimator::Particle`]).
+pub const PARTICLES: usize = 1000;
 
 /// An estimator built for one trial.
 #[allow(

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use super::built::{BuiltController, BuiltEstimator};
 use super::filters;
-use super::registry::{ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup};
+use super::entry::{ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup};
 use crate::error::SimError;
 use crate::truth::Oracle;
 
@@ -45,7 +45,7 @@ impl Default for DeghatParams {
 impl DeghatParams {
     /// The gain `k` of `setup`'s table, checked, in `f32`.
     pub fn gain(setup: &Setup<'_>) -> Result<f32, SimError> {
-        let p: Self = setup.params()?;
+        let p: Self = setup.documented_params()?;
         setup.positive("gain", p.gain)
     }
 
@@ -114,7 +114,7 @@ fn build_deghat<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_sui<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let p: SuiParams = setup.params()?;
+    let p: SuiParams = setup.documented_params()?;
     Ok(BuiltEstimator::from(Sui::new(
         setup.positive("position_gain", p.position_gain)?,
         setup.positive("velocity_gain", p.velocity_gain)?,
@@ -124,7 +124,7 @@ fn build_sui<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_oracle<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let p: OracleParams = setup.params()?;
+    let p: OracleParams = setup.documented_params()?;
     let hold = p.hold_steps.unwrap_or(setup.scenario.warmup_steps);
     Ok(BuiltEstimator::from(Oracle::new(
         hold,
@@ -133,7 +133,7 @@ fn build_oracle<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_lstm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let _: NoParams = setup.params()?;
+    let _: NoParams = setup.documented_params()?;
     let loaded = setup.models.check_lstm(setup.scenario)?;
     let c = &loaded.config;
     let buffer =
@@ -150,12 +150,12 @@ fn build_lstm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_deghat_controller(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
-    let _: NoParams = setup.params()?;
+    let _: NoParams = setup.documented_params()?;
     Ok(BuiltController::from(DeghatController::new(setup.gains())?))
 }
 
 fn build_sui_t_pi(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
-    let p: SuiTpiParams = setup.params()?;
+    let p: SuiTpiParams = setup.documented_params()?;
     let rate = setup.positive("integral_rate", p.integral_rate)?;
     Ok(BuiltController::from(SuiController::new(
         setup.gains(),
@@ -166,7 +166,7 @@ fn build_sui_t_pi(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
 }
 
 fn build_sui_p(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
-    let _: NoParams = setup.params()?;
+    let _: NoParams = setup.documented_params()?;
     // The plain law has no integral; the rate is only checked.
     let rate = SuiTpiParams::default().integral_rate as f32;
     Ok(BuiltController::from(SuiController::new(
@@ -178,7 +178,7 @@ fn build_sui_p(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
 }
 
 fn build_torok_k0(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
-    let _: NoParams = setup.params()?;
+    let _: NoParams = setup.documented_params()?;
     Ok(BuiltController::from(TorokController::new(
         setup.gains(),
         0,
@@ -206,7 +206,7 @@ pub enum SteerBy {
 }
 
 fn build_exact_orbit(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
-    let p: ExactOrbitParams = setup.params()?;
+    let p: ExactOrbitParams = setup.documented_params()?;
     let steer = match p.steer {
         SteerBy::Bearing => Steering::Bearing,
         SteerBy::Estimate => Steering::Estimate,
@@ -217,7 +217,7 @@ fn build_exact_orbit(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
 }
 
 fn build_truth<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let _: NoParams = setup.params()?;
+    let _: NoParams = setup.documented_params()?;
     Ok(BuiltEstimator::from(Oracle::new(
         0,
         setup.initial_estimate(),
@@ -225,7 +225,7 @@ fn build_truth<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_torok(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
-    let _: NoParams = setup.params()?;
+    let _: NoParams = setup.documented_params()?;
     Ok(BuiltController::from(TorokController::new(
         setup.gains(),
         setup.scenario.warmup_steps,

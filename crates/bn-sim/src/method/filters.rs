@@ -34,11 +34,10 @@ use bn_estimators::filter::{
 use serde::{Deserialize, Serialize};
 
 use super::built::BuiltEstimator;
-use super::registry::{EstimatorEntry, Rgb, Setup};
+use super::entry::{EstimatorEntry, Rgb, Setup};
 use crate::error::SimError;
 
-/// The particle count of the `pf` entry.
-pub const PARTICLES: usize = 1000;
+pub use super::built::PARTICLES;
 
 /// The fields every filter's table shares (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -339,7 +338,7 @@ macro_rules! shared {
 }
 
 fn build_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let t: EkfTable = setup.params()?;
+    let t: EkfTable = setup.documented_params()?;
     let config = shared!(t).config(setup)?;
     if t.latency_steps as usize > Ekf::MAX_LATENCY {
         return Err(crate::error::invalid(
@@ -358,7 +357,7 @@ fn build_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let t: UkfTable = setup.params()?;
+    let t: UkfTable = setup.documented_params()?;
     let config = shared!(t).config(setup)?;
     let sigma = UnscentedParams {
         alpha: t.alpha as f32,
@@ -369,7 +368,7 @@ fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_pf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let t: ParticleTable = setup.params()?;
+    let t: ParticleTable = setup.documented_params()?;
     let config = shared!(t).config(setup)?;
     let params = ParticleParams {
         resample_threshold: t.resample_threshold as f32,
@@ -381,24 +380,24 @@ fn build_pf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_mp_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let p: FilterParams = setup.params()?;
+    let p: FilterParams = setup.documented_params()?;
     Ok(BuiltEstimator::from(MpEkf::new(p.config(setup)?)?))
 }
 
 fn build_plkf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let p: FilterParams = setup.params()?;
+    let p: FilterParams = setup.documented_params()?;
     Ok(BuiltEstimator::from(Plkf::plain(p.config(setup)?)?))
 }
 
 fn build_bc_plkf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let p: FilterParams = setup.params()?;
+    let p: FilterParams = setup.documented_params()?;
     Ok(BuiltEstimator::from(Plkf::bias_compensated(
         p.config(setup)?,
     )?))
 }
 
 fn build_imm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let t: ImmTable = setup.params()?;
+    let t: ImmTable = setup.documented_params()?;
     let config = shared!(t).config(setup)?;
     let params = ImmParams {
         ct_accel_psd: t.ct_accel_psd as f32,
@@ -411,7 +410,7 @@ fn build_imm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 }
 
 fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
-    let t: NonholonomicTable = setup.params()?;
+    let t: NonholonomicTable = setup.documented_params()?;
     let non_negative = |name: &str, value: f64| {
         if value.is_finite() && value >= 0.0 {
             Ok(value as f32)

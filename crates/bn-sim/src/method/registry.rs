@@ -11,211 +11,24 @@
 //! registered with [`Registry::with_estimator`]; see
 //! `examples/custom_estimator.rs`.
 
-use alloc::borrow::Cow;
-use alloc::format;
 use alloc::string::{String, ToString};
 use alloc::vec::Vec;
+use alloc::{format, vec};
+use core::str::FromStr;
 
-use bn_control::Gains;
-use bn_estimators::math::Vec2;
-use serde::de::DeserializeOwned;
+use serde::{Deserialize, Deserializer};
 
+use super::builtin;
+use super::entry::{ParamProbe, Seen};
+use super::filters;
+use super::pair::Method;
 use crate::error::{SimError, invalid};
 use crate::models::Models;
-use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
 
-use super::Method;
-use super::built::{BuiltController, BuiltEstimator};
-
-/// An sRGB colour, the same in figures and in MCAP scenes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct Rgb(pub u8, pub u8, pub u8);
-
-impl Rgb {
-    /// The components scaled to `[0, 1]` (for Foxglove's colour messages).
-    pub fn unit(self) -> [f64; 3] {
-        [self.0, self.1, self.2].map(|c| f64::from(c) / 255.0)
-    }
-}
-
-/// Builds an entry's estimator for one trial (a built-in by value, any
-/// other with [`BuiltEstimator::boxed`]). It may borrow from the
-/// [`Setup`]'s models (the LSTM's weights).
-pub type BuildEstimator = for<'a> fn(&Setup<'a>) -> Result<BuiltEstimator<'a>, SimError>;
-
-/// Builds an entry's controller for one trial (any other than the
-/// built-ins with [`BuiltController::boxed`]).
-pub type BuildController = fn(&Setup<'_>) -> Result<BuiltController, SimError>;
-
-/// One estimator of the registry.
-#[derive(Debug, Clone, Copy)]
-pub struct EstimatorEntry {
-    /// Name on the command line and in outputs (`[a-z0-9-]`, no `+`).
-    pub name: &'static str,
-    /// Label in tables, for the method that pairs it with its
-    /// [`controller`](Self::controller).
-    pub label: &'static str,
-    /// One line for help texts.
-    pub about: &'static str,
-    /// Colour in figures and MCAP scenes.
-    pub colour: Rgb,
-    /// True if it needs [`Models::lstm`].
-    pub needs_weights: bool,
-    /// The controller it was published with: the method named after the
-    /// estimator alone pairs it with this one.
-    pub controller: &'static str,
-    /// Constructor; reads `[estimators.NAME]` through [`Setup::params`].
-    pub build: BuildEstimator,
-}
-
-/// One controller of the registry.
-#[derive(Debug, Clone, Copy)]
-pub struct ControllerEntry {
-    /// Name in `ESTIMATOR+CONTROLLER` (`[a-z0-9-]`, no `+`).
-    pub name: &'static str,
-    /// Label in tables.
-    pub label: &'static str,
-    /// One line for help texts.
-    pub about: &'static str,
-    /// Constructor; reads `[controllers.NAME]` through [`Setup::params`].
-    pub build: BuildController,
-}
-
-/// A named pair that is not an estimator with its own controller
-/// (`sui-plain` = `sui+sui-p`).
-#[derive(Debug, Clone, Copy)]
-pub struct MethodAlias {
-    /// The method's name.
-    pub name: &'static str,
-    /// Label in tables.
-    pub label: &'static str,
-    /// Colour in figures and MCAP scenes.
-    pub colour: Rgb,
-    /// The estimator's name.
-    pub estimator: &'static str,
-    /// The controller's name.
-    pub controller: &'static str,
-}
-
-/// What a constructor gets: the scenario, the models and its own
-/// parameter table.
-#[derive(Debug, Clone, Copy)]
-pub struct Setup<'a> {
-    /// The scenario being run.
-    pub scenario: &'a Scenario,
-    /// The learned models.
-    pub models: &'a Models,
-    kind: &'static str,
-    name: &'static str,
-    table: Option<&'a serde_json::Value>,
-    trial: usize,
-}
-
-impl<'a> Setup<'a> {
-    /// The setup of estimator `entry`.
-    pub fn for_estimator(
-        scenario: &'a Scenario,
-        models: &'a Models,
-        entry: &'static EstimatorEntry,
-    ) -> Self {
-        Self {
-            scenario,
-            models,
-            kind: "estimators",
-            name: entry.name,
-            table: scenario.estimators.get(entry.name),
-            trial: 0,
-        }
-    }
-
-    /// The same setup for trial `index` (default 0).
-    pub fn with_trial(mut self, index: usize) -> Self {
-        self.trial = index;
-        self
-    }
-
-    /// The trial index the estimator or controller is built for.
-    pub fn trial(&self) -> usize {
-        self.trial
-    }
-
-    /// A seed for the estimator's own random stream, a function of the
-    /// scenario's seed and the trial index alone (so results do not depend
-    /// on threads or chunking).
-    pub fn random_seed(&self) -> u64 {
-        CounterRng::new(self.scenario.seed, self.trial as u64, Stream::Estimator).next_u64()
-    }
-
-    /// The setup of controller `entry`.
-    pub fn for_controller(
-        scenario: &'a Scenario,
-        models: &'a Models,
-        entry: &'static ControllerEntry,
-    ) -> Self {
-        Self {
-            scenario,
-            models,
-            kind: "controllers",
-            name: entry.name,
-            table: scenario.controllers.get(entry.name),
-            trial: 0,
-        }
-    }
-
-    /// The entry's parameters: its table in the scenario read over `P`'s
-    /// defaults (use `#[serde(default, deny_unknown_fields)]`), or the
-    /// defaults when the scenario has no table. Errors name the field, as
-    /// in `estimators.deghat.gain`.
-    pub fn params<P: DeserializeOwned + Default>(&self) -> Result<P, SimError> {
-        let Some(table) = self.table else {
-            return Ok(P::default());
-        };
-        serde_path_to_error::deserialize(table).map_err(|e| {
-            let path = e.path().to_string();
-            let field = if path == "." {
-                format!("{}.{}", self.kind, self.name)
-            } else {
-                format!("{}.{}.{path}", self.kind, self.name)
-            };
-            invalid(field, e.into_inner().to_string())
-        })
-    }
-
-    /// Where the entry's parameters live: `estimators.NAME` or
-    /// `controllers.NAME`.
-    pub fn table_path(&self) -> String {
-        format!("{}.{}", self.kind, self.name)
-    }
-
-    /// Checks that parameter `field` is finite and positive, naming it as
-    /// `estimators.NAME.field` in the error.
-    pub fn positive(&self, field: &str, value: f64) -> Result<f32, SimError> {
-        if value.is_finite() && value > 0.0 {
-            Ok(value as f32)
-        } else {
-            Err(invalid(
-                format!("{}.{}.{field}", self.kind, self.name),
-                format!("must be finite and > 0, got {value}"),
-            ))
-        }
-    }
-
-    /// The control period `dt` in `f32`.
-    pub fn dt(&self) -> f32 {
-        self.scenario.dt as f32
-    }
-
-    /// The initial target position estimate `p̂_T(0)`.
-    pub fn initial_estimate(&self) -> Vec2 {
-        self.scenario.initial_estimate()
-    }
-
-    /// The circumnavigation gains shared by every method.
-    pub fn gains(&self) -> Gains {
-        self.scenario.gains()
-    }
-}
+pub use super::entry::{
+    BuildController, BuildEstimator, ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup,
+};
 
 /// The estimators, controllers and named pairs a front end can choose
 /// from. [`Registry::builtin`] holds the project's; add your own with
@@ -250,9 +63,9 @@ impl Registry {
     /// The project's estimators, controllers and named pairs.
     pub fn builtin() -> Self {
         Self {
-            estimators: super::builtin::ESTIMATORS.to_vec(),
-            controllers: super::builtin::CONTROLLERS.to_vec(),
-            aliases: super::builtin::ALIASES.to_vec(),
+            estimators: builtin::ESTIMATORS.to_vec(),
+            controllers: builtin::CONTROLLERS.to_vec(),
+            aliases: builtin::ALIASES.to_vec(),
         }
     }
 
@@ -362,7 +175,7 @@ impl Registry {
         let mut methods = Vec::new();
         for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             let group: Vec<Method> = if name.eq_ignore_ascii_case("filters") {
-                super::filters::ALL
+                filters::ALL
                     .iter()
                     .map(|e| self.method(e.name))
                     .collect::<Result<_, _>>()?
@@ -373,7 +186,7 @@ impl Registry {
                     .chain(self.aliases.iter().map(|a| self.method(a.name)))
                     .collect::<Result<_, _>>()?
             } else {
-                alloc::vec![self.method(name)?]
+                vec![self.method(name)?]
             };
             for m in group {
                 if !methods.contains(&m) {
@@ -462,22 +275,109 @@ impl Registry {
         out
     }
 
-    /// The named pair for `(estimator, controller)`, if there is one.
-    pub(crate) fn alias_of(estimator: &str, controller: &str) -> Option<&'static MethodAlias> {
-        super::builtin::ALIASES
-            .iter()
-            .copied()
-            .find(|a| a.estimator == estimator && a.controller == controller)
+    /// The parameter table of every estimator, then every controller, of
+    /// this registry, as `scenario` sets it: the fields each constructor
+    /// reads (through [`Setup::params`]), their defaults (for a type read
+    /// through [`Setup::documented_params`], as every built-in's is) and the
+    /// values the entry runs with in `scenario`.
+    ///
+    /// Each constructor is run once, without the learned models, on a setup
+    /// that records what it reads; whatever it builds (or fails to build
+    /// after reading its table) is dropped.
+    ///
+    /// ```
+    /// use bn_sim::{Scenario, method::Registry};
+    /// let scenario = Scenario::preset("nonholonomic")?;
+    /// let tables = Registry::builtin().param_tables(&scenario);
+    /// let deghat = tables.iter().find(|t| t.path() == "estimators.deghat").unwrap();
+    /// assert_eq!(deghat.fields, Some(["gain"].as_slice()));
+    /// assert_eq!(deghat.defaults.as_ref().unwrap()["gain"], 12.0);
+    /// # Ok::<(), bn_sim::SimError>(())
+    /// ```
+    pub fn param_tables(&self, scenario: &Scenario) -> Vec<ParamTable> {
+        let models = Models::default();
+        let mut tables = Vec::new();
+        for e in &self.estimators {
+            let probe = ParamProbe::default();
+            let setup = Setup::for_estimator(scenario, &models, e).with_probe(&probe);
+            // Only what the constructor read matters, not what it built.
+            let _built = (e.build)(&setup);
+            tables.push(ParamTable::new("estimators", e.name, e.about, probe.seen()));
+        }
+        for c in &self.controllers {
+            let probe = ParamProbe::default();
+            let setup = Setup::for_controller(scenario, &models, c).with_probe(&probe);
+            let _built = (c.build)(&setup);
+            tables.push(ParamTable::new("controllers", c.name, c.about, probe.seen()));
+        }
+        tables
     }
 }
 
-/// `Cow` for a name that is static for named methods.
-pub(crate) fn owned_or(
-    name: Option<&'static str>,
-    f: impl FnOnce() -> String,
-) -> Cow<'static, str> {
-    match name {
-        Some(n) => Cow::Borrowed(n),
-        None => Cow::Owned(f()),
+/// One entry's parameter table, as [`Registry::param_tables`] finds it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamTable {
+    /// `"estimators"` or `"controllers"`.
+    pub kind: &'static str,
+    /// The entry's name (the table is `[KIND.NAME]`).
+    pub name: &'static str,
+    /// The entry's one-line description.
+    pub about: &'static str,
+    /// The fields of the table, in declaration order (empty for an entry
+    /// without parameters); `None` if the constructor did not read its
+    /// table.
+    pub fields: Option<&'static [&'static str]>,
+    /// Each field's default, as serialised (`null` for an optional field
+    /// that is unset by default); `None` if the entry's parameter type does
+    /// not serialise (read through [`Setup::params`]).
+    pub defaults: Option<serde_json::Value>,
+    /// The parameters the entry runs with in the scenario (its table read
+    /// over the defaults), as serialised; `None` where `defaults` is, or
+    /// where the table does not parse.
+    pub resolved: Option<serde_json::Value>,
+}
+
+impl ParamTable {
+    fn new(kind: &'static str, name: &'static str, about: &'static str, seen: Seen) -> Self {
+        Self {
+            kind,
+            name,
+            about,
+            fields: seen.fields,
+            defaults: seen.defaults,
+            resolved: seen.resolved,
+        }
+    }
+
+    /// `KIND.NAME`, as in `estimators.deghat`.
+    pub fn path(&self) -> String {
+        format!("{}.{}", self.kind, self.name)
+    }
+}
+
+impl Method {
+    /// Parses a comma-separated list such as `deghat,sui` with the built-in
+    /// registry (see [`Registry::methods`]).
+    pub fn parse_list(list: &str) -> Result<Vec<Self>, SimError> {
+        Registry::builtin().methods(list)
+    }
+}
+
+impl FromStr for Method {
+    type Err = SimError;
+
+    /// Parses a method name with the built-in registry.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Registry::builtin().method(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Method {
+    /// Reads a method name with the built-in registry (methods of a
+    /// user's registry are written as names but read back only through
+    /// that registry).
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
     }
 }

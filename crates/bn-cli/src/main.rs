@@ -55,7 +55,9 @@ enum Command {
     /// Train the LSTM estimator by the paper's iterative on-policy scheme (needs a build
     /// with `--features train`).
     Train(train::TrainArgs),
-    /// Print a preset scenario as TOML, to start a scenario file from.
+    /// Print a preset scenario as TOML, to start a scenario file from: every
+    /// field, the `[sensor]` table, and each estimator's and controller's
+    /// parameters at their defaults (as commented blocks).
     Scenario {
         /// Preset name (constant-velocity, circle, nonholonomic, fast-constant-velocity,
         /// fast-circle, fast-nonholonomic).
@@ -134,8 +136,6 @@ fn report_staging(out: &std::path::Path) -> Option<std::path::PathBuf> {
 
 fn print_scenario(name: &str) -> anyhow::Result<()> {
     let scenario = bn_sim::Scenario::preset(name)?;
-    let body = toml::to_string_pretty(&scenario)?;
-    output::print(&format!(
-        "# The `{name}` preset with every field spelled out.\n# Load it with `bn-cli eval FILE.toml`; delete what you keep as is.\nbase = \"{name}\"\n{body}"
-    ))
+    let registry = bn_sim::method::Registry::builtin();
+    output::print(&bn_sim::scenario_dump::spelled_out(name, &scenario, &registry)?)
 }

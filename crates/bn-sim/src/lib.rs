@@ -89,6 +89,7 @@ pub mod replay;
 pub mod rng;
 pub mod runner;
 pub mod scenario;
+pub mod scenario_dump;
 pub mod sensor;
 pub mod target;
 pub mod truth;

@@ -449,16 +449,23 @@ fn render_pcrb(pcrb: &PcrbReport) -> String {
     if pcrb.average == Average::Last {
         groups.push((format!("last {} steps", pcrb.last_steps), Average::Last));
     }
+    let w = crate::table::width_at_least(
+        20,
+        groups
+            .iter()
+            .map(|(label, _)| label.clone())
+            .chain(pcrb.methods.iter().map(|row| row.method.label().into_owned())),
+    );
     for (label, average) in groups {
         let _ = writeln!(
             out,
-            "  {label:<20} | {:>15} | {:>11} | {:>9} | {:>15} | {:>12}",
+            "  {label:<w$} | {:>15} | {:>11} | {:>9} | {:>15} | {:>12}",
             "per-trial bound", "pooled PCRB", "RMS error", "RMS / per-trial", "RMS / pooled"
         );
         for row in &pcrb.methods {
             let _ = writeln!(
                 out,
-                "  {:<20} | {:>15.4} | {:>11.4} | {:>9.4} | {:>15.3} | {:>12.3}",
+                "  {:<w$} | {:>15.4} | {:>11.4} | {:>9.4} | {:>15.3} | {:>12.3}",
                 row.method.label(),
                 row.bound.get(average),
                 row.pooled_bound.get(average),

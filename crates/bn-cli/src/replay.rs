@@ -278,12 +278,13 @@ fn errors(log: &Log, r: &Replayed, k: usize) -> Option<(f64, f64)> {
 fn summary(logs: &[Log], results: &[(String, Vec<Replayed>)]) -> String {
     let has_truth = logs.iter().any(|l| !l.truth.is_empty());
     let mut out = String::new();
+    let w = crate::table::width_at_least(10, results.iter().map(|(name, _)| name));
     let _ = writeln!(
         out,
-        "\n{:<10} | {:>10} | {:>22} | {:>22}",
+        "\n{:<w$} | {:>10} | {:>22} | {:>22}",
         "estimator", "failed", "position error (m)", "velocity error (m/s)"
     );
-    let _ = writeln!(out, "{}", "-".repeat(74));
+    let _ = writeln!(out, "{}", "-".repeat(w + 64));
     for (name, runs) in results {
         let failed: usize = runs
             .iter()
@@ -307,7 +308,7 @@ fn summary(logs: &[Log], results: &[(String, Vec<Replayed>)]) -> String {
         } else {
             ("- (no truth)".into(), "-".into())
         };
-        let _ = writeln!(out, "{name:<10} | {failed:>10} | {p:>22} | {v:>22}");
+        let _ = writeln!(out, "{name:<w$} | {failed:>10} | {p:>22} | {v:>22}");
     }
     if has_truth {
         let _ = writeln!(

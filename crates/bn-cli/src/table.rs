@@ -6,6 +6,16 @@ use bn_sim::eval::{EvalReport, GridReport};
 use bn_sim::metrics::Stats;
 use bn_sim::scenario::Average;
 
+/// The width of a column holding `cells`: the longest in characters (as
+/// `format!` pads), and at least `min` (the width the tables had before
+/// labels could be longer, so their usual output is unchanged).
+pub fn width_at_least<S: AsRef<str>>(min: usize, cells: impl IntoIterator<Item = S>) -> usize {
+    cells
+        .into_iter()
+        .map(|c| c.as_ref().chars().count())
+        .fold(min, usize::max)
+}
+
 fn pm(s: &Stats) -> String {
     if s.count == 0 {
         "-".into()
@@ -39,29 +49,37 @@ pub fn render(report: &EvalReport) -> String {
 
     if let Some(label) = &report.sweep_label {
         let _ = write!(out, "{label:>20}");
-        for m in &report.methods {
-            let _ = write!(out, " | {:>22}", format!("{} ctrl / est", m.name()));
+        let headers: Vec<String> = report
+            .methods
+            .iter()
+            .map(|m| format!("{} ctrl / est", m.name()))
+            .collect();
+        let widths: Vec<usize> = headers.iter().map(|h| width_at_least(22, [h])).collect();
+        for (header, w) in headers.iter().zip(&widths) {
+            let _ = write!(out, " | {header:>w$}");
         }
         out.push('\n');
         for t in &report.trials {
             let _ = write!(out, "{:>20.3}", t.sweep_value.unwrap_or(f64::NAN));
-            for r in &t.results {
+            for (r, w) in t.results.iter().zip(&widths) {
                 let cell = format!(
                     "{:.3} / {:.3}{}",
                     r.control.get(report.average),
                     r.estimation.get(report.average),
                     if r.lost { " LOST" } else { "" }
                 );
-                let _ = write!(out, " | {cell:>22}");
+                let _ = write!(out, " | {cell:>w$}");
             }
             out.push('\n');
         }
         out.push('\n');
     }
 
+    // The method column is as wide as its longest label, and at least 20.
+    let w = width_at_least(20, report.summary.iter().map(|m| m.method.label()));
     let _ = writeln!(
         out,
-        "{:<20} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}",
+        "{:<w$} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}",
         "Method",
         "Control error",
         "Estimation error",
@@ -69,12 +87,12 @@ pub fn render(report: &EvalReport) -> String {
         "Control (common)",
         "Estimation (common)"
     );
-    let _ = writeln!(out, "{}", "-".repeat(20 + 17 + 20 + 12 + 17 + 20 + 15));
+    let _ = writeln!(out, "{}", "-".repeat(w + 17 + 20 + 12 + 17 + 20 + 15));
     for m in &report.summary {
         let lost = format!("{:.1}% ({})", 100.0 * m.lost_fraction, m.lost);
         let _ = writeln!(
             out,
-            "{:<20} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}",
+            "{:<w$} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}",
             m.method.label(),
             pm(&m.control),
             pm(&m.estimation),
@@ -114,7 +132,7 @@ pub fn render(report: &EvalReport) -> String {
             let ((lo, hi), verdict) = bn_sim::metrics::nees_verdict_95(4, n.count, n.mean);
             let _ = writeln!(
                 out,
-                "  {:<20} {:>16}   95 % band for {} trials [{lo:.2}, {hi:.2}]: {verdict}",
+                "  {:<w$} {:>16}   95 % band for {} trials [{lo:.2}, {hi:.2}]: {verdict}",
                 m.method.label(),
                 pm(n),
                 n.count
@@ -175,8 +193,8 @@ pub fn render_grid(report: &GridReport) -> String {
     let label_width = first
         .methods
         .iter()
-        .map(|m| m.label().len() + 2)
-        .chain([parameter.len(), 22])
+        .map(|m| m.label().chars().count() + 2)
+        .chain([parameter.chars().count(), 22])
         .max()
         .unwrap_or(22);
     let _ = write!(out, "{parameter:<label_width$}");
@@ -227,4 +245,84 @@ pub fn render_grid(report: &GridReport) -> String {
         s.track_loss.max_range, s.track_loss.consecutive_steps, s.track_loss.after_step, s.seed
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests may unwrap
+
+    use super::*;
+    use bn_sim::eval::evaluate;
+    use bn_sim::{Method, Models, Scenario};
+
+    /// The byte offsets (in characters) of every `|` of a line.
+    fn bars(line: &str) -> Vec<usize> {
+        line.chars()
+            .enumerate()
+            .filter(|(_, c)| *c == '|')
+            .map(|(i, _)| i)
+            .collect()
+    }
+
+    fn report(preset: &str, methods: &str) -> EvalReport {
+        let mut scenario = Scenario::preset(preset).unwrap();
+        scenario.trials = 2;
+        scenario.steps = 60;
+        let methods = Method::parse_list(methods).unwrap();
+        evaluate(&scenario, &methods, &Models::default(), &|_| {}).unwrap()
+    }
+
+    #[test]
+    fn long_method_labels_widen_the_column_and_the_columns_line_up() {
+        let report = report("nonholonomic", "ekf+exact-orbit,oracle+torok-k0,deghat");
+        let longest = report
+            .summary
+            .iter()
+            .map(|m| m.method.label().chars().count())
+            .max()
+            .unwrap();
+        assert!(longest > 20, "the labels are not long: {longest}");
+        let text = render(&report);
+        let rows: Vec<&str> = text
+            .lines()
+            .skip_while(|l| !l.starts_with("Method"))
+            .take(1 + 1 + report.summary.len())
+            .collect();
+        assert_eq!(rows.len(), 5, "{text}");
+        let header = bars(rows[0]);
+        assert_eq!(header.len(), 5);
+        assert_eq!(header[0], longest + 1, "{text}");
+        assert_eq!(rows[1].chars().count(), rows[0].chars().count(), "{text}");
+        for row in &rows[2..] {
+            assert_eq!(bars(row), header, "a row does not line up:\n{text}");
+        }
+    }
+
+    #[test]
+    fn short_labels_keep_the_width_of_twenty() {
+        let report = report("nonholonomic", "deghat,sui");
+        let text = render(&report);
+        let header = text.lines().find(|l| l.starts_with("Method")).unwrap();
+        assert_eq!(bars(header)[0], 21, "{text}");
+    }
+
+    #[test]
+    fn sweep_columns_fit_long_method_names() {
+        let report = report("circle", "ekf+exact-orbit,deghat");
+        let text = render(&report);
+        let lines: Vec<&str> = text.lines().skip(3).take(1 + report.trials.len()).collect();
+        let header = bars(lines[0]);
+        assert_eq!(header.len(), 2, "{text}");
+        for line in &lines[1..] {
+            assert_eq!(bars(line), header, "a sweep row does not line up:\n{text}");
+        }
+        assert!(lines[0].contains("ekf+exact-orbit ctrl / est"));
+    }
+
+    #[test]
+    fn the_width_counts_characters_not_bytes() {
+        assert_eq!(width_at_least(3, ["σ·σ·σ"]), 5);
+        assert_eq!(width_at_least(20, ["short"]), 20);
+        assert_eq!(width_at_least(0, Vec::<String>::new()), 0);
+    }
 }

@@ -12,7 +12,7 @@
 //      requires the server to refuse it (HTTP 400): the Foxglove SDK's
 //      server accepts only `foxglove.sdk.v1` and `foxglove.sdk.v1.1`, with
 //      no option for more; should a later SDK accept it, this fails so that
-//      docs/foxglove-compat.md and this check are updated;
+//      docs/guide/foxglove.md and this check are updated;
 //   2. connects offering `foxglove.sdk.v1`, checks the advertised channels,
 //      subscribes to all, decodes every `/scene` message as
 //      `foxglove.SceneUpdate` with protobufjs from the FileDescriptorSet the
@@ -256,7 +256,7 @@ await run("live_client", async () => {
         check(
           !refused.opened,
           `the server now accepts ${FoxgloveClient.SUPPORTED_SUBPROTOCOL} (negotiated ` +
-            `"${refused.protocol}"): update this check and docs/foxglove-compat.md`,
+            `"${refused.protocol}"): update this check and docs/guide/foxglove.md`,
         );
         check(
           /\b400\b/.test(refused.error ?? ""),

@@ -82,7 +82,7 @@ fn live_serves_a_scene_update_every_simulated_second_then_stops() {
 
     // The subprotocol Foxglove's npm client (`@foxglove/ws-protocol`)
     // offers by default is refused: the SDK's server speaks only
-    // `foxglove.sdk.v1` and `foxglove.sdk.v1.1` (docs/foxglove-compat.md).
+    // `foxglove.sdk.v1` and `foxglove.sdk.v1.1` (docs/guide/foxglove.md).
     let stream = TcpStream::connect(("127.0.0.1", port)).expect("connect to the live server");
     let mut request = format!("ws://127.0.0.1:{port}")
         .into_client_request()

@@ -2,8 +2,9 @@
 # Runs every test of bearing-nav on a fresh machine: formatting, lints, the
 # cargo tests (unit, integration, doc), the no_std build of the embeddable
 # crates for a Cortex-M4F, the firmware under QEMU, Foxglove's npm client and
-# MCAP reader on bn-cli's output, and the Python wheel with pytest. It installs
-# what it needs itself (Node.js 20 or newer must be there).
+# MCAP reader on bn-cli's output, the guide as an mdBook, and the Python wheel
+# with pytest. It installs what it needs itself (Node.js 20 or newer must be
+# there).
 #
 #   ./scripts/test.sh
 #
@@ -78,6 +79,10 @@ node tests/js/live_client.mjs "$BN_CLI"
 
 step "rustdoc (broken links are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps --workspace
+
+step "the guide as an mdBook (docs/book): build, then check every link of the HTML"
+# Installs mdbook (pinned in the script) into the target directory once.
+./scripts/build-book.sh
 
 step "no_std build for thumbv7em-none-eabihf (no alloc, then alloc)"
 cargo build --locked -p bn-estimators -p bn-control --no-default-features --target thumbv7em-none-eabihf

@@ -26,6 +26,10 @@
 //!   same title that holds it now; the README stays a front
 //!   page (at most `README_MAX_LINES` lines), and every fenced code block of
 //!   the README and the guide names its language.
+//! * The book's table of contents, `docs/book/SUMMARY.md`, names every
+//!   Markdown file of the repository exactly once, by its path from the
+//!   repository root (`scripts/build-book.sh` builds the book from it and
+//!   checks the links of the HTML it makes).
 //!
 //! Each failure lists every offending `file:line`.
 
@@ -728,6 +732,56 @@ fn guide_index_says_where_every_old_readme_heading_went() {
          now ({} problem(s)):\n{}",
         problems.len(),
         problems.join("\n")
+    );
+}
+
+/// The book's table of contents (mdBook); its links are relative to the
+/// repository root (`scripts/build-book.sh` stages the repository as the
+/// book's source and puts this file at its top).
+const BOOK_SUMMARY: &str = "docs/book/SUMMARY.md";
+
+#[test]
+fn the_book_summary_names_every_markdown_file_once() {
+    let text = fs::read_to_string(root().join(BOOK_SUMMARY)).unwrap();
+    let scan = scan_markdown(&text);
+    let mut listed: HashMap<String, usize> = HashMap::new();
+    let mut problems = Vec::new();
+    for l in &scan.links {
+        let target = l.text.trim();
+        if has_scheme(target) || target.contains('#') {
+            problems.push(format!(
+                "{BOOK_SUMMARY}:{}: `{target}`: a chapter is a repository file, without anchor or scheme",
+                l.line
+            ));
+            continue;
+        }
+        match resolve("", target) {
+            Some(full) if full.is_file() && target.ends_with(".md") => {
+                *listed.entry(rel(&full)).or_default() += 1;
+            }
+            _ => problems.push(format!(
+                "{BOOK_SUMMARY}:{}: `{target}` is not a Markdown file of the repository (links here are relative to its root)",
+                l.line
+            )),
+        }
+    }
+    let mut markdown: Vec<String> = workspace_files(&["md"]).iter().map(|f| rel(f)).collect();
+    markdown.extend(markdown_in("fuzz").iter().map(|f| rel(f)));
+    markdown.retain(|f| f != BOOK_SUMMARY);
+    for file in &markdown {
+        match listed.get(file) {
+            None => problems.push(format!(
+                "{file} is not in {BOOK_SUMMARY}: the book would render a link to it as a missing page"
+            )),
+            Some(n) if *n > 1 => problems.push(format!("{file} is listed {n} times in {BOOK_SUMMARY}")),
+            Some(_) => {}
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+    assert!(
+        listed.len() >= 30 && listed.contains_key("README.md") && listed.contains_key(GUIDE_INDEX),
+        "the summary lists only {} files",
+        listed.len()
     );
 }
 

@@ -625,12 +625,10 @@ fn fence_openings(text: &str) -> Vec<(usize, String)> {
                 fence = marker.map(|m| (m, run));
                 out.push((n + 1, t[run..].trim().to_owned()));
             }
-            None => {}
-            Some((m, k)) => {
-                if marker == Some(m) && run >= k && t[run..].trim().is_empty() {
-                    fence = None;
-                }
+            Some((m, k)) if marker == Some(m) && run >= k && t[run..].trim().is_empty() => {
+                fence = None;
             }
+            None | Some(_) => {}
         }
     }
     out

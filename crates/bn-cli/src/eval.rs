@@ -451,10 +451,11 @@ fn render_pcrb(pcrb: &PcrbReport) -> String {
     }
     let w = crate::table::width_at_least(
         20,
-        groups
-            .iter()
-            .map(|(label, _)| label.clone())
-            .chain(pcrb.methods.iter().map(|row| row.method.label().into_owned())),
+        groups.iter().map(|(label, _)| label.clone()).chain(
+            pcrb.methods
+                .iter()
+                .map(|row| row.method.label().into_owned()),
+        ),
     );
     for (label, average) in groups {
         let _ = writeln!(

@@ -137,5 +137,7 @@ fn report_staging(out: &std::path::Path) -> Option<std::path::PathBuf> {
 fn print_scenario(name: &str) -> anyhow::Result<()> {
     let scenario = bn_sim::Scenario::preset(name)?;
     let registry = bn_sim::method::Registry::builtin();
-    output::print(&bn_sim::scenario_dump::spelled_out(name, &scenario, &registry)?)
+    output::print(&bn_sim::scenario_dump::spelled_out(
+        name, &scenario, &registry,
+    )?)
 }

@@ -22,12 +22,13 @@
 
 #![allow(clippy::unwrap_used)] // tests may unwrap
 
-use std::fmt::Write as _;
+use core::fmt::Write as _;
+use core::time::Duration;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::thread;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// The most trials a documented command runs with here.
 const MAX_TRIALS: u64 = 20;
@@ -143,9 +144,11 @@ fn commands(block: &Block) -> Vec<(usize, String)> {
 /// `--trials N` above [`MAX_TRIALS`] lowered; `None` if the command does
 /// not start with a known prefix.
 fn rewrite(command: &str, binary: &str) -> Option<String> {
-    let rest = PREFIXES
-        .iter()
-        .find_map(|p| command.strip_prefix(p).filter(|r| r.is_empty() || r.starts_with(' ')))?;
+    let rest = PREFIXES.iter().find_map(|p| {
+        command
+            .strip_prefix(p)
+            .filter(|r| r.is_empty() || r.starts_with(' '))
+    })?;
     let mut out = format!("'{binary}'");
     let mut tokens = rest.split(' ').filter(|t| !t.is_empty()).peekable();
     let is_eval = tokens.peek() == Some(&"eval");
@@ -247,7 +250,11 @@ fn every_runnable_command_in_the_docs_runs() {
         let Ok(text) = fs::read_to_string(&file) else {
             continue;
         };
-        let rel = file.strip_prefix(&root).unwrap_or(&file).display().to_string();
+        let rel = file
+            .strip_prefix(&root)
+            .unwrap_or(&file)
+            .display()
+            .to_string();
         let runnable: Vec<Block> = fenced_blocks(&text)
             .into_iter()
             .filter(|b| is_runnable_shell(&b.info))
@@ -295,7 +302,11 @@ fn fences_info_strings_and_continuations_are_parsed() {
     assert!(is_runnable_shell(&blocks[0].info));
     assert_eq!(blocks[0].first_line, 3);
     assert_eq!(blocks[1].info, "text");
-    assert_eq!(blocks[1].lines.len(), 3, "a longer fence holds a shorter one");
+    assert_eq!(
+        blocks[1].lines.len(),
+        3,
+        "a longer fence holds a shorter one"
+    );
     assert!(!is_runnable_shell(&blocks[1].info));
     assert_eq!(blocks[2].info, "python");
     assert_eq!(blocks[3].info, "sh");
@@ -314,7 +325,11 @@ fn fences_info_strings_and_continuations_are_parsed() {
 fn commands_are_rewritten_onto_the_binary_with_few_trials() {
     let b = "/x/bn-cli";
     assert_eq!(
-        rewrite("cargo run --release -p bn-cli -- eval nonholonomic --trials 1000", b).as_deref(),
+        rewrite(
+            "cargo run --release -p bn-cli -- eval nonholonomic --trials 1000",
+            b
+        )
+        .as_deref(),
         Some("'/x/bn-cli' eval nonholonomic --trials 20")
     );
     assert_eq!(
@@ -327,7 +342,11 @@ fn commands_are_rewritten_onto_the_binary_with_few_trials() {
     );
     assert_eq!(rewrite("bn-cli", b).as_deref(), Some("'/x/bn-cli'"));
     assert_eq!(
-        rewrite("bn-cli eval configs/eval/faults-dropout.toml --methods ekf", b).as_deref(),
+        rewrite(
+            "bn-cli eval configs/eval/faults-dropout.toml --methods ekf",
+            b
+        )
+        .as_deref(),
         Some("'/x/bn-cli' eval configs/eval/faults-dropout.toml --methods ekf --trials 20")
     );
     assert_eq!(
@@ -336,5 +355,8 @@ fn commands_are_rewritten_onto_the_binary_with_few_trials() {
     );
     assert_eq!(rewrite("bn-clix eval", b), None);
     assert_eq!(rewrite("./scripts/test.sh", b), None);
-    assert_eq!(rewrite("cargo run --release -p bn-cli --features train -- train", b), None);
+    assert_eq!(
+        rewrite("cargo run --release -p bn-cli --features train -- train", b),
+        None
+    );
 }

@@ -105,7 +105,11 @@ impl<'a> EveryField<'a> {
 /// is, `base = "BASE"`, every field of the scenario, then commented blocks
 /// for what it leaves unset (see the [module docs](self)). Fails only for a
 /// scenario TOML cannot hold (a seed above `i64::MAX`).
-pub fn spelled_out(base: &str, scenario: &Scenario, registry: &Registry) -> Result<String, SimError> {
+pub fn spelled_out(
+    base: &str,
+    scenario: &Scenario,
+    registry: &Registry,
+) -> Result<String, SimError> {
     let body = to_toml(&EveryField::of(scenario), "scenario")?;
     let mut out = format!(
         "# The `{base}` preset with every field spelled out.\n\
@@ -301,7 +305,10 @@ mod tests {
             let scenario = Scenario::preset(name).unwrap();
             let text = spelled_out(name, &scenario, &registry).unwrap();
             let back = read(&text);
-            assert_eq!(back, scenario, "{name}: the dump reads back as another scenario");
+            assert_eq!(
+                back, scenario,
+                "{name}: the dump reads back as another scenario"
+            );
 
             // Uncommented, every entry gets a table at its defaults and
             // the random agent start is set; everything else is unchanged,
@@ -351,7 +358,10 @@ mod tests {
         let top = field_names::<Scenario>();
         assert!(top.len() >= 15, "{top:?}");
         for field in top {
-            assert!(open.contains_key(*field), "scenario field `{field}` is not in the dump");
+            assert!(
+                open.contains_key(*field),
+                "scenario field `{field}` is not in the dump"
+            );
         }
         let tables: [(&str, &[&str]); 6] = [
             ("initial", field_names::<InitialState>()),
@@ -365,12 +375,18 @@ mod tests {
             assert!(!fields.is_empty(), "{table}");
             let written = open[table].as_table().unwrap();
             for field in fields {
-                assert!(written.contains_key(*field), "`{table}.{field}` is not in the dump");
+                assert!(
+                    written.contains_key(*field),
+                    "`{table}.{field}` is not in the dump"
+                );
             }
         }
         let polar = open["initial"]["agent_polar"].as_table().unwrap();
         for field in field_names::<PolarStart>() {
-            assert!(polar.contains_key(*field), "`initial.agent_polar.{field}` is not in the dump");
+            assert!(
+                polar.contains_key(*field),
+                "`initial.agent_polar.{field}` is not in the dump"
+            );
         }
         let sensor_fields = field_names::<SensorSpec>();
         assert!(sensor_fields.contains(&"dropout") && sensor_fields.contains(&"latency_steps"));
@@ -382,8 +398,14 @@ mod tests {
         );
         let mut with_fields = 0;
         for t in &params {
-            let fields = t.fields.unwrap_or_else(|| panic!("{} reads no table", t.path()));
-            assert!(text.contains(&format!("# {}: {}\n", t.name, t.about)), "{}", t.path());
+            let fields = t
+                .fields
+                .unwrap_or_else(|| panic!("{} reads no table", t.path()));
+            assert!(
+                text.contains(&format!("# {}: {}\n", t.name, t.about)),
+                "{}",
+                t.path()
+            );
             let kind = open[t.kind].as_table().unwrap();
             for field in fields {
                 let defaults = t.defaults.as_ref().unwrap();
@@ -413,7 +435,9 @@ mod tests {
             .estimators
             .insert("deghat".into(), serde_json::json!({ "gain": 20.0 }));
         let text = spelled_out("circle", &scenario, &Registry::builtin()).unwrap();
-        assert!(text.contains("# [estimators.deghat] is set above; its defaults:\n# gain = 12.0\n"));
+        assert!(
+            text.contains("# [estimators.deghat] is set above; its defaults:\n# gain = 12.0\n")
+        );
         assert_eq!(read(&text), scenario);
         assert_eq!(read(&uncommented(&text)).estimators["deghat"]["gain"], 20.0);
     }
@@ -421,6 +445,9 @@ mod tests {
     #[test]
     fn f32_defaults_are_written_at_f32_precision() {
         let v = serde_json::json!({ "a": f64::from(0.05f32), "b": 0.1, "c": [f64::from(0.3f32)], "d": 3 });
-        assert_eq!(at_f32_precision(v), serde_json::json!({ "a": 0.05, "b": 0.1, "c": [0.3], "d": 3 }));
+        assert_eq!(
+            at_f32_precision(v),
+            serde_json::json!({ "a": 0.05, "b": 0.1, "c": [0.3], "d": 3 })
+        );
     }
 }

@@ -178,7 +178,9 @@ fn tokens(code: &str) -> Vec<String> {
 }
 
 fn is_ident(t: &str) -> bool {
-    t.chars().next().is_some_and(|c| c.is_alphabetic() || c == '_')
+    t.chars()
+        .next()
+        .is_some_and(|c| c.is_alphabetic() || c == '_')
 }
 
 // ---------------------------------------------------------------- parsing
@@ -373,7 +375,10 @@ fn cfg_test_before(t: &[String], at: usize) -> bool {
                     return false;
                 };
                 let attr = &t[open..k];
-                if attr.windows(3).any(|w| w[0] == "cfg" && w[1] == "(" && w[2] == "test") {
+                if attr
+                    .windows(3)
+                    .any(|w| w[0] == "cfg" && w[1] == "(" && w[2] == "test")
+                {
                     return true;
                 }
                 k = open;
@@ -452,8 +457,7 @@ impl Graph {
         for (m, p) in &parsed {
             for u in p.uses.iter().filter(|u| u.public && u.scope == *m) {
                 for leaf in &u.leaves {
-                    if let (Some(local), Some(abs)) = (&leaf.local, graph.absolute(m, &leaf.path))
-                    {
+                    if let (Some(local), Some(abs)) = (&leaf.local, graph.absolute(m, &leaf.path)) {
                         graph
                             .reexports
                             .entry(m.clone())
@@ -472,7 +476,8 @@ impl Graph {
                 for leaf in &u.leaves {
                     // A re-export is a dependency only where the file itself
                     // uses the name.
-                    let used = !u.public || leaf.local.as_ref().is_some_and(|l| p.idents.contains(l));
+                    let used =
+                        !u.public || leaf.local.as_ref().is_some_and(|l| p.idents.contains(l));
                     if used && let Some(d) = graph.resolve(&u.scope, &leaf.path) {
                         deps.insert(d);
                     }
@@ -558,12 +563,13 @@ impl Graph {
                 break;
             }
         }
-        if k < abs.len() && hops < 16 {
-            if let Some(target) = self.reexports.get(&module).and_then(|r| r.get(&abs[k])) {
-                let mut further = target.clone();
-                further.extend(abs[k + 1..].iter().cloned());
-                return self.defining(&further, hops + 1);
-            }
+        if k < abs.len()
+            && hops < 16
+            && let Some(target) = self.reexports.get(&module).and_then(|r| r.get(&abs[k]))
+        {
+            let mut further = target.clone();
+            further.extend(abs[k + 1..].iter().cloned());
+            return self.defining(&further, hops + 1);
         }
         module
     }
@@ -585,7 +591,10 @@ impl Graph {
 }
 
 /// The first import circle of `g`, as `a -> b -> a`, if there is one.
-fn circle<N: Ord + Clone>(g: &BTreeMap<N, BTreeSet<N>>, name: impl Fn(&N) -> String) -> Option<String> {
+fn circle<N: Ord + Clone>(
+    g: &BTreeMap<N, BTreeSet<N>>,
+    name: impl Fn(&N) -> String,
+) -> Option<String> {
     // Depth-first search with colours: 1 = on the stack, 2 = done.
     fn visit<N: Ord + Clone>(
         m: &N,
@@ -617,10 +626,10 @@ fn circle<N: Ord + Clone>(g: &BTreeMap<N, BTreeSet<N>>, name: impl Fn(&N) -> Str
     }
     let mut colour = BTreeMap::new();
     for m in g.keys() {
-        if colour.get(m).copied().unwrap_or(0) == 0 {
-            if let Some(c) = visit(m, g, &mut colour, &mut Vec::new()) {
-                return Some(c.iter().map(&name).collect::<Vec<_>>().join(" -> "));
-            }
+        if colour.get(m).copied().unwrap_or(0) == 0
+            && let Some(c) = visit(m, g, &mut colour, &mut Vec::new())
+        {
+            return Some(c.iter().map(&name).collect::<Vec<_>>().join(" -> "));
         }
     }
     None
@@ -687,7 +696,12 @@ fn toy(files: &[(&str, &str)]) -> Graph {
 
 fn deps(g: &Graph, m: &str) -> Vec<String> {
     let key: ModPath = m.split("::").map(str::to_string).collect();
-    g.edges.get(&key).into_iter().flatten().map(|d| show(d)).collect()
+    g.edges
+        .get(&key)
+        .into_iter()
+        .flatten()
+        .map(|d| show(d))
+        .collect()
 }
 
 #[test]
@@ -706,7 +720,10 @@ fn the_parser_sees_imports() {
         ("pcrb", ""),
         ("record", ""),
         ("rng", ""),
-        ("m", "mod b; mod c; pub use b::Thing; pub use c::Other;\nfn f() -> Other { c::make() }"),
+        (
+            "m",
+            "mod b; mod c; pub use b::Thing; pub use c::Other;\nfn f() -> Other { c::make() }",
+        ),
         ("m::b", "pub struct Thing; fn g() { super::c::h(); }"),
         (
             "m::c",

@@ -23,8 +23,8 @@ use bn_estimators::{Deghat, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
 
 use super::built::{BuiltController, BuiltEstimator};
-use super::filters;
 use super::entry::{ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup};
+use super::filters;
 use crate::error::SimError;
 use crate::truth::Oracle;
 

@@ -244,7 +244,6 @@ impl<'a> Setup<'a> {
     }
 }
 
-
 /// What a constructor read of its parameter table, recorded on a probing
 /// [`Setup`] (see [`Registry::param_tables`](super::Registry::param_tables)).
 #[derive(Debug, Default)]
@@ -329,7 +328,10 @@ impl<'de> serde::de::MapAccess<'de> for EmptyTable {
 impl<'de> serde::Deserializer<'de> for FieldNames<'_> {
     type Error = serde::de::value::Error;
 
-    fn deserialize_any<V: serde::de::Visitor<'de>>(self, visitor: V) -> Result<V::Value, Self::Error> {
+    fn deserialize_any<V: serde::de::Visitor<'de>>(
+        self,
+        visitor: V,
+    ) -> Result<V::Value, Self::Error> {
         visitor.visit_map(EmptyTable)
     }
 

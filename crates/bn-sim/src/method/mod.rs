@@ -73,11 +73,11 @@ mod pair;
 pub mod registry;
 
 pub use built::{BuiltController, BuiltEstimator, PairVisitor};
+#[cfg(test)]
+pub(crate) use entry::field_names;
 pub use entry::{
     BuildController, BuildEstimator, ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup,
 };
-#[cfg(test)]
-pub(crate) use entry::field_names;
 pub use pair::Method;
 pub use registry::{ParamTable, Registry};
 

@@ -308,7 +308,12 @@ impl Registry {
             let probe = ParamProbe::default();
             let setup = Setup::for_controller(scenario, &models, c).with_probe(&probe);
             let _built = (c.build)(&setup);
-            tables.push(ParamTable::new("controllers", c.name, c.about, probe.seen()));
+            tables.push(ParamTable::new(
+                "controllers",
+                c.name,
+                c.about,
+                probe.seen(),
+            ));
         }
         tables
     }

@@ -20,9 +20,10 @@ use alloc::vec;
 use alloc::vec::Vec;
 
 use super::config::{FORMAT_NAME, FORMAT_VERSION, ModelConfig, PartialWindows};
-use super::model::{INPUT_SIZE, LstmModel, OUTPUT_SIZE, names};
+use super::decode::{check_entry, layout};
+use super::model::LstmModel;
 use super::safetensors::SafeTensors;
-use super::weights_error::{HeaderKey, WeightsError};
+use super::weights_error::WeightsError;
 
 /// A model with owned weights, its configuration and its training config
 /// text.
@@ -36,19 +37,6 @@ pub struct LoadedModel {
     pub training_config: String,
 }
 
-/// The tensors' names and shapes for hidden size `h`, in file order.
-fn layout(h: usize) -> [(&'static str, [usize; 2], usize); 6] {
-    let g = 4 * h;
-    [
-        (names::WEIGHT_IH, [g, INPUT_SIZE], 2),
-        (names::WEIGHT_HH, [g, h], 2),
-        (names::BIAS_IH, [g, 0], 1),
-        (names::BIAS_HH, [g, 0], 1),
-        (names::HEAD_WEIGHT, [OUTPUT_SIZE, h], 2),
-        (names::HEAD_BIAS, [OUTPUT_SIZE, 0], 1),
-    ]
-}
-
 impl LoadedModel {
     /// Parses and checks a weights file: framing, metadata, every tensor's
     /// presence, dtype, shape and finiteness.
@@ -59,25 +47,7 @@ impl LoadedModel {
         // Check every entry (presence, dtype, shape, byte length) before
         // allocating anything, so a lying header cannot make us reserve memory.
         for (name, dims, rank) in layout(h) {
-            let t = file.tensor(name)?;
-            if t.dtype != "F32" {
-                return Err(WeightsError::WrongDtype { tensor: name });
-            }
-            let dims = &dims[..rank];
-            if t.dims() != dims {
-                // A consistent [4H', H'] recurrent weight means the metadata
-                // names the wrong hidden size.
-                let looks_like_other_h =
-                    name == names::WEIGHT_HH && t.rank == 2 && t.shape[0] == 4 * t.shape[1];
-                if looks_like_other_h {
-                    return Err(WeightsError::Mismatch { key: "hidden_size" });
-                }
-            }
-            if t.dims() == dims && t.bytes.len() != 4 * dims.iter().product::<usize>() {
-                return Err(WeightsError::BadTensorEntry {
-                    tensor: HeaderKey::new(name),
-                });
-            }
+            check_entry(&file, name, &dims[..rank])?;
         }
         let mut tensors: [Vec<f32>; 6] = Default::default();
         for ((name, dims, rank), out) in layout(h).into_iter().zip(tensors.iter_mut()) {

@@ -7,13 +7,15 @@
 //! | network (LSTM layer + linear head) | [`LstmModel`] | nothing |
 //! | windowed estimator | [`WindowedLstm`] | a caller-provided `f32` buffer |
 //! | reading safetensors into caller buffers | [`SafeTensors`] | nothing |
+//! | a whole weights file decoded into one caller buffer | [`decode`] | nothing |
 //! | loading / saving whole files | [`LoadedModel`] | `alloc` |
 //! | batched forward (many windows at once, same bits as batch 1) | [`batch`] | `alloc` |
 //!
 //! On a microcontroller, the weights are either compiled in as `static`
 //! arrays (`LstmModel<&'static [f32]>`), or decoded once from an
 //! `include_bytes!` safetensors file into a static buffer with
-//! [`SafeTensors::read_f32_into`].
+//! [`decode::decode_into`] (or tensor by tensor with
+//! [`SafeTensors::read_f32_into`]).
 
 // Index loops over fixed-size gate blocks read better than iterator chains here.
 #![allow(clippy::needless_range_loop)]
@@ -26,6 +28,7 @@ mod batch_kernel;
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 mod cell_simd;
 mod config;
+pub mod decode;
 #[cfg(feature = "alloc")]
 mod io;
 mod json;

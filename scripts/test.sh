@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Runs every test of bearing-nav on a fresh machine: formatting, lints, the
 # cargo tests (unit, integration, doc), the no_std build of the embeddable
-# crates for a Cortex-M4F, the firmware under QEMU, Foxglove's npm client and
-# MCAP reader on bn-cli's output, the guide as an mdBook, and the Python wheel
-# with pytest. It installs what it needs itself (Node.js 20 or newer must be
-# there).
+# crates for a Cortex-M4F, the C ABI from C++ under ASan and UBSan, the
+# firmware under QEMU, Foxglove's npm client and MCAP reader on bn-cli's
+# output, the guide as an mdBook, and the Python wheel with pytest. It
+# installs what it needs itself (Node.js 20 or newer must be there).
 #
 #   ./scripts/test.sh
 #
@@ -84,9 +84,14 @@ step "the guide as an mdBook (docs/book): build, then check every link of the HT
 # Installs mdbook (pinned in the script) into the target directory once.
 ./scripts/build-book.sh
 
-step "no_std build for thumbv7em-none-eabihf (no alloc, then alloc)"
+step "no_std build for thumbv7em-none-eabihf (no alloc, then alloc, then the C ABI)"
 cargo build --locked -p bn-estimators -p bn-control --no-default-features --target thumbv7em-none-eabihf
 cargo build --locked -p bn-estimators --no-default-features --features alloc --target thumbv7em-none-eabihf
+# The C ABI's staticlib for C firmware (no_std: no allocator, no unwinding).
+cargo build --locked -p bn-ffi --no-default-features --target thumbv7em-none-eabihf
+
+step "C ABI: the C++ examples under ASan and UBSan (closed loop = Rust bit for bit, every bad input)"
+./examples/cpp/run.sh
 
 step "firmware: fmt and clippy (thumbv7em-none-eabihf)"
 (cd examples/firmware && cargo fmt -- --check && cargo clippy --release --locked --all-targets -- -D warnings)

@@ -71,6 +71,8 @@ pub mod documentation {
     pub struct GuideSpecification;
     #[doc = include_str!("../docs/guide/design.md")]
     pub struct GuideDesign;
+    #[doc = include_str!("../docs/c-api.md")]
+    pub struct CApi;
     #[doc = include_str!("../docs/book/SUMMARY.md")]
     pub struct BookSummary;
 }

@@ -429,6 +429,39 @@ typedef struct bn_observation {
   struct bn_vec2 agent_position;
 } bn_observation;
 
+/**
+ * What a weights file says about its model (`bn_lstm_query`).
+ */
+typedef struct bn_lstm_info {
+  /**
+   * Hidden size `H` of the LSTM layer.
+   */
+  uint32_t hidden_size;
+  /**
+   * Window length `l` (observations): the network runs once the window
+   * is full (or from the first step for a model trained on partial
+   * windows); until then the estimate is the held initial position.
+   */
+  uint32_t horizon;
+  /**
+   * The control period the model was trained for (s): step it at this
+   * period.
+   */
+  float dt;
+  /**
+   * The tangential gain `k_t` the model was trained with (m/s).
+   */
+  float k_t;
+  /**
+   * The radial gain `k_r` the model was trained with (1/s).
+   */
+  float k_r;
+  /**
+   * The orbit radius `d*` the model was trained for (m).
+   */
+  float d_star;
+} bn_lstm_info;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -615,10 +648,21 @@ enum bn_status bn_estimator_reset(struct bn_estimator *estimator);
 enum bn_status bn_estimator_kind(const struct bn_estimator *estimator, uint32_t *kind);
 
 /**
+ * Writes to `*info` what the weights file `weights` (`len` bytes) says
+ * about its model: sizes, period and gains (zeros on an error). Only the
+ * file's header and metadata are read.
+ *
+ * # Safety
+ * `weights` null or valid for `len` reads; `info` null or valid for one
+ * write.
+ */
+enum bn_status bn_lstm_query(const uint8_t *weights, size_t len, struct bn_lstm_info *info);
+
+/**
  * Writes to `*size` the bytes of memory (aligned to `BN_ALIGN`) an LSTM
  * estimator for the weights file `weights` (`len` bytes) needs: the
  * decoded network, its window and scratch. For the shipped
- * `weights/lstm-h64.safetensors` (H = 64, l = 8) that is about 73 KB.
+ * `weights/lstm-h64.safetensors` (H = 64, l = 60) that is 76,368 bytes.
  * Only the file's header and metadata are read; `bn_lstm_init` checks the
  * tensors.
  *

@@ -87,8 +87,9 @@ step "the guide as an mdBook (docs/book): build, then check every link of the HT
 step "no_std build for thumbv7em-none-eabihf (no alloc, then alloc, then the C ABI)"
 cargo build --locked -p bn-estimators -p bn-control --no-default-features --target thumbv7em-none-eabihf
 cargo build --locked -p bn-estimators --no-default-features --features alloc --target thumbv7em-none-eabihf
-# The C ABI's staticlib for C firmware (no_std: no allocator, no unwinding).
-cargo build --locked -p bn-ffi --no-default-features --target thumbv7em-none-eabihf
+# The C ABI's staticlib for C firmware (no_std: no allocator, no unwinding);
+# release, as examples/firmware-c/run.sh links it.
+cargo build --release --locked -p bn-ffi --no-default-features --target thumbv7em-none-eabihf
 
 step "C ABI: the C++ examples under ASan and UBSan (closed loop = Rust bit for bit, every bad input)"
 ./examples/cpp/run.sh
@@ -98,6 +99,9 @@ step "firmware: fmt and clippy (thumbv7em-none-eabihf)"
 
 step "firmware on a Cortex-M4F under QEMU (mps2-an386) vs the host"
 ./examples/firmware/run.sh
+
+step "C firmware through the C ABI under QEMU = the Rust firmware, bit for bit (installs gcc-arm-none-eabi)"
+./examples/firmware-c/run.sh
 
 step "Python wheel: pip install ./python in a fresh venv, then pytest"
 PYTHON="${PYTHON:-python3}"

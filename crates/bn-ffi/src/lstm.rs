@@ -69,10 +69,77 @@ fn layout_of(file: &[u8]) -> Result<Layout, bn_status> {
     layout(&config).ok_or(bn_status::BN_ERR_BAD_WEIGHTS)
 }
 
+/// What a weights file says about its model (`bn_lstm_query`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct bn_lstm_info {
+    /// Hidden size `H` of the LSTM layer.
+    pub hidden_size: u32,
+    /// Window length `l` (observations): the network runs once the window
+    /// is full (or from the first step for a model trained on partial
+    /// windows); until then the estimate is the held initial position.
+    pub horizon: u32,
+    /// The control period the model was trained for (s): step it at this
+    /// period.
+    pub dt: f32,
+    /// The tangential gain `k_t` the model was trained with (m/s).
+    pub k_t: f32,
+    /// The radial gain `k_r` the model was trained with (1/s).
+    pub k_r: f32,
+    /// The orbit radius `d*` the model was trained for (m).
+    pub d_star: f32,
+}
+
+/// Writes to `*info` what the weights file `weights` (`len` bytes) says
+/// about its model: sizes, period and gains (zeros on an error). Only the
+/// file's header and metadata are read.
+///
+/// # Safety
+/// `weights` null or valid for `len` reads; `info` null or valid for one
+/// write.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn bn_lstm_query(
+    weights: *const u8,
+    len: usize,
+    info: *mut bn_lstm_info,
+) -> bn_status {
+    guard::status(|| {
+        if info.is_null() {
+            return Err(bn_status::BN_ERR_NULL_POINTER);
+        }
+        let zero = bn_lstm_info {
+            hidden_size: 0,
+            horizon: 0,
+            dt: 0.0,
+            k_t: 0.0,
+            k_r: 0.0,
+            d_star: 0.0,
+        };
+        // SAFETY: non-null, valid for a write per the contract.
+        unsafe { info.write(zero) };
+        // SAFETY: per the contract.
+        let file = unsafe { bytes(weights, len)? };
+        let parsed = SafeTensors::parse(file)?;
+        let c = ModelConfig::from_safetensors(&parsed)?;
+        let count = |n: usize| u32::try_from(n).map_err(|_| bn_status::BN_ERR_BAD_WEIGHTS);
+        let out = bn_lstm_info {
+            hidden_size: count(c.hidden_size)?,
+            horizon: count(c.horizon)?,
+            dt: c.dt,
+            k_t: c.k_t,
+            k_r: c.k_r,
+            d_star: c.d_star,
+        };
+        // SAFETY: as above.
+        unsafe { info.write(out) };
+        Ok(())
+    })
+}
+
 /// Writes to `*size` the bytes of memory (aligned to `BN_ALIGN`) an LSTM
 /// estimator for the weights file `weights` (`len` bytes) needs: the
 /// decoded network, its window and scratch. For the shipped
-/// `weights/lstm-h64.safetensors` (H = 64, l = 8) that is about 73 KB.
+/// `weights/lstm-h64.safetensors` (H = 64, l = 60) that is 76,368 bytes.
 /// Only the file's header and metadata are read; `bn_lstm_init` checks the
 /// tensors.
 ///

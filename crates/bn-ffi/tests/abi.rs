@@ -212,6 +212,31 @@ fn estimators_through_the_abi_are_the_library_bit_for_bit() {
         assert_eq!(s, bn_status::BN_OK);
     }
     let loaded = LoadedModel::from_safetensors(&bytes).unwrap();
+    let mut info = bn_lstm_info {
+        hidden_size: 0,
+        horizon: 0,
+        dt: 0.0,
+        k_t: 0.0,
+        k_r: 0.0,
+        d_star: 0.0,
+    };
+    // SAFETY: valid pointers.
+    assert_eq!(
+        unsafe { bn_lstm_query(bytes.as_ptr(), bytes.len(), &mut info) },
+        bn_status::BN_OK
+    );
+    assert_eq!(info.hidden_size as usize, loaded.config.hidden_size);
+    assert_eq!(info.horizon as usize, loaded.config.horizon);
+    assert_eq!(
+        (info.dt, info.k_t, info.d_star),
+        (loaded.config.dt, loaded.config.k_t, loaded.config.d_star)
+    );
+    // SAFETY: valid pointers; a truncated file.
+    assert_eq!(
+        unsafe { bn_lstm_query(bytes.as_ptr(), 20, &mut info) },
+        bn_status::BN_ERR_BAD_WEIGHTS
+    );
+    assert_eq!(info.horizon, 0);
     let mut buffer =
         vec![0.0; WindowedLstm::<&[f32], &mut [f32]>::buffer_len(64, loaded.config.horizon)];
     let mut lstm = WindowedLstm::new(

@@ -27,8 +27,8 @@
 
 /**
  * `bn_exact_orbit_config.steer`: steer by the estimate's direction
- * `d̂ / ‖d̂‖` (the default), falling back to the bearing where `d̂` is zero
- * or not finite.
+ * `d̂ / ‖d̂‖` (the default), falling back to the bearing where `d̂` is zero.
+ * A missing (NaN) bearing is then no problem.
  */
 #define BN_STEER_ESTIMATE 0
 
@@ -85,8 +85,9 @@
 
 /**
  * What a call returns: `BN_OK` (0) or the reason it failed. On a failure
- * every output of the call is NaN (or left unwritten where there is none to
- * write, as for a null output pointer).
+ * the call's float outputs are NaN and its sizes, kinds and handles 0 or
+ * null (an output pointer that is itself null is not written), except that
+ * `bn_method_step` keeps the estimate when only the controller failed.
  */
 typedef enum bn_status {
   /**
@@ -118,31 +119,30 @@ typedef enum bn_status {
   BN_ERR_BAD_WEIGHTS = 5,
   /**
    * The step could not produce a result: a filter lost its covariance's
-   * positive definiteness, or a command came out non-finite.
+   * positive definiteness, or a command overflowed.
    */
   BN_ERR_STEP_FAILED = 6,
   /**
-   * An input the step needs is not finite (the agent position, or an
-   * estimate given to a controller). A non-finite bearing is not an
-   * error: it means "no measurement this step".
+   * An input the step needs is not finite: the agent position, an
+   * estimate given to a controller, or a missing bearing given to a law
+   * that steers by it (Deghat's, the exact orbit law with
+   * `BN_STEER_BEARING`). An estimator takes a non-finite bearing as "no
+   * measurement this step", which is not an error.
    */
   BN_ERR_NON_FINITE_INPUT = 7,
   /**
-   * The handle was not made by this library's `*_init` for this kind of
-   * object (a wrong pointer, memory overwritten, an estimator passed
-   * where a controller is expected).
+   * The handle's header is not that of this kind of object: zeroed or
+   * reused memory, a handle whose `*_init` failed, an estimator passed
+   * where a controller is expected. A best-effort check of the first 8
+   * bytes: a pointer to memory you do not own is not caught (reading it
+   * is already undefined behaviour in C).
    */
   BN_ERR_BAD_HANDLE = 8,
-  /**
-   * An unknown `BN_ESTIMATOR_*`, `BN_CONTROLLER_*` or `BN_METHOD_*`
-   * kind, or one that has its own size query (the LSTM).
-   */
-  BN_ERR_UNKNOWN_KIND = 9,
   /**
    * A panic inside the library was caught (none is known; please report
    * it). The handle must be initialised again.
    */
-  BN_ERR_INTERNAL = 10,
+  BN_ERR_INTERNAL = 9,
 } bn_status;
 
 /**
@@ -514,8 +514,10 @@ enum bn_status bn_deghat_controller_init(uint8_t *mem,
  * controller `controller` for step `step` (0 at the first), the bearing
  * `bearing` measured at that step and the estimate `*estimate` that
  * applies at it (NaN on an error). A non-finite estimate gives
- * `BN_ERR_NON_FINITE_INPUT`; a non-finite bearing is allowed where the law
- * does not need it (the exact orbit law steering by the estimate).
+ * `BN_ERR_NON_FINITE_INPUT`; so does a non-finite bearing for a law that
+ * steers by it (it is fine for the exact orbit law steering by the
+ * estimate, the default). `velocity` must not overlap `estimate` or the
+ * handle's memory.
  *
  * # Safety
  * `controller` must be null or a handle from an `*_init` function whose
@@ -623,7 +625,8 @@ enum bn_status bn_nh_ekf_init(uint8_t *mem,
  * # Safety
  * `estimator` must be null or a handle from an `*_init` function whose
  * memory is still valid, used by no other thread during the call;
- * `observation` and `estimate` null or valid for one read and one write.
+ * `observation` and `estimate` null or valid for one read and one
+ * (aligned) write; `estimate` must not overlap the handle's memory.
  */
 enum bn_status bn_estimator_step(struct bn_estimator *estimator,
                                  const struct bn_observation *observation,
@@ -662,7 +665,8 @@ enum bn_status bn_lstm_query(const uint8_t *weights, size_t len, struct bn_lstm_
  * Writes to `*size` the bytes of memory (aligned to `BN_ALIGN`) an LSTM
  * estimator for the weights file `weights` (`len` bytes) needs: the
  * decoded network, its window and scratch. For the shipped
- * `weights/lstm-h64.safetensors` (H = 64, l = 60) that is 76,368 bytes.
+ * `weights/lstm-h64.safetensors` (H = 64, l = 60) that is 76,368 bytes on
+ * the Cortex-M4F (a little more on a 64-bit host).
  * Only the file's header and metadata are read; `bn_lstm_init` checks the
  * tensors.
  *
@@ -722,7 +726,7 @@ enum bn_status bn_bearing_nav_init(uint8_t *mem,
  * `*observation` of step `step` (0 at the first), the controller turns the
  * estimate into the command. Writes the estimate to `*estimate` and the
  * velocity command `u(k)` (m/s) to `*velocity` (NaN on an error; an
- * estimator error leaves the command NaN too). Apply the command over the
+ * estimator error leaves both NaN, a controller error only the command). Apply the command over the
  * next period and pass it back as the next observation's
  * `agent_velocity`.
  *
@@ -730,7 +734,8 @@ enum bn_status bn_bearing_nav_init(uint8_t *mem,
  * `method` must be null or a handle from `bn_bearing_nav_init` whose
  * memory is still valid, used by no other thread during the call;
  * `observation`, `estimate` and `velocity` null or valid for one read, one
- * write and one write.
+ * (aligned) write and one (aligned) write; the outputs must not overlap
+ * each other or the handle's memory.
  */
 enum bn_status bn_method_step(struct bn_method *method,
                               uint32_t step,

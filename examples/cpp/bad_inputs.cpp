@@ -183,6 +183,31 @@ void non_finite_inputs() {
   expect(method.step(2, bad, e, u), BN_OK, "method: NaN bearing is a missed measurement");
   expect_true(std::isfinite(u.x) && std::isfinite(u.y), "method: finite command on a miss");
   expect(method.step(3, obs, e, u), BN_OK, "method: recovers after the NaN");
+  // A failed init leaves no handle behind in the memory it was given.
+  {
+    auto mem = memory(bn_estimator_size(BN_ESTIMATOR_DEGHAT));
+    bn_estimator* h = nullptr;
+    bn_deghat_config c = bn_deghat_config_default();
+    expect(bn_deghat_init(mem.data(), mem.size(), &c, &h), BN_OK, "deghat init");
+    bn_estimator* old = h;
+    c.gain = -1.0f;
+    expect(bn_deghat_init(mem.data(), mem.size(), &c, &h), BN_ERR_BAD_PARAMETER, "bad re-init");
+    expect(bn_estimator_step(old, &obs, &e), BN_ERR_BAD_HANDLE, "the old handle is gone");
+  }
+  // A law that steers by the bearing cannot use a missing one.
+  {
+    auto law = bearing_nav::Controller::deghat(bn_gains_default());
+    bn_estimate est{};
+    est.relative_position = {-10.0f, 0.0f};
+    expect(law.step(0, {kNaN, kNaN}, est, u), BN_ERR_NON_FINITE_INPUT, "deghat law: NaN bearing");
+    bn_exact_orbit_config o = bn_exact_orbit_config_default();
+    auto exact = bearing_nav::Controller::exact_orbit(o);
+    expect(exact.step(0, {kNaN, kNaN}, est, u), BN_OK, "exact orbit (estimate): NaN bearing");
+    o.steer = BN_STEER_BEARING;
+    auto by_bearing = bearing_nav::Controller::exact_orbit(o);
+    expect(by_bearing.step(0, {kNaN, kNaN}, est, u), BN_ERR_NON_FINITE_INPUT,
+           "exact orbit (bearing): NaN bearing");
+  }
   bad = obs;
   bad.agent_velocity = {std::numeric_limits<float>::infinity(), 0.0f};
   bn_status st = method.step(4, bad, e, u);
@@ -222,7 +247,8 @@ void weights(const std::vector<std::uint8_t>& file) {
          BN_ERR_MEMORY_TOO_SMALL, "lstm init: 1 byte short");
   expect(bn_lstm_init(m.data() + 8, size, file.data(), file.size(), {0.0f, 0.0f}, &h),
          BN_ERR_MISALIGNED, "lstm init: misaligned");
-  // Every truncation, each in a heap block of exactly its length, so that
+  // Every truncation up to 4 KB (the header and metadata) and every 509th
+  // length after, each in a heap block of exactly its length, so that
   // AddressSanitizer sees any read past it.
   int truncated = 0;
   for (std::size_t len = 0; len < file.size(); len += (len < 4096 ? 1 : 509)) {
@@ -232,7 +258,8 @@ void weights(const std::vector<std::uint8_t>& file) {
     const bn_status a = bn_lstm_size(part.get(), len, &s);
     const bn_status b = bn_lstm_init(m.data(), size, part.get(), len, {0.0f, 0.0f}, &h);
     if (a != BN_ERR_BAD_WEIGHTS || b != BN_ERR_BAD_WEIGHTS) {
-      expect(b, BN_ERR_BAD_WEIGHTS, "lstm: truncated to " + std::to_string(len) + " bytes");
+      expect(a, BN_ERR_BAD_WEIGHTS, "lstm size: truncated to " + std::to_string(len) + " bytes");
+      expect(b, BN_ERR_BAD_WEIGHTS, "lstm init: truncated to " + std::to_string(len) + " bytes");
     }
     ++truncated;
   }

@@ -113,6 +113,21 @@ class Estimator {
 
  private:
   Estimator() = default;
+
+ public:
+  /// Movable (the memory moves with it; the moved-from object is empty and
+  /// its calls return BN_ERR_NULL_POINTER), not copyable.
+  Estimator(Estimator&& other) noexcept
+      : memory_(std::move(other.memory_)), handle_(std::exchange(other.handle_, nullptr)) {}
+  Estimator& operator=(Estimator&& other) noexcept {
+    memory_ = std::move(other.memory_);
+    handle_ = std::exchange(other.handle_, nullptr);
+    return *this;
+  }
+  Estimator(const Estimator&) = delete;
+  Estimator& operator=(const Estimator&) = delete;
+
+ private:
   template <class Init>
   static Estimator make(std::uint32_t kind, const char* what, Init init) {
     Estimator e;
@@ -150,6 +165,21 @@ class Controller {
 
  private:
   Controller() = default;
+
+ public:
+  /// Movable (the memory moves with it; the moved-from object is empty and
+  /// its calls return BN_ERR_NULL_POINTER), not copyable.
+  Controller(Controller&& other) noexcept
+      : memory_(std::move(other.memory_)), handle_(std::exchange(other.handle_, nullptr)) {}
+  Controller& operator=(Controller&& other) noexcept {
+    memory_ = std::move(other.memory_);
+    handle_ = std::exchange(other.handle_, nullptr);
+    return *this;
+  }
+  Controller(const Controller&) = delete;
+  Controller& operator=(const Controller&) = delete;
+
+ private:
   Memory memory_;
   bn_controller* handle_ = nullptr;
 };
@@ -173,6 +203,21 @@ class Method {
 
  private:
   Method() = default;
+
+ public:
+  /// Movable (the memory moves with it; the moved-from object is empty and
+  /// its calls return BN_ERR_NULL_POINTER), not copyable.
+  Method(Method&& other) noexcept
+      : memory_(std::move(other.memory_)), handle_(std::exchange(other.handle_, nullptr)) {}
+  Method& operator=(Method&& other) noexcept {
+    memory_ = std::move(other.memory_);
+    handle_ = std::exchange(other.handle_, nullptr);
+    return *this;
+  }
+  Method(const Method&) = delete;
+  Method& operator=(const Method&) = delete;
+
+ private:
   Memory memory_;
   bn_method* handle_ = nullptr;
 };

@@ -24,13 +24,13 @@ if ! command -v "$CXX" >/dev/null 2>&1; then
     sudo=""
     [ "$(id -u)" -eq 0 ] || sudo="sudo"
     $sudo apt-get update
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y --no-install-recommends g++
+    $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends g++
   else
     echo "no C++ compiler ($CXX): install g++ (Debian: g++) or set CXX" >&2
     exit 1
   fi
 fi
-"$CXX" --version | head -n 1
+"$CXX" --version | sed -n 1p
 
 cargo build --locked -p bn-ffi --lib --example closed_loop
 mkdir -p "$OUT"

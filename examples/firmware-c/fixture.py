@@ -53,7 +53,11 @@ def main(argv):
     shape, obs = t["observations"]
     if len(shape) != 2 or shape[1] != 6:
         raise SystemExit(f"{trial}: observations have shape {shape}, not [T, 6]")
+    if len(obs) != shape[0] * 6:
+        raise SystemExit(f"{trial}: {len(obs)} observation values for shape {shape}")
     held = t["held_position"][1]
+    if len(held) != 2:
+        raise SystemExit(f"{trial}: held_position has {len(held)} values, not 2")
     with open(weights, "rb") as f:
         blob = f.read()
     lines = [

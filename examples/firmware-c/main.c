@@ -161,6 +161,9 @@ int main(void) {
   size_t lstm_size = 0;
   s = bn_lstm_size(WEIGHTS, BN_WEIGHTS_LEN, &lstm_size);
   if (s != BN_OK) fail("bn_lstm_size", s);
+  if (lstm_size > sizeof lstm_memory) fail("LSTM memory (lstm_memory too small)", BN_ERR_MEMORY_TOO_SMALL);
+  if (bn_method_size(BN_METHOD_BEARING_NAV) > sizeof method_memory)
+    fail("bearing-nav memory (method_memory too small)", BN_ERR_MEMORY_TOO_SMALL);
   bn_estimator *lstm = 0;
   s = bn_lstm_init(lstm_memory, sizeof lstm_memory, WEIGHTS, BN_WEIGHTS_LEN, held, &lstm);
   if (s != BN_OK) fail("bn_lstm_init", s);

@@ -33,14 +33,15 @@ apt_install() {
     exit 1
   fi
   $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "$1" >/dev/null
+  $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$1" >/dev/null
 }
 if command -v rustup >/dev/null 2>&1; then
-  rustup target list --installed | grep -q '^thumbv7em-none-eabihf$' || rustup target add thumbv7em-none-eabihf
+  installed="$(rustup target list --installed)"
+  grep -qx 'thumbv7em-none-eabihf' <<<"$installed" || rustup target add thumbv7em-none-eabihf
 fi
 command -v arm-none-eabi-gcc >/dev/null 2>&1 || apt_install gcc-arm-none-eabi
 command -v qemu-system-arm >/dev/null 2>&1 || apt_install qemu-system-arm
-arm-none-eabi-gcc --version | head -n 1
+arm-none-eabi-gcc --version | sed -n 1p
 
 mkdir -p "$OUT"
 # The staticlib, no_std (no allocator, no unwinding), release.

@@ -18,8 +18,8 @@ pub const BN_CONTROLLER_EXACT_ORBIT: u32 = 1;
 pub const BN_CONTROLLER_DEGHAT: u32 = 2;
 
 /// `bn_exact_orbit_config.steer`: steer by the estimate's direction
-/// `d̂ / ‖d̂‖` (the default), falling back to the bearing where `d̂` is zero
-/// or not finite.
+/// `d̂ / ‖d̂‖` (the default), falling back to the bearing where `d̂` is zero.
+/// A missing (NaN) bearing is then no problem.
 pub const BN_STEER_ESTIMATE: u32 = 0;
 /// `bn_exact_orbit_config.steer`: steer by the measured bearing.
 pub const BN_STEER_BEARING: u32 = 1;
@@ -123,6 +123,8 @@ unsafe fn init<T>(
         // SAFETY: non-null, valid for a write per the contract.
         unsafe { out.write(core::ptr::null_mut()) };
         handle::check_memory(mem, size, slot_size::<T>())?;
+        // SAFETY: `mem` passed `check_memory`.
+        unsafe { handle::invalidate(mem) };
         let value = build()?;
         // SAFETY: `mem` passed `check_memory` for the slot's size.
         let slot = unsafe { handle::place(mem, Family::Controller, kind, value) };
@@ -198,8 +200,9 @@ unsafe fn with_controller<R>(
 }
 
 /// The command for step `step` from the input, checked: a non-finite
-/// estimate is `BN_ERR_NON_FINITE_INPUT`, a non-finite command
-/// `BN_ERR_STEP_FAILED`.
+/// estimate is `BN_ERR_NON_FINITE_INPUT`; a non-finite command is
+/// `BN_ERR_NON_FINITE_INPUT` where the bearing was not finite (a law that
+/// steers by it) and `BN_ERR_STEP_FAILED` otherwise (an overflow).
 pub(crate) fn control(
     law: &mut dyn Controller,
     input: &ControlInput,
@@ -210,6 +213,8 @@ pub(crate) fn control(
     let u = law.control(input);
     if is_finite(&u) {
         Ok(u.into())
+    } else if !is_finite(&input.bearing) {
+        Err(bn_status::BN_ERR_NON_FINITE_INPUT)
     } else {
         Err(bn_status::BN_ERR_STEP_FAILED)
     }
@@ -219,8 +224,10 @@ pub(crate) fn control(
 /// controller `controller` for step `step` (0 at the first), the bearing
 /// `bearing` measured at that step and the estimate `*estimate` that
 /// applies at it (NaN on an error). A non-finite estimate gives
-/// `BN_ERR_NON_FINITE_INPUT`; a non-finite bearing is allowed where the law
-/// does not need it (the exact orbit law steering by the estimate).
+/// `BN_ERR_NON_FINITE_INPUT`; so does a non-finite bearing for a law that
+/// steers by it (it is fine for the exact orbit law steering by the
+/// estimate, the default). `velocity` must not overlap `estimate` or the
+/// handle's memory.
 ///
 /// # Safety
 /// `controller` must be null or a handle from an `*_init` function whose

@@ -275,6 +275,8 @@ unsafe fn init<T>(
         // SAFETY: `out` is non-null and, per the contract, valid for a write.
         unsafe { out.write(core::ptr::null_mut()) };
         handle::check_memory(mem, size, slot_size::<T>())?;
+        // SAFETY: `mem` passed `check_memory`.
+        unsafe { handle::invalidate(mem) };
         let value = build()?;
         // SAFETY: `mem` passed `check_memory` for the slot's size and is
         // writable per the contract.
@@ -425,7 +427,8 @@ unsafe fn with_estimator<R>(
 /// # Safety
 /// `estimator` must be null or a handle from an `*_init` function whose
 /// memory is still valid, used by no other thread during the call;
-/// `observation` and `estimate` null or valid for one read and one write.
+/// `observation` and `estimate` null or valid for one read and one
+/// (aligned) write; `estimate` must not overlap the handle's memory.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn bn_estimator_step(
     estimator: *mut bn_estimator,
@@ -475,6 +478,8 @@ pub unsafe extern "C" fn bn_estimator_kind(
         if kind.is_null() {
             return Err(bn_status::BN_ERR_NULL_POINTER);
         }
+        // SAFETY: non-null, valid for a write per the contract.
+        unsafe { kind.write(0) };
         // SAFETY: per the contract.
         let k = unsafe { handle::kind_of(estimator.cast(), Family::Estimator)? };
         // SAFETY: non-null, valid for a write per the contract.

@@ -57,6 +57,7 @@ pub(crate) const fn round_up(size: usize, align: usize) -> usize {
 /// Checks that `mem` (of `size` bytes) can hold `needed` bytes aligned to
 /// [`BN_ALIGN`].
 pub(crate) fn check_memory(mem: *mut u8, size: usize, needed: usize) -> Result<(), bn_status> {
+    let needed = needed.max(size_of::<Header>());
     if mem.is_null() {
         return Err(bn_status::BN_ERR_NULL_POINTER);
     }
@@ -67,6 +68,21 @@ pub(crate) fn check_memory(mem: *mut u8, size: usize, needed: usize) -> Result<(
         return Err(bn_status::BN_ERR_MEMORY_TOO_SMALL);
     }
     Ok(())
+}
+
+/// Clears the header at `mem`, so that a handle that was there before no
+/// longer passes [`kind_of`] while `mem` is rebuilt (or after a failed
+/// init).
+///
+/// # Safety
+/// `mem` must pass [`check_memory`] for at least `size_of::<Header>()`
+/// bytes.
+pub(crate) unsafe fn invalidate(mem: *mut u8) {
+    // SAFETY: aligned (BN_ALIGN ≥ align_of::<Header>()) and writable for
+    // the header's bytes per the contract.
+    unsafe {
+        mem.cast::<Header>().write(Header { magic: 0, kind: 0 });
+    }
 }
 
 /// Writes `value` as a handle of `family` and `kind` at the start of `mem`

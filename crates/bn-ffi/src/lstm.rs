@@ -18,7 +18,9 @@ use crate::types::bn_vec2;
 /// arrays in the same caller memory, after the slot (see [`layout`]); the
 /// `'static` lifetimes stand for "as long as the handle's memory".
 pub(crate) struct LstmSlot {
-    /// The windowed estimator over the decoded network.
+    /// The windowed estimator over the decoded network. Its slices must
+    /// never be copied out of the slot: they live only as long as the
+    /// handle's memory.
     pub(crate) estimator: WindowedLstm<&'static [f32], &'static mut [f32]>,
 }
 
@@ -56,6 +58,9 @@ fn layout(config: &ModelConfig) -> Option<Layout> {
 unsafe fn bytes<'a>(weights: *const u8, len: usize) -> Result<&'a [u8], bn_status> {
     if weights.is_null() {
         return Err(bn_status::BN_ERR_NULL_POINTER);
+    }
+    if len > isize::MAX as usize {
+        return Err(bn_status::BN_ERR_BAD_PARAMETER);
     }
     // SAFETY: non-null and valid for `len` bytes per the contract; `u8`
     // has no alignment requirement.
@@ -139,7 +144,8 @@ pub unsafe extern "C" fn bn_lstm_query(
 /// Writes to `*size` the bytes of memory (aligned to `BN_ALIGN`) an LSTM
 /// estimator for the weights file `weights` (`len` bytes) needs: the
 /// decoded network, its window and scratch. For the shipped
-/// `weights/lstm-h64.safetensors` (H = 64, l = 60) that is 76,368 bytes.
+/// `weights/lstm-h64.safetensors` (H = 64, l = 60) that is 76,368 bytes on
+/// the Cortex-M4F (a little more on a 64-bit host).
 /// Only the file's header and metadata are read; `bn_lstm_init` checks the
 /// tensors.
 ///
@@ -204,6 +210,10 @@ pub unsafe extern "C" fn bn_lstm_init(
         }
         let l = layout_of(file)?;
         handle::check_memory(mem, size, l.total)?;
+        // SAFETY: `mem` passed `check_memory`; the header is cleared before
+        // the memory is zeroed and decoded into, so no earlier handle there
+        // survives a failure half way.
+        unsafe { handle::invalidate(mem) };
         // SAFETY: `mem` holds `l.total` writable bytes (checked), aligned to
         // BN_ALIGN; `weights_at` and `buffer_at` are multiples of 4 inside
         // it, so the two ranges are aligned `f32` arrays that do not overlap

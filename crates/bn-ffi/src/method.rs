@@ -2,8 +2,8 @@
 //! is the nonholonomic EKF with the exact orbit law.
 
 use bn_control::{ControlInput, Controller, ExactOrbitController};
-use bn_estimators::Estimator;
 use bn_estimators::filter::NonholonomicEkf;
+use bn_estimators::{Estimate, Estimator};
 
 use crate::controller::{bn_exact_orbit_config, control, exact_orbit};
 use crate::estimator::{bn_nh_ekf_config, nh_ekf, read};
@@ -62,6 +62,8 @@ pub unsafe extern "C" fn bn_bearing_nav_init(
         // SAFETY: non-null, valid for a write per the contract.
         unsafe { out.write(core::ptr::null_mut()) };
         handle::check_memory(mem, size, slot_size::<BearingNav>())?;
+        // SAFETY: `mem` passed `check_memory`.
+        unsafe { handle::invalidate(mem) };
         // SAFETY: per the contract.
         let (e, c) = unsafe { (read(estimator)?, read(controller)?) };
         if e.dt.to_bits() != c.dt.to_bits() {
@@ -98,7 +100,7 @@ unsafe fn bearing_nav<'a>(handle: *mut bn_method) -> Result<&'a mut BearingNav, 
 /// `*observation` of step `step` (0 at the first), the controller turns the
 /// estimate into the command. Writes the estimate to `*estimate` and the
 /// velocity command `u(k)` (m/s) to `*velocity` (NaN on an error; an
-/// estimator error leaves the command NaN too). Apply the command over the
+/// estimator error leaves both NaN, a controller error only the command). Apply the command over the
 /// next period and pass it back as the next observation's
 /// `agent_velocity`.
 ///
@@ -106,7 +108,8 @@ unsafe fn bearing_nav<'a>(handle: *mut bn_method) -> Result<&'a mut BearingNav, 
 /// `method` must be null or a handle from `bn_bearing_nav_init` whose
 /// memory is still valid, used by no other thread during the call;
 /// `observation`, `estimate` and `velocity` null or valid for one read, one
-/// write and one write.
+/// (aligned) write and one (aligned) write; the outputs must not overlap
+/// each other or the handle's memory.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn bn_method_step(
     method: *mut bn_method,
@@ -126,18 +129,31 @@ pub unsafe extern "C" fn bn_method_step(
         }
         // SAFETY: per the contract.
         let obs = unsafe { read(observation)? };
-        // SAFETY: per the contract.
-        let pair = unsafe { bearing_nav(method)? };
         let obs = (&obs).into();
-        let e = pair.estimator.step(&obs)?;
-        // SAFETY: as above.
-        unsafe { estimate.write((&e).into()) };
-        let input = ControlInput {
-            step,
-            bearing: obs.bearing,
-            estimate: e,
+        // Both results are computed before any output is written, while
+        // the handle is borrowed.
+        let (e, u): (Result<Estimate, bn_status>, Result<bn_vec2, bn_status>) = {
+            // SAFETY: per the contract.
+            let pair = unsafe { bearing_nav(method)? };
+            match pair.estimator.step(&obs) {
+                Err(err) => {
+                    let status = bn_status::from(err);
+                    (Err(status), Err(status))
+                }
+                Ok(e) => {
+                    let input = ControlInput {
+                        step,
+                        bearing: obs.bearing,
+                        estimate: e,
+                    };
+                    (Ok(e), control(&mut pair.controller, &input))
+                }
+            }
         };
-        let u = control(&mut pair.controller, &input)?;
+        let e = e?;
+        // SAFETY: as above (the outputs do not overlap the handle).
+        unsafe { estimate.write((&e).into()) };
+        let u = u?;
         // SAFETY: as above.
         unsafe { velocity.write(u) };
         Ok(())

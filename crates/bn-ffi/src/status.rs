@@ -6,8 +6,9 @@ use bn_estimators::lstm::WeightsError;
 use core::ffi::c_char;
 
 /// What a call returns: `BN_OK` (0) or the reason it failed. On a failure
-/// every output of the call is NaN (or left unwritten where there is none to
-/// write, as for a null output pointer).
+/// the call's float outputs are NaN and its sizes, kinds and handles 0 or
+/// null (an output pointer that is itself null is not written), except that
+/// `bn_method_step` keeps the estimate when only the controller failed.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum bn_status {
@@ -27,26 +28,27 @@ pub enum bn_status {
     /// metadata, a tensor's presence, dtype, shape or finiteness).
     BN_ERR_BAD_WEIGHTS = 5,
     /// The step could not produce a result: a filter lost its covariance's
-    /// positive definiteness, or a command came out non-finite.
+    /// positive definiteness, or a command overflowed.
     BN_ERR_STEP_FAILED = 6,
-    /// An input the step needs is not finite (the agent position, or an
-    /// estimate given to a controller). A non-finite bearing is not an
-    /// error: it means "no measurement this step".
+    /// An input the step needs is not finite: the agent position, an
+    /// estimate given to a controller, or a missing bearing given to a law
+    /// that steers by it (Deghat's, the exact orbit law with
+    /// `BN_STEER_BEARING`). An estimator takes a non-finite bearing as "no
+    /// measurement this step", which is not an error.
     BN_ERR_NON_FINITE_INPUT = 7,
-    /// The handle was not made by this library's `*_init` for this kind of
-    /// object (a wrong pointer, memory overwritten, an estimator passed
-    /// where a controller is expected).
+    /// The handle's header is not that of this kind of object: zeroed or
+    /// reused memory, a handle whose `*_init` failed, an estimator passed
+    /// where a controller is expected. A best-effort check of the first 8
+    /// bytes: a pointer to memory you do not own is not caught (reading it
+    /// is already undefined behaviour in C).
     BN_ERR_BAD_HANDLE = 8,
-    /// An unknown `BN_ESTIMATOR_*`, `BN_CONTROLLER_*` or `BN_METHOD_*`
-    /// kind, or one that has its own size query (the LSTM).
-    BN_ERR_UNKNOWN_KIND = 9,
     /// A panic inside the library was caught (none is known; please report
     /// it). The handle must be initialised again.
-    BN_ERR_INTERNAL = 10,
+    BN_ERR_INTERNAL = 9,
 }
 
 /// Every status, in code order.
-pub(crate) const ALL: [bn_status; 11] = [
+pub(crate) const ALL: [bn_status; 10] = [
     bn_status::BN_OK,
     bn_status::BN_ERR_NULL_POINTER,
     bn_status::BN_ERR_MEMORY_TOO_SMALL,
@@ -56,7 +58,6 @@ pub(crate) const ALL: [bn_status; 11] = [
     bn_status::BN_ERR_STEP_FAILED,
     bn_status::BN_ERR_NON_FINITE_INPUT,
     bn_status::BN_ERR_BAD_HANDLE,
-    bn_status::BN_ERR_UNKNOWN_KIND,
     bn_status::BN_ERR_INTERNAL,
 ];
 
@@ -101,10 +102,6 @@ impl bn_status {
             Self::BN_ERR_BAD_HANDLE => (
                 "BN_ERR_BAD_HANDLE\0",
                 "the handle was not made by this library for this kind of object\0",
-            ),
-            Self::BN_ERR_UNKNOWN_KIND => (
-                "BN_ERR_UNKNOWN_KIND\0",
-                "unknown kind, or a kind with its own size query\0",
             ),
             Self::BN_ERR_INTERNAL => (
                 "BN_ERR_INTERNAL\0",

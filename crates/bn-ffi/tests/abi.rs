@@ -119,7 +119,7 @@ fn version_queries() {
 
 #[test]
 fn every_status_has_a_name_and_a_message() {
-    for code in 0..=10 {
+    for code in 0..=9 {
         // SAFETY: static NUL-terminated strings.
         let (name, message) = unsafe {
             (
@@ -131,7 +131,7 @@ fn every_status_has_a_name_and_a_message() {
         assert_eq!(name, format!("{status:?}"));
         assert!(message.len() > 5);
     }
-    for code in [-1, 11, i32::MAX, i32::MIN] {
+    for code in [-1, 10, i32::MAX, i32::MIN] {
         assert!(bn_status::from_code(code).is_none());
         // SAFETY: as above.
         let name = unsafe { CStr::from_ptr(bn_status_name(code)) };
@@ -299,8 +299,10 @@ fn controllers_and_bearing_nav_are_the_library_bit_for_bit() {
         // SAFETY: as above.
         let s = unsafe { bn_controller_step(hc, k as u32, o.bearing.into(), &est, &mut v) };
         if o.bearing.x.is_nan() {
-            // Deghat's law needs the bearing: NaN in, NaN out.
-            assert_eq!(s, bn_status::BN_ERR_STEP_FAILED);
+            // Deghat's law steers by the bearing: a missing one is an input
+            // it cannot use.
+            assert_eq!(s, bn_status::BN_ERR_NON_FINITE_INPUT);
+            assert!(v.x.is_nan() && v.y.is_nan());
             continue;
         }
         assert_eq!(s, bn_status::BN_OK);
@@ -355,6 +357,18 @@ fn bad_inputs_get_their_codes() {
         let o = to_c(&observations(1)[0]);
         assert_eq!(
             bn_estimator_step(m.ptr.cast(), &o, &mut e),
+            bn_status::BN_ERR_BAD_HANDLE
+        );
+        assert_eq!(bn_nh_ekf_init(m.ptr, n, &c, &mut h), bn_status::BN_OK);
+        assert_eq!(bn_estimator_step(h, &o, &mut e), bn_status::BN_OK);
+        // A failed init in the same memory leaves no handle behind.
+        let old = h;
+        assert_eq!(
+            bn_nh_ekf_init(m.ptr, n, &bad, &mut h),
+            bn_status::BN_ERR_BAD_PARAMETER
+        );
+        assert_eq!(
+            bn_estimator_step(old, &o, &mut e),
             bn_status::BN_ERR_BAD_HANDLE
         );
         assert_eq!(bn_nh_ekf_init(m.ptr, n, &c, &mut h), bn_status::BN_OK);

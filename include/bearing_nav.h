@@ -430,7 +430,8 @@ typedef struct bn_observation {
 } bn_observation;
 
 /**
- * What a weights file says about its model (`bn_lstm_query`).
+ * What a weights file says about its model (`bn_lstm_query`); all zeros
+ * on an error.
  */
 typedef struct bn_lstm_info {
   /**

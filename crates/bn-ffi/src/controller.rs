@@ -6,9 +6,8 @@ use bn_control::{
 };
 use bn_estimators::math::is_finite;
 
-use crate::estimator::read;
 use crate::guard;
-use crate::handle::{self, Family, slot_size};
+use crate::handle::{self, Family, read, slot_size};
 use crate::status::bn_status;
 use crate::types::{bn_estimate, bn_vec2};
 
@@ -105,35 +104,6 @@ pub extern "C" fn bn_controller_size(kind: u32) -> usize {
     }
 }
 
-/// Places the controller `build` makes in `mem`.
-///
-/// # Safety
-/// As the `*_init` functions.
-unsafe fn init<T>(
-    mem: *mut u8,
-    size: usize,
-    out: *mut *mut bn_controller,
-    kind: u32,
-    build: impl FnOnce() -> Result<T, bn_status>,
-) -> bn_status {
-    guard::status(|| {
-        if out.is_null() {
-            return Err(bn_status::BN_ERR_NULL_POINTER);
-        }
-        // SAFETY: non-null, valid for a write per the contract.
-        unsafe { out.write(core::ptr::null_mut()) };
-        handle::check_memory(mem, size, slot_size::<T>())?;
-        // SAFETY: `mem` passed `check_memory`.
-        unsafe { handle::invalidate(mem) };
-        let value = build()?;
-        // SAFETY: `mem` passed `check_memory` for the slot's size.
-        let slot = unsafe { handle::place(mem, Family::Controller, kind, value) };
-        // SAFETY: as above.
-        unsafe { out.write(slot.cast()) };
-        Ok(())
-    })
-}
-
 /// Initialises the exact orbit law in `mem` (`size` bytes, at least
 /// `bn_controller_size(BN_CONTROLLER_EXACT_ORBIT)`, aligned to `BN_ALIGN`)
 /// and writes its handle to `*out` (null on an error).
@@ -149,11 +119,16 @@ pub unsafe extern "C" fn bn_exact_orbit_init(
     config: *const bn_exact_orbit_config,
     out: *mut *mut bn_controller,
 ) -> bn_status {
-    // SAFETY: the caller's contract is `init`'s and `read`'s.
+    // SAFETY: the caller's contract is `handle::init`'s and `read`'s.
     unsafe {
-        init(mem, size, out, BN_CONTROLLER_EXACT_ORBIT, || {
-            exact_orbit(&read(config)?)
-        })
+        handle::init(
+            mem,
+            size,
+            out,
+            Family::Controller,
+            BN_CONTROLLER_EXACT_ORBIT,
+            || exact_orbit(&read(config)?),
+        )
     }
 }
 
@@ -169,11 +144,16 @@ pub unsafe extern "C" fn bn_deghat_controller_init(
     gains: *const bn_gains,
     out: *mut *mut bn_controller,
 ) -> bn_status {
-    // SAFETY: the caller's contract is `init`'s and `read`'s.
+    // SAFETY: the caller's contract is `handle::init`'s and `read`'s.
     unsafe {
-        init(mem, size, out, BN_CONTROLLER_DEGHAT, || {
-            Ok(DeghatController::new(read(gains)?.into())?)
-        })
+        handle::init(
+            mem,
+            size,
+            out,
+            Family::Controller,
+            BN_CONTROLLER_DEGHAT,
+            || Ok(DeghatController::new(read(gains)?.into())?),
+        )
     }
 }
 

@@ -6,7 +6,7 @@ use bn_estimators::filter::{Ekf, FilterConfig, NonholonomicEkf, NonholonomicPara
 use bn_estimators::{Deghat, Estimator, Sui};
 
 use crate::guard;
-use crate::handle::{self, Family, slot_size};
+use crate::handle::{self, Family, read, slot_size};
 use crate::lstm::LstmSlot;
 use crate::status::bn_status;
 use crate::types::{bn_estimate, bn_observation, bn_vec2};
@@ -256,50 +256,6 @@ pub extern "C" fn bn_estimator_size(kind: u32) -> usize {
     }
 }
 
-/// Places `value` (kind `kind`) in `mem` and writes its handle to `out`.
-///
-/// # Safety
-/// As the `*_init` functions: `mem` valid for `size` writable bytes, `out`
-/// null or valid for one write.
-unsafe fn init<T>(
-    mem: *mut u8,
-    size: usize,
-    out: *mut *mut bn_estimator,
-    kind: u32,
-    build: impl FnOnce() -> Result<T, bn_status>,
-) -> bn_status {
-    guard::status(|| {
-        if out.is_null() {
-            return Err(bn_status::BN_ERR_NULL_POINTER);
-        }
-        // SAFETY: `out` is non-null and, per the contract, valid for a write.
-        unsafe { out.write(core::ptr::null_mut()) };
-        handle::check_memory(mem, size, slot_size::<T>())?;
-        // SAFETY: `mem` passed `check_memory`.
-        unsafe { handle::invalidate(mem) };
-        let value = build()?;
-        // SAFETY: `mem` passed `check_memory` for the slot's size and is
-        // writable per the contract.
-        let slot = unsafe { handle::place(mem, Family::Estimator, kind, value) };
-        // SAFETY: as above.
-        unsafe { out.write(slot.cast()) };
-        Ok(())
-    })
-}
-
-/// Reads `*config`, or fails with `BN_ERR_NULL_POINTER`.
-///
-/// # Safety
-/// `config` null or valid for one read.
-pub(crate) unsafe fn read<C: Copy>(config: *const C) -> Result<C, bn_status> {
-    if config.is_null() {
-        return Err(bn_status::BN_ERR_NULL_POINTER);
-    }
-    // SAFETY: non-null and valid for a read per the contract; the configs
-    // are plain `f32`/`u32` structs, valid for any bit pattern.
-    Ok(unsafe { config.read_unaligned() })
-}
-
 /// Initialises a Deghat 2014 observer in `mem` (`size` bytes, at least
 /// `bn_estimator_size(BN_ESTIMATOR_DEGHAT)`, aligned to `BN_ALIGN`) and
 /// writes its handle to `*out` (null on an error).
@@ -315,12 +271,19 @@ pub unsafe extern "C" fn bn_deghat_init(
     config: *const bn_deghat_config,
     out: *mut *mut bn_estimator,
 ) -> bn_status {
-    // SAFETY: the caller's contract is `init`'s and `read`'s.
+    // SAFETY: the caller's contract is `handle::init`'s and `read`'s.
     unsafe {
-        init(mem, size, out, BN_ESTIMATOR_DEGHAT, || {
-            let c = read(config)?;
-            Ok(Deghat::new(c.gain, c.dt, c.initial_position.into())?)
-        })
+        handle::init(
+            mem,
+            size,
+            out,
+            Family::Estimator,
+            BN_ESTIMATOR_DEGHAT,
+            || {
+                let c = read(config)?;
+                Ok(Deghat::new(c.gain, c.dt, c.initial_position.into())?)
+            },
+        )
     }
 }
 
@@ -335,9 +298,9 @@ pub unsafe extern "C" fn bn_sui_init(
     config: *const bn_sui_config,
     out: *mut *mut bn_estimator,
 ) -> bn_status {
-    // SAFETY: the caller's contract is `init`'s and `read`'s.
+    // SAFETY: the caller's contract is `handle::init`'s and `read`'s.
     unsafe {
-        init(mem, size, out, BN_ESTIMATOR_SUI, || {
+        handle::init(mem, size, out, Family::Estimator, BN_ESTIMATOR_SUI, || {
             let c = read(config)?;
             Ok(Sui::new(
                 c.position_gain,
@@ -360,9 +323,9 @@ pub unsafe extern "C" fn bn_ekf_init(
     config: *const bn_ekf_config,
     out: *mut *mut bn_estimator,
 ) -> bn_status {
-    // SAFETY: the caller's contract is `init`'s and `read`'s.
+    // SAFETY: the caller's contract is `handle::init`'s and `read`'s.
     unsafe {
-        init(mem, size, out, BN_ESTIMATOR_EKF, || {
+        handle::init(mem, size, out, Family::Estimator, BN_ESTIMATOR_EKF, || {
             let c = read(config)?;
             let latency =
                 usize::try_from(c.latency_steps).map_err(|_| bn_status::BN_ERR_BAD_PARAMETER)?;
@@ -383,11 +346,16 @@ pub unsafe extern "C" fn bn_nh_ekf_init(
     config: *const bn_nh_ekf_config,
     out: *mut *mut bn_estimator,
 ) -> bn_status {
-    // SAFETY: the caller's contract is `init`'s and `read`'s.
+    // SAFETY: the caller's contract is `handle::init`'s and `read`'s.
     unsafe {
-        init(mem, size, out, BN_ESTIMATOR_NH_EKF, || {
-            nh_ekf(&read(config)?)
-        })
+        handle::init(
+            mem,
+            size,
+            out,
+            Family::Estimator,
+            BN_ESTIMATOR_NH_EKF,
+            || nh_ekf(&read(config)?),
+        )
     }
 }
 

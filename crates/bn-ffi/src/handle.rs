@@ -7,6 +7,7 @@
 
 use core::mem::{align_of, size_of};
 
+use crate::guard;
 use crate::status::bn_status;
 
 /// The alignment, in bytes, of the memory every `*_init` function takes
@@ -142,4 +143,53 @@ pub(crate) unsafe fn value_mut<'a, T>(handle: *mut u8) -> &'a mut T {
     // SAFETY: per the contract, `handle` points to a live, initialised
     // `Slot<T>` that nothing else borrows.
     unsafe { &mut (*handle.cast::<Slot<T>>()).value }
+}
+
+/// The body of every `*_init` function whose handle holds one `T`: writes
+/// a null handle to `out`, checks `mem` for a `T`'s slot, clears any
+/// earlier header there, builds the object with `build` and places it as a
+/// handle of `family` and `kind`, whose pointer goes to `out`.
+///
+/// # Safety
+/// `mem` must be valid for `size` writable bytes; `out` null or valid for
+/// one write.
+pub(crate) unsafe fn init<T, H>(
+    mem: *mut u8,
+    size: usize,
+    out: *mut *mut H,
+    family: Family,
+    kind: u32,
+    build: impl FnOnce() -> Result<T, bn_status>,
+) -> bn_status {
+    guard::status(|| {
+        if out.is_null() {
+            return Err(bn_status::BN_ERR_NULL_POINTER);
+        }
+        // SAFETY: `out` is non-null and, per the contract, valid for a write.
+        unsafe { out.write(core::ptr::null_mut()) };
+        check_memory(mem, size, slot_size::<T>())?;
+        // SAFETY: `mem` passed `check_memory`.
+        unsafe { invalidate(mem) };
+        let value = build()?;
+        // SAFETY: `mem` passed `check_memory` for the slot's size and is
+        // writable per the contract.
+        let slot = unsafe { place(mem, family, kind, value) };
+        // SAFETY: as above.
+        unsafe { out.write(slot.cast()) };
+        Ok(())
+    })
+}
+
+/// Reads `*input` (a configuration or an observation), or fails with
+/// `BN_ERR_NULL_POINTER`.
+///
+/// # Safety
+/// `input` null or valid for one read.
+pub(crate) unsafe fn read<C: Copy>(input: *const C) -> Result<C, bn_status> {
+    if input.is_null() {
+        return Err(bn_status::BN_ERR_NULL_POINTER);
+    }
+    // SAFETY: non-null and valid for a read per the contract; the inputs
+    // are plain `f32`/`u32`/`u8` structs, valid for any bit pattern.
+    Ok(unsafe { input.read_unaligned() })
 }

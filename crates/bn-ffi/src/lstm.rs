@@ -74,9 +74,10 @@ fn layout_of(file: &[u8]) -> Result<Layout, bn_status> {
     layout(&config).ok_or(bn_status::BN_ERR_BAD_WEIGHTS)
 }
 
-/// What a weights file says about its model (`bn_lstm_query`).
+/// What a weights file says about its model (`bn_lstm_query`); all zeros
+/// on an error.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct bn_lstm_info {
     /// Hidden size `H` of the LSTM layer.
     pub hidden_size: u32,
@@ -112,16 +113,8 @@ pub unsafe extern "C" fn bn_lstm_query(
         if info.is_null() {
             return Err(bn_status::BN_ERR_NULL_POINTER);
         }
-        let zero = bn_lstm_info {
-            hidden_size: 0,
-            horizon: 0,
-            dt: 0.0,
-            k_t: 0.0,
-            k_r: 0.0,
-            d_star: 0.0,
-        };
         // SAFETY: non-null, valid for a write per the contract.
-        unsafe { info.write(zero) };
+        unsafe { info.write(bn_lstm_info::default()) };
         // SAFETY: per the contract.
         let file = unsafe { bytes(weights, len)? };
         let parsed = SafeTensors::parse(file)?;

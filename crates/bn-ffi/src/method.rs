@@ -6,9 +6,9 @@ use bn_estimators::filter::NonholonomicEkf;
 use bn_estimators::{Estimate, Estimator};
 
 use crate::controller::{bn_exact_orbit_config, control, exact_orbit};
-use crate::estimator::{bn_nh_ekf_config, nh_ekf, read};
+use crate::estimator::{bn_nh_ekf_config, nh_ekf};
 use crate::guard;
-use crate::handle::{self, Family, slot_size};
+use crate::handle::{self, Family, read, slot_size};
 use crate::status::bn_status;
 use crate::types::{bn_estimate, bn_observation, bn_vec2};
 
@@ -55,30 +55,26 @@ pub unsafe extern "C" fn bn_bearing_nav_init(
     controller: *const bn_exact_orbit_config,
     out: *mut *mut bn_method,
 ) -> bn_status {
-    guard::status(|| {
-        if out.is_null() {
-            return Err(bn_status::BN_ERR_NULL_POINTER);
-        }
-        // SAFETY: non-null, valid for a write per the contract.
-        unsafe { out.write(core::ptr::null_mut()) };
-        handle::check_memory(mem, size, slot_size::<BearingNav>())?;
-        // SAFETY: `mem` passed `check_memory`.
-        unsafe { handle::invalidate(mem) };
-        // SAFETY: per the contract.
-        let (e, c) = unsafe { (read(estimator)?, read(controller)?) };
-        if e.dt.to_bits() != c.dt.to_bits() {
-            return Err(bn_status::BN_ERR_BAD_PARAMETER);
-        }
-        let value = BearingNav {
-            estimator: nh_ekf(&e)?,
-            controller: exact_orbit(&c)?,
-        };
-        // SAFETY: `mem` passed `check_memory` for the slot's size.
-        let slot = unsafe { handle::place(mem, Family::Method, BN_METHOD_BEARING_NAV, value) };
-        // SAFETY: as above.
-        unsafe { out.write(slot.cast()) };
-        Ok(())
-    })
+    // SAFETY: per the contract (`handle::init`'s and `read`'s).
+    unsafe {
+        handle::init(
+            mem,
+            size,
+            out,
+            Family::Method,
+            BN_METHOD_BEARING_NAV,
+            || {
+                let (e, c) = (read(estimator)?, read(controller)?);
+                if e.dt.to_bits() != c.dt.to_bits() {
+                    return Err(bn_status::BN_ERR_BAD_PARAMETER);
+                }
+                Ok(BearingNav {
+                    estimator: nh_ekf(&e)?,
+                    controller: exact_orbit(&c)?,
+                })
+            },
+        )
+    }
 }
 
 /// The bearing-nav pair behind `handle`.

@@ -212,14 +212,7 @@ fn estimators_through_the_abi_are_the_library_bit_for_bit() {
         assert_eq!(s, bn_status::BN_OK);
     }
     let loaded = LoadedModel::from_safetensors(&bytes).unwrap();
-    let mut info = bn_lstm_info {
-        hidden_size: 0,
-        horizon: 0,
-        dt: 0.0,
-        k_t: 0.0,
-        k_r: 0.0,
-        d_star: 0.0,
-    };
+    let mut info = bn_lstm_info::default();
     // SAFETY: valid pointers.
     assert_eq!(
         unsafe { bn_lstm_query(bytes.as_ptr(), bytes.len(), &mut info) },

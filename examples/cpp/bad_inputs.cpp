@@ -183,6 +183,13 @@ void non_finite_inputs() {
   expect(method.step(2, bad, e, u), BN_OK, "method: NaN bearing is a missed measurement");
   expect_true(std::isfinite(u.x) && std::isfinite(u.y), "method: finite command on a miss");
   expect(method.step(3, obs, e, u), BN_OK, "method: recovers after the NaN");
+  // A moved-from wrapper is empty: its calls get BN_ERR_NULL_POINTER.
+  {
+    auto a = bearing_nav::Estimator::deghat(bn_deghat_config_default());
+    auto b = std::move(a);
+    expect(a.step(obs, e), BN_ERR_NULL_POINTER, "wrapper: moved-from estimator");  // NOLINT
+    expect(b.step(obs, e), BN_OK, "wrapper: moved-to estimator");
+  }
   // A failed init leaves no handle behind in the memory it was given.
   {
     auto mem = memory(bn_estimator_size(BN_ESTIMATOR_DEGHAT));

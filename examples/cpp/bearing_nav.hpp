@@ -65,6 +65,40 @@ inline void check(bn_status status, const char* what) {
   if (status != BN_OK) throw Error(status, what);
 }
 
+/// A handle and the memory it lives in, owned. Movable (the memory moves
+/// with it; a moved-from handle is null, so its calls return
+/// BN_ERR_NULL_POINTER), not copyable.
+template <class H>
+class Handle {
+ public:
+  Handle() = default;
+  Handle(Handle&& other) noexcept
+      : memory_(std::move(other.memory_)), handle_(std::exchange(other.handle_, nullptr)) {}
+  Handle& operator=(Handle&& other) noexcept {
+    memory_ = std::move(other.memory_);
+    handle_ = std::exchange(other.handle_, nullptr);
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+
+  /// `size` bytes of memory, then `init(memory, size, &handle)`; throws
+  /// Error naming `what` if it fails.
+  template <class Init>
+  static Handle make(std::size_t size, const char* what, Init init) {
+    Handle h;
+    h.memory_ = Memory(size);
+    check(init(h.memory_.data(), h.memory_.size(), &h.handle_), what);
+    return h;
+  }
+  H* get() const noexcept { return handle_; }
+  std::size_t memory_size() const noexcept { return memory_.size(); }
+
+ private:
+  Memory memory_;
+  H* handle_ = nullptr;
+};
+
 /// An estimator (Deghat, Sui, the EKF, the nonholonomic EKF, the LSTM).
 class Estimator {
  public:
@@ -97,129 +131,77 @@ class Estimator {
   static Estimator lstm(const std::uint8_t* weights, std::size_t len, bn_vec2 initial_position) {
     std::size_t size = 0;
     check(bn_lstm_size(weights, len, &size), "bn_lstm_size");
-    Estimator e;
-    e.memory_ = Memory(size);
-    check(bn_lstm_init(e.memory_.data(), size, weights, len, initial_position, &e.handle_),
-          "bn_lstm_init");
-    return e;
+    return Estimator(Handle<bn_estimator>::make(
+        size, "bn_lstm_init", [&](std::uint8_t* m, std::size_t n, bn_estimator** h) {
+          return bn_lstm_init(m, n, weights, len, initial_position, h);
+        }));
   }
 
   /// One step; never throws. `estimate` is NaN on an error.
   bn_status step(const bn_observation& observation, bn_estimate& estimate) noexcept {
-    return bn_estimator_step(handle_, &observation, &estimate);
+    return bn_estimator_step(h_.get(), &observation, &estimate);
   }
-  bn_status reset() noexcept { return bn_estimator_reset(handle_); }
-  std::size_t memory_size() const noexcept { return memory_.size(); }
+  bn_status reset() noexcept { return bn_estimator_reset(h_.get()); }
+  std::size_t memory_size() const noexcept { return h_.memory_size(); }
 
  private:
-  Estimator() = default;
-
- public:
-  /// Movable (the memory moves with it; the moved-from object is empty and
-  /// its calls return BN_ERR_NULL_POINTER), not copyable.
-  Estimator(Estimator&& other) noexcept
-      : memory_(std::move(other.memory_)), handle_(std::exchange(other.handle_, nullptr)) {}
-  Estimator& operator=(Estimator&& other) noexcept {
-    memory_ = std::move(other.memory_);
-    handle_ = std::exchange(other.handle_, nullptr);
-    return *this;
-  }
-  Estimator(const Estimator&) = delete;
-  Estimator& operator=(const Estimator&) = delete;
-
- private:
+  explicit Estimator(Handle<bn_estimator> h) : h_(std::move(h)) {}
   template <class Init>
   static Estimator make(std::uint32_t kind, const char* what, Init init) {
-    Estimator e;
-    e.memory_ = Memory(bn_estimator_size(kind));
-    check(init(e.memory_.data(), e.memory_.size(), &e.handle_), what);
-    return e;
+    return Estimator(Handle<bn_estimator>::make(bn_estimator_size(kind), what, init));
   }
-  Memory memory_;
-  bn_estimator* handle_ = nullptr;
+  Handle<bn_estimator> h_;
 };
 
 /// A controller (the exact orbit law, Deghat's law).
 class Controller {
  public:
   static Controller exact_orbit(const bn_exact_orbit_config& c) {
-    Controller k;
-    k.memory_ = Memory(bn_controller_size(BN_CONTROLLER_EXACT_ORBIT));
-    check(bn_exact_orbit_init(k.memory_.data(), k.memory_.size(), &c, &k.handle_),
-          "bn_exact_orbit_init");
-    return k;
+    return Controller(Handle<bn_controller>::make(
+        bn_controller_size(BN_CONTROLLER_EXACT_ORBIT), "bn_exact_orbit_init",
+        [&](std::uint8_t* m, std::size_t n, bn_controller** h) {
+          return bn_exact_orbit_init(m, n, &c, h);
+        }));
   }
   static Controller deghat(const bn_gains& g) {
-    Controller k;
-    k.memory_ = Memory(bn_controller_size(BN_CONTROLLER_DEGHAT));
-    check(bn_deghat_controller_init(k.memory_.data(), k.memory_.size(), &g, &k.handle_),
-          "bn_deghat_controller_init");
-    return k;
+    return Controller(Handle<bn_controller>::make(
+        bn_controller_size(BN_CONTROLLER_DEGHAT), "bn_deghat_controller_init",
+        [&](std::uint8_t* m, std::size_t n, bn_controller** h) {
+          return bn_deghat_controller_init(m, n, &g, h);
+        }));
   }
   /// One command; never throws. `velocity` is NaN on an error.
   bn_status step(std::uint32_t k, bn_vec2 bearing, const bn_estimate& estimate,
                  bn_vec2& velocity) noexcept {
-    return bn_controller_step(handle_, k, bearing, &estimate, &velocity);
+    return bn_controller_step(h_.get(), k, bearing, &estimate, &velocity);
   }
-  bn_status reset() noexcept { return bn_controller_reset(handle_); }
+  bn_status reset() noexcept { return bn_controller_reset(h_.get()); }
 
  private:
-  Controller() = default;
-
- public:
-  /// Movable (the memory moves with it; the moved-from object is empty and
-  /// its calls return BN_ERR_NULL_POINTER), not copyable.
-  Controller(Controller&& other) noexcept
-      : memory_(std::move(other.memory_)), handle_(std::exchange(other.handle_, nullptr)) {}
-  Controller& operator=(Controller&& other) noexcept {
-    memory_ = std::move(other.memory_);
-    handle_ = std::exchange(other.handle_, nullptr);
-    return *this;
-  }
-  Controller(const Controller&) = delete;
-  Controller& operator=(const Controller&) = delete;
-
- private:
-  Memory memory_;
-  bn_controller* handle_ = nullptr;
+  explicit Controller(Handle<bn_controller> h) : h_(std::move(h)) {}
+  Handle<bn_controller> h_;
 };
 
 /// A method: an estimator and a controller stepped together.
 class Method {
  public:
   static Method bearing_nav(const bn_nh_ekf_config& e, const bn_exact_orbit_config& c) {
-    Method m;
-    m.memory_ = Memory(bn_method_size(BN_METHOD_BEARING_NAV));
-    check(bn_bearing_nav_init(m.memory_.data(), m.memory_.size(), &e, &c, &m.handle_),
-          "bn_bearing_nav_init");
-    return m;
+    return Method(Handle<bn_method>::make(
+        bn_method_size(BN_METHOD_BEARING_NAV), "bn_bearing_nav_init",
+        [&](std::uint8_t* m, std::size_t n, bn_method** h) {
+          return bn_bearing_nav_init(m, n, &e, &c, h);
+        }));
   }
   /// One step; never throws. `estimate` and `velocity` are NaN on an error.
   bn_status step(std::uint32_t k, const bn_observation& observation, bn_estimate& estimate,
                  bn_vec2& velocity) noexcept {
-    return bn_method_step(handle_, k, &observation, &estimate, &velocity);
+    return bn_method_step(h_.get(), k, &observation, &estimate, &velocity);
   }
-  bn_status reset() noexcept { return bn_method_reset(handle_); }
+  bn_status reset() noexcept { return bn_method_reset(h_.get()); }
 
  private:
-  Method() = default;
-
- public:
-  /// Movable (the memory moves with it; the moved-from object is empty and
-  /// its calls return BN_ERR_NULL_POINTER), not copyable.
-  Method(Method&& other) noexcept
-      : memory_(std::move(other.memory_)), handle_(std::exchange(other.handle_, nullptr)) {}
-  Method& operator=(Method&& other) noexcept {
-    memory_ = std::move(other.memory_);
-    handle_ = std::exchange(other.handle_, nullptr);
-    return *this;
-  }
-  Method(const Method&) = delete;
-  Method& operator=(const Method&) = delete;
-
- private:
-  Memory memory_;
-  bn_method* handle_ = nullptr;
+  explicit Method(Handle<bn_method> h) : h_(std::move(h)) {}
+  Handle<bn_method> h_;
 };
 
 }  // namespace bearing_nav

@@ -3,6 +3,8 @@
 use bn_estimators::Estimate;
 use bn_estimators::math::Vec2;
 
+use crate::team::OrbitGap;
+
 /// What a controller sees at step `k`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlInput {
@@ -22,6 +24,16 @@ pub struct ControlInput {
 pub trait Controller {
     /// Returns the velocity command `u(k)` for step `k`.
     fn control(&mut self, input: &ControlInput) -> Vec2;
+
+    /// Returns `u(k)` for an agent of a team, which knows its gap to the
+    /// agent ahead ([`OrbitGap`]). A law with a spacing rule (the exact
+    /// orbit law's slots, Deghat's ring law) regulates the gap; the default
+    /// ignores it and is [`control`](Self::control).
+    #[inline]
+    fn control_in_team(&mut self, input: &ControlInput, gap: &OrbitGap) -> Vec2 {
+        let _ = gap;
+        self.control(input)
+    }
 
     /// Returns the controller to its initial state (clears integrators).
     fn reset(&mut self);

@@ -5,6 +5,7 @@ use bn_estimators::math::Vec2;
 use crate::controller::{ControlInput, Controller};
 use crate::error::ControlError;
 use crate::gains::Gains;
+use crate::team::OrbitGap;
 
 /// Deghat's controller (spec §1): `u = k_r (‖d̂‖ − d*) φ + k_t φ̄`, with no
 /// velocity feed-forward and no integral.
@@ -52,6 +53,26 @@ impl Controller for DeghatController {
         let (b, d) = (&input.bearing, &input.estimate.relative_position);
         let (x, y) = command(b.x, b.y, d.x, d.y, &self.gains);
         Vec2::new(x, y)
+    }
+
+    /// Deghat's ring law for a team of `N` (Deghat et al.):
+    /// `u = k_r (‖d̂‖ − d*) φ + k_φ ‖d̂‖ φ̄ (α + β − β* + 2π/N)`, with
+    /// `α = 2π/N` and `k_φ d* (α + 2π/N) = k_t`, so that an agent on the
+    /// orbit at its target gap moves at `k_t`. With even spacing
+    /// (`β* = 2π/N`) it is the published law; the `− β* + 2π/N` shift lets
+    /// it hold an uneven rule's gaps.
+    fn control_in_team(&mut self, input: &ControlInput, gap: &OrbitGap) -> Vec2 {
+        let (b, d) = (&input.bearing, &input.estimate.relative_position);
+        let even = gap.even();
+        let alpha = even;
+        let range = d.norm();
+        let k_phi = self.gains.k_t / (self.gains.d_star * (alpha + even));
+        let radial = self.gains.k_r * (range - self.gains.d_star);
+        let tangential = k_phi * range * (alpha + gap.gap - gap.target + even);
+        Vec2::new(
+            b.x * radial + b.y * tangential,
+            b.y * radial - b.x * tangential,
+        )
     }
 
     fn reset(&mut self) {}

@@ -6,6 +6,7 @@ use bn_estimators::math::Vec2;
 use crate::controller::{ControlInput, Controller};
 use crate::error::{ControlError, check_positive};
 use crate::gains::Gains;
+use crate::team::OrbitGap;
 
 /// The discretisation-exact orbit law (bearing-nav's own; see
 /// `docs/bearing-nav-mode.md`).
@@ -60,6 +61,9 @@ pub struct ExactOrbitController {
     /// `cos θ⁺`, `sin θ⁺` with `θ⁺ = k_t dt / d*`.
     cos: f32,
     sin: f32,
+    /// The slots' gain `k_s` (1/s): in a team, the turn rate gains
+    /// `k_s (β − β*)`, at most half the nominal rate either way.
+    slot_gain: f32,
 }
 
 /// Which direction to the target the law steers by.
@@ -97,7 +101,35 @@ impl ExactOrbitController {
             decay: libm::expf(-gains.k_r * dt),
             cos: libm::cosf(turn),
             sin: libm::sinf(turn),
+            slot_gain: Self::DEFAULT_SLOT_GAIN,
         })
+    }
+
+    /// The default slot gain `k_s` (1/s).
+    pub const DEFAULT_SLOT_GAIN: f32 = 2.0;
+
+    /// The same law with slot gain `k_s` (1/s, finite and `≥ 0`; 0 turns
+    /// the slots off).
+    ///
+    /// # Errors
+    /// [`ControlError::BadParameter`] for a negative or non-finite gain.
+    pub fn with_slot_gain(self, slot_gain: f32) -> Result<Self, ControlError> {
+        if !(slot_gain.is_finite() && slot_gain >= 0.0) {
+            return Err(ControlError::BadParameter {
+                name: "slot_gain",
+                value: slot_gain,
+            });
+        }
+        Ok(Self { slot_gain, ..self })
+    }
+
+    /// The turn `θ⁺` (rad per step) of an agent with gap `gap` in a team
+    /// (the slots): the nominal `k_t dt / d*` corrected by
+    /// `k_s (β − β*) dt`, clipped to half the nominal turn either way.
+    pub fn slot_turn(&self, gap: &OrbitGap) -> f32 {
+        let nominal = self.gains.k_t * self.dt / self.gains.d_star;
+        let correction = (self.slot_gain * gap.error() * self.dt).clamp(-0.5 * nominal, 0.5 * nominal);
+        nominal + correction
     }
 
     /// The same law steering by `steer`.
@@ -112,23 +144,33 @@ impl ExactOrbitController {
 }
 
 /// The law on scalars, its only home: the command from the bearing
-/// `(bx, by)`, the estimated range `range = ‖d̂‖` and the estimated target
-/// velocity `(vx, vy)`.
+/// `(bx, by)`, the estimated range `range = ‖d̂‖`, the estimated target
+/// velocity `(vx, vy)` and the turn `(cos θ⁺, sin θ⁺)`.
 #[inline(always)]
-fn command(law: &ExactOrbitController, bx: f32, by: f32, range: f32, vx: f32, vy: f32) -> Vec2 {
+#[allow(clippy::too_many_arguments, reason = "the law's scalars, inlined")]
+fn command(
+    law: &ExactOrbitController,
+    bx: f32,
+    by: f32,
+    range: f32,
+    vx: f32,
+    vy: f32,
+    (cos, sin): (f32, f32),
+) -> Vec2 {
     let next_range = law.gains.d_star + (range - law.gains.d_star) * law.decay;
     // The agent's direction from the target, −φ, turned by θ⁺.
     let (ax, ay) = (-bx, -by);
-    let (rx, ry) = (law.cos * ax - law.sin * ay, law.sin * ax + law.cos * ay);
+    let (rx, ry) = (cos * ax - sin * ay, sin * ax + cos * ay);
     Vec2::new(
         (bx * range + vx * law.dt + rx * next_range) * law.rate,
         (by * range + vy * law.dt + ry * next_range) * law.rate,
     )
 }
 
-impl Controller for ExactOrbitController {
+impl ExactOrbitController {
+    /// The law with turn `(cos θ⁺, sin θ⁺)`.
     #[inline(always)]
-    fn control(&mut self, input: &ControlInput) -> Vec2 {
+    fn command_turning(&self, input: &ControlInput, turn: (f32, f32)) -> Vec2 {
         let v = &input.estimate.target_velocity;
         let range = input.estimate.range();
         let b = match self.steer {
@@ -142,7 +184,23 @@ impl Controller for ExactOrbitController {
                 }
             }
         };
-        command(self, b.x, b.y, range, v.x, v.y)
+        command(self, b.x, b.y, range, v.x, v.y, turn)
+    }
+}
+
+impl Controller for ExactOrbitController {
+    #[inline(always)]
+    fn control(&mut self, input: &ControlInput) -> Vec2 {
+        self.command_turning(input, (self.cos, self.sin))
+    }
+
+    /// The slots: each agent places itself exactly one step ahead on the
+    /// orbit, turning by [`slot_turn`](Self::slot_turn) instead of the
+    /// nominal `θ⁺`, so that its gap to the agent ahead closes on the
+    /// spacing rule's.
+    fn control_in_team(&mut self, input: &ControlInput, gap: &OrbitGap) -> Vec2 {
+        let turn = self.slot_turn(gap);
+        self.command_turning(input, (libm::cosf(turn), libm::sinf(turn)))
     }
 
     fn reset(&mut self) {}
@@ -205,6 +263,32 @@ mod tests {
         assert!(u.y < -59.0 && u.y > -61.0, "{u:?}");
         // Chord of the 0.12 rad turn: a small inward component.
         assert!(u.x > 0.0 && u.x < 4.0, "{u:?}");
+    }
+
+    #[test]
+    fn slots_turn_faster_behind_a_wide_gap_and_slower_behind_a_narrow_one() {
+        let mut ctrl = ExactOrbitController::new(Gains::PAPER, 0.02).unwrap();
+        let input = ControlInput {
+            step: 0,
+            bearing: Vec2::new(1.0, 0.0),
+            estimate: Estimate::new(Vec2::new(10.0, 0.0), Vec2::zeros()),
+        };
+        let gap = |gap| OrbitGap {
+            gap,
+            target: 2.0,
+            team_size: 3,
+        };
+        let speed = |c: &mut ExactOrbitController, g: f32| c.control_in_team(&input, &gap(g)).norm();
+        let nominal = ctrl.control(&input).norm();
+        assert!((speed(&mut ctrl, 2.0) - nominal).abs() < 1e-3);
+        assert!(speed(&mut ctrl, 2.5) > nominal * 1.05);
+        assert!(speed(&mut ctrl, 1.5) < nominal * 0.95);
+        // Clipped at half the nominal turn either way.
+        assert!(speed(&mut ctrl, 5.0) < nominal * 1.51);
+        assert!(speed(&mut ctrl, 0.0) > nominal * 0.49);
+        let off = ctrl.with_slot_gain(0.0).unwrap();
+        assert_eq!(off.slot_turn(&gap(0.0)), off.slot_turn(&gap(2.0)));
+        assert!(ctrl.with_slot_gain(-1.0).is_err());
     }
 
     #[test]

@@ -41,6 +41,7 @@ pub mod error;
 pub mod exact;
 pub mod gains;
 pub mod sui;
+pub mod team;
 pub mod torok;
 
 pub use controller::{ControlInput, Controller};
@@ -49,4 +50,5 @@ pub use error::ControlError;
 pub use exact::{ExactOrbitController, Steering};
 pub use gains::Gains;
 pub use sui::{SuiController, SuiVariant};
+pub use team::OrbitGap;
 pub use torok::TorokController;

@@ -39,7 +39,7 @@
 //! | layer | modules |
 //! |---|---|
 //! | basics | [`error`], [`input`], [`limits`], [`math`], [`rng`], [`param`] |
-//! | world | [`target`], [`sensor`], [`agent`], [`scenario`], [`grid`], [`models`] |
+//! | world | [`target`], [`sensor`], [`agent`], [`team`], [`network`], [`scenario`], [`grid`], [`models`] |
 //! | loop | [`estimator`], [`truth`], [`metrics`], [`episode`] |
 //! | methods | [`method`] |
 //! | runners | [`batch`], [`lockstep`], [`collect`], [`runner`] |
@@ -82,6 +82,7 @@ pub mod mcap_log;
 pub mod method;
 pub mod metrics;
 pub mod models;
+pub mod network;
 pub mod param;
 pub mod pcrb;
 pub mod record;
@@ -92,6 +93,7 @@ pub mod scenario;
 pub mod scenario_dump;
 pub mod sensor;
 pub mod target;
+pub mod team;
 pub mod truth;
 
 pub use error::SimError;

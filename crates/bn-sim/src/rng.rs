@@ -32,6 +32,8 @@ pub enum Stream {
     /// Exploration during training data collection (the range jitter of
     /// [`Collection`](crate::collect::Collection)).
     Exploration = 11,
+    /// A team's message losses (`[network] loss`), one stream per sender.
+    NetworkLoss = 12,
 }
 
 const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -70,6 +72,24 @@ impl CounterRng {
             counter: 0,
             spare_normal: None,
         }
+    }
+
+    /// The stream `stream` of agent `agent` of a team in trial `trial`:
+    /// agent 0's is [`new`](Self::new)'s (the single agent's, unchanged),
+    /// every other agent's key is further mixed with its index, so adding
+    /// an agent never shifts another's draws.
+    ///
+    /// ```
+    /// use bn_sim::rng::{CounterRng, Stream};
+    /// assert_eq!(CounterRng::for_agent(7, 3, Stream::Dropout, 0), CounterRng::new(7, 3, Stream::Dropout));
+    /// assert_ne!(CounterRng::for_agent(7, 3, Stream::Dropout, 1), CounterRng::new(7, 3, Stream::Dropout));
+    /// ```
+    pub fn for_agent(seed: u64, trial: u64, stream: Stream, agent: usize) -> Self {
+        let mut rng = Self::new(seed, trial, stream);
+        if agent > 0 {
+            rng.key = mix64(rng.key ^ mix64((agent as u64).wrapping_mul(GOLDEN) ^ 0xD1B5_4A32_D192_ED03));
+        }
+        rng
     }
 
     /// The next 64 random bits.

@@ -84,6 +84,15 @@ pub struct Scenario {
     /// left out of the JSON then).
     #[serde(skip_serializing_if = "SensorSpec::is_perfect")]
     pub sensor: SensorSpec,
+    /// The team (default: one agent; left out of the JSON then). See
+    /// [`team`](crate::team).
+    #[serde(skip_serializing_if = "crate::team::TeamSpec::is_single")]
+    pub team: crate::team::TeamSpec,
+    /// The team's network (default: every agent hears every other at once,
+    /// nothing lost; left out of the JSON then). See
+    /// [`network`](crate::network).
+    #[serde(skip_serializing_if = "crate::network::NetworkSpec::is_perfect")]
+    pub network: crate::network::NetworkSpec,
     /// Which per-trial average the tables report.
     pub metric: MetricSpec,
     /// Loss-of-track test (spec §5).
@@ -465,6 +474,8 @@ impl Default for Scenario {
             controllers: ParamTables::new(),
             noise: NoiseParams::default(),
             sensor: SensorSpec::default(),
+            team: crate::team::TeamSpec::default(),
+            network: crate::network::NetworkSpec::default(),
             metric: MetricSpec::default(),
             track_loss: TrackLossSpec::default(),
         }
@@ -697,6 +708,8 @@ impl Scenario {
             ));
         }
         self.sensor.validate()?;
+        self.team.validate(self.initial.target_position)?;
+        self.network.validate()?;
         steps_at_most("metric.last_steps", self.metric.last_steps, 1)?;
         positive("track_loss.max_range", self.track_loss.max_range)?;
         steps_at_most(

@@ -56,6 +56,8 @@ struct EveryField<'a> {
     controllers: &'a ParamTables,
     noise: &'a NoiseParams,
     sensor: &'a SensorSpec,
+    team: &'a crate::team::TeamSpec,
+    network: &'a crate::network::NetworkSpec,
     metric: &'a MetricSpec,
     track_loss: &'a TrackLossSpec,
 }
@@ -78,6 +80,8 @@ impl<'a> EveryField<'a> {
             controllers,
             noise,
             sensor,
+            team,
+            network,
             metric,
             track_loss,
         } = scenario;
@@ -95,6 +99,8 @@ impl<'a> EveryField<'a> {
             controllers,
             noise,
             sensor,
+            team,
+            network,
             metric,
             track_loss,
         }

@@ -73,11 +73,17 @@ pub struct SensorFaults {
 impl SensorFaults {
     /// The faults of trial `index`, or `None` for a perfect sensor.
     pub fn of(scenario: &Scenario, index: usize) -> Option<Self> {
+        Self::of_agent(scenario, index, 0)
+    }
+
+    /// The faults of agent `agent`'s sensor in trial `index` (agent 0's are
+    /// [`of`](Self::of)'s), on the agent's own streams.
+    pub fn of_agent(scenario: &Scenario, index: usize, agent: usize) -> Option<Self> {
         let spec = scenario.sensor;
         if spec.is_perfect() {
             return None;
         }
-        let rng = |s| CounterRng::new(scenario.seed, index as u64, s);
+        let rng = |s| CounterRng::for_agent(scenario.seed, index as u64, s, agent);
         Some(Self {
             spec,
             noise: rng(Stream::BearingNoise),
@@ -105,17 +111,7 @@ impl SensorFaults {
         } else {
             None
         };
-        let dropped = if s.dropout_burst <= 1.0 {
-            u_drop < s.dropout
-        } else {
-            let stay_or_enter = if self.in_burst {
-                1.0 - 1.0 / s.dropout_burst
-            } else {
-                s.dropout / (s.dropout_burst * (1.0 - s.dropout))
-            };
-            self.in_burst = u_drop < stay_or_enter;
-            self.in_burst
-        };
+        let dropped = gilbert(u_drop, s.dropout, s.dropout_burst, &mut self.in_burst);
         let bearing = delayed?;
         if dropped {
             return None;
@@ -146,6 +142,27 @@ impl SensorFaults {
         } else {
             *v
         }
+    }
+}
+
+/// One step of a loss process with long-run rate `rate` and mean burst
+/// length `burst` (steps), from the uniform draw `u`: i.i.d. (`u < rate`)
+/// for `burst ≤ 1`, else a two-state Markov chain (Gilbert model) that
+/// leaves a burst with probability `1 / burst` and enters one with
+/// `rate / (burst (1 − rate))`. The sensor's dropouts and the network's
+/// message losses both use it.
+#[inline]
+pub fn gilbert(u: f64, rate: f64, burst: f64, in_burst: &mut bool) -> bool {
+    if burst <= 1.0 {
+        u < rate
+    } else {
+        let stay_or_enter = if *in_burst {
+            1.0 - 1.0 / burst
+        } else {
+            rate / (burst * (1.0 - rate))
+        };
+        *in_burst = u < stay_or_enter;
+        *in_burst
     }
 }
 

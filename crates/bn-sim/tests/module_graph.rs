@@ -5,7 +5,7 @@
 //! | layer | modules |
 //! |---|---|
 //! | 0 basics | `error`, `input`, `limits`, `math`, `rng`, `param` |
-//! | 1 world | `target`, `sensor`, `agent`, `scenario`, `grid`, `models` |
+//! | 1 world | `target`, `sensor`, `agent`, `team`, `network`, `scenario`, `grid`, `models` |
 //! | 2 loop | `estimator`, `truth`, `metrics`, `episode` |
 //! | 3 methods | `method` |
 //! | 4 runners | `batch`, `lockstep`, `collect`, `runner` |
@@ -30,7 +30,9 @@ use std::path::Path;
 
 const LAYERS: [&[&str]; 6] = [
     &["error", "input", "limits", "math", "rng", "param"],
-    &["target", "sensor", "agent", "scenario", "grid", "models"],
+    &[
+        "target", "sensor", "agent", "team", "network", "scenario", "grid", "models",
+    ],
     &["estimator", "truth", "metrics", "episode"],
     &["method"],
     &["batch", "lockstep", "collect", "runner"],

@@ -205,6 +205,57 @@ impl Estimator for Ekf {
     }
 }
 
+impl super::fusion::FusedEstimator for Ekf {
+    fn step_fused(
+        &mut self,
+        bearings: &[super::fusion::TeamBearing],
+        own_position: &Vec2,
+    ) -> Result<Estimate, EstimatorError> {
+        let (mut x, mut p) = self.model.prior(
+            self.started,
+            &self.state,
+            &self.covariance,
+            &self.process_noise,
+        );
+        let c = self.config;
+        for b in bearings {
+            let (Some(z), Some(lag)) = (b.angle(), super::fusion::lag_seconds(b, c.dt)) else {
+                continue;
+            };
+            if b.lag_steps == 0 {
+                // The plain step's correction, bit for bit.
+                let obs = Observation {
+                    bearing: b.bearing,
+                    agent_velocity: Vec2::zeros(),
+                    agent_position: b.agent_position,
+                };
+                correct(
+                    &mut x,
+                    &mut p,
+                    z,
+                    &obs,
+                    c.bearing_variance(),
+                    c.innovation_gate,
+                )?;
+            } else {
+                self.correct_delayed(&mut x, &mut p, z, &b.agent_position, lag)?;
+            }
+        }
+        check_state(&x)?;
+        check_covariance(&p, "covariance")?;
+        let ring = Self::MAX_LATENCY + 1;
+        self.agent_positions[self.steps_seen % ring] = *own_position;
+        self.state = x;
+        self.covariance = p;
+        self.started = true;
+        self.steps_seen = self.steps_seen.saturating_add(1);
+        if !is_finite(own_position) {
+            return Err(EstimatorError::NonFiniteObservation("agent position"));
+        }
+        Ok(estimate_of(&x, &p, own_position))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -521,6 +521,42 @@ impl Estimator for NonholonomicEkf {
     }
 }
 
+impl super::fusion::FusedEstimator for NonholonomicEkf {
+    fn step_fused(
+        &mut self,
+        bearings: &[super::fusion::TeamBearing],
+        own_position: &Vec2,
+    ) -> Result<Estimate, EstimatorError> {
+        let before = (self.rejected, self.reinitialisations);
+        let (mut x, mut p) = self.predicted();
+        for b in bearings {
+            let (Some(z), Some(lag)) = (b.angle(), super::fusion::lag_seconds(b, self.params.dt))
+            else {
+                continue;
+            };
+            if let Err(e) = self.correct(&mut x, &mut p, z, &b.agent_position, lag) {
+                (self.rejected, self.reinitialisations) = before;
+                return Err(e);
+            }
+        }
+        if let Err(e) = check(&x, &p) {
+            (self.rejected, self.reinitialisations) = before;
+            return Err(e);
+        }
+        self.clip(&mut x);
+        let ring = Self::MAX_LATENCY + 1;
+        self.agent_positions[self.steps_seen % ring] = *own_position;
+        self.state = x;
+        self.covariance = p;
+        self.started = true;
+        self.steps_seen = self.steps_seen.saturating_add(1);
+        if !is_finite(own_position) {
+            return Err(EstimatorError::NonFiniteObservation("agent position"));
+        }
+        Ok(Self::estimate(&x, &p, own_position))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -118,6 +118,7 @@ pub fn render(report: &EvalReport) -> String {
             m.failed_steps
         );
     }
+    out += &render_team(report, w);
     let with_nees: Vec<_> = report
         .summary
         .iter()
@@ -140,6 +141,73 @@ pub fn render(report: &EvalReport) -> String {
         }
     }
     out
+}
+
+/// The team section of [`render`] (team scenarios only): each method's
+/// spacing (RMS gap deviation from the rule's gaps, last steps and whole
+/// trial), the time to 1°, the closest approach and the separation rule's
+/// counts.
+fn render_team(report: &EvalReport, w: usize) -> String {
+    let with_team: Vec<_> = report
+        .summary
+        .iter()
+        .filter_map(|m| m.team.as_ref().map(|t| (m, t)))
+        .collect();
+    if with_team.is_empty() {
+        return String::new();
+    }
+    let s = &report.scenario;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "\nTeam of {} ({} spacing; network: {}, loss {}, latency {} steps): the gaps' RMS deviation from the rule's (deg), mean ± std over trials",
+        s.team.agents,
+        s.team.spacing.name(),
+        s.network.topology.name(),
+        s.network.loss,
+        s.network.latency_steps
+    );
+    let _ = writeln!(
+        out,
+        "  {:<w$} {:>18} {:>18} {:>24} {:>9} {:>10} {:>11}",
+        "method", "last steps", "whole trial", "to 1° (s)", "min d (m)", "violations", "lost agents"
+    );
+    for (m, t) in with_team {
+        let reached = if t.spacing_reached_s.count == 0 {
+            "never".to_string()
+        } else if t.spacing_never > 0 {
+            format!("{} ({} never)", pm(&t.spacing_reached_s), t.spacing_never)
+        } else {
+            pm(&t.spacing_reached_s)
+        };
+        let _ = writeln!(
+            out,
+            "  {:<w$} {:>18} {:>18} {:>24} {:>9.2} {:>10} {:>11}",
+            m.method.label(),
+            pm(&t.spacing_last_deg),
+            pm(&t.spacing_whole_deg),
+            reached,
+            t.min_distance,
+            t.separation_violations,
+            t.lost_agents
+        );
+    }
+    let _ = writeln!(
+        out,
+        "  (min separation {} m; the rule changed {} commanded steps in all)",
+        s.team.min_separation,
+        with_team_interventions(report)
+    );
+    out
+}
+
+fn with_team_interventions(report: &EvalReport) -> u64 {
+    report
+        .summary
+        .iter()
+        .filter_map(|m| m.team.as_ref())
+        .map(|t| t.separation_interventions)
+        .sum()
 }
 
 /// Renders a grid evaluation: per method, at each value of the stepped

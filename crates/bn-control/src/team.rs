@@ -28,9 +28,14 @@ impl OrbitGap {
         core::f32::consts::TAU / self.team_size.max(1) as f32
     }
 
-    /// The gap error `β − target`, wrapped into `(−π, π]`.
+    /// The gap error `β − target`, not wrapped: with `β ∈ [0, 2π)` and
+    /// a target in `(0, 2π)` it lies in `(−2π, 2π)`, and its sign says
+    /// which way to close it without agents passing each other (wrapped,
+    /// the agent behind a gap of 5.7 rad where 2.1 are wanted would slow
+    /// down instead of catching up, and a team can settle in the reversed
+    /// order, every gap off by the same amount).
     pub fn error(&self) -> f32 {
-        crate::team::wrap_pi(self.gap - self.target)
+        self.gap - self.target
     }
 }
 
@@ -87,13 +92,13 @@ mod tests {
     }
 
     #[test]
-    fn errors_wrap() {
+    fn errors_do_not_wrap() {
         let gap = OrbitGap {
-            gap: 6.0,
-            target: 0.5,
+            gap: 5.68,
+            target: 2.09,
             team_size: 3,
         };
-        assert!((gap.error() - (5.5 - core::f32::consts::TAU)).abs() < 1e-6);
+        assert!((gap.error() - 3.59).abs() < 1e-5);
         assert!((wrap_pi(core::f32::consts::PI) - core::f32::consts::PI).abs() < 1e-6);
         assert!((gap.even() - core::f32::consts::TAU / 3.0).abs() < 1e-7);
     }

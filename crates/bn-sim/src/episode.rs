@@ -9,7 +9,12 @@ use crate::error::SimError;
 pub use crate::estimator::Measurement;
 use crate::estimator::TrialEstimator;
 use crate::math::{Vec2, to_f32, to_f64};
-use crate::metrics::{StepErrors, TrialAccumulator, TrialSummary};
+use crate::metrics::{StepErrors, TeamAccumulator, TrialAccumulator, TrialSummary};
+use crate::network::{Message, Network};
+pub use crate::fusion::{One, TeamControllers, TeamEstimator};
+use crate::team::MAX_AGENTS;
+use bn_control::OrbitGap;
+use alloc::vec::Vec;
 use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
 use crate::sensor::{BearingSensor, SensorFaults, bearing_or_last};
@@ -20,13 +25,16 @@ use crate::target::Target;
 pub struct StepRecord {
     /// Step index `k`.
     pub step: u32,
+    /// The agent (0 for the single agent; `0..N` in a team, recorded in
+    /// agent order at each step).
+    pub agent: u32,
     /// Simulated time `k dt` (s).
     pub time: f64,
     /// True target position `p_T(k)`.
     pub target_position: Vec2,
     /// True target velocity `v_T(k)`.
     pub target_velocity: Vec2,
-    /// Agent position `p_A(k)`.
+    /// This agent's position `p_A(k)`.
     pub agent_position: Vec2,
     /// The command `u(k)` applied over this step.
     pub command: Vec2,
@@ -75,16 +83,10 @@ pub fn trial_target(scenario: &Scenario, index: usize) -> Target {
     )
 }
 
-/// One trial's closed loop, one step at a time, for runners that interleave
-/// several trials (the lock-step LSTM runner) or wrap the estimator
-/// differently. [`run_episode`] is the usual entry point.
-///
-/// Each step is [`measure`](Self::measure), an estimate computed from the
-/// returned observation, then [`act`](Self::act).
+/// One agent's part of a trial's world: the agent, its sensor and its
+/// metrics.
 #[derive(Debug, Clone)]
-pub struct Episode<'s> {
-    scenario: &'s Scenario,
-    target: Target,
+struct Member {
     agent: SingleIntegrator,
     sensor: BearingSensor,
     acc: TrialAccumulator,
@@ -93,6 +95,68 @@ pub struct Episode<'s> {
     /// The last bearing the sensor reported (what the controller holds
     /// through a dropout); at first the direction to `p̂_T(0)`.
     held_bearing: Vec2,
+}
+
+impl Member {
+    /// Agent `a` of trial `index`, starting at `start`, on its own streams
+    /// (agent 0's are the single agent's).
+    fn new(scenario: &Scenario, index: usize, a: usize, start: Vec2) -> Self {
+        Self {
+            agent: SingleIntegrator::new(start),
+            sensor: BearingSensor::new(
+                scenario.noise.input_std,
+                CounterRng::for_agent(scenario.seed, index as u64, Stream::SensorNoise, a),
+            ),
+            acc: TrialAccumulator::new(
+                scenario.steps,
+                scenario.metric.last_steps,
+                scenario.track_loss,
+            ),
+            last_bearing: Vec2::new(1.0, 0.0),
+            faults: SensorFaults::of_agent(scenario, index, a),
+            held_bearing: {
+                let e = crate::math::to_f64(&scenario.initial_estimate()) - start;
+                let n = e.norm();
+                if n > 0.0 && n.is_finite() {
+                    e / n
+                } else {
+                    Vec2::new(1.0, 0.0)
+                }
+            },
+        }
+    }
+}
+
+/// A team's part of a trial's world (teams of two or more): the network,
+/// the spacing rule's target gaps and the team's metrics.
+#[derive(Debug, Clone)]
+struct TeamWorld {
+    network: Network,
+    gaps: Vec<f64>,
+    min_separation: f64,
+    acc: TeamAccumulator,
+    commands: Vec<Vec2>,
+}
+
+/// One trial's closed loop, one step at a time, for runners that interleave
+/// several trials (the lock-step LSTM runner) or wrap the estimator
+/// differently. [`run_episode`] is the usual entry point.
+///
+/// The world holds the scenario's team (`[team] agents`, one by default).
+/// For a team of one each step is [`measure`](Self::measure), an estimate
+/// computed from the returned observation, then [`act`](Self::act). A
+/// larger team steps by [`measure_team`](Self::measure_team), every
+/// agent's estimate, then [`act_team`](Self::act_team); agent 0 of a team
+/// is the single agent, on the same streams and laws.
+#[derive(Debug, Clone)]
+pub struct Episode<'s> {
+    scenario: &'s Scenario,
+    target: Target,
+    /// Agent 0, held inline (the single agent's loop reads it directly).
+    first: Member,
+    /// Agents `1..N`.
+    rest: Vec<Member>,
+    team: Option<TeamWorld>,
     step: usize,
 }
 
@@ -104,32 +168,56 @@ impl<'s> Episode<'s> {
             scenario
                 .initial
                 .agent_start(scenario.seed, index, scenario.trials, target.position());
+        let spec = &scenario.team;
+        let n = spec.agents.max(1);
+        let member = |a: usize| {
+            let start = spec.start(a, agent_start, target.position());
+            Member::new(scenario, index, a, start)
+        };
+        let team = (n > 1).then(|| TeamWorld {
+            network: Network::new(scenario.network, scenario.seed, index, n),
+            gaps: spec.target_gaps(),
+            min_separation: spec.min_separation,
+            acc: TeamAccumulator::new(n, scenario.steps, scenario.metric.last_steps, scenario.dt),
+            commands: alloc::vec![Vec2::zeros(); n],
+        });
         Self {
             scenario,
+            first: member(0),
+            rest: (1..n).map(member).collect(),
             target,
-            agent: SingleIntegrator::new(agent_start),
-            sensor: BearingSensor::new(
-                scenario.noise.input_std,
-                CounterRng::new(scenario.seed, index as u64, Stream::SensorNoise),
-            ),
-            acc: TrialAccumulator::new(
-                scenario.steps,
-                scenario.metric.last_steps,
-                scenario.track_loss,
-            ),
-            last_bearing: Vec2::new(1.0, 0.0),
-            faults: SensorFaults::of(scenario, index),
-            held_bearing: {
-                let e = crate::math::to_f64(&scenario.initial_estimate()) - agent_start;
-                let n = e.norm();
-                if n > 0.0 && n.is_finite() {
-                    e / n
-                } else {
-                    Vec2::new(1.0, 0.0)
-                }
-            },
+            team,
             step: 0,
         }
+    }
+
+    /// The number of agents `N`.
+    pub fn agents(&self) -> usize {
+        1 + self.rest.len()
+    }
+
+    #[inline(always)]
+    fn member(&mut self, a: usize) -> &mut Member {
+        if a == 0 {
+            &mut self.first
+        } else {
+            &mut self.rest[a - 1]
+        }
+    }
+
+    #[inline(always)]
+    fn member_ref(&self, a: usize) -> &Member {
+        if a == 0 { &self.first } else { &self.rest[a - 1] }
+    }
+
+    /// Where agent `a` is now, `p_A(k)`.
+    pub fn agent_position(&self, a: usize) -> Vec2 {
+        self.member_ref(a).agent.position
+    }
+
+    /// The team's network (`None` for a team of one).
+    pub fn network(&self) -> Option<&Network> {
+        self.team.as_ref().map(|t| &t.network)
     }
 
     /// True once every step of the scenario has run.
@@ -142,34 +230,39 @@ impl<'s> Episode<'s> {
         self.step
     }
 
-    /// Step (1) of spec §6: measures `φ(k)` from the true positions and forms
-    /// the observation. Where agent and target coincide the bearing is
-    /// undefined and the last one is kept.
+    /// Step (1) of spec §6 for agent 0 (the single agent): measures `φ(k)`
+    /// from the true positions and forms the observation. Where agent and
+    /// target coincide the bearing is undefined and the last one is kept.
     #[inline(always)]
     pub fn measure(&mut self) -> Measurement {
+        self.measure_agent(0)
+    }
+
+    /// Step (1) for agent `a`, on its own sensor.
+    #[inline(always)]
+    fn measure_agent(&mut self, a: usize) -> Measurement {
         let p_t = self.target.position();
         let v_t = self.target.velocity();
-        let d = p_t - self.agent.position;
-        let (bx, by, range) = bearing_or_last(d.x, d.y, self.last_bearing.x, self.last_bearing.y);
+        let me = self.member(a);
+        let d = p_t - me.agent.position;
+        let (bx, by, range) = bearing_or_last(d.x, d.y, me.last_bearing.x, me.last_bearing.y);
         let bearing = Vec2::new(bx, by);
-        self.last_bearing = bearing;
+        me.last_bearing = bearing;
         // The sensor's faults: what the controller and the estimator see.
-        let (bearing, measured, velocity) = match &mut self.faults {
-            None => (bearing, bearing, self.agent.last_velocity),
+        let (bearing, measured, velocity) = match &mut me.faults {
+            None => (bearing, bearing, me.agent.last_velocity),
             Some(f) => {
-                let velocity = f.velocity(&self.agent.last_velocity);
+                let velocity = f.velocity(&me.agent.last_velocity);
                 match f.measure(&bearing) {
                     Some(b) => {
-                        self.held_bearing = b;
+                        me.held_bearing = b;
                         (b, b, velocity)
                     }
-                    None => (self.held_bearing, Vec2::new(f64::NAN, f64::NAN), velocity),
+                    None => (me.held_bearing, Vec2::new(f64::NAN, f64::NAN), velocity),
                 }
             }
         };
-        let observation = self
-            .sensor
-            .observe(&measured, &velocity, &self.agent.position);
+        let observation = me.sensor.observe(&measured, &velocity, &me.agent.position);
         Measurement {
             bearing,
             observation,
@@ -178,6 +271,54 @@ impl<'s> Episode<'s> {
             target_velocity: v_t,
             range,
         }
+    }
+
+    /// Step (1) for every agent of the team, in agent order, into `out`
+    /// (`N` long); then each agent broadcasts its bearing and position, and
+    /// the network delivers what reaches each agent at this step.
+    pub fn measure_team(&mut self, out: &mut [Measurement]) {
+        for (a, m) in out.iter_mut().enumerate().take(self.agents()) {
+            *m = self.measure_agent(a);
+        }
+        let k = self.step;
+        if let Some(team) = &mut self.team {
+            let mut messages = [Message {
+                bearing: bn_estimators::math::Vec2::zeros(),
+                position: bn_estimators::math::Vec2::zeros(),
+                step: 0,
+            }; MAX_AGENTS];
+            for (msg, m) in messages.iter_mut().zip(out.iter()) {
+                *msg = Message {
+                    bearing: m.observation.bearing,
+                    position: m.observation.agent_position,
+                    step: k as u32,
+                };
+            }
+            team.network.exchange(k, &messages[..out.len()]);
+        }
+    }
+
+    /// Counts a step at which agent `a`'s estimator failed.
+    pub fn push_failure(&mut self, a: usize) {
+        self.member(a).acc.push_failure();
+    }
+
+    /// Logs agent `a`'s errors for `estimate` at this step; returns the
+    /// estimated target position `p̂_T = p_A + d̂`.
+    #[inline(always)]
+    fn log(&mut self, a: usize, m: &Measurement, estimate: &Estimate) -> (Vec2, StepErrors) {
+        let d_star = self.scenario.control.d_star;
+        let me = self.member(a);
+        let estimate_position = me.agent.position + to_f64(&estimate.relative_position);
+        let error = m.target_position - estimate_position;
+        let errors = StepErrors::of(m.range, d_star, error.x, error.y);
+        me.acc.push(&errors, m.range, m.target_velocity.norm());
+        if estimate.covariance.is_some()
+            && let Some(v) = crate::metrics::nees(estimate, &m.truth)
+        {
+            me.acc.push_nees(v);
+        }
+        (estimate_position, errors)
     }
 
     /// Steps (2)–(8): logs the errors of `estimate` (the estimate that
@@ -200,6 +341,9 @@ impl<'s> Episode<'s> {
     /// Like [`act`](Self::act), but the controller acts on `control`
     /// when it is `Some` (the ground truth, under the training schedule's
     /// mixing) while the errors are still those of `estimate`.
+    ///
+    /// For a team of one; a larger team steps with
+    /// [`act_team`](Self::act_team).
     #[inline(always)]
     pub fn act_on<C, R>(
         &mut self,
@@ -212,44 +356,142 @@ impl<'s> Episode<'s> {
         C: Controller + ?Sized,
         R: StepRecorder + ?Sized,
     {
+        debug_assert_eq!(self.agents(), 1, "act_on steps a team of one");
         let dt = self.scenario.dt;
         let k = self.step;
-        let estimate_position = self.agent.position + to_f64(&estimate.relative_position);
-        let error = m.target_position - estimate_position;
-        let errors = StepErrors::of(m.range, self.scenario.control.d_star, error.x, error.y);
-        self.acc.push(&errors, m.range, m.target_velocity.norm());
-        if estimate.covariance.is_some()
-            && let Some(v) = crate::metrics::nees(&estimate, &m.truth)
-        {
-            self.acc.push_nees(v);
-        }
+        let (estimate_position, errors) = self.log(0, m, &estimate);
         let command = to_f64(&controller.control(&ControlInput {
             step: k as u32,
             bearing: to_f32(&m.bearing),
             estimate: control.unwrap_or(estimate),
         }));
-        recorder.record(&StepRecord {
-            step: k as u32,
-            time: k as f64 * dt,
-            target_position: m.target_position,
-            target_velocity: m.target_velocity,
-            agent_position: self.agent.position,
-            command,
-            bearing: m.bearing,
-            observation: m.observation,
-            estimate,
-            estimate_position,
-            errors,
-            truth_used: control.is_some(),
-        });
-        self.agent.step(command, dt);
+        self.record(0, m, &estimate, estimate_position, errors, command, control.is_some(), recorder);
+        self.first.agent.step(command, dt);
         self.target.advance();
         self.step += 1;
     }
 
-    /// The trial's summary (valid once [`is_done`](Self::is_done)).
+    #[allow(clippy::too_many_arguments, reason = "one step's record, inlined")]
+    #[inline(always)]
+    fn record<R: StepRecorder + ?Sized>(
+        &self,
+        a: usize,
+        m: &Measurement,
+        estimate: &Estimate,
+        estimate_position: Vec2,
+        errors: StepErrors,
+        command: Vec2,
+        truth_used: bool,
+        recorder: &mut R,
+    ) {
+        let k = self.step;
+        recorder.record(&StepRecord {
+            step: k as u32,
+            agent: a as u32,
+            time: k as f64 * self.scenario.dt,
+            target_position: m.target_position,
+            target_velocity: m.target_velocity,
+            agent_position: self.member_ref(a).agent.position,
+            command,
+            bearing: m.bearing,
+            observation: m.observation,
+            estimate: *estimate,
+            estimate_position,
+            errors,
+            truth_used,
+        });
+    }
+
+    /// Steps (2)–(8) for every agent of a team: logs each agent's errors
+    /// for `estimates[a]`, computes `u_a(k)` with `controllers` (knowing
+    /// its gap to the agent ahead, from the newest position the agent
+    /// ahead sent, about its own estimate), enforces the minimum
+    /// separation on the commanded steps, logs the team's spacing and
+    /// separation, records every agent, moves them and advances the
+    /// target. `control[a]`, when `Some`, replaces the estimate agent `a`'s
+    /// controller acts on.
+    pub fn act_team<C, R>(
+        &mut self,
+        ms: &[Measurement],
+        estimates: &[Estimate],
+        control: &[Option<Estimate>],
+        controllers: &mut C,
+        recorder: &mut R,
+    ) where
+        C: TeamControllers + ?Sized,
+        R: StepRecorder + ?Sized,
+    {
+        let n = self.agents();
+        if n == 1 {
+            return self.act_on(&ms[0], estimates[0], control[0], controllers.agent(0), recorder);
+        }
+        let dt = self.scenario.dt;
+        let k = self.step;
+        let mut logged = [(Vec2::zeros(), StepErrors { control: 0.0, estimation: 0.0 }); MAX_AGENTS];
+        for a in 0..n {
+            logged[a] = self.log(a, &ms[a], &estimates[a]);
+        }
+        let Some(mut team) = self.team.take() else {
+            return;
+        };
+        for a in 0..n {
+            let ahead = (a + 1) % n;
+            let e = control[a].unwrap_or(estimates[a]);
+            let own = ms[a].observation.agent_position;
+            let gap = team.network.latest(ahead, a).and_then(|msg| {
+                let beta = bn_control::team::gap_ahead(&own, &(own + e.relative_position), &msg.position)?;
+                Some(OrbitGap {
+                    gap: beta,
+                    target: team.gaps[a] as f32,
+                    team_size: n as u32,
+                })
+            });
+            let input = ControlInput {
+                step: k as u32,
+                bearing: to_f32(&ms[a].bearing),
+                estimate: e,
+            };
+            let c = controllers.agent(a);
+            team.commands[a] = to_f64(&match gap {
+                Some(g) => c.control_in_team(&input, &g),
+                None => c.control(&input),
+            });
+        }
+        let positions: [Vec2; MAX_AGENTS] =
+            core::array::from_fn(|a| if a < n { self.member_ref(a).agent.position } else { Vec2::zeros() });
+        let interventions =
+            crate::team::separate(&positions[..n], &mut team.commands, team.min_separation, dt);
+        team.acc.push(
+            &positions[..n],
+            &ms[0].target_position,
+            &team.gaps,
+            team.min_separation,
+            interventions,
+        );
+        for a in 0..n {
+            let (estimate_position, errors) = logged[a];
+            let command = team.commands[a];
+            self.record(a, &ms[a], &estimates[a], estimate_position, errors, command, control[a].is_some(), recorder);
+            self.member(a).agent.step(command, dt);
+        }
+        self.team = Some(team);
+        self.target.advance();
+        self.step += 1;
+    }
+
+    /// The trial's summary (valid once [`is_done`](Self::is_done)): agent
+    /// 0's for a team of one; for a team, the means over agents of each
+    /// agent's means, lost when any agent is lost, with the team's
+    /// spacing and separation.
     pub fn summary(&self) -> TrialSummary {
-        self.acc.finish()
+        let first = self.first.acc.finish();
+        let Some(team) = &self.team else {
+            return first;
+        };
+        let each: Vec<TrialSummary> = core::iter::once(first)
+            .chain(self.rest.iter().map(|m| m.acc.finish()))
+            .collect();
+        crate::metrics::team_summary(&each, team.acc.finish())
     }
 }
 
@@ -519,7 +761,14 @@ where
     C: Controller + ?Sized,
     R: StepRecorder + ?Sized,
 {
-    drive(scenario, index, estimator, controller, |_| None, recorder)
+    drive(
+        scenario,
+        index,
+        &mut One(estimator),
+        &mut One(controller),
+        |_| None,
+        recorder,
+    )
 }
 
 /// [`run_episode`] under the training schedule's mixing (seed §II-C): at
@@ -545,50 +794,104 @@ where
 {
     let mut mixing = Mixing::new(scenario, index, truth_probability);
     let choose = |m: &Measurement| mixing.use_truth().then_some(m.truth);
-    drive(scenario, index, estimator, controller, choose, recorder)
+    drive(
+        scenario,
+        index,
+        &mut One(estimator),
+        &mut One(controller),
+        choose,
+        recorder,
+    )
 }
 
-/// The episode loop of [`run_episode`] and [`run_episode_mixed`]:
-/// `control(m)` may replace the estimate the controller acts on (`None`:
-/// the estimator's own; the closure inlines away for [`run_episode`]).
+/// The episode loop, the one closed loop of every trial: `estimation`
+/// gives every agent's estimate of the step, `controllers` every agent's
+/// command, and `control(m)` may replace the estimate a controller acts on
+/// (`None`: the estimator's own; the closure inlines away for
+/// [`run_episode`]). A team of one runs the single agent's loop of
+/// [`Episode::measure`] and [`Episode::act_on`], monomorphic and inlined.
 #[inline]
-fn drive<E, C, R>(
+pub(crate) fn drive<E, C, R>(
     scenario: &Scenario,
     index: usize,
-    estimator: &mut E,
-    controller: &mut C,
+    estimation: &mut E,
+    controllers: &mut C,
     mut control: impl FnMut(&Measurement) -> Option<Estimate>,
     recorder: &mut R,
 ) -> Result<TrialSummary, SimError>
 where
-    E: TrialEstimator + ?Sized,
-    C: Controller + ?Sized,
+    E: TeamEstimator + ?Sized,
+    C: TeamControllers + ?Sized,
     R: StepRecorder + ?Sized,
 {
     let mut episode = Episode::new(scenario, index);
-    // The last good estimate, as a target position and velocity: what the
-    // loop holds through a failed estimator step (at first the prior).
-    let mut held = (
+    let n = episode.agents();
+    // The last good estimate of each agent, as a target position and
+    // velocity: what the loop holds through a failed estimator step (at
+    // first the prior).
+    let mut held = [(
         scenario.initial_estimate(),
         bn_estimators::math::Vec2::zeros(),
-    );
+    ); MAX_AGENTS];
+    if n == 1 {
+        while !episode.is_done() {
+            let m = episode.measure();
+            let estimate = held_or(&mut episode, 0, &m, estimation.estimate_one(&m), &mut held[0]);
+            let control = control(&m);
+            episode.act_on(&m, estimate, control, controllers.agent(0), recorder);
+        }
+        return Ok(episode.summary());
+    }
+    let blank = Measurement {
+        bearing: Vec2::zeros(),
+        observation: bn_estimators::Observation {
+            bearing: bn_estimators::math::Vec2::zeros(),
+            agent_velocity: bn_estimators::math::Vec2::zeros(),
+            agent_position: bn_estimators::math::Vec2::zeros(),
+        },
+        truth: Estimate::UNAVAILABLE,
+        target_position: Vec2::zeros(),
+        target_velocity: Vec2::zeros(),
+        range: 0.0,
+    };
+    let mut ms = [blank; MAX_AGENTS];
+    let mut results = [Ok(Estimate::UNAVAILABLE); MAX_AGENTS];
+    let mut estimates = [Estimate::UNAVAILABLE; MAX_AGENTS];
+    let mut controls = [None; MAX_AGENTS];
     while !episode.is_done() {
-        let m = episode.measure();
-        let agent = m.observation.agent_position;
-        let estimate = match estimator.estimate(&m) {
-            Ok(e) => {
-                held = (e.target_position(&agent), e.target_velocity);
-                e
-            }
-            Err(_) => {
-                episode.acc.push_failure();
-                Estimate::new(held.0 - agent, held.1)
-            }
-        };
-        let control = control(&m);
-        episode.act_on(&m, estimate, control, controller, recorder);
+        episode.measure_team(&mut ms[..n]);
+        let k = episode.step();
+        estimation.estimate_team(&ms[..n], episode.network(), k, &mut results[..n]);
+        for a in 0..n {
+            estimates[a] = held_or(&mut episode, a, &ms[a], results[a].clone(), &mut held[a]);
+            controls[a] = control(&ms[a]);
+        }
+        episode.act_team(&ms[..n], &estimates[..n], &controls[..n], controllers, recorder);
     }
     Ok(episode.summary())
+}
+
+/// `result`'s estimate, remembered in `held`; or, for a failed step, the
+/// held one seen from the agent (the failure counted for agent `a`).
+#[inline(always)]
+fn held_or(
+    episode: &mut Episode<'_>,
+    a: usize,
+    m: &Measurement,
+    result: Result<Estimate, bn_estimators::EstimatorError>,
+    held: &mut (bn_estimators::math::Vec2, bn_estimators::math::Vec2),
+) -> Estimate {
+    let agent = m.observation.agent_position;
+    match result {
+        Ok(e) => {
+            *held = (e.target_position(&agent), e.target_velocity);
+            e
+        }
+        Err(_) => {
+            episode.push_failure(a);
+            Estimate::new(held.0 - agent, held.1)
+        }
+    }
 }
 
 /// The training schedule's mixing (seed §II-C): at every step a uniform `r`

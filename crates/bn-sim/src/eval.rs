@@ -96,6 +96,53 @@ pub struct MethodSummary {
     /// good estimate); absent when none did.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub failed_steps: u64,
+    /// A team's spacing and separation over all trials (team scenarios
+    /// only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub team: Option<TeamStats>,
+}
+
+/// Across-trial statistics of a team's own metrics (see
+/// [`TeamSummary`](crate::metrics::TeamSummary)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TeamStats {
+    /// RMS gap deviation (degrees) over the last `metric.last_steps`.
+    pub spacing_last_deg: Stats,
+    /// RMS gap deviation (degrees) over the whole trial.
+    pub spacing_whole_deg: Stats,
+    /// Time to an RMS gap deviation below 1° (s), over the trials that
+    /// reached it.
+    pub spacing_reached_s: Stats,
+    /// Trials that never reached 1°.
+    pub spacing_never: usize,
+    /// The smallest distance between two agents in any trial (m).
+    #[serde(with = "crate::metrics::non_finite_as_null")]
+    pub min_distance: f64,
+    /// (Step, pair)s closer than `team.min_separation`, over all trials.
+    pub separation_violations: u64,
+    /// Commanded steps the separation rule changed, over all trials.
+    pub separation_interventions: u64,
+    /// Agents that lost track, over all trials.
+    pub lost_agents: u64,
+}
+
+impl TeamStats {
+    /// The statistics of `teams` (one per trial).
+    pub fn of<'a>(teams: impl Iterator<Item = &'a crate::metrics::TeamSummary> + Clone) -> Self {
+        Self {
+            spacing_last_deg: Stats::of(teams.clone().map(|t| t.spacing_deg.last)),
+            spacing_whole_deg: Stats::of(teams.clone().map(|t| t.spacing_deg.whole)),
+            spacing_reached_s: Stats::of(teams.clone().filter_map(|t| t.spacing_reached_s)),
+            spacing_never: teams.clone().filter(|t| t.spacing_reached_s.is_none()).count(),
+            min_distance: teams.clone().map(|t| t.min_distance).fold(f64::INFINITY, f64::min),
+            separation_violations: teams.clone().map(|t| u64::from(t.separation_violations)).sum(),
+            separation_interventions: teams
+                .clone()
+                .map(|t| u64::from(t.separation_interventions))
+                .sum(),
+            lost_agents: teams.map(|t| u64::from(t.lost_agents)).sum(),
+        }
+    }
 }
 
 fn is_zero(n: &u64) -> bool {
@@ -357,6 +404,10 @@ pub fn summarise(scenario: Scenario, methods: Vec<Method>, trials: Vec<TrialReco
                     with().next().is_some().then(|| Stats::of(with()))
                 },
                 failed_steps: results().map(|r| u64::from(r.failed_steps)).sum(),
+                team: {
+                    let teams = || results().filter_map(|r| r.team.as_ref());
+                    teams().next().is_some().then(|| TeamStats::of(teams()))
+                },
             }
         })
         .collect();

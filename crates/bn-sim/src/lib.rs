@@ -40,7 +40,7 @@
 //! |---|---|
 //! | basics | [`error`], [`input`], [`limits`], [`math`], [`rng`], [`param`] |
 //! | world | [`target`], [`sensor`], [`agent`], [`team`], [`network`], [`scenario`], [`grid`], [`models`] |
-//! | loop | [`estimator`], [`truth`], [`metrics`], [`episode`] |
+//! | loop | [`estimator`], [`fusion`], [`truth`], [`metrics`], [`episode`] |
 //! | methods | [`method`] |
 //! | runners | [`batch`], [`lockstep`], [`collect`], [`runner`] |
 //! | outputs | [`eval`], [`record`], `mcap_log` (feature `mcap`), `live` (feature `live`), [`experiments`], [`pcrb`] |
@@ -70,6 +70,7 @@ pub mod error;
 pub mod estimator;
 pub mod eval;
 pub mod experiments;
+pub mod fusion;
 pub mod grid;
 pub mod input;
 pub mod limits;

@@ -76,6 +76,157 @@ pub struct TrialSummary {
     /// Absent (zero) for most trials.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub failed_steps: u32,
+    /// A team's own metrics (teams of two or more; absent otherwise). The
+    /// fields above are then the means over agents of each agent's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub team: Option<TeamSummary>,
+}
+
+/// The metrics a team adds to a trial's summary.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TeamSummary {
+    /// The team's size `N`.
+    pub agents: u32,
+    /// The RMS deviation of the angular gaps (about the true target; the
+    /// gap from agent `a` to agent `a + 1`, counter-clockwise, in
+    /// `[0°, 360°)`) from the spacing rule's target gaps (degrees), over every agent and the
+    /// whole trial or its last `metric.last_steps` steps.
+    pub spacing_deg: TrialMeans,
+    /// The first time (s) the step's RMS gap deviation was below 1°;
+    /// absent if it never was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spacing_reached_s: Option<f64>,
+    /// The smallest distance between any two agents over the trial (m).
+    #[serde(with = "non_finite_as_null")]
+    pub min_distance: f64,
+    /// (Step, pair)s closer than `team.min_separation`.
+    pub separation_violations: u32,
+    /// Commanded steps the separation rule changed (per pair and pass).
+    pub separation_interventions: u32,
+    /// How many agents lost track.
+    pub lost_agents: u32,
+}
+
+/// The team's trial summary from each agent's (agent order) and the
+/// team's own metrics: each error mean is the mean over agents, the trial
+/// is lost when any agent is (at the first agent's loss), the NEES is the
+/// mean of the agents' that have one, the failed steps add up.
+pub fn team_summary(each: &[TrialSummary], team: TeamSummary) -> TrialSummary {
+    let n = each.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&TrialSummary) -> f64| each.iter().map(f).sum::<f64>() / n;
+    let nees: alloc::vec::Vec<f64> = each.iter().filter_map(|s| s.mean_nees).collect();
+    let lost_agents = each.iter().filter(|s| s.lost).count() as u32;
+    TrialSummary {
+        control: TrialMeans {
+            whole: mean(&|s| s.control.whole),
+            last: mean(&|s| s.control.last),
+        },
+        estimation: TrialMeans {
+            whole: mean(&|s| s.estimation.whole),
+            last: mean(&|s| s.estimation.last),
+        },
+        lost: lost_agents > 0,
+        lost_at_step: each.iter().filter_map(|s| s.lost_at_step).min(),
+        mean_target_speed: each.first().map_or(f64::NAN, |s| s.mean_target_speed),
+        mean_nees: (!nees.is_empty()).then(|| nees.iter().sum::<f64>() / nees.len() as f64),
+        failed_steps: each.iter().map(|s| s.failed_steps).fold(0, u32::saturating_add),
+        team: Some(TeamSummary { lost_agents, ..team }),
+    }
+}
+
+/// Accumulates a team's spacing and separation over a trial (the team's
+/// part of the metrics; each agent's errors go to its own
+/// [`TrialAccumulator`]).
+#[derive(Debug, Clone)]
+pub struct TeamAccumulator {
+    agents: usize,
+    step: usize,
+    last_from: usize,
+    dt: f64,
+    squares: f64,
+    squares_last: f64,
+    reached_at: Option<usize>,
+    min_distance: f64,
+    violations: u32,
+    interventions: u32,
+}
+
+impl TeamAccumulator {
+    /// For a team of `agents` over `steps` steps of `dt`, with a last-N
+    /// window of `last_steps`.
+    pub fn new(agents: usize, steps: usize, last_steps: usize, dt: f64) -> Self {
+        Self {
+            agents,
+            step: 0,
+            last_from: steps.saturating_sub(last_steps),
+            dt,
+            squares: 0.0,
+            squares_last: 0.0,
+            reached_at: None,
+            min_distance: f64::INFINITY,
+            violations: 0,
+            interventions: 0,
+        }
+    }
+
+    /// Adds the next step: the agents' true positions (agent order), the
+    /// true target position, the rule's target gaps (rad), the minimum
+    /// separation and how many times the separation rule acted.
+    pub fn push(
+        &mut self,
+        positions: &[crate::math::Vec2],
+        target: &crate::math::Vec2,
+        gaps: &[f64],
+        min_separation: f64,
+        interventions: u32,
+    ) {
+        let n = positions.len().min(self.agents);
+        let tau = core::f64::consts::TAU;
+        let angle = |p: &crate::math::Vec2| (p.y - target.y).atan2(p.x - target.x);
+        let mut squares = 0.0;
+        for a in 0..n {
+            let gap = (angle(&positions[(a + 1) % n]) - angle(&positions[a])).rem_euclid(tau);
+            // Not wrapped: agents out of the rule's order are far off.
+            let dev = gap - gaps[a];
+            squares += dev.to_degrees() * dev.to_degrees();
+        }
+        self.squares += squares;
+        if self.step >= self.last_from {
+            self.squares_last += squares;
+        }
+        if self.reached_at.is_none() && (squares / n.max(1) as f64).sqrt() < 1.0 {
+            self.reached_at = Some(self.step);
+        }
+        for a in 0..n {
+            for b in a + 1..n {
+                let d = (positions[a] - positions[b]).norm();
+                self.min_distance = self.min_distance.min(d);
+                self.violations += u32::from(d < min_separation);
+            }
+        }
+        self.interventions = self.interventions.saturating_add(interventions);
+        self.step += 1;
+    }
+
+    /// The team's metrics (its `lost_agents` are filled in by
+    /// [`team_summary`]).
+    pub fn finish(&self) -> TeamSummary {
+        let n = self.agents.max(1) as f64;
+        let steps = self.step.max(1) as f64;
+        let last = self.step.saturating_sub(self.last_from).max(1) as f64;
+        TeamSummary {
+            agents: self.agents as u32,
+            spacing_deg: TrialMeans {
+                whole: (self.squares / (steps * n)).sqrt(),
+                last: (self.squares_last / (last * n)).sqrt(),
+            },
+            spacing_reached_s: self.reached_at.map(|k| k as f64 * self.dt),
+            min_distance: self.min_distance,
+            separation_violations: self.violations,
+            separation_interventions: self.interventions,
+            lost_agents: 0,
+        }
+    }
 }
 
 fn is_zero(n: &u32) -> bool {
@@ -325,6 +476,7 @@ impl<const N: usize> LaneAccumulator<N> {
                 mean_target_speed: self.speed[l] / n,
                 mean_nees: None,
                 failed_steps: self.failed[l],
+                team: None,
             }
         })
     }
@@ -351,10 +503,10 @@ fn track_loss_step(spec: &TrackLossSpec, k: u32, range: f64, run: u32, lost_at: 
 /// JSON has no NaN or infinity: such a value is written as `null` (as
 /// `serde_json` does anyway) and `null` reads back as NaN, so a report with
 /// an empty statistic or a diverged trial round-trips.
-mod non_finite_as_null {
+pub(crate) mod non_finite_as_null {
     use serde::{Deserialize, Deserializer, Serializer};
 
-    pub(super) fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    pub(crate) fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
         if v.is_finite() {
             s.serialize_f64(*v)
         } else {
@@ -362,7 +514,7 @@ mod non_finite_as_null {
         }
     }
 
-    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
     }
 }

@@ -46,6 +46,15 @@ pub enum Topology {
 }
 
 impl Topology {
+    /// The topology's name in `[network] topology`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::All => "all",
+            Self::Ring => "ring",
+            Self::None => "none",
+        }
+    }
+
     /// True when agent `receiver` hears agent `sender` in a team of `n`.
     pub fn links(self, sender: usize, receiver: usize, n: usize) -> bool {
         if sender == receiver {

@@ -68,7 +68,7 @@ pub fn runner_for(
     models: &Models,
     truth_probability: Option<f64>,
 ) -> RunnerKind {
-    if truth_probability.is_some() {
+    if truth_probability.is_some() || method.runs_as_team(scenario) {
         return RunnerKind::PerTrial;
     }
     // The built-in entries themselves, not entries that share their names.

@@ -51,6 +51,16 @@ pub enum Spacing {
     Even,
 }
 
+impl Spacing {
+    /// The rule's name in `[team] spacing`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Informative => "informative",
+            Self::Even => "even",
+        }
+    }
+}
+
 /// `[team]`: the agents of a scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -169,6 +179,63 @@ impl TeamSpec {
     }
 }
 
+/// The separation rule on a team's commanded steps: where two agents'
+/// next positions `p + u dt` would be closer than `min_separation`, both
+/// are pushed apart along the line between them, each by half the
+/// shortfall (a little more, so that rounding leaves them at the minimum),
+/// pair by pair in index order, in passes until no pair is too close (at
+/// most `N` passes). Only changed commands are rewritten. Returns how many
+/// pushes it made; 0 when `min_separation` is 0.
+pub fn separate(positions: &[Vec2], commands: &mut [Vec2], min_separation: f64, dt: f64) -> u32 {
+    let n = positions.len().min(commands.len()).min(MAX_AGENTS);
+    if min_separation <= 0.0 || n < 2 {
+        return 0;
+    }
+    let mut next = [Vec2::zeros(); MAX_AGENTS];
+    for a in 0..n {
+        next[a] = positions[a] + commands[a] * dt;
+    }
+    let mut moved = [false; MAX_AGENTS];
+    let mut pushes = 0u32;
+    let want = min_separation * (1.0 + 1e-9);
+    for _ in 0..n {
+        let mut changed = false;
+        for a in 0..n {
+            for b in a + 1..n {
+                let d = next[a] - next[b];
+                let dist = d.norm();
+                if !(dist < min_separation) {
+                    continue;
+                }
+                let from_now = positions[a] - positions[b];
+                let dir = if dist > 1e-9 {
+                    d / dist
+                } else if from_now.norm() > 1e-9 {
+                    from_now / from_now.norm()
+                } else {
+                    Vec2::new(1.0, 0.0)
+                };
+                let push = dir * ((want - dist) / 2.0);
+                next[a] += push;
+                next[b] -= push;
+                moved[a] = true;
+                moved[b] = true;
+                pushes = pushes.saturating_add(1);
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    for a in 0..n {
+        if moved[a] {
+            commands[a] = (next[a] - positions[a]) / dt;
+        }
+    }
+    pushes
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -205,6 +272,21 @@ mod tests {
         let a2 = t.start(2, a0, target);
         assert!((a2.norm() - 15.0).abs() < 1e-12);
         assert!((a2.y.atan2(a2.x) - 0.6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn separation_pushes_close_pairs_apart_and_leaves_the_rest() {
+        let positions = [Vec2::new(0.0, 0.0), Vec2::new(3.0, 0.0), Vec2::new(20.0, 0.0)];
+        // The first two would meet at x = 1.5; the third moves freely.
+        let mut commands = [Vec2::new(75.0, 0.0), Vec2::new(-75.0, 0.0), Vec2::new(5.0, 1.0)];
+        let dt = 0.02;
+        assert_eq!(separate(&positions, &mut commands, 2.0, dt), 1);
+        let next = |a: usize| positions[a] + commands[a] * dt;
+        assert!(((next(0) - next(1)).norm() - 2.0).abs() < 1e-6);
+        assert_eq!(commands[2], Vec2::new(5.0, 1.0));
+        let mut free = [Vec2::new(1.0, 0.0), Vec2::new(-1.0, 0.0), Vec2::zeros()];
+        assert_eq!(separate(&positions, &mut free, 0.0, dt), 0);
+        assert_eq!(separate(&positions, &mut free, 2.0, dt), 0);
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //! |---|---|
 //! | 0 basics | `error`, `input`, `limits`, `math`, `rng`, `param` |
 //! | 1 world | `target`, `sensor`, `agent`, `team`, `network`, `scenario`, `grid`, `models` |
-//! | 2 loop | `estimator`, `truth`, `metrics`, `episode` |
+//! | 2 loop | `estimator`, `fusion`, `truth`, `metrics`, `episode` |
 //! | 3 methods | `method` |
 //! | 4 runners | `batch`, `lockstep`, `collect`, `runner` |
 //! | 5 outputs | `eval`, `record`, `replay`, `mcap_log`, `live`, `experiments`, `pcrb`, `scenario_dump` |
@@ -33,7 +33,7 @@ const LAYERS: [&[&str]; 6] = [
     &[
         "target", "sensor", "agent", "team", "network", "scenario", "grid", "models",
     ],
-    &["estimator", "truth", "metrics", "episode"],
+    &["estimator", "fusion", "truth", "metrics", "episode"],
     &["method"],
     &["batch", "lockstep", "collect", "runner"],
     &[

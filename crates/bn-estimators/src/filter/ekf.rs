@@ -217,6 +217,12 @@ impl super::fusion::FusedEstimator for Ekf {
             &self.covariance,
             &self.process_noise,
         );
+        if !self.started
+            && let Some(at) = super::fusion::triangulate(bearings)
+        {
+            x[0] = at.x;
+            x[1] = at.y;
+        }
         let c = self.config;
         for b in bearings {
             let (Some(z), Some(lag)) = (b.angle(), super::fusion::lag_seconds(b, c.dt)) else {
@@ -253,6 +259,10 @@ impl super::fusion::FusedEstimator for Ekf {
             return Err(EstimatorError::NonFiniteObservation("agent position"));
         }
         Ok(estimate_of(&x, &p, own_position))
+    }
+
+    fn estimate_from(&self, agent_position: &Vec2) -> Estimate {
+        estimate_of(&self.state, &self.covariance, agent_position)
     }
 }
 

@@ -67,7 +67,9 @@ impl TeamBearing {
 }
 
 /// A filter that can fuse several bearings in one step (the team's
-/// centralised and distributed fusion). The largest lag it retrodicts is
+/// centralised and distributed fusion). At its first step, with two or
+/// more bearings that [`triangulate`], the track's prior position is the
+/// triangulated point (its spread and velocity stay the prior's). The largest lag it retrodicts is
 /// [`MAX_FUSED_LAG`]; a later bearing is skipped.
 pub trait FusedEstimator: Estimator {
     /// One step: predict over the period (not at the first step), correct
@@ -80,7 +82,65 @@ pub trait FusedEstimator: Estimator {
         bearings: &[TeamBearing],
         own_position: &Vec2,
     ) -> Result<Estimate, EstimatorError>;
+
+    /// The current posterior seen from `agent_position` (another agent of
+    /// the team that shares this filter): `d̂ = p̂_T − agent_position`.
+    fn estimate_from(&self, agent_position: &Vec2) -> Estimate;
 }
+
+/// The least-squares intersection of the usable bearings of `bearings`
+/// taken at this step (lag 0): the point `p` minimising the sum of squared
+/// distances to the bearing lines, `Σ (I − φφᵀ) p = Σ (I − φφᵀ) a`. `None`
+/// with fewer than two such bearings, when the lines are too close to
+/// parallel (the system's determinant below [`MIN_TRIANGULATION_DET`],
+/// about 6° between two bearings), or when the point is not in front of
+/// every agent (an outlier pointing away).
+///
+/// A fused filter starts its track here at its first step: two bearings
+/// from different angles fix the position at once, where one agent's
+/// prior may be metres off.
+///
+/// ```
+/// use bn_estimators::filter::{TeamBearing, fusion::triangulate};
+/// use bn_estimators::math::Vec2;
+/// let p = triangulate(&[
+///     TeamBearing::new(Vec2::new(-1.0, 0.0), Vec2::new(15.0, 2.0), 0),
+///     TeamBearing::new(Vec2::new(0.0, -1.0), Vec2::new(3.0, 15.0), 0),
+/// ]).unwrap();
+/// assert!((p - Vec2::new(3.0, 2.0)).norm() < 1e-4);
+/// ```
+pub fn triangulate(bearings: &[TeamBearing]) -> Option<Vec2> {
+    let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut used = 0;
+    for b in bearings.iter().filter(|b| b.lag_steps == 0) {
+        if b.angle().is_none() {
+            continue;
+        }
+        let phi = b.bearing / b.bearing.norm();
+        let (m11, m12, m22) = (1.0 - phi.x * phi.x, -phi.x * phi.y, 1.0 - phi.y * phi.y);
+        let a = &b.agent_position;
+        a11 += m11;
+        a12 += m12;
+        a22 += m22;
+        b1 += m11 * a.x + m12 * a.y;
+        b2 += m12 * a.x + m22 * a.y;
+        used += 1;
+    }
+    let det = a11 * a22 - a12 * a12;
+    if used < 2 || !(det > MIN_TRIANGULATION_DET) {
+        return None;
+    }
+    let p = Vec2::new((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det);
+    let in_front = bearings
+        .iter()
+        .filter(|b| b.lag_steps == 0 && b.angle().is_some())
+        .all(|b| (p - b.agent_position).dot(&b.bearing) > 0.0);
+    (in_front && is_finite(&p)).then_some(p)
+}
+
+/// The smallest determinant of [`triangulate`]'s system (`sin²` of the
+/// angle between two bearings): 0.01, about 5.7°.
+pub const MIN_TRIANGULATION_DET: Real = 0.01;
 
 /// The largest lag (steps) a fused step retrodicts a bearing by.
 pub const MAX_FUSED_LAG: u32 = 64;
@@ -142,6 +202,25 @@ mod tests {
         // One still agent cannot see the range; two agents 90° apart can.
         assert!(err(&one) > 2.0, "one agent: {}", err(&one));
         assert!(err(&two) < 0.05, "two agents: {}", err(&two));
+    }
+
+    #[test]
+    fn the_first_fused_step_starts_at_the_triangulated_point() {
+        let target = Vec2::new(1.0, -2.0);
+        let agents = [Vec2::new(15.0, 0.0), Vec2::new(14.0, 4.5), Vec2::new(12.0, 8.0)];
+        let bearings = agents.map(|a| TeamBearing::new(bearing_from(a, target), a, 0));
+        let p = triangulate(&bearings).unwrap();
+        assert!((p - target).norm() < 1e-3, "{p:?}");
+        let mut ekf = Ekf::new(FilterConfig::new(0.02, Vec2::new(5.0, 0.0))).unwrap();
+        let e = ekf.step_fused(&bearings, &agents[0]).unwrap();
+        assert!((e.target_position(&agents[0]) - target).norm() < 1e-3);
+        // Parallel lines, one bearing, or a point behind an agent: none.
+        let parallel = [bearings[0], TeamBearing::new(bearings[0].bearing, agents[0] + Vec2::new(0.0, 0.1), 0)];
+        assert_eq!(triangulate(&parallel), None);
+        assert_eq!(triangulate(&bearings[..1]), None);
+        let mut away = bearings;
+        away[2].bearing = -away[2].bearing;
+        assert_eq!(triangulate(&away), None);
     }
 
     #[test]

@@ -529,6 +529,12 @@ impl super::fusion::FusedEstimator for NonholonomicEkf {
     ) -> Result<Estimate, EstimatorError> {
         let before = (self.rejected, self.reinitialisations);
         let (mut x, mut p) = self.predicted();
+        if !self.started
+            && let Some(at) = super::fusion::triangulate(bearings)
+        {
+            x[0] = at.x;
+            x[1] = at.y;
+        }
         for b in bearings {
             let (Some(z), Some(lag)) = (b.angle(), super::fusion::lag_seconds(b, self.params.dt))
             else {
@@ -554,6 +560,10 @@ impl super::fusion::FusedEstimator for NonholonomicEkf {
             return Err(EstimatorError::NonFiniteObservation("agent position"));
         }
         Ok(Self::estimate(&x, &p, own_position))
+    }
+
+    fn estimate_from(&self, agent_position: &Vec2) -> Estimate {
+        Self::estimate(&self.state, &self.covariance, agent_position)
     }
 }
 

@@ -106,6 +106,18 @@ impl<'a> BuiltEstimator<'a> {
     }
 }
 
+impl<'a> BuiltEstimator<'a> {
+    /// This estimator as a fused filter ([`FusedEstimator`](bn_estimators::filter::FusedEstimator)):
+    /// the EKF and the nonholonomic EKF; any other is given back.
+    pub fn into_fused(self) -> Result<crate::fusion::FusedBox<'a>, Self> {
+        match self {
+            Self::Ekf(e) => Ok(Box::new(e)),
+            Self::Nonholonomic(e) => Ok(Box::new(e)),
+            other => Err(other),
+        }
+    }
+}
+
 impl TrialEstimator for BuiltEstimator<'_> {
     #[inline(always)]
     fn estimate(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError> {
@@ -237,6 +249,16 @@ impl Controller for BuiltController {
             Self::Torok(c) => c.control(input),
             Self::ExactOrbit(c) => c.control(input),
             Self::Boxed(c) => c.control(input),
+        }
+    }
+
+    fn control_in_team(&mut self, input: &ControlInput, gap: &bn_control::OrbitGap) -> Vec2 {
+        match self {
+            Self::Deghat(c) => c.control_in_team(input, gap),
+            Self::Sui(c) => c.control_in_team(input, gap),
+            Self::Torok(c) => c.control_in_team(input, gap),
+            Self::ExactOrbit(c) => c.control_in_team(input, gap),
+            Self::Boxed(c) => c.control_in_team(input, gap),
         }
     }
 

@@ -185,13 +185,27 @@ fn build_torok_k0(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     )?))
 }
 
-/// `[controllers.exact-orbit]`: which direction the law steers by.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+/// `[controllers.exact-orbit]`: which direction the law steers by, and
+/// the slots' gain in a team.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ExactOrbitParams {
     /// `"estimate"` (the estimate's direction, default) or `"bearing"`
     /// (the measured bearing).
     pub steer: SteerBy,
+    /// In a team, the slots' gain `k_s` (1/s, `≥ 0`; 0 turns spacing
+    /// off): the turn rate gains `k_s (β − β*)`, at most half the nominal
+    /// rate either way. Unused by a single agent.
+    pub slot_gain: f64,
+}
+
+impl Default for ExactOrbitParams {
+    fn default() -> Self {
+        Self {
+            steer: SteerBy::Estimate,
+            slot_gain: f64::from(ExactOrbitController::DEFAULT_SLOT_GAIN),
+        }
+    }
 }
 
 /// The choices of [`ExactOrbitParams::steer`].
@@ -211,8 +225,11 @@ fn build_exact_orbit(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
         SteerBy::Bearing => Steering::Bearing,
         SteerBy::Estimate => Steering::Estimate,
     };
+    let slot_gain = setup.non_negative("slot_gain", p.slot_gain)?;
     Ok(BuiltController::from(
-        ExactOrbitController::new(setup.gains(), setup.dt())?.steering(steer),
+        ExactOrbitController::new(setup.gains(), setup.dt())?
+            .steering(steer)
+            .with_slot_gain(slot_gain)?,
     ))
 }
 
@@ -292,7 +309,8 @@ pub static TRUTH: EstimatorEntry = EstimatorEntry {
 pub static DEGHAT_CONTROLLER: ControllerEntry = ControllerEntry {
     name: "deghat",
     label: "Deghat ctrl",
-    about: "Deghat 2014: k_r (|d|-d*) phi + k_t phi_bar",
+    about: "Deghat 2014: k_r (|d|-d*) phi + k_t phi_bar; in a team, the ring law",
+    spacing: true,
     build: build_deghat_controller,
 };
 
@@ -301,6 +319,7 @@ pub static SUI_T_PI_CONTROLLER: ControllerEntry = ControllerEntry {
     name: "sui-t-pi",
     label: "Sui T-PI ctrl",
     about: "Sui 2024 with integral and tangential-speed correction",
+    spacing: false,
     build: build_sui_t_pi,
 };
 
@@ -309,6 +328,7 @@ pub static SUI_P_CONTROLLER: ControllerEntry = ControllerEntry {
     name: "sui-p",
     label: "Sui plain-P ctrl",
     about: "Sui 2024 plain proportional law with velocity feed-forward",
+    spacing: false,
     build: build_sui_p,
 };
 
@@ -317,6 +337,7 @@ pub static TOROK_CONTROLLER: ControllerEntry = ControllerEntry {
     name: "torok",
     label: "LSTM ctrl",
     about: "the paper's law (tangential only while k < warmup_steps)",
+    spacing: false,
     build: build_torok,
 };
 
@@ -326,6 +347,7 @@ pub static TOROK_K0_CONTROLLER: ControllerEntry = ControllerEntry {
     name: "torok-k0",
     label: "LSTM ctrl from k=0",
     about: "the paper's law with the radial and feed-forward terms from step 0",
+    spacing: false,
     build: build_torok_k0,
 };
 
@@ -333,7 +355,8 @@ pub static TOROK_K0_CONTROLLER: ControllerEntry = ControllerEntry {
 pub static EXACT_ORBIT_CONTROLLER: ControllerEntry = ControllerEntry {
     name: "exact-orbit",
     label: "exact orbit ctrl",
-    about: "the velocity that puts the agent on the paper's orbit one step ahead, from step 0",
+    about: "the velocity that puts the agent on the paper's orbit one step ahead, from step 0; in a team, with slots",
+    spacing: true,
     build: build_exact_orbit,
 };
 

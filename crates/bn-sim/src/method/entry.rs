@@ -70,6 +70,11 @@ pub struct ControllerEntry {
     pub label: &'static str,
     /// One line for help texts.
     pub about: &'static str,
+    /// True when the law has a team spacing rule
+    /// ([`Controller::control_in_team`](bn_control::Controller::control_in_team)
+    /// regulates the gap to the agent ahead), so that in a team it needs a
+    /// route to the agent ahead.
+    pub spacing: bool,
     /// Constructor; reads `[controllers.NAME]` through [`Setup::params`].
     pub build: BuildController,
 }
@@ -102,6 +107,7 @@ pub struct Setup<'a> {
     name: &'static str,
     table: Option<&'a serde_json::Value>,
     trial: usize,
+    agent: usize,
     probe: Option<&'a ParamProbe>,
 }
 
@@ -119,6 +125,7 @@ impl<'a> Setup<'a> {
             name: entry.name,
             table: scenario.estimators.get(entry.name),
             trial: 0,
+            agent: 0,
             probe: None,
         }
     }
@@ -134,11 +141,30 @@ impl<'a> Setup<'a> {
         self.trial
     }
 
+    /// The same setup for agent `agent` of a team (default 0, the single
+    /// agent).
+    pub fn with_agent(mut self, agent: usize) -> Self {
+        self.agent = agent;
+        self
+    }
+
+    /// The agent of the team the estimator or controller is built for.
+    pub fn agent(&self) -> usize {
+        self.agent
+    }
+
     /// A seed for the estimator's own random stream, a function of the
-    /// scenario's seed and the trial index alone (so results do not depend
-    /// on threads or chunking).
+    /// scenario's seed, the trial index and the agent alone (so results do
+    /// not depend on threads or chunking; agent 0's is the single
+    /// agent's).
     pub fn random_seed(&self) -> u64 {
-        CounterRng::new(self.scenario.seed, self.trial as u64, Stream::Estimator).next_u64()
+        CounterRng::for_agent(
+            self.scenario.seed,
+            self.trial as u64,
+            Stream::Estimator,
+            self.agent,
+        )
+        .next_u64()
     }
 
     /// The setup of controller `entry`.
@@ -154,6 +180,7 @@ impl<'a> Setup<'a> {
             name: entry.name,
             table: scenario.controllers.get(entry.name),
             trial: 0,
+            agent: 0,
             probe: None,
         }
     }
@@ -224,6 +251,19 @@ impl<'a> Setup<'a> {
             Err(invalid(
                 format!("{}.{}.{field}", self.kind, self.name),
                 format!("must be finite and > 0, got {value}"),
+            ))
+        }
+    }
+
+    /// `value` in `f32` when it is finite and `≥ 0`, else an error naming
+    /// `[kind.NAME].field`.
+    pub fn non_negative(&self, field: &str, value: f64) -> Result<f32, SimError> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(value as f32)
+        } else {
+            Err(invalid(
+                format!("{}.{}.{field}", self.kind, self.name),
+                format!("must be finite and >= 0, got {value}"),
             ))
         }
     }

@@ -71,6 +71,7 @@ mod entry;
 pub mod filters;
 mod pair;
 pub mod registry;
+pub mod team;
 
 pub use built::{BuiltController, BuiltEstimator, PairVisitor};
 #[cfg(test)]
@@ -80,6 +81,7 @@ pub use entry::{
 };
 pub use pair::Method;
 pub use registry::{ParamTable, Registry};
+pub use team::Fusion;
 
 /// The methods `bn-cli eval` runs (and `report` tabulates for Table I)
 /// when none are named: the paper's three, the oracle floor, every

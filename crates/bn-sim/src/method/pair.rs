@@ -15,18 +15,21 @@ use super::built::{BuiltController, BuiltEstimator, PairVisitor};
 use super::builtin;
 use super::entry::{ControllerEntry, EstimatorEntry, MethodAlias, Rgb, Setup};
 use super::filters;
-use crate::episode::{StepRecorder, run_episode, run_episode_mixed};
+use super::team::Fusion;
+use crate::episode::{Mixing, StepRecorder, run_episode, run_episode_mixed};
 use crate::error::SimError;
 use crate::estimator::TrialEstimator;
 use crate::metrics::TrialSummary;
 use crate::models::Models;
 use crate::scenario::Scenario;
 
-/// An estimator + controller pair.
+/// An estimator + controller pair, with the fusion rule it runs a team by
+/// ([`Fusion::Alone`] unless named `FUSION:METHOD`).
 #[derive(Clone, Copy)]
 pub struct Method {
     estimator: &'static EstimatorEntry,
     controller: &'static ControllerEntry,
+    fusion: Fusion,
 }
 
 impl Method {
@@ -86,7 +89,18 @@ impl Method {
         Self {
             estimator,
             controller,
+            fusion: Fusion::Alone,
         }
+    }
+
+    /// The same pair under fusion rule `fusion` (a team's `FUSION:METHOD`).
+    pub const fn with_fusion(self, fusion: Fusion) -> Self {
+        Self { fusion, ..self }
+    }
+
+    /// The fusion rule.
+    pub fn fusion(self) -> Fusion {
+        self.fusion
     }
 
     /// The estimator's registry entry.
@@ -115,6 +129,7 @@ impl Method {
     pub fn is(self, other: Self) -> bool {
         core::ptr::eq(self.estimator, other.estimator)
             && core::ptr::eq(self.controller, other.controller)
+            && self.fusion == other.fusion
     }
 
     /// True if the method needs [`Models::lstm`].
@@ -124,8 +139,17 @@ impl Method {
 
     /// The name used on the command line and in outputs: the estimator's
     /// name with its own controller, a named pair's name, else
-    /// `ESTIMATOR+CONTROLLER`.
+    /// `ESTIMATOR+CONTROLLER`; prefixed by `FUSION:` for a fusion rule
+    /// other than `alone`.
     pub fn name(self) -> Cow<'static, str> {
+        let pair = self.pair_name();
+        match self.fusion {
+            Fusion::Alone => pair,
+            f => Cow::Owned(format!("{}:{pair}", f.name())),
+        }
+    }
+
+    fn pair_name(self) -> Cow<'static, str> {
         let named = if self.is_own_pair() {
             Some(self.estimator.name)
         } else {
@@ -138,6 +162,14 @@ impl Method {
 
     /// A label for tables.
     pub fn label(self) -> Cow<'static, str> {
+        let pair = self.pair_label();
+        match self.fusion {
+            Fusion::Alone => pair,
+            f => Cow::Owned(format!("{}: {pair}", f.name())),
+        }
+    }
+
+    fn pair_label(self) -> Cow<'static, str> {
         let named = if self.is_own_pair() {
             Some(self.estimator.label)
         } else {
@@ -195,7 +227,20 @@ impl Method {
     pub fn check(self, scenario: &Scenario, models: &Models) -> Result<(), SimError> {
         self.build_estimator(scenario, models)?;
         self.build_controller(scenario, models)?;
-        Ok(())
+        super::team::check_team(
+            scenario,
+            models,
+            &self.name(),
+            self.fusion,
+            self.estimator,
+            self.controller,
+        )
+    }
+
+    /// True when trials of `scenario` run on the team path: a team of two
+    /// or more, or a fusion rule (a fused filter even for one agent).
+    pub fn runs_as_team(self, scenario: &Scenario) -> bool {
+        scenario.team.is_team() || self.fusion.fuses()
     }
 
     /// Runs trial `index` of `scenario` with this method, feeding every step
@@ -222,6 +267,26 @@ impl Method {
         truth_probability: Option<f64>,
         recorder: &mut R,
     ) -> Result<TrialSummary, SimError> {
+        if self.runs_as_team(scenario) {
+            let mut mixing = truth_probability.map(|s| Mixing::new(scenario, index, s));
+            let mut control = |m: &crate::estimator::Measurement| {
+                mixing
+                    .as_mut()
+                    .and_then(|mix| mix.use_truth().then_some(m.truth))
+            };
+            return super::team::TeamTrial {
+                scenario,
+                models,
+                index,
+                name: &self.name(),
+                fusion: self.fusion,
+                estimator: self.estimator,
+                controller: self.controller,
+                control: &mut control,
+                recorder,
+            }
+            .run();
+        }
         let mut estimator = self.build_estimator_for(scenario, models, index)?;
         let mut controller = self.build_controller(scenario, models)?;
         estimator.visit_pair(
@@ -263,7 +328,9 @@ impl<R: StepRecorder + ?Sized> PairVisitor for Episode<'_, R> {
 
 impl PartialEq for Method {
     fn eq(&self, other: &Self) -> bool {
-        self.estimator.name == other.estimator.name && self.controller.name == other.controller.name
+        self.estimator.name == other.estimator.name
+            && self.controller.name == other.controller.name
+            && self.fusion == other.fusion
     }
 }
 
@@ -273,6 +340,7 @@ impl Hash for Method {
     fn hash<H: Hasher>(&self, state: &mut H) {
         self.estimator.name.hash(state);
         self.controller.name.hash(state);
+        self.fusion.hash(state);
     }
 }
 

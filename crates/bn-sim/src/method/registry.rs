@@ -139,6 +139,18 @@ impl Registry {
     /// `ESTIMATOR+CONTROLLER` such as `oracle+sui-t-pi`.
     pub fn method(&self, name: &str) -> Result<Method, SimError> {
         let name = name.trim();
+        if let Some((rule, rest)) = name.split_once(':') {
+            let Some(fusion) = super::team::Fusion::parse(rule) else {
+                return Err(SimError::UnknownMethod {
+                    name: name.into(),
+                    known: format!(
+                        "a fusion rule ({}) before `:`",
+                        super::team::Fusion::ALL.map(|f| f.name()).join(", ")
+                    ),
+                });
+            };
+            return Ok(self.method(rest)?.with_fusion(fusion));
+        }
         if let Some((e, c)) = name.split_once('+') {
             let estimator = self.estimator(e.trim())?;
             let controller = self.controller(c.trim())?;

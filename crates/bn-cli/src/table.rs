@@ -170,7 +170,13 @@ fn render_team(report: &EvalReport, w: usize) -> String {
     let _ = writeln!(
         out,
         "  {:<w$} {:>18} {:>18} {:>24} {:>9} {:>10} {:>11}",
-        "method", "last steps", "whole trial", "to 1° (s)", "min d (m)", "violations", "lost agents"
+        "method",
+        "last steps",
+        "whole trial",
+        "to 1° (s)",
+        "min d (m)",
+        "violations",
+        "lost agents"
     );
     for (m, t) in with_team {
         let reached = if t.spacing_reached_s.count == 0 {

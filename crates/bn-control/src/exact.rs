@@ -128,7 +128,8 @@ impl ExactOrbitController {
     /// `k_s (β − β*) dt`, clipped to half the nominal turn either way.
     pub fn slot_turn(&self, gap: &OrbitGap) -> f32 {
         let nominal = self.gains.k_t * self.dt / self.gains.d_star;
-        let correction = (self.slot_gain * gap.error() * self.dt).clamp(-0.5 * nominal, 0.5 * nominal);
+        let correction =
+            (self.slot_gain * gap.error() * self.dt).clamp(-0.5 * nominal, 0.5 * nominal);
         nominal + correction
     }
 
@@ -278,7 +279,8 @@ mod tests {
             target: 2.0,
             team_size: 3,
         };
-        let speed = |c: &mut ExactOrbitController, g: f32| c.control_in_team(&input, &gap(g)).norm();
+        let speed =
+            |c: &mut ExactOrbitController, g: f32| c.control_in_team(&input, &gap(g)).norm();
         let nominal = ctrl.control(&input).norm();
         assert!((speed(&mut ctrl, 2.0) - nominal).abs() < 1e-3);
         assert!(speed(&mut ctrl, 2.5) > nominal * 1.05);

@@ -8,17 +8,17 @@ use crate::agent::SingleIntegrator;
 use crate::error::SimError;
 pub use crate::estimator::Measurement;
 use crate::estimator::TrialEstimator;
+pub use crate::fusion::{One, TeamControllers, TeamEstimator};
 use crate::math::{Vec2, to_f32, to_f64};
 use crate::metrics::{StepErrors, TeamAccumulator, TrialAccumulator, TrialSummary};
 use crate::network::{Message, Network};
-pub use crate::fusion::{One, TeamControllers, TeamEstimator};
-use crate::team::MAX_AGENTS;
-use bn_control::OrbitGap;
-use alloc::vec::Vec;
 use crate::rng::{CounterRng, Stream};
 use crate::scenario::Scenario;
 use crate::sensor::{BearingSensor, SensorFaults, bearing_or_last};
 use crate::target::Target;
+use crate::team::MAX_AGENTS;
+use alloc::vec::Vec;
+use bn_control::OrbitGap;
 
 /// Everything that happened in one step, for recorders.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -207,7 +207,11 @@ impl<'s> Episode<'s> {
 
     #[inline(always)]
     fn member_ref(&self, a: usize) -> &Member {
-        if a == 0 { &self.first } else { &self.rest[a - 1] }
+        if a == 0 {
+            &self.first
+        } else {
+            &self.rest[a - 1]
+        }
     }
 
     /// Where agent `a` is now, `p_A(k)`.
@@ -365,7 +369,16 @@ impl<'s> Episode<'s> {
             bearing: to_f32(&m.bearing),
             estimate: control.unwrap_or(estimate),
         }));
-        self.record(0, m, &estimate, estimate_position, errors, command, control.is_some(), recorder);
+        self.record(
+            0,
+            m,
+            &estimate,
+            estimate_position,
+            errors,
+            command,
+            control.is_some(),
+            recorder,
+        );
         self.first.agent.step(command, dt);
         self.target.advance();
         self.step += 1;
@@ -423,11 +436,23 @@ impl<'s> Episode<'s> {
     {
         let n = self.agents();
         if n == 1 {
-            return self.act_on(&ms[0], estimates[0], control[0], controllers.agent(0), recorder);
+            return self.act_on(
+                &ms[0],
+                estimates[0],
+                control[0],
+                controllers.agent(0),
+                recorder,
+            );
         }
         let dt = self.scenario.dt;
         let k = self.step;
-        let mut logged = [(Vec2::zeros(), StepErrors { control: 0.0, estimation: 0.0 }); MAX_AGENTS];
+        let mut logged = [(
+            Vec2::zeros(),
+            StepErrors {
+                control: 0.0,
+                estimation: 0.0,
+            },
+        ); MAX_AGENTS];
         for a in 0..n {
             logged[a] = self.log(a, &ms[a], &estimates[a]);
         }
@@ -439,7 +464,8 @@ impl<'s> Episode<'s> {
             let e = control[a].unwrap_or(estimates[a]);
             let own = ms[a].observation.agent_position;
             let gap = team.network.latest(ahead, a).and_then(|msg| {
-                let beta = bn_control::team::gap_ahead(&own, &(own + e.relative_position), &msg.position)?;
+                let beta =
+                    bn_control::team::gap_ahead(&own, &(own + e.relative_position), &msg.position)?;
                 Some(OrbitGap {
                     gap: beta,
                     target: team.gaps[a] as f32,
@@ -457,8 +483,13 @@ impl<'s> Episode<'s> {
                 None => c.control(&input),
             });
         }
-        let positions: [Vec2; MAX_AGENTS] =
-            core::array::from_fn(|a| if a < n { self.member_ref(a).agent.position } else { Vec2::zeros() });
+        let positions: [Vec2; MAX_AGENTS] = core::array::from_fn(|a| {
+            if a < n {
+                self.member_ref(a).agent.position
+            } else {
+                Vec2::zeros()
+            }
+        });
         let interventions =
             crate::team::separate(&positions[..n], &mut team.commands, team.min_separation, dt);
         team.acc.push(
@@ -471,7 +502,16 @@ impl<'s> Episode<'s> {
         for a in 0..n {
             let (estimate_position, errors) = logged[a];
             let command = team.commands[a];
-            self.record(a, &ms[a], &estimates[a], estimate_position, errors, command, control[a].is_some(), recorder);
+            self.record(
+                a,
+                &ms[a],
+                &estimates[a],
+                estimate_position,
+                errors,
+                command,
+                control[a].is_some(),
+                recorder,
+            );
             self.member(a).agent.step(command, dt);
         }
         self.team = Some(team);
@@ -836,7 +876,13 @@ where
     if n == 1 {
         while !episode.is_done() {
             let m = episode.measure();
-            let estimate = held_or(&mut episode, 0, &m, estimation.estimate_one(&m), &mut held[0]);
+            let estimate = held_or(
+                &mut episode,
+                0,
+                &m,
+                estimation.estimate_one(&m),
+                &mut held[0],
+            );
             let control = control(&m);
             episode.act_on(&m, estimate, control, controllers.agent(0), recorder);
         }
@@ -866,7 +912,13 @@ where
             estimates[a] = held_or(&mut episode, a, &ms[a], results[a].clone(), &mut held[a]);
             controls[a] = control(&ms[a]);
         }
-        episode.act_team(&ms[..n], &estimates[..n], &controls[..n], controllers, recorder);
+        episode.act_team(
+            &ms[..n],
+            &estimates[..n],
+            &controls[..n],
+            controllers,
+            recorder,
+        );
     }
     Ok(episode.summary())
 }

@@ -133,9 +133,18 @@ impl TeamStats {
             spacing_last_deg: Stats::of(teams.clone().map(|t| t.spacing_deg.last)),
             spacing_whole_deg: Stats::of(teams.clone().map(|t| t.spacing_deg.whole)),
             spacing_reached_s: Stats::of(teams.clone().filter_map(|t| t.spacing_reached_s)),
-            spacing_never: teams.clone().filter(|t| t.spacing_reached_s.is_none()).count(),
-            min_distance: teams.clone().map(|t| t.min_distance).fold(f64::INFINITY, f64::min),
-            separation_violations: teams.clone().map(|t| u64::from(t.separation_violations)).sum(),
+            spacing_never: teams
+                .clone()
+                .filter(|t| t.spacing_reached_s.is_none())
+                .count(),
+            min_distance: teams
+                .clone()
+                .map(|t| t.min_distance)
+                .fold(f64::INFINITY, f64::min),
+            separation_violations: teams
+                .clone()
+                .map(|t| u64::from(t.separation_violations))
+                .sum(),
             separation_interventions: teams
                 .clone()
                 .map(|t| u64::from(t.separation_interventions))

@@ -96,7 +96,8 @@ fn own_bearing(m: &Measurement) -> TeamBearing {
 
 impl TeamEstimator for Central<'_> {
     fn estimate_one(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError> {
-        self.0.step_fused(&[own_bearing(m)], &m.observation.agent_position)
+        self.0
+            .step_fused(&[own_bearing(m)], &m.observation.agent_position)
     }
 
     fn estimate_team(

@@ -129,8 +129,14 @@ pub fn team_summary(each: &[TrialSummary], team: TeamSummary) -> TrialSummary {
         lost_at_step: each.iter().filter_map(|s| s.lost_at_step).min(),
         mean_target_speed: each.first().map_or(f64::NAN, |s| s.mean_target_speed),
         mean_nees: (!nees.is_empty()).then(|| nees.iter().sum::<f64>() / nees.len() as f64),
-        failed_steps: each.iter().map(|s| s.failed_steps).fold(0, u32::saturating_add),
-        team: Some(TeamSummary { lost_agents, ..team }),
+        failed_steps: each
+            .iter()
+            .map(|s| s.failed_steps)
+            .fold(0, u32::saturating_add),
+        team: Some(TeamSummary {
+            lost_agents,
+            ..team
+        }),
     }
 }
 

@@ -294,8 +294,26 @@ mod tests {
     #[test]
     fn bad_networks_name_the_field() {
         let err = |n: NetworkSpec| n.validate().unwrap_err().to_string();
-        assert!(err(NetworkSpec { loss: 1.0, ..NetworkSpec::default() }).contains("network.loss"));
-        assert!(err(NetworkSpec { loss_burst: 0.5, ..NetworkSpec::default() }).contains("network.loss_burst"));
-        assert!(err(NetworkSpec { latency_steps: 65, ..NetworkSpec::default() }).contains("network.latency_steps"));
+        assert!(
+            err(NetworkSpec {
+                loss: 1.0,
+                ..NetworkSpec::default()
+            })
+            .contains("network.loss")
+        );
+        assert!(
+            err(NetworkSpec {
+                loss_burst: 0.5,
+                ..NetworkSpec::default()
+            })
+            .contains("network.loss_burst")
+        );
+        assert!(
+            err(NetworkSpec {
+                latency_steps: 65,
+                ..NetworkSpec::default()
+            })
+            .contains("network.latency_steps")
+        );
     }
 }

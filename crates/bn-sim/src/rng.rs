@@ -87,7 +87,8 @@ impl CounterRng {
     pub fn for_agent(seed: u64, trial: u64, stream: Stream, agent: usize) -> Self {
         let mut rng = Self::new(seed, trial, stream);
         if agent > 0 {
-            rng.key = mix64(rng.key ^ mix64((agent as u64).wrapping_mul(GOLDEN) ^ 0xD1B5_4A32_D192_ED03));
+            rng.key =
+                mix64(rng.key ^ mix64((agent as u64).wrapping_mul(GOLDEN) ^ 0xD1B5_4A32_D192_ED03));
         }
         rng
     }

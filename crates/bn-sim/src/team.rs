@@ -156,7 +156,9 @@ impl TeamSpec {
             ));
         }
         for (a, p) in self.positions.iter().enumerate() {
-            if p.iter().any(|v| !v.is_finite() || v.abs() > crate::scenario::MAX_POSITION) {
+            if p.iter()
+                .any(|v| !v.is_finite() || v.abs() > crate::scenario::MAX_POSITION)
+            {
                 return Err(invalid(
                     format!("team.positions[{a}]"),
                     format!("must be finite (and within 1e7 m), got {p:?}"),
@@ -250,7 +252,10 @@ mod tests {
                     ..TeamSpec::default()
                 };
                 let sum: f64 = t.target_gaps().iter().sum();
-                assert!((sum - core::f64::consts::TAU).abs() < 1e-12, "{n} {spacing:?}");
+                assert!(
+                    (sum - core::f64::consts::TAU).abs() < 1e-12,
+                    "{n} {spacing:?}"
+                );
             }
         }
         let two = TeamSpec {
@@ -258,7 +263,9 @@ mod tests {
             ..TeamSpec::default()
         };
         let g = two.target_gaps();
-        assert!((g[0].to_degrees() - 90.0).abs() < 1e-9 && (g[1].to_degrees() - 270.0).abs() < 1e-9);
+        assert!(
+            (g[0].to_degrees() - 90.0).abs() < 1e-9 && (g[1].to_degrees() - 270.0).abs() < 1e-9
+        );
     }
 
     #[test]
@@ -276,9 +283,17 @@ mod tests {
 
     #[test]
     fn separation_pushes_close_pairs_apart_and_leaves_the_rest() {
-        let positions = [Vec2::new(0.0, 0.0), Vec2::new(3.0, 0.0), Vec2::new(20.0, 0.0)];
+        let positions = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(3.0, 0.0),
+            Vec2::new(20.0, 0.0),
+        ];
         // The first two would meet at x = 1.5; the third moves freely.
-        let mut commands = [Vec2::new(75.0, 0.0), Vec2::new(-75.0, 0.0), Vec2::new(5.0, 1.0)];
+        let mut commands = [
+            Vec2::new(75.0, 0.0),
+            Vec2::new(-75.0, 0.0),
+            Vec2::new(5.0, 1.0),
+        ];
         let dt = 0.02;
         assert_eq!(separate(&positions, &mut commands, 2.0, dt), 1);
         let next = |a: usize| positions[a] + commands[a] * dt;
@@ -292,8 +307,20 @@ mod tests {
     #[test]
     fn bad_teams_name_the_field() {
         let err = |t: TeamSpec| t.validate([0.0, 0.0]).unwrap_err().to_string();
-        assert!(err(TeamSpec { agents: 0, ..TeamSpec::default() }).contains("team.agents"));
-        assert!(err(TeamSpec { agents: 17, ..TeamSpec::default() }).contains("team.agents"));
+        assert!(
+            err(TeamSpec {
+                agents: 0,
+                ..TeamSpec::default()
+            })
+            .contains("team.agents")
+        );
+        assert!(
+            err(TeamSpec {
+                agents: 17,
+                ..TeamSpec::default()
+            })
+            .contains("team.agents")
+        );
         let twins = TeamSpec {
             agents: 2,
             positions: alloc::vec![[1.0, 2.0], [1.0, 2.0]],

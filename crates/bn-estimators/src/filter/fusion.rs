@@ -207,7 +207,11 @@ mod tests {
     #[test]
     fn the_first_fused_step_starts_at_the_triangulated_point() {
         let target = Vec2::new(1.0, -2.0);
-        let agents = [Vec2::new(15.0, 0.0), Vec2::new(14.0, 4.5), Vec2::new(12.0, 8.0)];
+        let agents = [
+            Vec2::new(15.0, 0.0),
+            Vec2::new(14.0, 4.5),
+            Vec2::new(12.0, 8.0),
+        ];
         let bearings = agents.map(|a| TeamBearing::new(bearing_from(a, target), a, 0));
         let p = triangulate(&bearings).unwrap();
         assert!((p - target).norm() < 1e-3, "{p:?}");
@@ -215,7 +219,10 @@ mod tests {
         let e = ekf.step_fused(&bearings, &agents[0]).unwrap();
         assert!((e.target_position(&agents[0]) - target).norm() < 1e-3);
         // Parallel lines, one bearing, or a point behind an agent: none.
-        let parallel = [bearings[0], TeamBearing::new(bearings[0].bearing, agents[0] + Vec2::new(0.0, 0.1), 0)];
+        let parallel = [
+            bearings[0],
+            TeamBearing::new(bearings[0].bearing, agents[0] + Vec2::new(0.0, 0.1), 0),
+        ];
         assert_eq!(triangulate(&parallel), None);
         assert_eq!(triangulate(&bearings[..1]), None);
         let mut away = bearings;

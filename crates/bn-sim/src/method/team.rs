@@ -53,7 +53,9 @@ impl Fusion {
     pub fn about(self) -> &'static str {
         match self {
             Self::Alone => "each agent on its own bearings (the default; any estimator)",
-            Self::Central => "one filter fed every agent's bearing: the perfect-network bound (ekf, nh-ekf)",
+            Self::Central => {
+                "one filter fed every agent's bearing: the perfect-network bound (ekf, nh-ekf)"
+            }
             Self::Distributed => {
                 "each agent's filter fed its neighbours' bearings as they arrive, late ones retrodicted (ekf, nh-ekf)"
             }
@@ -127,7 +129,9 @@ pub(crate) fn check_team(
         };
         return Err(invalid(
             "network.topology",
-            format!("\"none\" leaves every agent of the team without a route to the others, and method {name}: {why}"),
+            format!(
+                "\"none\" leaves every agent of the team without a route to the others, and method {name}: {why}"
+            ),
         ));
     }
     Ok(())
@@ -172,17 +176,38 @@ impl<R: StepRecorder + ?Sized> TeamTrial<'_, R> {
             Fusion::Alone => {
                 let mut estimators: Vec<BuiltEstimator<'_>> =
                     (0..n).map(build).collect::<Result<_, _>>()?;
-                drive(scenario, index, &mut Each(&mut estimators[..]), &mut controllers, control, recorder)
+                drive(
+                    scenario,
+                    index,
+                    &mut Each(&mut estimators[..]),
+                    &mut controllers,
+                    control,
+                    recorder,
+                )
             }
             Fusion::Central => {
                 let filter = fused(build(0)?, self.estimator, self.name)?;
-                drive(scenario, index, &mut Central(filter), &mut controllers, control, recorder)
+                drive(
+                    scenario,
+                    index,
+                    &mut Central(filter),
+                    &mut controllers,
+                    control,
+                    recorder,
+                )
             }
             Fusion::Distributed => {
                 let filters: Vec<FusedBox<'_>> = (0..n)
                     .map(|a| fused(build(a)?, self.estimator, self.name))
                     .collect::<Result<_, _>>()?;
-                drive(scenario, index, &mut Distributed(filters), &mut controllers, control, recorder)
+                drive(
+                    scenario,
+                    index,
+                    &mut Distributed(filters),
+                    &mut controllers,
+                    control,
+                    recorder,
+                )
             }
         }
     }

@@ -289,12 +289,14 @@ impl<'s> Episode<'s> {
             let mut messages = [Message {
                 bearing: bn_estimators::math::Vec2::zeros(),
                 position: bn_estimators::math::Vec2::zeros(),
+                velocity: bn_estimators::math::Vec2::zeros(),
                 step: 0,
             }; MAX_AGENTS];
             for (msg, m) in messages.iter_mut().zip(out.iter()) {
                 *msg = Message {
                     bearing: m.observation.bearing,
                     position: m.observation.agent_position,
+                    velocity: m.observation.agent_velocity,
                     step: k as u32,
                 };
             }
@@ -417,8 +419,9 @@ impl<'s> Episode<'s> {
 
     /// Steps (2)–(8) for every agent of a team: logs each agent's errors
     /// for `estimates[a]`, computes `u_a(k)` with `controllers` (knowing
-    /// its gap to the agent ahead, from the newest position the agent
-    /// ahead sent, about its own estimate), enforces the minimum
+    /// its gap to the agent ahead: the nearest counter-clockwise, about its
+    /// own estimate, of the agents it has heard from, each at its newest
+    /// message's position dead-reckoned to step `k`), enforces the minimum
     /// separation on the commanded steps, logs the team's spacing and
     /// separation, records every agent, moves them and advances the
     /// target. `control[a]`, when `Some`, replaces the estimate agent `a`'s
@@ -460,18 +463,25 @@ impl<'s> Episode<'s> {
             return;
         };
         for a in 0..n {
-            let ahead = (a + 1) % n;
             let e = control[a].unwrap_or(estimates[a]);
             let own = ms[a].observation.agent_position;
-            let gap = team.network.latest(ahead, a).and_then(|msg| {
-                let beta =
-                    bn_control::team::gap_ahead(&own, &(own + e.relative_position), &msg.position)?;
-                Some(OrbitGap {
+            let centre = own + e.relative_position;
+            // The agent ahead: the nearest counter-clockwise of those this
+            // agent has heard from, at its dead-reckoned position.
+            let gap = (0..n)
+                .filter(|&j| j != a)
+                .filter_map(|j| {
+                    let msg = team.network.latest(j, a)?;
+                    let there = msg.dead_reckoned(k, dt as f32);
+                    bn_control::team::gap_ahead(&own, &centre, &there)
+                })
+                .filter(|&beta| beta > 0.0)
+                .min_by(f32::total_cmp)
+                .map(|beta| OrbitGap {
                     gap: beta,
                     target: team.gaps[a] as f32,
                     team_size: n as u32,
-                })
-            });
+                });
             let input = ControlInput {
                 step: k as u32,
                 bearing: to_f32(&ms[a].bearing),

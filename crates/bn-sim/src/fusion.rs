@@ -5,7 +5,7 @@
 //! |---|---|---|
 //! | `alone` | its own bearings, with its own estimator (any of the registry) | [`Each`] (a team of one: [`One`]) |
 //! | `central` | every agent's bearing of every step, in one shared filter: the bound for a perfect network | [`Central`] |
-//! | `distributed` | its own bearing and the neighbours' as they arrive over the network, late ones retrodicted, in its own filter | [`Distributed`] |
+//! | `distributed` | its own bearing and the neighbours' as they arrive over the network, late ones taken at their own step by re-filtering, in its own filter | [`Distributed`] |
 //!
 //! A fused filter ([`FusedEstimator`]: the CV EKF and the nonholonomic EKF)
 //! corrects with the bearings of a step in agent order, so with a perfect
@@ -13,7 +13,6 @@
 //! agent's filter sees what the central one sees, in the same order, and
 //! they agree bit for bit.
 
-use alloc::boxed::Box;
 use alloc::vec::Vec;
 
 use bn_control::Controller;
@@ -83,18 +82,47 @@ impl<E: TrialEstimator> TeamEstimator for Each<'_, E> {
     }
 }
 
-/// A fused filter as the team loop holds it.
-pub type FusedBox<'a> = Box<dyn FusedEstimator + 'a>;
+/// A fused filter as the team loop holds it (by value, so that the
+/// distributed rule can keep a copy to re-filter from).
+#[derive(Debug, Clone)]
+pub enum FusedFilter {
+    /// The constant-velocity EKF.
+    Ekf(bn_estimators::filter::Ekf),
+    /// The nonholonomic EKF.
+    Nonholonomic(bn_estimators::filter::NonholonomicEkf),
+}
+
+impl FusedFilter {
+    /// One fused step ([`FusedEstimator::step_fused`]).
+    pub fn step_fused(
+        &mut self,
+        bearings: &[TeamBearing],
+        own_position: &bn_estimators::math::Vec2,
+    ) -> Result<Estimate, EstimatorError> {
+        match self {
+            Self::Ekf(f) => f.step_fused(bearings, own_position),
+            Self::Nonholonomic(f) => f.step_fused(bearings, own_position),
+        }
+    }
+
+    /// The posterior seen from `position` ([`FusedEstimator::estimate_from`]).
+    pub fn estimate_from(&self, position: &bn_estimators::math::Vec2) -> Estimate {
+        match self {
+            Self::Ekf(f) => f.estimate_from(position),
+            Self::Nonholonomic(f) => f.estimate_from(position),
+        }
+    }
+}
 
 /// The `central` rule: one filter fed every agent's bearing at every step.
-pub struct Central<'a>(pub FusedBox<'a>);
+pub struct Central(pub FusedFilter);
 
 /// The bearing agent `m` measured at this step, as a fused filter takes it.
 fn own_bearing(m: &Measurement) -> TeamBearing {
     TeamBearing::new(m.observation.bearing, m.observation.agent_position, 0)
 }
 
-impl TeamEstimator for Central<'_> {
+impl TeamEstimator for Central {
     fn estimate_one(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError> {
         self.0
             .step_fused(&[own_bearing(m)], &m.observation.agent_position)
@@ -127,14 +155,46 @@ impl TeamEstimator for Central<'_> {
     }
 }
 
-/// The `distributed` rule: each agent's own filter, fed its own bearing and
-/// every neighbour's that reached it at this step (sent `latency_steps`
-/// earlier, retrodicted by that lag), in agent order.
-pub struct Distributed<'a>(pub Vec<FusedBox<'a>>);
+/// One agent's filter under the `distributed` rule, re-filtering for late
+/// bearings: `settled` has taken every step up to `k − L − 1` with every
+/// bearing that will ever reach this agent for it (`L` the network's
+/// latency); at step `k` the neighbours' bearings of step `k − L` arrive,
+/// `settled` takes that step with them, and a copy of it replays the
+/// agent's own bearings of the `L` steps since to give the estimate at
+/// `k`. Each bearing is used at the step it was taken, so nothing is
+/// retrodicted, and with no latency it is the one filter step.
+#[derive(Debug, Clone)]
+pub struct Refiltering {
+    settled: FusedFilter,
+    /// The agent's own bearings of the last `L + 1` steps, by step.
+    own: Vec<TeamBearing>,
+}
 
-impl TeamEstimator for Distributed<'_> {
+impl Refiltering {
+    /// Agent filter `filter` for a network latency of `latency` steps.
+    pub fn new(filter: FusedFilter, latency: u32) -> Self {
+        let blank = TeamBearing::new(
+            bn_estimators::math::Vec2::zeros(),
+            bn_estimators::math::Vec2::zeros(),
+            0,
+        );
+        Self {
+            settled: filter,
+            own: alloc::vec![blank; latency as usize + 1],
+        }
+    }
+}
+
+/// The `distributed` rule: each agent's own filter, fed its own bearing and
+/// every neighbour's that reached it, each at the step it was taken
+/// ([`Refiltering`]), in agent order.
+pub struct Distributed(pub Vec<Refiltering>);
+
+impl TeamEstimator for Distributed {
     fn estimate_one(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError> {
-        self.0[0].step_fused(&[own_bearing(m)], &m.observation.agent_position)
+        self.0[0]
+            .settled
+            .step_fused(&[own_bearing(m)], &m.observation.agent_position)
     }
 
     fn estimate_team(
@@ -145,24 +205,41 @@ impl TeamEstimator for Distributed<'_> {
         out: &mut [Result<Estimate, EstimatorError>],
     ) {
         let n = ms.len();
-        for (a, (filter, o)) in self.0.iter_mut().zip(out.iter_mut()).enumerate() {
-            let mut bearings = [own_bearing(&ms[a]); MAX_AGENTS];
-            let mut used = 0;
-            for j in 0..n {
-                let b = if j == a {
-                    Some(own_bearing(&ms[a]))
-                } else {
-                    network.and_then(|net| net.arrived(k, j, a)).map(|msg| {
-                        let lag = (k as u32).saturating_sub(msg.step);
-                        TeamBearing::new(msg.bearing, msg.position, lag)
-                    })
-                };
-                if let Some(b) = b {
-                    bearings[used] = b;
-                    used += 1;
+        for (a, (agent, o)) in self.0.iter_mut().zip(out.iter_mut()).enumerate() {
+            let ring = agent.own.len();
+            let latency = ring - 1;
+            agent.own[k % ring] = own_bearing(&ms[a]);
+            // The step whose bearings are complete now.
+            let settled_step = k.checked_sub(latency);
+            let mut result = Err(EstimatorError::NonFiniteObservation("no step yet"));
+            if let Some(s) = settled_step {
+                let mut bearings = [agent.own[s % ring]; MAX_AGENTS];
+                let mut used = 0;
+                for j in 0..n {
+                    let b = if j == a {
+                        Some(agent.own[s % ring])
+                    } else {
+                        network
+                            .and_then(|net| net.arrived(k, j, a))
+                            .map(|msg| TeamBearing::new(msg.bearing, msg.position, 0))
+                    };
+                    if let Some(b) = b {
+                        bearings[used] = b;
+                        used += 1;
+                    }
+                }
+                let own = agent.own[s % ring].agent_position;
+                result = agent.settled.step_fused(&bearings[..used], &own);
+            }
+            if latency > 0 {
+                let mut replay = agent.settled.clone();
+                let first = settled_step.map_or(0, |s| s + 1);
+                for j in first..=k {
+                    let b = agent.own[j % ring];
+                    result = replay.step_fused(&[b], &b.agent_position);
                 }
             }
-            *o = filter.step_fused(&bearings[..used], &ms[a].observation.agent_position);
+            *o = result;
         }
     }
 }

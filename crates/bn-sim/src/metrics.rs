@@ -87,9 +87,9 @@ pub struct TrialSummary {
 pub struct TeamSummary {
     /// The team's size `N`.
     pub agents: u32,
-    /// The RMS deviation of the angular gaps (about the true target; the
-    /// gap from agent `a` to agent `a + 1`, counter-clockwise, in
-    /// `[0°, 360°)`) from the spacing rule's target gaps (degrees), over every agent and the
+    /// The RMS deviation of the angular gaps (about the true target; each
+    /// agent's gap to the nearest agent counter-clockwise, in `(0°, 360°]`)
+    /// from the spacing rule's target gaps (degrees), over every agent and the
     /// whole trial or its last `metric.last_steps` steps.
     pub spacing_deg: TrialMeans,
     /// The first time (s) the step's RMS gap deviation was below 1°;
@@ -191,8 +191,13 @@ impl TeamAccumulator {
         let angle = |p: &crate::math::Vec2| (p.y - target.y).atan2(p.x - target.x);
         let mut squares = 0.0;
         for a in 0..n {
-            let gap = (angle(&positions[(a + 1) % n]) - angle(&positions[a])).rem_euclid(tau);
-            // Not wrapped: agents out of the rule's order are far off.
+            // The gap to the nearest agent counter-clockwise.
+            let own = angle(&positions[a]);
+            let gap = (0..n)
+                .filter(|&b| b != a)
+                .map(|b| (angle(&positions[b]) - own).rem_euclid(tau))
+                .filter(|&g| g > 0.0)
+                .fold(tau, f64::min);
             let dev = gap - gaps[a];
             squares += dev.to_degrees() * dev.to_degrees();
         }

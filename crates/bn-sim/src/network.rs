@@ -2,7 +2,7 @@
 //!
 //! At every step `k` each agent broadcasts one [`Message`]: the bearing it
 //! measured at `k` (non-finite through a dropout), the position it took it
-//! from and `k` itself. A message from agent `s` reaches agent `r` when the
+//! from, its last velocity and `k` itself. A message from agent `s` reaches agent `r` when the
 //! topology links them, it is not lost, and `latency_steps` steps have
 //! passed: agent `r` uses it from step `k + latency_steps` on. Each agent
 //! uses only what has reached it by its own step.
@@ -136,8 +136,24 @@ pub struct Message {
     pub bearing: bn_estimators::math::Vec2,
     /// Where the agent took it (the position its own estimators see).
     pub position: bn_estimators::math::Vec2,
+    /// The agent's last velocity `u(k − 1)` (as its estimators see it).
+    pub velocity: bn_estimators::math::Vec2,
     /// The step it was taken at.
     pub step: u32,
+}
+
+impl Message {
+    /// Where the sender is at step `k` by dead reckoning: its position
+    /// moved on by its last velocity for the `k − step` steps of `dt`
+    /// since (the position itself for a message of step `k`).
+    pub fn dead_reckoned(&self, k: usize, dt: f32) -> bn_estimators::math::Vec2 {
+        let lag = k.saturating_sub(self.step as usize) as f32;
+        if lag == 0.0 {
+            self.position
+        } else {
+            self.position + self.velocity * (lag * dt)
+        }
+    }
 }
 
 /// One trial's network: every sender's recent messages and every link's
@@ -194,7 +210,7 @@ impl Network {
                     continue;
                 }
                 let u = self.rngs[s].uniform01();
-                let lost = crate::sensor::gilbert(
+                let lost = crate::rng::gilbert(
                     u,
                     self.spec.loss,
                     self.spec.loss_burst,
@@ -243,6 +259,7 @@ mod tests {
         Message {
             bearing: bn_estimators::math::Vec2::new(1.0, 0.0),
             position: bn_estimators::math::Vec2::new(k as f32, 0.0),
+            velocity: bn_estimators::math::Vec2::new(1.0, 0.0),
             step: k as u32,
         }
     }
@@ -265,6 +282,9 @@ mod tests {
             }
             assert_eq!(net.arrived(k, 1, 1), None);
         }
+        let m = message(3);
+        assert_eq!(m.dead_reckoned(3, 0.5), m.position);
+        assert_eq!(m.dead_reckoned(5, 0.5).x, 4.0);
     }
 
     #[test]

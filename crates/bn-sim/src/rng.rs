@@ -128,6 +128,27 @@ impl CounterRng {
     }
 }
 
+/// One step of a loss process with long-run rate `rate` and mean burst
+/// length `burst` (steps), from the uniform draw `u`: i.i.d. (`u < rate`)
+/// for `burst ≤ 1`, else a two-state Markov chain (Gilbert model) that
+/// leaves a burst with probability `1 / burst` and enters one with
+/// `rate / (burst (1 − rate))`. The sensor's dropouts and the network's
+/// message losses both use it.
+#[inline]
+pub fn gilbert(u: f64, rate: f64, burst: f64, in_burst: &mut bool) -> bool {
+    if burst <= 1.0 {
+        u < rate
+    } else {
+        let stay_or_enter = if *in_burst {
+            1.0 - 1.0 / burst
+        } else {
+            rate / (burst * (1.0 - rate))
+        };
+        *in_burst = u < stay_or_enter;
+        *in_burst
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -20,9 +20,14 @@
 //! of agent 0 from the target's start, `a · 0.3` rad counter-clockwise of
 //! agent 0, so the spacing has to be reached.
 //!
-//! The agents orbit counter-clockwise and agent `a`'s *agent ahead* is
-//! agent `a + 1` (agent `N − 1`'s is agent 0), the clustered start's order.
-//! The spacing rule gives every gap's target ([`TeamSpec::target_gaps`]).
+//! The agents orbit counter-clockwise, and agent `a`'s *agent ahead* is
+//! the nearest agent counter-clockwise of it (at the clustered start,
+//! agent `a + 1`; agent `N − 1`'s is agent 0). The team's order is not
+//! fixed: two agents that pass each other (at different radii, or on a
+//! stale message) swap roles, and a team cannot settle in a reversed
+//! order with every gap off by the same amount. The spacing rule gives
+//! every agent's target gap ([`TeamSpec::target_gaps`]): all even for
+//! `N ≥ 3`, so that any order is the rule's.
 
 use alloc::format;
 use alloc::vec::Vec;

@@ -248,3 +248,48 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod lag_tests {
+    use super::*;
+    use crate::filter::{Ekf, FilterConfig};
+
+    /// Three agents circling a constant-velocity target; agent 0 fuses
+    /// its own bearing now and the others' `lag` steps late. Returns the
+    /// mean position error over the last half.
+    fn run(lag: usize) -> Real {
+        let dt = 0.02;
+        let mut ekf = Ekf::new(FilterConfig::new(dt, Vec2::new(5.0, 0.0))).unwrap();
+        let target = |k: usize| Vec2::new(3.0, -1.0) * (k as Real * dt);
+        let agent = |a: usize, k: usize| {
+            let t = k as Real * dt * 6.0 + a as Real * 2.1;
+            target(k) + Vec2::new(libm::cosf(t), libm::sinf(t)) * 10.0
+        };
+        let mut err = 0.0;
+        for k in 0..400 {
+            let mut bs = [TeamBearing::new(Vec2::zeros(), Vec2::zeros(), 0); 3];
+            for (a, b) in bs.iter_mut().enumerate() {
+                let (s, l) = if a == 0 {
+                    (k, 0)
+                } else if k >= lag {
+                    (k - lag, lag)
+                } else {
+                    (0, 9999)
+                };
+                let d = target(s) - agent(a, s);
+                *b = TeamBearing::new(d / d.norm(), agent(a, s), l as u32);
+            }
+            let e = ekf.step_fused(&bs, &agent(0, k)).unwrap();
+            if k >= 200 {
+                err += (e.target_position(&agent(0, k)) - target(k)).norm() / 200.0;
+            }
+        }
+        err
+    }
+
+    #[test]
+    fn late_bearings_are_almost_as_good_on_a_constant_velocity_target() {
+        let (now, late) = (run(0), run(2));
+        assert!(late < 2.0 * now + 1e-3, "lag 0: {now}, lag 2: {late}");
+    }
+}

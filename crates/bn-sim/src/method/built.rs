@@ -109,10 +109,10 @@ impl<'a> BuiltEstimator<'a> {
 impl<'a> BuiltEstimator<'a> {
     /// This estimator as a fused filter ([`FusedEstimator`](bn_estimators::filter::FusedEstimator)):
     /// the EKF and the nonholonomic EKF; any other is given back.
-    pub fn into_fused(self) -> Result<crate::fusion::FusedBox<'a>, Self> {
+    pub fn into_fused(self) -> Result<crate::fusion::FusedFilter, Self> {
         match self {
-            Self::Ekf(e) => Ok(Box::new(e)),
-            Self::Nonholonomic(e) => Ok(Box::new(e)),
+            Self::Ekf(e) => Ok(crate::fusion::FusedFilter::Ekf(e)),
+            Self::Nonholonomic(e) => Ok(crate::fusion::FusedFilter::Nonholonomic(e)),
             other => Err(other),
         }
     }

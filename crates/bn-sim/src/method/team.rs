@@ -17,7 +17,7 @@ use super::built::{BuiltController, BuiltEstimator};
 use super::entry::{ControllerEntry, EstimatorEntry};
 use crate::episode::{Measurement, StepRecorder, drive};
 use crate::error::{SimError, invalid};
-use crate::fusion::{Central, Distributed, Each, FusedBox};
+use crate::fusion::{Central, Distributed, Each, FusedFilter, Refiltering};
 use crate::metrics::TrialSummary;
 use crate::models::Models;
 use crate::scenario::Scenario;
@@ -57,7 +57,7 @@ impl Fusion {
                 "one filter fed every agent's bearing: the perfect-network bound (ekf, nh-ekf)"
             }
             Self::Distributed => {
-                "each agent's filter fed its neighbours' bearings as they arrive, late ones retrodicted (ekf, nh-ekf)"
+                "each agent's filter fed its neighbours' bearings as they arrive, late ones re-filtered at their own step (ekf, nh-ekf)"
             }
         }
     }
@@ -77,11 +77,11 @@ impl Fusion {
 
 /// The estimator of `estimator` as a fused filter, or an error naming the
 /// method.
-fn fused<'a>(
-    built: BuiltEstimator<'a>,
+fn fused(
+    built: BuiltEstimator<'_>,
     estimator: &'static EstimatorEntry,
     method: &str,
-) -> Result<FusedBox<'a>, SimError> {
+) -> Result<FusedFilter, SimError> {
     built.into_fused().map_err(|_| {
         invalid(
             format!("method {method}"),
@@ -197,9 +197,15 @@ impl<R: StepRecorder + ?Sized> TeamTrial<'_, R> {
                 )
             }
             Fusion::Distributed => {
-                let filters: Vec<FusedBox<'_>> = (0..n)
-                    .map(|a| fused(build(a)?, self.estimator, self.name))
-                    .collect::<Result<_, _>>()?;
+                let latency = scenario.network.latency_steps;
+                let filters: Vec<Refiltering> = (0..n)
+                    .map(|a| {
+                        Ok(Refiltering::new(
+                            fused(build(a)?, self.estimator, self.name)?,
+                            latency,
+                        ))
+                    })
+                    .collect::<Result<_, SimError>>()?;
                 drive(
                     scenario,
                     index,

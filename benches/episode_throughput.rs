@@ -49,7 +49,7 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench, bench_deghat_runner, bench_lstm);
+criterion_group!(benches, bench, bench_deghat_runner, bench_lstm, bench_team);
 criterion_main!(benches);
 
 /// Deghat's method on one thread: the per-trial runner against the
@@ -113,6 +113,47 @@ fn bench_lstm(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("windows", label), |b| {
             b.iter(|| {
                 black_box(evaluate(&scenario, &[Method::LSTM], &models, &|_| {}).expect("runs"))
+            })
+        });
+    }
+    group.finish();
+}
+
+/// Teams on one thread: a trial of bearing-nav's pair for one agent, and
+/// for a team of three under each fusion rule (alone, central,
+/// distributed), in agent-steps per second, so that a team of `N` that
+/// costs `N` single trials shows the single agent's rate. The issue's
+/// budget: a team trial costs at most `N ×` one agent's trial `+ 20 %`.
+fn bench_team(c: &mut Criterion) {
+    let registry = bearing_nav::sim::method::Registry::builtin();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let mut group = c.benchmark_group("team_throughput");
+    group.sample_size(20);
+    for (agents, name) in [
+        (1, "bearing-nav"),
+        (3, "bearing-nav"),
+        (3, "central:bearing-nav"),
+        (3, "distributed:bearing-nav"),
+    ] {
+        let mut scenario = Scenario::preset("nonholonomic").expect("preset exists");
+        scenario.trials = 64;
+        scenario.steps = 1000;
+        scenario.team.agents = agents;
+        let method = registry.method(name).expect("method exists");
+        group.throughput(Throughput::Elements(
+            (scenario.trials * scenario.steps * agents) as u64,
+        ));
+        group.bench_function(BenchmarkId::new(name, format!("{agents}-agents")), |b| {
+            b.iter(|| {
+                one.install(|| {
+                    black_box(
+                        evaluate(&scenario, &[method], &Models::default(), &|_| {})
+                            .expect("valid scenario"),
+                    )
+                })
             })
         });
     }

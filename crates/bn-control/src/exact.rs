@@ -105,8 +105,12 @@ impl ExactOrbitController {
         })
     }
 
-    /// The default slot gain `k_s` (1/s).
-    pub const DEFAULT_SLOT_GAIN: f32 = 2.0;
+    /// The default slot gain `k_s` (1/s): `k_s dt = 0.2` at 50 Hz. The
+    /// gaps then settle within about a second from a clustered start, and
+    /// the loop stays stable with messages 2 steps late (at 20/s it halves
+    /// the spacing error of a perfect network but rings at 2 steps of
+    /// latency; see `docs/teams.md`).
+    pub const DEFAULT_SLOT_GAIN: f32 = 10.0;
 
     /// The same law with slot gain `k_s` (1/s, finite and `≥ 0`; 0 turns
     /// the slots off).

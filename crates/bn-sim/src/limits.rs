@@ -34,6 +34,10 @@ use alloc::vec::Vec;
 
 use crate::error::SimError;
 
+/// The largest `|coordinate|` of a start position and the largest orbit
+/// radius `d*` (m).
+pub const MAX_POSITION: f64 = 1e7;
+
 /// The default limit on the output of one request: 4 GiB (2³² bytes).
 ///
 /// A request builds its output once and, while it is converted for the

@@ -189,13 +189,17 @@ impl TeamAccumulator {
         let n = positions.len().min(self.agents);
         let tau = core::f64::consts::TAU;
         let angle = |p: &crate::math::Vec2| (p.y - target.y).atan2(p.x - target.x);
+        let mut angles = [0.0; crate::team::MAX_AGENTS];
+        for (t, p) in angles.iter_mut().zip(&positions[..n]) {
+            *t = angle(p);
+        }
         let mut squares = 0.0;
         for a in 0..n {
             // The gap to the nearest agent counter-clockwise.
-            let own = angle(&positions[a]);
+            let own = angles[a];
             let gap = (0..n)
                 .filter(|&b| b != a)
-                .map(|b| (angle(&positions[b]) - own).rem_euclid(tau))
+                .map(|b| (angles[b] - own).rem_euclid(tau))
                 .filter(|&g| g > 0.0)
                 .fold(tau, f64::min);
             let dev = gap - gaps[a];

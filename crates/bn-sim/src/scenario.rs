@@ -197,9 +197,7 @@ pub const MAX_DT: f64 = 10.0;
 pub const MAX_K_T: f64 = 1e6;
 /// The largest radial gain `k_r` (1/s); see [`ControlParams`].
 pub const MAX_K_R: f64 = 1e6;
-/// The largest `|coordinate|` of a start position and the largest orbit
-/// radius `d*` (m).
-pub const MAX_POSITION: f64 = 1e7;
+pub use crate::limits::MAX_POSITION;
 /// The most trials and steps per trial a scenario may have, and the largest
 /// step count any other field (`warmup_steps`, `metric.last_steps`, the
 /// loss test's steps) may name. Those fields are not bounded by `steps`:

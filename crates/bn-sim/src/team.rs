@@ -162,7 +162,7 @@ impl TeamSpec {
         }
         for (a, p) in self.positions.iter().enumerate() {
             if p.iter()
-                .any(|v| !v.is_finite() || v.abs() > crate::scenario::MAX_POSITION)
+                .any(|v| !v.is_finite() || v.abs() > crate::limits::MAX_POSITION)
             {
                 return Err(invalid(
                     format!("team.positions[{a}]"),

@@ -919,7 +919,7 @@ where
         let k = episode.step();
         estimation.estimate_team(&ms[..n], episode.network(), k, &mut results[..n]);
         for a in 0..n {
-            estimates[a] = held_or(&mut episode, a, &ms[a], results[a].clone(), &mut held[a]);
+            estimates[a] = held_or(&mut episode, a, &ms[a], results[a], &mut held[a]);
             controls[a] = control(&ms[a]);
         }
         episode.act_team(

@@ -85,6 +85,10 @@ impl<E: TrialEstimator> TeamEstimator for Each<'_, E> {
 /// A fused filter as the team loop holds it (by value, so that the
 /// distributed rule can keep a copy to re-filter from).
 #[derive(Debug, Clone)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one or two per agent and trial, held by value to be cloned cheaply"
+)]
 pub enum FusedFilter {
     /// The constant-velocity EKF.
     Ekf(bn_estimators::filter::Ekf),
@@ -150,7 +154,7 @@ impl TeamEstimator for Central {
                     };
                 }
             }
-            Err(e) => out.iter_mut().for_each(|o| *o = Err(e.clone())),
+            Err(e) => out.iter_mut().for_each(|o| *o = Err(e)),
         }
     }
 }

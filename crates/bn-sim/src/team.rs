@@ -211,7 +211,7 @@ pub fn separate(positions: &[Vec2], commands: &mut [Vec2], min_separation: f64, 
             for b in a + 1..n {
                 let d = next[a] - next[b];
                 let dist = d.norm();
-                if !(dist < min_separation) {
+                if dist.is_nan() || dist >= min_separation {
                     continue;
                 }
                 let from_now = positions[a] - positions[b];

@@ -127,7 +127,7 @@ pub fn triangulate(bearings: &[TeamBearing]) -> Option<Vec2> {
         used += 1;
     }
     let det = a11 * a22 - a12 * a12;
-    if used < 2 || !(det > MIN_TRIANGULATION_DET) {
+    if used < 2 || det.is_nan() || det <= MIN_TRIANGULATION_DET {
         return None;
     }
     let p = Vec2::new((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det);
@@ -149,7 +149,7 @@ pub const MAX_FUSED_LAG: u32 = 64;
 /// [`MAX_FUSED_LAG`].
 #[inline]
 pub(crate) fn lag_seconds(b: &TeamBearing, dt: Real) -> Option<Real> {
-    (b.lag_steps <= MAX_FUSED_LAG).then(|| b.lag_steps as Real * dt)
+    (b.lag_steps <= MAX_FUSED_LAG).then_some(b.lag_steps as Real * dt)
 }
 
 #[cfg(test)]

@@ -108,12 +108,12 @@ impl<'a> BuiltEstimator<'a> {
 
 impl<'a> BuiltEstimator<'a> {
     /// This estimator as a fused filter ([`FusedEstimator`](bn_estimators::filter::FusedEstimator)):
-    /// the EKF and the nonholonomic EKF; any other is given back.
-    pub fn into_fused(self) -> Result<crate::fusion::FusedFilter, Self> {
+    /// the EKF and the nonholonomic EKF; `None` for any other.
+    pub fn into_fused(self) -> Option<crate::fusion::FusedFilter> {
         match self {
-            Self::Ekf(e) => Ok(crate::fusion::FusedFilter::Ekf(e)),
-            Self::Nonholonomic(e) => Ok(crate::fusion::FusedFilter::Nonholonomic(e)),
-            other => Err(other),
+            Self::Ekf(e) => Some(crate::fusion::FusedFilter::Ekf(e)),
+            Self::Nonholonomic(e) => Some(crate::fusion::FusedFilter::Nonholonomic(e)),
+            _ => None,
         }
     }
 }

@@ -108,6 +108,7 @@ pub struct Setup<'a> {
     table: Option<&'a serde_json::Value>,
     trial: usize,
     agent: usize,
+    fused: bool,
     probe: Option<&'a ParamProbe>,
 }
 
@@ -126,6 +127,7 @@ impl<'a> Setup<'a> {
             table: scenario.estimators.get(entry.name),
             trial: 0,
             agent: 0,
+            fused: false,
             probe: None,
         }
     }
@@ -151,6 +153,19 @@ impl<'a> Setup<'a> {
     /// The agent of the team the estimator or controller is built for.
     pub fn agent(&self) -> usize {
         self.agent
+    }
+
+    /// The same setup for a filter that will fuse a team's bearings
+    /// (`central` or `distributed`).
+    pub fn with_fused(mut self, fused: bool) -> Self {
+        self.fused = fused;
+        self
+    }
+
+    /// True when the filter fuses the bearings of a team of two or more
+    /// (its track then starts triangulated).
+    pub fn fuses_a_team(&self) -> bool {
+        self.fused && self.scenario.team.is_team()
     }
 
     /// A seed for the estimator's own random stream, a function of the
@@ -181,6 +196,7 @@ impl<'a> Setup<'a> {
             table: scenario.controllers.get(entry.name),
             trial: 0,
             agent: 0,
+            fused: false,
             probe: None,
         }
     }

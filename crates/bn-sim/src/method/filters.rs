@@ -255,7 +255,8 @@ pub struct NonholonomicTable {
     /// own sensor, `sqrt([sensor] bearing_std² + [noise] input_std²)` (noise
     /// of `input_std` on each component of the unit bearing is about as
     /// much on its angle), and at least 0.01 rad (below about 0.003 rad
-    /// the first corrections are overconfident).
+    /// a single agent's first corrections are overconfident), or at least
+    /// [`FUSED_TEAM_BEARING_STD`] for a filter that fuses a team's bearings.
     pub bearing_std: Option<f64>,
     /// See [`FilterParams::position_std`].
     pub position_std: f64,
@@ -474,9 +475,12 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
                     setup.scenario.sensor.bearing_std,
                     setup.scenario.noise.input_std,
                 );
-                (sensor * sensor + input * input)
-                    .sqrt()
-                    .max(f64::from(FilterConfig::DEFAULT_BEARING_STD)) as f32
+                let floor = if setup.fuses_a_team() {
+                    FUSED_TEAM_BEARING_STD
+                } else {
+                    f64::from(FilterConfig::DEFAULT_BEARING_STD)
+                };
+                (sensor * sensor + input * input).sqrt().max(floor) as f32
             }
         },
         innovation_gate: setup.positive("innovation_gate", t.innovation_gate)?,
@@ -493,6 +497,18 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     };
     Ok(BuiltEstimator::from(NonholonomicEkf::new(params)?))
 }
+
+/// The nonholonomic EKF's default floor on its assumed bearing noise when
+/// it fuses the bearings of a team of two or more (`central:`,
+/// `distributed:`): 0.001 rad. The single agent's 0.01 rad floor guards
+/// its first corrections, made while the range is still unobservable
+/// (an overconfident filter then locks onto a wrong range); a fused
+/// team's track starts at the triangulated point, so the filter can trust
+/// an exact sensor. On three agents with exact bearings it takes the
+/// estimation error from 0.014 to 0.001 m; each agent alone with 0.001
+/// rad gets worse (0.160 to 0.223 m), which is why the single agent keeps
+/// its floor (`docs/teams.md`).
+pub const FUSED_TEAM_BEARING_STD: f64 = 0.001;
 
 /// The extended Kalman filter.
 pub static EKF: EstimatorEntry = EstimatorEntry {

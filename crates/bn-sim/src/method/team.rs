@@ -82,7 +82,7 @@ fn fused(
     estimator: &'static EstimatorEntry,
     method: &str,
 ) -> Result<FusedFilter, SimError> {
-    built.into_fused().map_err(|_| {
+    built.into_fused().ok_or_else(|| {
         invalid(
             format!("method {method}"),
             format!(
@@ -160,7 +160,8 @@ impl<R: StepRecorder + ?Sized> TeamTrial<'_, R> {
             (self.estimator.build)(
                 &super::Setup::for_estimator(scenario, models, self.estimator)
                     .with_trial(self.index)
-                    .with_agent(a),
+                    .with_agent(a)
+                    .with_fused(self.fusion.fuses()),
             )
         };
         let mut controllers: Vec<BuiltController> = (0..n)

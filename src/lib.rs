@@ -73,6 +73,8 @@ pub mod documentation {
     pub struct GuideDesign;
     #[doc = include_str!("../docs/c-api.md")]
     pub struct CApi;
+    #[doc = include_str!("../docs/teams.md")]
+    pub struct Teams;
     #[doc = include_str!("../docs/book/SUMMARY.md")]
     pub struct BookSummary;
 }

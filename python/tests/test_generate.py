@@ -357,3 +357,23 @@ def test_parameter_tables_are_checked():
     ]:
         with pytest.raises(ValueError, match=needle):
             bn_sim.generate("nonholonomic", method="sui", trials=1, steps=10, **tables)
+
+
+def test_summarize_runs_a_team_and_generate_refuses_one_by_name():
+    team = {"agents": 3}
+    alone = bn_sim.summarize("nonholonomic", "bearing-nav", trials=4, steps=300)
+    shared = bn_sim.summarize("nonholonomic", "central:bearing-nav", trials=4, steps=300, team=team)
+    distributed = bn_sim.summarize(
+        "nonholonomic", "distributed:bearing-nav", trials=4, steps=300, team=team
+    )
+    # Three agents that share bearings estimate far better than one; on a
+    # perfect network the two fusion rules are the same filter.
+    assert np.all(shared["estimation_whole"] < 0.5 * alone["estimation_whole"])
+    np.testing.assert_array_equal(shared["estimation_whole"], distributed["estimation_whole"])
+    assert not shared["lost"].any()
+    with pytest.raises(ValueError, match="team.agents"):
+        bn_sim.generate("nonholonomic", "bearing-nav", trials=2, steps=20, team=team)
+    with pytest.raises(ValueError, match="network.topology"):
+        bn_sim.summarize(
+            "nonholonomic", "bearing-nav", trials=2, steps=20, team=team, network={"topology": "none"}
+        )

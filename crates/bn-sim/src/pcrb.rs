@@ -670,6 +670,9 @@ pub fn pcrb(
     on_progress: &(dyn Fn(usize) + Sync),
 ) -> Result<PcrbReport, SimError> {
     scenario.validate()?;
+    scenario
+        .team
+        .require_single("the PCRB (the team's bound is not implemented yet)")?;
     if methods.is_empty() {
         return Err(SimError::NoMethods);
     }

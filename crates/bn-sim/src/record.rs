@@ -301,6 +301,7 @@ pub fn record_trials(
     indices: &[usize],
 ) -> Result<Recording, SimError> {
     crate::runner::check_request(scenario, method, models, truth_probability, indices)?;
+    scenario.team.require_single("recording every step")?;
     let steps = scenario.steps;
     let len = steps
         .checked_mul(ROW_WIDTH)
@@ -348,6 +349,7 @@ pub fn record_methods(
     index: usize,
 ) -> Result<Vec<MethodRun>, SimError> {
     scenario.validate()?;
+    scenario.team.require_single("recording every step")?;
     if methods.is_empty() {
         return Err(SimError::NoMethods);
     }

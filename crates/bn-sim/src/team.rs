@@ -132,6 +132,21 @@ impl TeamSpec {
         target + Vec2::new(angle.cos(), angle.sin()) * range
     }
 
+    /// An error naming `team.agents` when the team has more than one agent:
+    /// for the outputs that take one agent so far (`what` names them).
+    pub fn require_single(&self, what: &str) -> Result<(), SimError> {
+        if self.is_team() {
+            return Err(invalid(
+                "team.agents",
+                format!(
+                    "{what} takes a team of one for now, got {} agents (evaluate teams with `bn-cli eval` or `summarize`)",
+                    self.agents
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Checks the fields (errors name them).
     pub fn validate(&self, target_start: [f64; 2]) -> Result<(), SimError> {
         if self.agents == 0 || self.agents > MAX_AGENTS {

@@ -245,3 +245,16 @@ fn team_methods_have_names_that_round_trip() {
     assert_eq!(alone.name(), "bearing-nav");
     assert_ne!(registry.method("central:bearing-nav").unwrap(), alone);
 }
+
+#[test]
+fn outputs_that_take_one_agent_refuse_a_team_by_name() {
+    let s = scenario(3, 2, 20);
+    let models = Models::default();
+    let m = Registry::builtin().method("bearing-nav").unwrap();
+    let e = bn_sim::record::record_trials(&s, m, &models, None, &[0]).unwrap_err();
+    assert_eq!(field_of(e), "team.agents");
+    let e = bn_sim::record::record_methods(&s, &[m], &models, 0).unwrap_err();
+    assert_eq!(field_of(e), "team.agents");
+    let e = bn_sim::pcrb::pcrb(&s, &[m], &models, 0.01, &|_| {}).unwrap_err();
+    assert_eq!(field_of(e), "team.agents");
+}

@@ -101,3 +101,33 @@ fn lockstep_lstm_does_not_depend_on_threads() {
         assert_eq!(summary, &one.trials[index].results[0], "trial {index}");
     }
 }
+
+#[test]
+fn a_team_gives_identical_reports_on_one_and_two_threads() {
+    let mut s = scenario();
+    s.trials = 8;
+    s.team.agents = 3;
+    s.sensor.bearing_std = 0.01;
+    s.sensor.dropout = 0.1;
+    s.network.loss = 0.3;
+    s.network.latency_steps = 2;
+    let methods = bearing_nav::sim::method::Registry::builtin()
+        .methods("deghat,bearing-nav,central:bearing-nav,distributed:bearing-nav")
+        .unwrap();
+    let json = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let report = pool
+            .install(|| evaluate(&s, &methods, &Models::default(), &|_| {}))
+            .unwrap();
+        serde_json::to_string(&report).unwrap()
+    };
+    let one = json(1);
+    assert_eq!(one, json(2));
+    assert!(
+        one.contains("\"spacing_deg\""),
+        "the team's metrics are in the report"
+    );
+}

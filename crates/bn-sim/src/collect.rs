@@ -208,7 +208,9 @@ pub fn collect_windows(
     indices: &[usize],
 ) -> Result<Windows, SimError> {
     scenario.validate()?;
-    scenario.team.require_single("collecting training windows")?;
+    scenario
+        .team
+        .require_single("collecting training windows")?;
     encoding.validate()?;
     if collection.stride == 0 {
         return Err(invalid("collection.stride", "must be >= 1"));

@@ -284,6 +284,10 @@ impl Registry {
             out += &format!("  {:<10} {}\n", c.name, c.about);
         }
         out += "groups:\n  filters    every Bayesian filter with its own controller\n  all        every method above\n";
+        out += "fusion rules for a team ([team] agents = N), as FUSION:METHOD (e.g. central:bearing-nav):\n";
+        for f in super::team::Fusion::ALL {
+            out += &format!("  {:<11} {}\n", f.name(), f.about());
+        }
         out
     }
 

@@ -21,7 +21,11 @@
 //! `H_k = [−d_y/r², d_x/r², 0, 0, 0, 0, 0]` for `d = p_T(k) − p_A(k)` (the
 //! agent's position in the method's own run, `r = ‖d‖`) and `R = σ²`. A
 //! step without a bearing (a dropout, the first steps of a latency) adds no
-//! measurement term. [`pcrb`] reports two averages over trials, step by
+//! measurement term. For a team (`[team] agents = N`) each agent's bearing
+//! of the step adds its own `H_{k,a}ᵀ R⁻¹ H_{k,a}` along the paths the
+//! agents flew (the team PCRB: every bearing at the fusion centre), and the
+//! error beside it is the mean over agents of each agent's own squared
+//! estimation error. [`pcrb`] reports two averages over trials, step by
 //! step, each as `sqrt` of a position-block trace (m):
 //!
 //! - the **per-trial bound** `sqrt(mean_i tr[J_{k,i}⁻¹]_pos)`, each trial's
@@ -419,6 +423,8 @@ struct TrialBound<'a> {
     replica: Replica,
     sums: Vec<f64>,
     next_step: usize,
+    /// The team's size: a step is `agents` records, in agent order.
+    agents: usize,
     failure: Option<SimError>,
 }
 
@@ -440,7 +446,15 @@ impl TrialBound<'_> {
                 ),
             ));
         }
-        if k > 0 {
+        let (agent, agents) = (s.agent as usize, self.agents);
+        if agent >= agents {
+            return Err(invalid(
+                "pcrb",
+                format!("the run recorded agent {agent} of a team of {agents}"),
+            ));
+        }
+        // A step's prediction once, with its first agent's record.
+        if k > 0 && agent == 0 {
             let x = self.replica.advance(k);
             let f = self.model.jacobian(&x);
             self.recursion.predict(&f)?;
@@ -468,18 +482,22 @@ impl TrialBound<'_> {
                 ),
             ));
         }
+        // Every agent's bearing adds its information (a team's bound).
         let bearing = &s.observation.bearing;
         if bearing.x.is_finite() && bearing.y.is_finite() {
             let d = s.target_position - s.agent_position;
             if let Some(h) = self.recursion.measure(&d)? {
-                row[Slot::HH] = h[0] * h[0];
-                row[Slot::HH + 1] = h[0] * h[1];
-                row[Slot::HH + 2] = h[1] * h[1];
+                row[Slot::HH] += h[0] * h[0];
+                row[Slot::HH + 1] += h[0] * h[1];
+                row[Slot::HH + 2] += h[1] * h[1];
             }
         }
-        row[Slot::TRACE] = self.recursion.position_trace();
-        row[Slot::ERROR] = s.errors.estimation * s.errors.estimation;
-        self.next_step += 1;
+        // The team's error: each agent's own estimate's, averaged.
+        row[Slot::ERROR] += s.errors.estimation * s.errors.estimation / agents as f64;
+        if agent + 1 == agents {
+            row[Slot::TRACE] = self.recursion.position_trace();
+            self.next_step += 1;
+        }
         Ok(())
     }
 }
@@ -510,6 +528,7 @@ fn trial_sums(
         replica: Replica::new(scenario, index),
         sums: crate::limits::try_vec(PER_STEP * scenario.steps, 0.0, &what)?,
         next_step: 0,
+        agents: scenario.team.agents.max(1),
         failure: None,
     };
     method.run_trial(scenario, models, index, &mut trial)?;
@@ -670,9 +689,6 @@ pub fn pcrb(
     on_progress: &(dyn Fn(usize) + Sync),
 ) -> Result<PcrbReport, SimError> {
     scenario.validate()?;
-    scenario
-        .team
-        .require_single("the PCRB (the team's bound is not implemented yet)")?;
     if methods.is_empty() {
         return Err(SimError::NoMethods);
     }

@@ -255,6 +255,21 @@ fn outputs_that_take_one_agent_refuse_a_team_by_name() {
     assert_eq!(field_of(e), "team.agents");
     let e = bn_sim::record::record_methods(&s, &[m], &models, 0).unwrap_err();
     assert_eq!(field_of(e), "team.agents");
-    let e = bn_sim::pcrb::pcrb(&s, &[m], &models, 0.01, &|_| {}).unwrap_err();
-    assert_eq!(field_of(e), "team.agents");
+}
+
+#[test]
+fn the_team_pcrb_counts_every_agents_bearings() {
+    let models = Models::default();
+    let m = Registry::builtin().method("central:bearing-nav").unwrap();
+    let bound = |agents: usize| {
+        let mut s = scenario(agents, 2, 300);
+        s.sensor.bearing_std = 0.01;
+        let r = bn_sim::pcrb::pcrb(&s, &[m], &models, 0.01, &|_| {}).unwrap();
+        (r.methods[0].bound.last, r.methods[0].rms_error.last)
+    };
+    let (one, _) = bound(1);
+    let (three, error) = bound(3);
+    // Three agents' bearings bound the error well below one agent's.
+    assert!(three < 0.7 * one, "one agent {one}, three {three}");
+    assert!(three > 0.0 && error.is_finite());
 }

@@ -266,7 +266,10 @@ def generate(
         float32 arrays ``[trials, steps, width]`` for every field of
         :data:`FIELDS` (``[trials, steps]`` for width-1 fields); ``lost``
         (bool ``[trials]``); ``lost_at_step`` (int64, -1 if never);
-        ``indices`` (int64 ``[trials]``).
+        ``indices`` (int64 ``[trials]``). A team scenario (``team={"agents":
+        N}``, N ≥ 2) adds an agent axis after the steps:
+        ``[trials, steps, N, width]`` (``[trials, steps, N]``); ``lost`` is
+        then any agent's loss, and the target fields repeat per agent.
     """
     doc, chosen, path, truth_probability, threads, max_bytes = _prepare(
         "generate", scenario, method, trials, steps, seed, indices, weights, truth_probability,
@@ -340,9 +343,11 @@ def _prepare(
     doc = _resolve(scenario, over)
     resolved = json.loads(doc)
     n = resolved["trials"]
+    # A team records one row per agent and step.
+    rows = resolved["steps"] * resolved.get("team", {}).get("agents", 1)
     if indices is None:
         # The size first: a list of 10**8 indices is itself gigabytes.
-        _native.check_output(kind, n, resolved["steps"], max_bytes)
+        _native.check_output(kind, n, rows, max_bytes)
         chosen = list(range(n))
     else:
         if isinstance(indices, (str, bytes)):
@@ -351,7 +356,7 @@ def _prepare(
         bad = [i for i in chosen if i >= n]
         if bad:
             raise ValueError(f"trial index {bad[0]} is not below trials = {n}")
-        _native.check_output(kind, len(chosen), resolved["steps"], max_bytes)
+        _native.check_output(kind, len(chosen), rows, max_bytes)
     if truth_probability is not None:
         if isinstance(truth_probability, bool) or not isinstance(
             truth_probability, (int, float, np.floating)

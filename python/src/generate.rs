@@ -59,7 +59,14 @@ pub(crate) fn generate<'py>(
     let pool = pool(threads)?;
     let trials = indices.len();
     let steps = scenario.steps;
-    checked_output("generate", trials, steps, limit(max_bytes))?;
+    // A team records one row per agent and step: `[trials, steps, agents, …]`.
+    let agents = scenario.team.agents.max(1);
+    checked_output(
+        "generate",
+        trials,
+        steps.saturating_mul(agents),
+        limit(max_bytes),
+    )?;
     let models = py.detach(|| guarded(|| models_for(weights.as_deref(), &scenario)))?;
     // One contiguous array per field, filled chunk by chunk in a single pass
     // over each chunk's rows (NumPy's strided copies of the same split are
@@ -68,7 +75,10 @@ pub(crate) fn generate<'py>(
         .iter()
         .map(|f| {
             // Within the checked size, so it fits in usize.
-            let len = trials.saturating_mul(steps).saturating_mul(f.width);
+            let len = trials
+                .saturating_mul(steps)
+                .saturating_mul(agents)
+                .saturating_mul(f.width);
             try_with_capacity::<f32>(len, &format!("the `{}` array", f.name))
         })
         .collect::<Result<Vec<_>, _>>()
@@ -93,10 +103,11 @@ pub(crate) fn generate<'py>(
     let mut arrays = Vec::with_capacity(FIELDS.len());
     for (field, column) in FIELDS.iter().zip(columns) {
         let flat = PyArray1::from_vec(py, column);
-        let array = if field.width == 1 {
-            flat.reshape([trials, steps])?.into_any()
-        } else {
-            flat.reshape([trials, steps, field.width])?.into_any()
+        let array = match (agents, field.width) {
+            (1, 1) => flat.reshape([trials, steps])?.into_any(),
+            (1, w) => flat.reshape([trials, steps, w])?.into_any(),
+            (n, 1) => flat.reshape([trials, steps, n])?.into_any(),
+            (n, w) => flat.reshape([trials, steps, n, w])?.into_any(),
         };
         arrays.push(array);
     }

@@ -196,6 +196,7 @@ pub(crate) fn windows<'py>(
         let recording = Recording {
             indices: chunk.clone().collect(),
             steps,
+            agents: 1,
             rows,
             summaries: Vec::new(),
         };

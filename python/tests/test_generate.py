@@ -371,8 +371,15 @@ def test_summarize_runs_a_team_and_generate_refuses_one_by_name():
     assert np.all(shared["estimation_whole"] < 0.5 * alone["estimation_whole"])
     np.testing.assert_array_equal(shared["estimation_whole"], distributed["estimation_whole"])
     assert not shared["lost"].any()
-    with pytest.raises(ValueError, match="team.agents"):
-        bn_sim.generate("nonholonomic", "bearing-nav", trials=2, steps=20, team=team)
+    # generate adds an agent axis; agent 0 of a team without a spacing law
+    # flies as the single agent.
+    out = bn_sim.generate("nonholonomic", "ekf", trials=2, steps=50, team=team)
+    one = bn_sim.generate("nonholonomic", "ekf", trials=2, steps=50)
+    assert out["agent_position"].shape == (2, 50, 3, 2)
+    assert out["control_error"].shape == (2, 50, 3)
+    np.testing.assert_array_equal(out["target_position"][:, :, 0], one["target_position"])
+    np.testing.assert_array_equal(out["target_position"][:, :, 2], one["target_position"])
+    assert not np.array_equal(out["agent_position"][:, :, 1], out["agent_position"][:, :, 0])
     with pytest.raises(ValueError, match="network.topology"):
         bn_sim.summarize(
             "nonholonomic", "bearing-nav", trials=2, steps=20, team=team, network={"topology": "none"}

@@ -150,7 +150,10 @@ pub struct Recording {
     pub indices: Vec<usize>,
     /// Steps per trial.
     pub steps: usize,
-    /// `[trials, steps, ROW_WIDTH]`, row-major.
+    /// Agents per step (`[team] agents`, 1 for the single agent).
+    pub agents: usize,
+    /// `[trials, steps, agents, ROW_WIDTH]`, row-major (for one agent,
+    /// `[trials, steps, ROW_WIDTH]`).
     pub rows: Vec<f32>,
     /// Per-trial summaries (errors, loss of track).
     pub summaries: Vec<TrialSummary>,
@@ -162,12 +165,22 @@ impl Recording {
         self.indices.len()
     }
 
-    /// The row of trial position `t` (not index) at step `k`.
+    /// The row of trial position `t` (not index) at step `k` (agent 0's,
+    /// for a team).
     ///
     /// ## Panics
     /// If `t` or `k` is out of range.
     pub fn row(&self, t: usize, k: usize) -> &[f32] {
-        let start = (t * self.steps + k) * ROW_WIDTH;
+        self.agent_row(t, k, 0)
+    }
+
+    /// The row of agent `a` of trial position `t` at step `k`.
+    ///
+    /// ## Panics
+    /// If `t`, `k` or `a` is out of range.
+    pub fn agent_row(&self, t: usize, k: usize, a: usize) -> &[f32] {
+        assert!(a < self.agents, "agent {a} of a team of {}", self.agents);
+        let start = ((t * self.steps + k) * self.agents + a) * ROW_WIDTH;
         &self.rows[start..start + ROW_WIDTH]
     }
 
@@ -185,6 +198,15 @@ impl Recording {
         encoding.validate()?;
         if stride == 0 {
             return Err(invalid("stride", "must be >= 1"));
+        }
+        if self.agents > 1 {
+            return Err(invalid(
+                "team.agents",
+                format!(
+                    "training windows take a team of one for now, got {} agents",
+                    self.agents
+                ),
+            ));
         }
         let l = encoding.horizon;
         let mut out = Windows {
@@ -301,21 +323,24 @@ pub fn record_trials(
     indices: &[usize],
 ) -> Result<Recording, SimError> {
     crate::runner::check_request(scenario, method, models, truth_probability, indices)?;
-    scenario.team.require_single("recording every step")?;
     let steps = scenario.steps;
-    let len = steps
+    let agents = scenario.team.agents.max(1);
+    // A team's records come step by step, each step's in agent order: one
+    // row each, so that a trial's rows are `[steps, agents, ROW_WIDTH]`.
+    let rows_per_trial = steps * agents;
+    let len = rows_per_trial
         .checked_mul(ROW_WIDTH)
         .and_then(|n| n.checked_mul(indices.len()))
         .ok_or_else(|| SimError::TooLarge {
             what: recording_what(indices.len(), steps),
-            bytes: recording_bytes(indices.len(), steps),
+            bytes: recording_bytes(indices.len(), rows_per_trial),
             max: usize::MAX as u64,
         })?;
     let mut rows = try_vec(len, 0.0f32, &recording_what(indices.len(), steps))?;
     let chunks: Vec<(usize, &mut [f32])> = indices
         .iter()
         .copied()
-        .zip(rows.chunks_mut((steps * ROW_WIDTH).max(1)))
+        .zip(rows.chunks_mut((rows_per_trial * ROW_WIDTH).max(1)))
         .collect();
     let summaries = crate::runner::par_map(chunks, |(index, chunk)| {
         let mut writer = RowWriter {
@@ -327,6 +352,7 @@ pub fn record_trials(
     Ok(Recording {
         indices: indices.to_vec(),
         steps,
+        agents,
         rows,
         summaries,
     })

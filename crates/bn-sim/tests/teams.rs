@@ -247,12 +247,30 @@ fn team_methods_have_names_that_round_trip() {
 }
 
 #[test]
-fn outputs_that_take_one_agent_refuse_a_team_by_name() {
+fn recordings_have_an_agent_axis_and_what_takes_one_agent_refuses_a_team() {
     let s = scenario(3, 2, 20);
     let models = Models::default();
     let m = Registry::builtin().method("bearing-nav").unwrap();
-    let e = bn_sim::record::record_trials(&s, m, &models, None, &[0]).unwrap_err();
-    assert_eq!(field_of(e), "team.agents");
+    // A recording has a row per agent and step; training windows refuse it.
+    let rec = bn_sim::record::record_trials(&s, m, &models, None, &[0, 1]).unwrap();
+    assert_eq!(rec.agents, 3);
+    assert_eq!(rec.rows.len(), 2 * 20 * 3 * bn_sim::record::ROW_WIDTH);
+    assert_ne!(rec.agent_row(1, 5, 0), rec.agent_row(1, 5, 2));
+    let encoding = bn_estimators::lstm::ModelConfig {
+        hidden_size: 1,
+        horizon: 10,
+        frame: bn_estimators::lstm::Frame::LatestBearing,
+        normalization: bn_estimators::lstm::Normalization::IDENTITY,
+        k_t: 60.0,
+        k_r: 10.0,
+        d_star: 10.0,
+        dt: 0.02,
+        partial_windows: bn_estimators::lstm::PartialWindows::Hold,
+    };
+    assert_eq!(
+        field_of(rec.windows(&encoding, 0, 1).unwrap_err()),
+        "team.agents"
+    );
     let e = bn_sim::record::record_methods(&s, &[m], &models, 0).unwrap_err();
     assert_eq!(field_of(e), "team.agents");
 }

@@ -122,3 +122,44 @@ fn latency_delays_the_bearing() {
         );
     }
 }
+
+/// The fault regression: on a small field case (50 trials of the field
+/// sensor: noise, bursts of dropouts, outliers, two steps of latency) every
+/// filter's whole-trial means are finite and at most 10× its exact-sensor
+/// means, and the CV EKF, the UKF and the IMM lose at most one trial (2 %).
+/// Before divergence recovery and latency in every filter the same case
+/// lost 84–91 % of its trials to these three, with IMM means of 10^15 m.
+#[test]
+fn every_filter_stays_bounded_on_the_field_case() {
+    use bearing_nav::sim::eval::evaluate;
+    let field = field_case(50);
+    let mut exact = field.clone();
+    exact.sensor = Default::default();
+    let models = Models::default();
+    let mut methods = Method::FILTERS.to_vec();
+    methods.push(
+        bearing_nav::sim::method::Registry::builtin()
+            .method("nh-ekf")
+            .unwrap(),
+    );
+    let faulty = evaluate(&field, &methods, &models, &|_| {}).unwrap();
+    let clean = evaluate(&exact, &methods, &models, &|_| {}).unwrap();
+    for (f, c) in faulty.summary.iter().zip(&clean.summary) {
+        let name = f.method.name();
+        for (what, got, base) in [
+            ("control", f.control.mean, c.control.mean),
+            ("estimation", f.estimation.mean, c.estimation.mean),
+        ] {
+            assert!(got.is_finite(), "{name}: {what} mean {got}");
+            // The exact sensor's estimation error can be a few millimetres;
+            // 10× of at least 0.1 m.
+            assert!(
+                got <= 10.0 * base.max(0.1),
+                "{name}: {what} {got} vs exact {base}"
+            );
+        }
+        if ["ekf", "ukf", "imm"].contains(&&*name) {
+            assert!(f.lost <= 1, "{name}: {} of 50 trials lost", f.lost);
+        }
+    }
+}

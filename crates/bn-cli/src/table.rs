@@ -77,9 +77,17 @@ pub fn render(report: &EvalReport) -> String {
 
     // The method column is as wide as its longest label, and at least 20.
     let w = width_at_least(20, report.summary.iter().map(|m| m.method.label()));
+    // A column of track re-initialisations (divergence recovery), only
+    // where some method re-initialised.
+    let reinit = report.summary.iter().any(|m| m.reinitialisations > 0);
+    let reinit_header = if reinit {
+        format!(" | {:>22}", "Re-inits (trials)")
+    } else {
+        String::new()
+    };
     let _ = writeln!(
         out,
-        "{:<w$} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}",
+        "{:<w$} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}{reinit_header}",
         "Method",
         "Control error",
         "Estimation error",
@@ -87,12 +95,22 @@ pub fn render(report: &EvalReport) -> String {
         "Control (common)",
         "Estimation (common)"
     );
-    let _ = writeln!(out, "{}", "-".repeat(w + 17 + 20 + 12 + 17 + 20 + 15));
+    let _ = writeln!(
+        out,
+        "{}",
+        "-".repeat(w + 17 + 20 + 12 + 17 + 20 + 15 + reinit_header.chars().count())
+    );
     for m in &report.summary {
         let lost = format!("{:.1}% ({})", 100.0 * m.lost_fraction, m.lost);
+        let reinit_cell = if reinit {
+            let cell = format!("{} ({})", m.reinitialisations, m.reinitialised_trials);
+            format!(" | {cell:>22}")
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             out,
-            "{:<w$} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}",
+            "{:<w$} | {:>17} | {:>20} | {:>12} | {:>17} | {:>20}{reinit_cell}",
             m.method.label(),
             pm(&m.control),
             pm(&m.estimation),

@@ -54,4 +54,13 @@ pub trait Estimator {
 
     /// Returns the estimator to its initial state (as built).
     fn reset(&mut self);
+
+    /// How many times the estimator re-initialised its track since it was
+    /// built or reset (a filter behind
+    /// [`Recovering`](crate::filter::Recovering), the nonholonomic EKF's
+    /// gate patience); 0 for estimators that never do.
+    #[inline]
+    fn reinitialisations(&self) -> u32 {
+        0
+    }
 }

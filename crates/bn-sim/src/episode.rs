@@ -896,7 +896,7 @@ where
             let control = control(&m);
             episode.act_on(&m, estimate, control, controllers.agent(0), recorder);
         }
-        return Ok(episode.summary());
+        return Ok(with_reinitialisations(episode.summary(), estimation));
     }
     let blank = Measurement {
         bearing: Vec2::zeros(),
@@ -930,7 +930,19 @@ where
             recorder,
         );
     }
-    Ok(episode.summary())
+    Ok(with_reinitialisations(episode.summary(), estimation))
+}
+
+/// `summary` with the estimators' track re-initialisations of the trial.
+#[inline]
+fn with_reinitialisations<E: TeamEstimator + ?Sized>(
+    summary: TrialSummary,
+    estimation: &E,
+) -> TrialSummary {
+    TrialSummary {
+        reinitialisations: estimation.reinitialisations(),
+        ..summary
+    }
 }
 
 /// `result`'s estimate, remembered in `held`; or, for a failed step, the

@@ -32,11 +32,23 @@ pub struct Measurement {
 pub trait TrialEstimator {
     /// The estimate that applies at the measured step.
     fn estimate(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError>;
+
+    /// How many times the estimator re-initialised its track in this trial
+    /// ([`Estimator::reinitialisations`]).
+    #[inline]
+    fn reinitialisations(&self) -> u32 {
+        0
+    }
 }
 
 impl<E: Estimator + ?Sized> TrialEstimator for E {
     #[inline(always)]
     fn estimate(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError> {
         self.step(&m.observation)
+    }
+
+    #[inline]
+    fn reinitialisations(&self) -> u32 {
+        Estimator::reinitialisations(self)
     }
 }

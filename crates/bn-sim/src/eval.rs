@@ -96,6 +96,13 @@ pub struct MethodSummary {
     /// good estimate); absent when none did.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub failed_steps: u64,
+    /// Track re-initialisations (divergence recovery) over all trials;
+    /// absent when none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub reinitialisations: u64,
+    /// Trials with at least one re-initialisation; absent when none.
+    #[serde(default, skip_serializing_if = "is_zero_usize")]
+    pub reinitialised_trials: usize,
     /// A team's spacing and separation over all trials (team scenarios
     /// only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -155,6 +162,10 @@ impl TeamStats {
 }
 
 fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
+fn is_zero_usize(n: &usize) -> bool {
     *n == 0
 }
 
@@ -413,6 +424,8 @@ pub fn summarise(scenario: Scenario, methods: Vec<Method>, trials: Vec<TrialReco
                     with().next().is_some().then(|| Stats::of(with()))
                 },
                 failed_steps: results().map(|r| u64::from(r.failed_steps)).sum(),
+                reinitialisations: results().map(|r| u64::from(r.reinitialisations)).sum(),
+                reinitialised_trials: results().filter(|r| r.reinitialisations > 0).count(),
                 team: {
                     let teams = || results().filter_map(|r| r.team.as_ref());
                     teams().next().is_some().then(|| TeamStats::of(teams()))

@@ -44,6 +44,11 @@ pub trait TeamEstimator {
         k: usize,
         out: &mut [Result<Estimate, EstimatorError>],
     );
+
+    /// Track re-initialisations so far, over every agent's estimator.
+    fn reinitialisations(&self) -> u32 {
+        0
+    }
 }
 
 impl<E: TrialEstimator + ?Sized> TeamEstimator for One<'_, E> {
@@ -60,6 +65,10 @@ impl<E: TrialEstimator + ?Sized> TeamEstimator for One<'_, E> {
         out: &mut [Result<Estimate, EstimatorError>],
     ) {
         out[0] = self.0.estimate(&ms[0]);
+    }
+
+    fn reinitialisations(&self) -> u32 {
+        self.0.reinitialisations()
     }
 }
 
@@ -79,6 +88,13 @@ impl<E: TrialEstimator> TeamEstimator for Each<'_, E> {
         for ((e, m), o) in self.0.iter_mut().zip(ms).zip(out) {
             *o = e.estimate(m);
         }
+    }
+
+    fn reinitialisations(&self) -> u32 {
+        self.0
+            .iter()
+            .map(|e| e.reinitialisations())
+            .fold(0, u32::saturating_add)
     }
 }
 

@@ -76,6 +76,11 @@ pub struct TrialSummary {
     /// Absent (zero) for most trials.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub failed_steps: u32,
+    /// How many times the estimator re-initialised its track (a filter's
+    /// divergence recovery, `bn_estimators::filter::recovery`; over every
+    /// agent of a team). Absent (zero) for most trials.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub reinitialisations: u32,
     /// A team's own metrics (teams of two or more; absent otherwise). The
     /// fields above are then the means over agents of each agent's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -132,6 +137,10 @@ pub fn team_summary(each: &[TrialSummary], team: TeamSummary) -> TrialSummary {
         failed_steps: each
             .iter()
             .map(|s| s.failed_steps)
+            .fold(0, u32::saturating_add),
+        reinitialisations: each
+            .iter()
+            .map(|s| s.reinitialisations)
             .fold(0, u32::saturating_add),
         team: Some(TeamSummary {
             lost_agents,
@@ -491,6 +500,7 @@ impl<const N: usize> LaneAccumulator<N> {
                 mean_target_speed: self.speed[l] / n,
                 mean_nees: None,
                 failed_steps: self.failed[l],
+                reinitialisations: 0,
                 team: None,
             }
         })

@@ -205,6 +205,22 @@ impl Estimator for Ekf {
     }
 }
 
+impl super::recovery::Restart for Ekf {
+    fn prior_position(&self) -> crate::math::Vec2 {
+        self.config.initial_position
+    }
+
+    /// The prior at `position`; the ring of past agent positions (latency)
+    /// is kept.
+    fn restart_at(&mut self, position: crate::math::Vec2) {
+        let mut c = self.config;
+        c.initial_position = position;
+        self.state = c.initial_state();
+        self.covariance = c.initial_covariance();
+        self.started = false;
+    }
+}
+
 impl super::fusion::FusedEstimator for Ekf {
     fn step_fused(
         &mut self,

@@ -26,6 +26,12 @@
 //! | IMM (constant velocity + coordinated turn) | [`Imm`] | Blom & Bar-Shalom 1988; Bar-Shalom, Li, Kirubarajan 2001 §11.6–11.7 |
 //! | model-matched EKF (speed, heading, yaw rate, accelerations) | [`NonholonomicEkf`] | the nonholonomic target's own model |
 //!
+//! Two wrappers serve every filter: [`Recovering`] detects a track that
+//! has run away and re-initialises it on the bearing ([`recovery`]), and
+//! [`Delayed`] runs a filter behind a sensor whose bearings arrive late
+//! ([`delayed`]; the EKF and the nonholonomic EKF model latency
+//! themselves).
+//!
 //! # Conventions
 //! At step `k` a filter predicts from `k − 1` (not at the first step), then
 //! corrects with the bearing angle of step `k`; the estimate is the
@@ -35,6 +41,7 @@
 
 pub mod config;
 pub mod cv;
+pub mod delayed;
 pub mod ekf;
 pub mod fast;
 pub mod fusion;
@@ -44,6 +51,7 @@ pub mod mp_ekf;
 pub mod nonholonomic;
 pub mod particle;
 pub mod plkf;
+pub mod recovery;
 pub mod rng;
 pub mod ukf;
 
@@ -52,6 +60,7 @@ pub(crate) mod testing;
 
 pub use config::{FilterConfig, Matrix, State};
 pub use cv::ConstantVelocity;
+pub use delayed::{Delayed, MAX_DELAY};
 pub use ekf::Ekf;
 pub use fusion::{FusedEstimator, MAX_FUSED_LAG, TeamBearing};
 pub use imm::{CoordinatedTurn, CtMatrix, CtState, Imm, ImmParams};
@@ -59,5 +68,6 @@ pub use mp_ekf::MpEkf;
 pub use nonholonomic::{NhMatrix, NhState, NonholonomicEkf, NonholonomicParams};
 pub use particle::{ParticleFilter, ParticleParams};
 pub use plkf::{Plkf, PlkfVariant};
+pub use recovery::{Recovering, RecoveryParams, Restart};
 pub use rng::SplitMix64;
 pub use ukf::{Ukf, UnscentedParams};

@@ -377,6 +377,19 @@ impl Estimator for MpEkf {
     }
 }
 
+impl super::recovery::Restart for MpEkf {
+    fn prior_position(&self) -> crate::math::Vec2 {
+        self.config.initial_position
+    }
+
+    fn restart_at(&mut self, position: crate::math::Vec2) {
+        let built = self.config;
+        self.config.initial_position = position;
+        self.reset();
+        self.config = built;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

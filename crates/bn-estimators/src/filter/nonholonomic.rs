@@ -519,6 +519,27 @@ impl Estimator for NonholonomicEkf {
         self.rejected = 0;
         self.reinitialisations = 0;
     }
+
+    fn reinitialisations(&self) -> u32 {
+        self.reinitialisations
+    }
+}
+
+impl super::recovery::Restart for NonholonomicEkf {
+    fn prior_position(&self) -> crate::math::Vec2 {
+        self.params.initial_position
+    }
+
+    /// The prior at `position`; the ring of past agent positions (latency)
+    /// and the re-initialisation count are kept.
+    fn restart_at(&mut self, position: crate::math::Vec2) {
+        let mut p = self.params;
+        p.initial_position = position;
+        self.state = p.initial_state();
+        self.covariance = p.initial_covariance();
+        self.started = false;
+        self.rejected = 0;
+    }
 }
 
 impl super::fusion::FusedEstimator for NonholonomicEkf {

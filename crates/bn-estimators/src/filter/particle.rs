@@ -413,6 +413,19 @@ impl<const N: usize> Estimator for ParticleFilter<N> {
     }
 }
 
+impl<const N: usize> super::recovery::Restart for ParticleFilter<N> {
+    fn prior_position(&self) -> crate::math::Vec2 {
+        self.config.initial_position
+    }
+
+    fn restart_at(&mut self, position: crate::math::Vec2) {
+        let built = self.config;
+        self.config.initial_position = position;
+        self.reset();
+        self.config = built;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -18,7 +18,9 @@ use bn_control::{
     ControlInput, Controller, DeghatController, ExactOrbitController, SuiController,
     TorokController,
 };
-use bn_estimators::filter::{Ekf, Imm, MpEkf, NonholonomicEkf, ParticleFilter, Plkf, Ukf};
+use bn_estimators::filter::{
+    Ekf, Imm, MpEkf, NonholonomicEkf, ParticleFilter, Plkf, Recovering, Ukf,
+};
 use bn_estimators::math::Vec2;
 use bn_estimators::{Deghat, Estimate, EstimatorError, Sui, WindowedLstm};
 
@@ -43,21 +45,21 @@ pub enum BuiltEstimator<'a> {
     Lstm(WindowedLstm<&'a [f32], Vec<f32>>),
     /// Ground truth.
     Oracle(Oracle),
-    /// The extended Kalman filter.
-    Ekf(Ekf),
+    /// The extended Kalman filter (its latency modelled inside).
+    Ekf(Recovering<Ekf>),
     /// The unscented Kalman filter.
-    Ukf(Ukf),
+    Ukf(Recovering<Ukf>),
     /// The modified-polar EKF.
-    MpEkf(MpEkf),
+    MpEkf(Recovering<MpEkf>),
     /// The pseudo-linear Kalman filter (plain or bias-compensated).
-    Plkf(Plkf),
+    Plkf(Recovering<Plkf>),
     /// The IMM.
-    Imm(Imm),
-    /// The model-matched nonholonomic EKF.
-    Nonholonomic(NonholonomicEkf),
+    Imm(Recovering<Imm>),
+    /// The model-matched nonholonomic EKF (its latency modelled inside).
+    Nonholonomic(Recovering<NonholonomicEkf>),
     /// The particle filter (its particles on the heap, one allocation per
     /// trial).
-    Particle(Box<ParticleFilter<PARTICLES>>),
+    Particle(Box<Recovering<ParticleFilter<PARTICLES>>>),
     /// Any other estimator.
     Boxed(Box<dyn TrialEstimator + 'a>),
 }
@@ -111,8 +113,8 @@ impl<'a> BuiltEstimator<'a> {
     /// the EKF and the nonholonomic EKF; `None` for any other.
     pub fn into_fused(self) -> Option<crate::fusion::FusedFilter> {
         match self {
-            Self::Ekf(e) => Some(crate::fusion::FusedFilter::Ekf(e)),
-            Self::Nonholonomic(e) => Some(crate::fusion::FusedFilter::Nonholonomic(e)),
+            Self::Ekf(e) => Some(crate::fusion::FusedFilter::Ekf(e.into_inner())),
+            Self::Nonholonomic(e) => Some(crate::fusion::FusedFilter::Nonholonomic(e.into_inner())),
             _ => None,
         }
     }
@@ -134,6 +136,20 @@ impl TrialEstimator for BuiltEstimator<'_> {
             Self::Nonholonomic(e) => e.estimate(m),
             Self::Particle(e) => e.estimate(m),
             Self::Boxed(e) => e.estimate(m),
+        }
+    }
+
+    fn reinitialisations(&self) -> u32 {
+        match self {
+            Self::Deghat(_) | Self::Sui(_) | Self::Lstm(_) | Self::Oracle(_) => 0,
+            Self::Ekf(e) => TrialEstimator::reinitialisations(e),
+            Self::Ukf(e) => TrialEstimator::reinitialisations(e),
+            Self::MpEkf(e) => TrialEstimator::reinitialisations(e),
+            Self::Plkf(e) => TrialEstimator::reinitialisations(e),
+            Self::Imm(e) => TrialEstimator::reinitialisations(e),
+            Self::Nonholonomic(e) => TrialEstimator::reinitialisations(e),
+            Self::Particle(e) => TrialEstimator::reinitialisations(&**e),
+            Self::Boxed(e) => TrialEstimator::reinitialisations(&**e),
         }
     }
 }
@@ -163,44 +179,87 @@ impl From<Oracle> for BuiltEstimator<'_> {
 }
 
 impl From<Ekf> for BuiltEstimator<'_> {
+    /// The filter with recovery switched off.
     fn from(e: Ekf) -> Self {
-        Self::Ekf(e)
+        Self::Ekf(Recovering::off(e))
     }
 }
 
 impl From<Ukf> for BuiltEstimator<'_> {
+    /// The filter with recovery switched off.
     fn from(e: Ukf) -> Self {
-        Self::Ukf(e)
+        Self::Ukf(Recovering::off(e))
+    }
+}
+
+impl From<crate::method::filters::Guarded<Ukf>> for BuiltEstimator<'_> {
+    fn from(e: crate::method::filters::Guarded<Ukf>) -> Self {
+        match e {
+            crate::method::filters::Guarded::Now(e) => Self::Ukf(e),
+            crate::method::filters::Guarded::Late(e) => Self::boxed(e),
+        }
     }
 }
 
 impl From<MpEkf> for BuiltEstimator<'_> {
+    /// The filter with recovery switched off.
     fn from(e: MpEkf) -> Self {
-        Self::MpEkf(e)
+        Self::MpEkf(Recovering::off(e))
+    }
+}
+
+impl From<crate::method::filters::Guarded<MpEkf>> for BuiltEstimator<'_> {
+    fn from(e: crate::method::filters::Guarded<MpEkf>) -> Self {
+        match e {
+            crate::method::filters::Guarded::Now(e) => Self::MpEkf(e),
+            crate::method::filters::Guarded::Late(e) => Self::boxed(e),
+        }
     }
 }
 
 impl From<Plkf> for BuiltEstimator<'_> {
+    /// The filter with recovery switched off.
     fn from(e: Plkf) -> Self {
-        Self::Plkf(e)
+        Self::Plkf(Recovering::off(e))
+    }
+}
+
+impl From<crate::method::filters::Guarded<Plkf>> for BuiltEstimator<'_> {
+    fn from(e: crate::method::filters::Guarded<Plkf>) -> Self {
+        match e {
+            crate::method::filters::Guarded::Now(e) => Self::Plkf(e),
+            crate::method::filters::Guarded::Late(e) => Self::boxed(e),
+        }
     }
 }
 
 impl From<Imm> for BuiltEstimator<'_> {
+    /// The filter with recovery switched off.
     fn from(e: Imm) -> Self {
-        Self::Imm(e)
+        Self::Imm(Recovering::off(e))
+    }
+}
+
+impl From<crate::method::filters::Guarded<Imm>> for BuiltEstimator<'_> {
+    fn from(e: crate::method::filters::Guarded<Imm>) -> Self {
+        match e {
+            crate::method::filters::Guarded::Now(e) => Self::Imm(e),
+            crate::method::filters::Guarded::Late(e) => Self::boxed(e),
+        }
     }
 }
 
 impl From<NonholonomicEkf> for BuiltEstimator<'_> {
+    /// The filter with recovery switched off.
     fn from(e: NonholonomicEkf) -> Self {
-        Self::Nonholonomic(e)
+        Self::Nonholonomic(Recovering::off(e))
     }
 }
 
 impl From<Box<ParticleFilter<PARTICLES>>> for BuiltEstimator<'_> {
+    /// The filter with recovery switched off.
     fn from(e: Box<ParticleFilter<PARTICLES>>) -> Self {
-        Self::Particle(e)
+        Self::Particle(Box::new(Recovering::off(*e)))
     }
 }
 

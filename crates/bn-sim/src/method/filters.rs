@@ -28,8 +28,9 @@
 use alloc::boxed::Box;
 
 use bn_estimators::filter::{
-    Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams, ParticleFilter,
-    ParticleParams, Plkf, Ukf, UnscentedParams,
+    Delayed, Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams,
+    ParticleFilter, ParticleParams, Plkf, Recovering, RecoveryParams, Restart, Ukf,
+    UnscentedParams,
 };
 use serde::{Deserialize, Serialize};
 
@@ -53,6 +54,13 @@ pub struct FilterParams {
     pub velocity_std: f64,
     /// Outlier gate on `ν²/S` (χ², one degree of freedom).
     pub innovation_gate: f64,
+    /// Steps by which the bearing arrives late, modelled (at most 31);
+    /// default: the scenario's `[sensor] latency_steps` (the filter knows
+    /// its sensor).
+    pub latency_steps: Option<u32>,
+    /// Divergence detection and recovery (`bn_estimators::filter::recovery`):
+    /// on by default.
+    pub recovery: bool,
 }
 
 impl Default for FilterParams {
@@ -63,6 +71,8 @@ impl Default for FilterParams {
             position_std: f64::from(FilterConfig::DEFAULT_POSITION_STD),
             velocity_std: f64::from(FilterConfig::DEFAULT_VELOCITY_STD),
             innovation_gate: f64::from(FilterConfig::DEFAULT_INNOVATION_GATE),
+            latency_steps: None,
+            recovery: true,
         }
     }
 }
@@ -88,6 +98,71 @@ impl FilterParams {
             innovation_gate: setup.positive("innovation_gate", self.innovation_gate)?,
         })
     }
+
+    /// The latency the filter models: its table's, or the sensor's.
+    pub fn latency(&self, setup: &Setup<'_>) -> Result<usize, SimError> {
+        latency(setup, self.latency_steps)
+    }
+
+    /// `filter` (built from `config`) behind the divergence guard, unless
+    /// the table switched it off, and run behind its sensor's latency by
+    /// [`Delayed`] where it does not model latency itself.
+    fn wrapped<'a, F>(
+        &self,
+        setup: &Setup<'a>,
+        filter: F,
+        config: &FilterConfig,
+    ) -> Result<Guarded<F>, SimError>
+    where
+        F: Restart,
+    {
+        let guarded = guard(filter, self.recovery, config.bearing_std, 0, config.dt)?;
+        match self.latency(setup)? {
+            0 => Ok(Guarded::Now(guarded)),
+            n => Ok(Guarded::Late(Delayed::new(guarded, config, n)?)),
+        }
+    }
+}
+
+/// A filter behind the divergence guard, on time or behind its sensor's
+/// latency.
+pub enum Guarded<F> {
+    /// Bearings on time.
+    Now(Recovering<F>),
+    /// Bearings `n` steps late.
+    Late(Delayed<Recovering<F>>),
+}
+
+/// The latency of a table (`None`: the sensor's), checked against the
+/// filters' largest.
+fn latency(setup: &Setup<'_>, steps: Option<u32>) -> Result<usize, SimError> {
+    let n = steps.unwrap_or(setup.scenario.sensor.latency_steps);
+    if n as usize > bn_estimators::filter::MAX_DELAY {
+        return Err(crate::error::invalid(
+            alloc::format!("{}.latency_steps", setup.table_path()),
+            alloc::format!(
+                "must be at most {}, got {n}",
+                bn_estimators::filter::MAX_DELAY
+            ),
+        ));
+    }
+    Ok(n as usize)
+}
+
+/// `filter` behind the divergence test (or with it off), for a filter that
+/// models a latency of `latency` steps itself.
+fn guard<F: Restart>(
+    filter: F,
+    on: bool,
+    bearing_std: f32,
+    latency: usize,
+    dt: f32,
+) -> Result<Recovering<F>, SimError> {
+    if !on {
+        return Ok(Recovering::off(filter));
+    }
+    let params = RecoveryParams::new(bearing_std).with_latency(latency as u32, dt);
+    Ok(Recovering::new(filter, params)?)
 }
 
 /// `[estimators.ekf]`: the shared fields and the sensor's latency.
@@ -104,10 +179,12 @@ pub struct EkfTable {
     pub velocity_std: f64,
     /// See [`FilterParams::innovation_gate`].
     pub innovation_gate: f64,
-    /// Steps by which the bearing arrives late (as `[sensor]
-    /// latency_steps`), which the measurement model then accounts for
-    /// (`Ekf::with_latency`); at most 31.
-    pub latency_steps: u32,
+    /// Steps by which the bearing arrives late, which the measurement
+    /// model then accounts for (`Ekf::with_latency`); at most 31; default:
+    /// the scenario's `[sensor] latency_steps`.
+    pub latency_steps: Option<u32>,
+    /// See [`FilterParams::recovery`].
+    pub recovery: bool,
 }
 
 impl Default for EkfTable {
@@ -119,7 +196,8 @@ impl Default for EkfTable {
             position_std: f.position_std,
             velocity_std: f.velocity_std,
             innovation_gate: f.innovation_gate,
-            latency_steps: 0,
+            latency_steps: None,
+            recovery: true,
         }
     }
 }
@@ -138,6 +216,10 @@ pub struct UkfTable {
     pub velocity_std: f64,
     /// See [`FilterParams::innovation_gate`].
     pub innovation_gate: f64,
+    /// See [`FilterParams::latency_steps`].
+    pub latency_steps: Option<u32>,
+    /// See [`FilterParams::recovery`].
+    pub recovery: bool,
     /// Sigma-point spread `α`.
     pub alpha: f64,
     /// `β` (2 for a Gaussian).
@@ -156,6 +238,8 @@ impl Default for UkfTable {
             position_std: f.position_std,
             velocity_std: f.velocity_std,
             innovation_gate: f.innovation_gate,
+            latency_steps: None,
+            recovery: true,
             alpha: f64::from(u.alpha),
             beta: f64::from(u.beta),
             kappa: f64::from(u.kappa),
@@ -177,6 +261,10 @@ pub struct ParticleTable {
     pub velocity_std: f64,
     /// See [`FilterParams::innovation_gate`].
     pub innovation_gate: f64,
+    /// See [`FilterParams::latency_steps`].
+    pub latency_steps: Option<u32>,
+    /// See [`FilterParams::recovery`].
+    pub recovery: bool,
     /// Resample when the effective sample size is below this fraction.
     pub resample_threshold: f64,
     /// Regularise after resampling.
@@ -193,6 +281,8 @@ impl Default for ParticleTable {
             position_std: f.position_std,
             velocity_std: f.velocity_std,
             innovation_gate: f64::from(FilterConfig::PARTICLE_INNOVATION_GATE),
+            latency_steps: None,
+            recovery: true,
             resample_threshold: f64::from(p.resample_threshold),
             regularise: p.regularise,
         }
@@ -213,6 +303,10 @@ pub struct ImmTable {
     pub velocity_std: f64,
     /// See [`FilterParams::innovation_gate`].
     pub innovation_gate: f64,
+    /// See [`FilterParams::latency_steps`].
+    pub latency_steps: Option<u32>,
+    /// See [`FilterParams::recovery`].
+    pub recovery: bool,
     /// White-acceleration density of the coordinated-turn mode (m²/s³).
     pub ct_accel_psd: f64,
     /// Turn-rate random-walk density (rad²/s³).
@@ -235,6 +329,8 @@ impl Default for ImmTable {
             position_std: f.position_std,
             velocity_std: f.velocity_std,
             innovation_gate: f.innovation_gate,
+            latency_steps: None,
+            recovery: true,
             ct_accel_psd: f64::from(i.ct_accel_psd),
             turn_rate_psd: f64::from(i.turn_rate_psd),
             turn_rate_std: f64::from(i.turn_rate_std),
@@ -298,6 +394,8 @@ pub struct NonholonomicTable {
     /// Consecutive gated bearings after which the track is re-initialised
     /// on the next (0: never).
     pub gate_patience: u32,
+    /// See [`FilterParams::recovery`].
+    pub recovery: bool,
 }
 
 impl Default for NonholonomicTable {
@@ -321,6 +419,7 @@ impl Default for NonholonomicTable {
             max_angular_accel: None,
             latency_steps: None,
             gate_patience: p.gate_patience,
+            recovery: true,
         }
     }
 }
@@ -334,72 +433,94 @@ macro_rules! shared {
             position_std: $t.position_std,
             velocity_std: $t.velocity_std,
             innovation_gate: $t.innovation_gate,
+            latency_steps: $t.latency_steps,
+            recovery: $t.recovery,
         }
     };
 }
 
 fn build_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: EkfTable = setup.documented_params()?;
-    let config = shared!(t).config(setup)?;
-    if t.latency_steps as usize > Ekf::MAX_LATENCY {
-        return Err(crate::error::invalid(
-            alloc::format!("{}.latency_steps", setup.table_path()),
-            alloc::format!(
-                "must be at most {}, got {}",
-                Ekf::MAX_LATENCY,
-                t.latency_steps
-            ),
-        ));
-    }
-    Ok(BuiltEstimator::from(Ekf::with_latency(
-        config,
-        t.latency_steps as usize,
+    let p = shared!(t);
+    let config = p.config(setup)?;
+    let n = p.latency(setup)?;
+    let ekf = Ekf::with_latency(config, n)?;
+    Ok(BuiltEstimator::Ekf(guard(
+        ekf,
+        t.recovery,
+        config.bearing_std,
+        n,
+        config.dt,
     )?))
 }
 
 fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: UkfTable = setup.documented_params()?;
-    let config = shared!(t).config(setup)?;
+    let p = shared!(t);
+    let config = p.config(setup)?;
     let sigma = UnscentedParams {
         alpha: t.alpha as f32,
         beta: t.beta as f32,
         kappa: t.kappa as f32,
     };
-    Ok(BuiltEstimator::from(Ukf::new(config, sigma)?))
+    Ok(BuiltEstimator::from(p.wrapped(
+        setup,
+        Ukf::new(config, sigma)?,
+        &config,
+    )?))
 }
 
 fn build_pf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: ParticleTable = setup.documented_params()?;
-    let config = shared!(t).config(setup)?;
+    let p = shared!(t);
+    let config = p.config(setup)?;
     let params = ParticleParams {
         resample_threshold: t.resample_threshold as f32,
         regularise: t.regularise,
         seed: setup.random_seed(),
     };
-    let pf = Box::new(ParticleFilter::<PARTICLES>::new(config, params)?);
-    Ok(BuiltEstimator::from(pf))
+    let pf = ParticleFilter::<PARTICLES>::new(config, params)?;
+    let guarded = guard(pf, p.recovery, config.bearing_std, 0, config.dt)?;
+    Ok(match p.latency(setup)? {
+        0 => BuiltEstimator::Particle(Box::new(guarded)),
+        n => BuiltEstimator::boxed(Delayed::new(guarded, &config, n)?),
+    })
 }
 
 fn build_mp_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let p: FilterParams = setup.documented_params()?;
-    Ok(BuiltEstimator::from(MpEkf::new(p.config(setup)?)?))
+    let config = p.config(setup)?;
+    Ok(BuiltEstimator::from(p.wrapped(
+        setup,
+        MpEkf::new(config)?,
+        &config,
+    )?))
 }
 
 fn build_plkf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let p: FilterParams = setup.documented_params()?;
-    Ok(BuiltEstimator::from(Plkf::plain(p.config(setup)?)?))
+    let config = p.config(setup)?;
+    Ok(BuiltEstimator::from(p.wrapped(
+        setup,
+        Plkf::plain(config)?,
+        &config,
+    )?))
 }
 
 fn build_bc_plkf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let p: FilterParams = setup.documented_params()?;
-    Ok(BuiltEstimator::from(Plkf::bias_compensated(
-        p.config(setup)?,
+    let config = p.config(setup)?;
+    Ok(BuiltEstimator::from(p.wrapped(
+        setup,
+        Plkf::bias_compensated(config)?,
+        &config,
     )?))
 }
 
 fn build_imm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: ImmTable = setup.documented_params()?;
-    let config = shared!(t).config(setup)?;
+    let p = shared!(t);
+    let config = p.config(setup)?;
     let params = ImmParams {
         ct_accel_psd: t.ct_accel_psd as f32,
         turn_rate_psd: t.turn_rate_psd as f32,
@@ -407,7 +528,11 @@ fn build_imm<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
         switch_to_turn: t.switch_to_turn as f32,
         switch_to_straight: t.switch_to_straight as f32,
     };
-    Ok(BuiltEstimator::from(Imm::new(config, params)?))
+    Ok(BuiltEstimator::from(p.wrapped(
+        setup,
+        Imm::new(config, params)?,
+        &config,
+    )?))
 }
 
 fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
@@ -495,7 +620,13 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
         yaw_rate_psd: non_negative("yaw_rate_psd", t.yaw_rate_psd)?,
         velocity_psd: non_negative("velocity_psd", t.velocity_psd)?,
     };
-    Ok(BuiltEstimator::from(NonholonomicEkf::new(params)?))
+    Ok(BuiltEstimator::Nonholonomic(guard(
+        NonholonomicEkf::new(params)?,
+        t.recovery,
+        params.bearing_std,
+        params.latency_steps as usize,
+        params.dt,
+    )?))
 }
 
 /// The nonholonomic EKF's default floor on its assumed bearing noise when

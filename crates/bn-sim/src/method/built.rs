@@ -64,6 +64,15 @@ pub enum BuiltEstimator<'a> {
     Boxed(Box<dyn TrialEstimator + 'a>),
 }
 
+/// A filter behind the divergence guard, on time or behind its sensor's
+/// latency (what a filter entry builds).
+pub enum Guarded<F> {
+    /// Bearings on time.
+    Now(Recovering<F>),
+    /// Bearings `n` steps late.
+    Late(bn_estimators::filter::Delayed<Recovering<F>>),
+}
+
 /// Work to run on a concrete estimator and controller (see
 /// [`BuiltEstimator::visit_pair`]).
 pub trait PairVisitor {
@@ -192,11 +201,11 @@ impl From<Ukf> for BuiltEstimator<'_> {
     }
 }
 
-impl From<crate::method::filters::Guarded<Ukf>> for BuiltEstimator<'_> {
-    fn from(e: crate::method::filters::Guarded<Ukf>) -> Self {
+impl From<Guarded<Ukf>> for BuiltEstimator<'_> {
+    fn from(e: Guarded<Ukf>) -> Self {
         match e {
-            crate::method::filters::Guarded::Now(e) => Self::Ukf(e),
-            crate::method::filters::Guarded::Late(e) => Self::boxed(e),
+            Guarded::Now(e) => Self::Ukf(e),
+            Guarded::Late(e) => Self::boxed(e),
         }
     }
 }
@@ -208,11 +217,11 @@ impl From<MpEkf> for BuiltEstimator<'_> {
     }
 }
 
-impl From<crate::method::filters::Guarded<MpEkf>> for BuiltEstimator<'_> {
-    fn from(e: crate::method::filters::Guarded<MpEkf>) -> Self {
+impl From<Guarded<MpEkf>> for BuiltEstimator<'_> {
+    fn from(e: Guarded<MpEkf>) -> Self {
         match e {
-            crate::method::filters::Guarded::Now(e) => Self::MpEkf(e),
-            crate::method::filters::Guarded::Late(e) => Self::boxed(e),
+            Guarded::Now(e) => Self::MpEkf(e),
+            Guarded::Late(e) => Self::boxed(e),
         }
     }
 }
@@ -224,11 +233,11 @@ impl From<Plkf> for BuiltEstimator<'_> {
     }
 }
 
-impl From<crate::method::filters::Guarded<Plkf>> for BuiltEstimator<'_> {
-    fn from(e: crate::method::filters::Guarded<Plkf>) -> Self {
+impl From<Guarded<Plkf>> for BuiltEstimator<'_> {
+    fn from(e: Guarded<Plkf>) -> Self {
         match e {
-            crate::method::filters::Guarded::Now(e) => Self::Plkf(e),
-            crate::method::filters::Guarded::Late(e) => Self::boxed(e),
+            Guarded::Now(e) => Self::Plkf(e),
+            Guarded::Late(e) => Self::boxed(e),
         }
     }
 }
@@ -240,11 +249,11 @@ impl From<Imm> for BuiltEstimator<'_> {
     }
 }
 
-impl From<crate::method::filters::Guarded<Imm>> for BuiltEstimator<'_> {
-    fn from(e: crate::method::filters::Guarded<Imm>) -> Self {
+impl From<Guarded<Imm>> for BuiltEstimator<'_> {
+    fn from(e: Guarded<Imm>) -> Self {
         match e {
-            crate::method::filters::Guarded::Now(e) => Self::Imm(e),
-            crate::method::filters::Guarded::Late(e) => Self::boxed(e),
+            Guarded::Now(e) => Self::Imm(e),
+            Guarded::Late(e) => Self::boxed(e),
         }
     }
 }

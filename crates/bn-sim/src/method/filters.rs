@@ -10,15 +10,17 @@
 //! | `position_std` | 5 m | prior spread of each position component around `p̂_T(0)` |
 //! | `velocity_std` | 5 m/s | prior spread of each velocity component around 0 |
 //! | `innovation_gate` | 30 (`pf`: 10.83) | outlier gate on the normalised innovation `ν²/S` (χ², 1 dof; see `FilterConfig::DEFAULT_INNOVATION_GATE`); the particle filter's is a floor on its likelihood; 1e30 turns it off |
+//! | `latency_steps` | the sensor's | steps by which the bearing arrives late, modelled: the EKF and `nh-ekf` retrodict the target in their measurement, the others run that many steps behind and predict forward (`bn_estimators::filter::Delayed`); at most 31 |
+//! | `recovery` | true | divergence detection and re-initialisation on the bearing (`bn_estimators::filter::recovery`); each trial's count is `reinitialisations` in the JSON |
 //!
-//! `[estimators.ekf]` adds `latency_steps` (0): a bearing that arrives that
-//! many steps late, modelled. `[estimators.ukf]` adds `alpha`, `beta`, `kappa` (0.5, 2, −1: Stone
+//! `[estimators.ukf]` adds `alpha`, `beta`, `kappa` (0.5, 2, −1: Stone
 //! Soup's); `[estimators.pf]` adds `resample_threshold` (0.5) and
 //! `regularise` (true); `[estimators.imm]` adds `ct_accel_psd` (0.5),
 //! `turn_rate_psd` (0.1 rad²/s³), `turn_rate_std` (0.5 rad/s),
 //! `switch_to_turn` and `switch_to_straight` (1/75 per step each), its
 //! constant-velocity mode using `accel_psd`. `mp-ekf`, `plkf` and
-//! `bc-plkf` take the shared fields only. The particle filter has 1000 particles and draws
+//! `bc-plkf` take the shared fields only (`nh-ekf`'s own table:
+//! [`NonholonomicTable`], with `latency_steps` and `recovery`). The particle filter has 1000 particles and draws
 //! from the trial's own stream ([`Setup::random_seed`]).
 //!
 //! Each filter is paired with `torok-k0`: the paper's LSTM-method law with
@@ -34,7 +36,7 @@ use bn_estimators::filter::{
 };
 use serde::{Deserialize, Serialize};
 
-use super::built::BuiltEstimator;
+use super::built::{BuiltEstimator, Guarded};
 use super::entry::{EstimatorEntry, Rgb, Setup};
 use crate::error::SimError;
 
@@ -122,15 +124,6 @@ impl FilterParams {
             n => Ok(Guarded::Late(Delayed::new(guarded, config, n)?)),
         }
     }
-}
-
-/// A filter behind the divergence guard, on time or behind its sensor's
-/// latency.
-pub enum Guarded<F> {
-    /// Bearings on time.
-    Now(Recovering<F>),
-    /// Bearings `n` steps late.
-    Late(Delayed<Recovering<F>>),
 }
 
 /// The latency of a table (`None`: the sensor's), checked against the

@@ -66,6 +66,10 @@ pub enum BuiltEstimator<'a> {
 
 /// A filter behind the divergence guard, on time or behind its sensor's
 /// latency (what a filter entry builds).
+#[allow(
+    clippy::large_enum_variant,
+    reason = "built once per trial and moved at once into a BuiltEstimator"
+)]
 pub enum Guarded<F> {
     /// Bearings on time.
     Now(Recovering<F>),

@@ -163,3 +163,41 @@ fn every_filter_stays_bounded_on_the_field_case() {
         }
     }
 }
+
+/// A heavy-tailed likelihood (`likelihood = "student-t"` or `"huber"` in a
+/// filter's table) keeps the CV EKF's estimate where the hard gate lets
+/// outliers inside its wide gate pull it metres away; the particle filter,
+/// which has its own likelihood floor, refuses it by name.
+#[test]
+fn a_heavy_tailed_likelihood_beats_the_gate_on_outliers() {
+    use bearing_nav::sim::SimError;
+    use bearing_nav::sim::eval::evaluate;
+    let scenario = |likelihood: &str| {
+        let mut s = Scenario::from_value(serde_json::json!({
+            "base": "nonholonomic",
+            "trials": 20,
+            "sensor": {"outlier": 0.1},
+            "estimators": {"ekf": {"likelihood": likelihood}},
+        }))
+        .unwrap();
+        s.steps = 1000;
+        s
+    };
+    let estimation = |likelihood: &str| {
+        let r = evaluate(&scenario(likelihood), &[Method::EKF], &Models::default(), &|_| {})
+            .unwrap();
+        r.summary[0].estimation.mean
+    };
+    let (gate, huber, t) = (estimation("gate"), estimation("huber"), estimation("student-t"));
+    assert!(t < 1.0 && huber < 1.0, "student-t {t} m, huber {huber} m");
+    assert!(gate > 5.0 * t, "gate {gate} m vs student-t {t} m");
+    let pf = Scenario::from_value(serde_json::json!({
+        "base": "nonholonomic",
+        "estimators": {"pf": {"likelihood": "huber"}},
+    }))
+    .unwrap();
+    match Method::PF.check(&pf, &Models::default()) {
+        Err(SimError::InvalidScenario { field, .. }) => assert_eq!(field, "estimators.pf.likelihood"),
+        other => panic!("{other:?}"),
+    }
+}

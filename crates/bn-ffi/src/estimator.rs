@@ -207,6 +207,9 @@ impl From<&bn_ekf_config> for FilterConfig {
             position_std: c.position_std,
             velocity_std: c.velocity_std,
             innovation_gate: c.innovation_gate,
+            // The C ABI offers the hard gate only (no heavy-tailed
+            // likelihood yet).
+            likelihood: bn_estimators::filter::BearingLikelihood::Gated,
         }
     }
 }
@@ -233,6 +236,7 @@ impl From<&bn_nh_ekf_config> for NonholonomicParams {
             max_angular_accel: c.max_angular_accel,
             latency_steps: c.latency_steps,
             gate_patience: c.gate_patience,
+            likelihood: bn_estimators::filter::BearingLikelihood::Gated,
         }
     }
 }

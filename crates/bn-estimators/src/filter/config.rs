@@ -48,6 +48,10 @@ pub struct FilterConfig {
     /// outlier and the step only predicts. A huge value (say 1e30) turns
     /// gating off.
     pub innovation_gate: Real,
+    /// How a far bearing is weighed: behind the gate above (the default)
+    /// or by a heavy-tailed likelihood, which ignores the gate
+    /// ([`BearingLikelihood`](super::gaussian::BearingLikelihood)).
+    pub likelihood: super::gaussian::BearingLikelihood,
 }
 
 impl FilterConfig {
@@ -85,6 +89,7 @@ impl FilterConfig {
             position_std: Self::DEFAULT_POSITION_STD,
             velocity_std: Self::DEFAULT_VELOCITY_STD,
             innovation_gate: Self::DEFAULT_INNOVATION_GATE,
+            likelihood: super::gaussian::BearingLikelihood::Gated,
         }
     }
 
@@ -114,6 +119,7 @@ impl FilterConfig {
                 value: self.innovation_gate,
             });
         }
+        self.likelihood.validated()?;
         if !is_finite(&self.initial_position) {
             return Err(EstimatorError::NonFiniteInitialState("target position"));
         }

@@ -5,7 +5,7 @@ use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
     Row, bearing_jacobian, check_agent_position, check_covariance, check_state, estimate_of,
-    gated_update, innovation, measured_bearing, predicted_bearing, usable_bearing,
+    innovation, measured_bearing, predicted_bearing, robust_update, usable_bearing,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -115,7 +115,15 @@ impl Ekf {
         let h = Row::new(-dy / r2, dx / r2, lag * dy / r2, -lag * dx / r2);
         let nu = innovation(z, libm::atan2f(dy, dx));
         let c = &self.config;
-        gated_update(x, p, &h, nu, c.bearing_variance(), c.innovation_gate)?;
+        robust_update(
+            x,
+            p,
+            &h,
+            nu,
+            c.bearing_variance(),
+            c.innovation_gate,
+            c.likelihood,
+        )?;
         Ok(())
     }
 
@@ -136,7 +144,7 @@ impl Ekf {
 }
 
 /// One EKF correction of `(x, p)` with the bearing angle `z` seen from
-/// `obs.agent_position`, noise variance `r`, behind the outlier gate.
+/// `obs.agent_position`, with `config`'s noise, gate and likelihood.
 /// Returns the innovation variance, or `None` for a rejected bearing.
 #[inline]
 pub(crate) fn correct(
@@ -144,12 +152,19 @@ pub(crate) fn correct(
     p: &mut Matrix,
     z: Real,
     obs: &Observation,
-    r: Real,
-    gate: Real,
+    config: &FilterConfig,
 ) -> Result<Option<Real>, EstimatorError> {
     let h = bearing_jacobian(x, &obs.agent_position)?;
     let nu = innovation(z, predicted_bearing(x, &obs.agent_position));
-    gated_update(x, p, &h, nu, r, gate)
+    robust_update(
+        x,
+        p,
+        &h,
+        nu,
+        config.bearing_variance(),
+        config.innovation_gate,
+        config.likelihood,
+    )
 }
 
 impl Estimator for Ekf {
@@ -166,14 +181,7 @@ impl Estimator for Ekf {
         let c = &self.config;
         if self.latency == 0 {
             if let Some(z) = usable_bearing(obs) {
-                correct(
-                    &mut x,
-                    &mut p,
-                    z,
-                    obs,
-                    c.bearing_variance(),
-                    c.innovation_gate,
-                )?;
+                correct(&mut x, &mut p, z, obs, c)?;
             }
         } else if let Some(z) = measured_bearing(obs)
             && self.steps_seen >= self.latency
@@ -251,14 +259,7 @@ impl super::fusion::FusedEstimator for Ekf {
                     agent_velocity: Vec2::zeros(),
                     agent_position: b.agent_position,
                 };
-                correct(
-                    &mut x,
-                    &mut p,
-                    z,
-                    &obs,
-                    c.bearing_variance(),
-                    c.innovation_gate,
-                )?;
+                correct(&mut x, &mut p, z, &obs, &c)?;
             } else {
                 self.correct_delayed(&mut x, &mut p, z, &b.agent_position, lag)?;
             }

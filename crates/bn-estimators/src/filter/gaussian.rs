@@ -100,6 +100,101 @@ pub fn scalar_update(
     update(x, p, h, nu, r, Real::INFINITY).map(|s| s.unwrap_or(Real::NAN))
 }
 
+/// How a Gaussian filter weighs a bearing far from its prediction: behind
+/// the hard outlier gate (the default), or with a heavy-tailed likelihood
+/// that keeps every bearing but inflates the innovation variance of a far
+/// one (one reweighting step of the iteratively reweighted update; Huber
+/// 1964 and, for the filter, Karlgaard & Schaub 2007; the Student-t weight
+/// of Roth, Özkan & Gustafsson 2013). With `e² = ν²/S`, the update is the
+/// Kalman update with `S` replaced by `f(e²)·S`, that is with the bearing
+/// noise `r + (f − 1) S`:
+///
+/// * [`Gated`](Self::Gated): `f = 1`, and a bearing with `e² > gate` is
+///   rejected;
+/// * [`Huber`](Self::Huber)`(k)`: `f = max(1, |e| / k)` (the Huber weight
+///   `min(1, k/|e|)`), no gate;
+/// * [`StudentT`](Self::StudentT)`(ν)`: `f = (ν + e²) / (ν + 1)` (the
+///   expected precision of a t likelihood with `ν` degrees of freedom), no
+///   gate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum BearingLikelihood {
+    /// Gaussian behind the hard gate on `ν²/S`.
+    #[default]
+    Gated,
+    /// Huber, with threshold `k` on `|ν|/√S` (1.345 is the usual).
+    Huber(Real),
+    /// Student-t with the given degrees of freedom (4 is usual).
+    StudentT(Real),
+}
+
+impl BearingLikelihood {
+    /// The usual Huber threshold, 1.345 (95 % efficiency at the Gaussian).
+    pub const HUBER_K: Real = 1.345;
+    /// The usual Student-t degrees of freedom, 4.
+    pub const STUDENT_DOF: Real = 4.0;
+
+    /// The factor `f(e²) ≥ 1` on the innovation variance (1 for
+    /// [`Gated`](Self::Gated)).
+    #[inline]
+    pub fn inflation(self, e2: Real) -> Real {
+        match self {
+            Self::Gated => 1.0,
+            Self::Huber(k) => {
+                let e = libm::sqrtf(e2);
+                if e > k { e / k } else { 1.0 }
+            }
+            Self::StudentT(dof) => ((dof + e2) / (dof + 1.0)).max(1.0),
+        }
+    }
+
+    /// Whether this is the hard gate.
+    #[inline]
+    pub fn is_gated(self) -> bool {
+        matches!(self, Self::Gated)
+    }
+
+    /// Checks the parameter: finite and positive.
+    pub fn validated(self) -> Result<Self, EstimatorError> {
+        match self {
+            Self::Gated => Ok(self),
+            Self::Huber(v) | Self::StudentT(v) => {
+                if v.is_finite() && v > 0.0 {
+                    Ok(self)
+                } else {
+                    Err(EstimatorError::BadGain {
+                        name: "likelihood parameter",
+                        value: v,
+                    })
+                }
+            }
+        }
+    }
+}
+
+/// [`gated_update`] with the bearing weighed by `likelihood`: the hard
+/// gate as [`gated_update`], or a heavy-tailed reweighting (every bearing
+/// used, `Ok(Some(f·S))` returned).
+#[inline]
+pub fn robust_update<const N: usize>(
+    x: &mut nalgebra::SVector<Real, N>,
+    p: &mut nalgebra::SMatrix<Real, N, N>,
+    h: &nalgebra::SMatrix<Real, 1, N>,
+    nu: Real,
+    r: Real,
+    gate: Real,
+    likelihood: BearingLikelihood,
+) -> Result<Option<Real>, EstimatorError> {
+    if likelihood.is_gated() {
+        return update(x, p, h, nu, r, gate);
+    }
+    let s = (h * (*p * h.transpose()))[0] + r;
+    if !(s > 0.0 && s.is_finite()) {
+        return Err(EstimatorError::NumericalFailure("innovation variance"));
+    }
+    let f = likelihood.inflation(nu * nu / s);
+    update(x, p, h, nu, r + (f - 1.0) * s, Real::INFINITY)
+}
+
 /// [`scalar_update`] behind an outlier gate: when `ν² / S` exceeds `gate`
 /// the state is left as it is and `Ok(None)` says the bearing was
 /// rejected; otherwise the update is made and its `S` returned. Generic
@@ -267,6 +362,43 @@ mod tests {
             assert!((fd - h[i]).abs() < 1e-3, "{i}: {fd} vs {}", h[i]);
         }
         assert!(bearing_jacobian(&State::new(-1.0, 0.5, 0.0, 0.0), &a).is_err());
+    }
+
+    #[test]
+    fn heavy_tailed_likelihoods_down_weigh_far_bearings_and_keep_near_ones() {
+        let x0 = State::new(5.0, 0.0, 0.0, 0.0);
+        let p0 = Matrix::identity();
+        let a = Vec2::new(15.0, 0.0);
+        let h = bearing_jacobian(&x0, &a).unwrap();
+        let r = 1e-4;
+        let s = (h * (p0 * h.transpose()))[0] + r;
+        let run = |nu: Real, l: BearingLikelihood| {
+            let (mut x, mut p) = (x0, p0);
+            let out = robust_update(&mut x, &mut p, &h, nu, r, 30.0, l).unwrap();
+            (x, p, out)
+        };
+        // A near bearing (|ν|/√S below Huber's k): Huber is the plain
+        // update bit for bit.
+        let near = 0.5 * libm::sqrtf(s);
+        let (xg, pg, _) = run(near, BearingLikelihood::Gated);
+        let (xh, ph, _) = run(near, BearingLikelihood::Huber(BearingLikelihood::HUBER_K));
+        assert_eq!((xg, pg), (xh, ph));
+        // A far one (20 σ): the gate rejects it; Huber moves the state by
+        // k/20 of the plain step, the t likelihood by (ν+1)/(ν+400).
+        let far = 20.0 * libm::sqrtf(s);
+        let (xg, _, out) = run(far, BearingLikelihood::Gated);
+        assert_eq!((xg, out), (x0, None));
+        let (mut xp, mut pp) = (x0, p0);
+        update(&mut xp, &mut pp, &h, far, r, Real::INFINITY).unwrap();
+        let plain = (xp - x0).norm();
+        let (xh, _, out) = run(far, BearingLikelihood::Huber(1.345));
+        assert!(((xh - x0).norm() / plain - 1.345 / 20.0).abs() < 1e-3);
+        assert!((out.unwrap() / s - 20.0 / 1.345).abs() < 1e-2);
+        let (xt, _, _) = run(far, BearingLikelihood::StudentT(4.0));
+        assert!(((xt - x0).norm() / plain - 5.0 / 404.0).abs() < 1e-3);
+        assert!(BearingLikelihood::StudentT(0.0).validated().is_err());
+        assert!(BearingLikelihood::Huber(Real::NAN).validated().is_err());
+        assert_eq!(BearingLikelihood::Gated.inflation(1e6), 1.0);
     }
 
     #[test]

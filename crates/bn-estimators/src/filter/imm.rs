@@ -514,7 +514,12 @@ impl Estimator for Imm {
             )
         };
 
+        let likelihood = self.config.likelihood;
         let measured = usable_bearing(obs).and_then(|z| {
+            if !likelihood.is_gated() {
+                // A heavy-tailed likelihood keeps every bearing.
+                return Some(z);
+            }
             // An outlier for both modes (`ν² / S` above the gate in each) is
             // rejected: the step only predicts and mixes.
             let r = self.config.bearing_variance();
@@ -540,12 +545,24 @@ impl Estimator for Imm {
             let a = &obs.agent_position;
             let h0 = bearing_jacobian(&x0, a)?;
             let nu0 = innovation(z, predicted_bearing(&x0, a));
-            let s0 = scalar_update(&mut x0, &mut p0, &h0, nu0, r)?;
             let x1_head = head(&x1);
             let h = bearing_jacobian(&x1_head, a)?;
             let h1 = CtRow::new(h[0], h[1], 0.0, 0.0, 0.0);
             let nu1 = innovation(z, predicted_bearing(&x1_head, a));
-            let s1 = ct_scalar_update(&mut x1, &mut p1, &h1, nu1, r)?;
+            // Each mode's bearing noise, inflated by a heavy-tailed
+            // likelihood (`r` itself behind the gate).
+            let (r0, r1) = if likelihood.is_gated() {
+                (r, r)
+            } else {
+                let s0 = (h0 * (p0 * h0.transpose()))[0] + r;
+                let s1 = (h1 * (p1 * h1.transpose()))[0] + r;
+                (
+                    r + (likelihood.inflation(nu0 * nu0 / s0) - 1.0) * s0,
+                    r + (likelihood.inflation(nu1 * nu1 / s1) - 1.0) * s1,
+                )
+            };
+            let s0 = scalar_update(&mut x0, &mut p0, &h0, nu0, r0)?;
+            let s1 = ct_scalar_update(&mut x1, &mut p1, &h1, nu1, r1)?;
             let (l0, l1) = (log_likelihood(nu0, s0), log_likelihood(nu1, s1));
             let m = l0.max(l1);
             let (w0, w1) = (c[0] * libm::expf(l0 - m), c[1] * libm::expf(l1 - m));

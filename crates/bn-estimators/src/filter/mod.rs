@@ -63,6 +63,7 @@ pub use cv::ConstantVelocity;
 pub use delayed::{Delayed, MAX_DELAY};
 pub use ekf::Ekf;
 pub use fusion::{FusedEstimator, MAX_FUSED_LAG, TeamBearing};
+pub use gaussian::BearingLikelihood;
 pub use imm::{CoordinatedTurn, CtMatrix, CtState, Imm, ImmParams};
 pub use mp_ekf::MpEkf;
 pub use nonholonomic::{NhMatrix, NhState, NonholonomicEkf, NonholonomicParams};

@@ -6,8 +6,8 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    Row, check_agent_position, check_covariance, check_state, gated_update, innovation,
-    measured_bearing, symmetrised,
+    Row, check_agent_position, check_covariance, check_state, innovation, measured_bearing,
+    robust_update, symmetrised,
 };
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
@@ -329,13 +329,14 @@ impl Estimator for MpEkf {
         };
         if let Some(z) = measured_bearing(obs) {
             let nu = innovation(z, y.x);
-            gated_update(
+            robust_update(
                 &mut y,
                 &mut p,
                 &H_BEARING,
                 nu,
                 self.config.bearing_variance(),
                 self.config.innovation_gate,
+                self.config.likelihood,
             )?;
             y.x = wrap_angle(y.x);
             // A correction can push 1/r through zero (a target "beyond

@@ -2,7 +2,9 @@
 //! heading, yaw rate and both accelerations in the state.
 
 use super::config::Matrix;
-use super::gaussian::{check_agent_position, gated_update, symmetrised, usable_bearing};
+use super::gaussian::{
+    BearingLikelihood, check_agent_position, robust_update, symmetrised, usable_bearing,
+};
 use crate::error::{EstimatorError, check_gain};
 use crate::estimator::Estimator;
 use crate::math::{Real, Vec2, is_finite, wrap_angle};
@@ -64,6 +66,9 @@ pub struct NonholonomicParams {
     /// Outlier gate on `ν²/S` (χ², one degree of freedom), as
     /// [`FilterConfig::innovation_gate`](super::FilterConfig::innovation_gate).
     pub innovation_gate: Real,
+    /// How a far bearing is weighed: behind the gate (the default) or by
+    /// a heavy-tailed likelihood ([`BearingLikelihood`]).
+    pub likelihood: BearingLikelihood,
     /// Prior mean of the target position `p̂_T(0)` (m).
     pub initial_position: Vec2,
     /// Prior spread of each position component (m).
@@ -119,6 +124,7 @@ impl NonholonomicParams {
             dt,
             bearing_std: super::FilterConfig::DEFAULT_BEARING_STD,
             innovation_gate: super::FilterConfig::DEFAULT_INNOVATION_GATE,
+            likelihood: BearingLikelihood::Gated,
             initial_position,
             position_std: super::FilterConfig::DEFAULT_POSITION_STD,
             velocity_std: super::FilterConfig::DEFAULT_VELOCITY_STD,
@@ -144,6 +150,7 @@ impl NonholonomicParams {
     pub fn validated(self) -> Result<Self, EstimatorError> {
         crate::error::check_dt(self.dt)?;
         check_gain("bearing_std", self.bearing_std)?;
+        self.likelihood.validated()?;
         if self.innovation_gate.is_nan() || self.innovation_gate <= 0.0 {
             return Err(EstimatorError::BadGain {
                 name: "innovation_gate",
@@ -395,9 +402,20 @@ impl NonholonomicEkf {
         h[3] = -lag * dx / r2;
         let nu = wrap_angle(z - libm::atan2f(dy, dx));
         let r = self.params.bearing_std * self.params.bearing_std;
-        match gated_update(x, p, &h, nu, r, self.params.innovation_gate)? {
-            Some(_) => self.rejected = 0,
-            None => self.rejected = self.rejected.saturating_add(1),
+        let gate = self.params.innovation_gate;
+        let likelihood = self.params.likelihood;
+        // Behind the gate a rejected bearing counts towards the patience;
+        // with a heavy-tailed likelihood, one that the gate would have
+        // rejected (it is used, down-weighted).
+        let outside = if likelihood.is_gated() {
+            false
+        } else {
+            let s = (h * (*p * h.transpose()))[0] + r;
+            nu * nu > gate * s
+        };
+        match robust_update(x, p, &h, nu, r, gate, likelihood)? {
+            Some(_) if !outside => self.rejected = 0,
+            _ => self.rejected = self.rejected.saturating_add(1),
         }
         if reinitialise {
             self.rejected = 0;

@@ -53,7 +53,7 @@
 use super::config::{FilterConfig, Matrix, State};
 use super::cv::ConstantVelocity;
 use super::gaussian::{
-    Row, check_agent_position, check_covariance, check_state, estimate_of, gated_update,
+    Row, check_agent_position, check_covariance, check_state, estimate_of, robust_update,
     usable_bearing,
 };
 use crate::error::EstimatorError;
@@ -181,7 +181,8 @@ impl Plkf {
         let prior = *p;
         let nu = z - (h * *x).x;
         let gate = self.config.innovation_gate;
-        let Some(s) = gated_update(x, p, &h, nu, range * range * sigma2, gate)? else {
+        let likelihood = self.config.likelihood;
+        let Some(s) = robust_update(x, p, &h, nu, range * range * sigma2, gate, likelihood)? else {
             return Ok(());
         };
         if self.variant == PlkfVariant::BiasCompensated {

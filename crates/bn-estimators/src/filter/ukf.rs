@@ -191,10 +191,13 @@ impl Ukf {
             return Err(EstimatorError::NumericalFailure("innovation variance"));
         }
         let nu = innovation(z, z_mean);
-        if nu * nu > self.config.innovation_gate * s {
+        let likelihood = self.config.likelihood;
+        if likelihood.is_gated() && nu * nu > self.config.innovation_gate * s {
             // An outlier: predict only.
             return Ok(());
         }
+        // A heavy-tailed likelihood inflates `S` (1 for the gate).
+        let s = s * likelihood.inflation(nu * nu / s);
         let k = cross / s;
         *x += k * nu;
         *p = symmetrised(&(*p - k * (s * k.transpose())));

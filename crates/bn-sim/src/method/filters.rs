@@ -11,6 +11,8 @@
 //! | `velocity_std` | 5 m/s | prior spread of each velocity component around 0 |
 //! | `innovation_gate` | 30 (`pf`: 10.83) | outlier gate on the normalised innovation `ν²/S` (χ², 1 dof; see `FilterConfig::DEFAULT_INNOVATION_GATE`); the particle filter's is a floor on its likelihood; 1e30 turns it off |
 //! | `latency_steps` | the sensor's | steps by which the bearing arrives late, modelled: the EKF and `nh-ekf` retrodict the target in their measurement, the others run that many steps behind and predict forward (`bn_estimators::filter::Delayed`); at most 31 |
+//! | `likelihood` | `"gate"` | how a far bearing is weighed: the hard gate, or `"huber"` / `"student-t"`, heavy-tailed likelihoods that keep every bearing and ignore the gate (`BearingLikelihood`; not the particle filter) |
+//! | `likelihood_param` | 1.345 / 4 | the Huber threshold on `\|ν\|/√S`, or the Student-t degrees of freedom |
 //! | `recovery` | true | divergence detection and re-initialisation on the bearing (`bn_estimators::filter::recovery`); each trial's count is `reinitialisations` in the JSON |
 //!
 //! `[estimators.ukf]` adds `alpha`, `beta`, `kappa` (0.5, 2, −1: Stone
@@ -30,9 +32,9 @@
 use alloc::boxed::Box;
 
 use bn_estimators::filter::{
-    Delayed, Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams,
-    ParticleFilter, ParticleParams, Plkf, Recovering, RecoveryParams, Restart, Ukf,
-    UnscentedParams,
+    BearingLikelihood, Delayed, Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf,
+    NonholonomicParams, ParticleFilter, ParticleParams, Plkf, Recovering, RecoveryParams, Restart,
+    Ukf, UnscentedParams,
 };
 use serde::{Deserialize, Serialize};
 
@@ -41,6 +43,40 @@ use super::entry::{EstimatorEntry, Rgb, Setup};
 use crate::error::SimError;
 
 pub use super::built::PARTICLES;
+
+/// `likelihood` in a filter's table: how a far bearing is weighed
+/// (`bn_estimators::filter::BearingLikelihood`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LikelihoodName {
+    /// The hard outlier gate `innovation_gate` (the default).
+    #[default]
+    Gate,
+    /// Huber's weight, threshold `likelihood_param` (1.345) on `|ν|/√S`.
+    Huber,
+    /// A Student-t likelihood, `likelihood_param` (4) degrees of freedom.
+    StudentT,
+}
+
+/// The likelihood of `name` with its parameter (`None`: the usual one),
+/// checked and named in errors.
+fn likelihood(
+    setup: &Setup<'_>,
+    name: LikelihoodName,
+    param: Option<f64>,
+) -> Result<BearingLikelihood, SimError> {
+    let value = |default: f32| match param {
+        Some(v) => setup.positive("likelihood_param", v),
+        None => Ok(default),
+    };
+    Ok(match name {
+        LikelihoodName::Gate => BearingLikelihood::Gated,
+        LikelihoodName::Huber => BearingLikelihood::Huber(value(BearingLikelihood::HUBER_K)?),
+        LikelihoodName::StudentT => {
+            BearingLikelihood::StudentT(value(BearingLikelihood::STUDENT_DOF)?)
+        }
+    })
+}
 
 /// The fields every filter's table shares (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -63,6 +99,13 @@ pub struct FilterParams {
     /// Divergence detection and recovery (`bn_estimators::filter::recovery`):
     /// on by default.
     pub recovery: bool,
+    /// How a far bearing is weighed: `"gate"` (the default), `"huber"` or
+    /// `"student-t"` (which ignore `innovation_gate`; Gaussian filters
+    /// only).
+    pub likelihood: LikelihoodName,
+    /// The Huber threshold (1.345) or the Student-t degrees of freedom
+    /// (4).
+    pub likelihood_param: Option<f64>,
 }
 
 impl Default for FilterParams {
@@ -75,6 +118,8 @@ impl Default for FilterParams {
             innovation_gate: f64::from(FilterConfig::DEFAULT_INNOVATION_GATE),
             latency_steps: None,
             recovery: true,
+            likelihood: LikelihoodName::Gate,
+            likelihood_param: None,
         }
     }
 }
@@ -98,6 +143,7 @@ impl FilterParams {
             position_std: setup.positive("position_std", self.position_std)?,
             velocity_std: setup.positive("velocity_std", self.velocity_std)?,
             innovation_gate: setup.positive("innovation_gate", self.innovation_gate)?,
+            likelihood: likelihood(setup, self.likelihood, self.likelihood_param)?,
         })
     }
 
@@ -178,6 +224,10 @@ pub struct EkfTable {
     pub latency_steps: Option<u32>,
     /// See [`FilterParams::recovery`].
     pub recovery: bool,
+    /// See [`FilterParams::likelihood`].
+    pub likelihood: LikelihoodName,
+    /// See [`FilterParams::likelihood_param`].
+    pub likelihood_param: Option<f64>,
 }
 
 impl Default for EkfTable {
@@ -191,6 +241,8 @@ impl Default for EkfTable {
             innovation_gate: f.innovation_gate,
             latency_steps: None,
             recovery: true,
+            likelihood: LikelihoodName::Gate,
+            likelihood_param: None,
         }
     }
 }
@@ -213,6 +265,10 @@ pub struct UkfTable {
     pub latency_steps: Option<u32>,
     /// See [`FilterParams::recovery`].
     pub recovery: bool,
+    /// See [`FilterParams::likelihood`].
+    pub likelihood: LikelihoodName,
+    /// See [`FilterParams::likelihood_param`].
+    pub likelihood_param: Option<f64>,
     /// Sigma-point spread `α`.
     pub alpha: f64,
     /// `β` (2 for a Gaussian).
@@ -233,6 +289,8 @@ impl Default for UkfTable {
             innovation_gate: f.innovation_gate,
             latency_steps: None,
             recovery: true,
+            likelihood: LikelihoodName::Gate,
+            likelihood_param: None,
             alpha: f64::from(u.alpha),
             beta: f64::from(u.beta),
             kappa: f64::from(u.kappa),
@@ -258,6 +316,10 @@ pub struct ParticleTable {
     pub latency_steps: Option<u32>,
     /// See [`FilterParams::recovery`].
     pub recovery: bool,
+    /// See [`FilterParams::likelihood`].
+    pub likelihood: LikelihoodName,
+    /// See [`FilterParams::likelihood_param`].
+    pub likelihood_param: Option<f64>,
     /// Resample when the effective sample size is below this fraction.
     pub resample_threshold: f64,
     /// Regularise after resampling.
@@ -276,6 +338,8 @@ impl Default for ParticleTable {
             innovation_gate: f64::from(FilterConfig::PARTICLE_INNOVATION_GATE),
             latency_steps: None,
             recovery: true,
+            likelihood: LikelihoodName::Gate,
+            likelihood_param: None,
             resample_threshold: f64::from(p.resample_threshold),
             regularise: p.regularise,
         }
@@ -300,6 +364,10 @@ pub struct ImmTable {
     pub latency_steps: Option<u32>,
     /// See [`FilterParams::recovery`].
     pub recovery: bool,
+    /// See [`FilterParams::likelihood`].
+    pub likelihood: LikelihoodName,
+    /// See [`FilterParams::likelihood_param`].
+    pub likelihood_param: Option<f64>,
     /// White-acceleration density of the coordinated-turn mode (m²/s³).
     pub ct_accel_psd: f64,
     /// Turn-rate random-walk density (rad²/s³).
@@ -324,6 +392,8 @@ impl Default for ImmTable {
             innovation_gate: f.innovation_gate,
             latency_steps: None,
             recovery: true,
+            likelihood: LikelihoodName::Gate,
+            likelihood_param: None,
             ct_accel_psd: f64::from(i.ct_accel_psd),
             turn_rate_psd: f64::from(i.turn_rate_psd),
             turn_rate_std: f64::from(i.turn_rate_std),
@@ -389,6 +459,10 @@ pub struct NonholonomicTable {
     pub gate_patience: u32,
     /// See [`FilterParams::recovery`].
     pub recovery: bool,
+    /// See [`FilterParams::likelihood`].
+    pub likelihood: LikelihoodName,
+    /// See [`FilterParams::likelihood_param`].
+    pub likelihood_param: Option<f64>,
 }
 
 impl Default for NonholonomicTable {
@@ -413,6 +487,8 @@ impl Default for NonholonomicTable {
             latency_steps: None,
             gate_patience: p.gate_patience,
             recovery: true,
+            likelihood: LikelihoodName::Gate,
+            likelihood_param: None,
         }
     }
 }
@@ -428,6 +504,8 @@ macro_rules! shared {
             innovation_gate: $t.innovation_gate,
             latency_steps: $t.latency_steps,
             recovery: $t.recovery,
+            likelihood: $t.likelihood,
+            likelihood_param: $t.likelihood_param,
         }
     };
 }
@@ -465,6 +543,12 @@ fn build_ukf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
 
 fn build_pf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let t: ParticleTable = setup.documented_params()?;
+    if t.likelihood != LikelihoodName::Gate {
+        return Err(crate::error::invalid(
+            alloc::format!("{}.likelihood", setup.table_path()),
+            "the particle filter has its own likelihood floor (innovation_gate); only \"gate\" applies",
+        ));
+    }
     let p = shared!(t);
     let config = p.config(setup)?;
     let params = ParticleParams {
@@ -602,6 +686,7 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
             }
         },
         innovation_gate: setup.positive("innovation_gate", t.innovation_gate)?,
+        likelihood: likelihood(setup, t.likelihood, t.likelihood_param)?,
         initial_position: setup.initial_estimate(),
         position_std: setup.positive("position_std", t.position_std)?,
         velocity_std: setup.positive("velocity_std", t.velocity_std)?,

@@ -184,11 +184,20 @@ fn a_heavy_tailed_likelihood_beats_the_gate_on_outliers() {
         s
     };
     let estimation = |likelihood: &str| {
-        let r = evaluate(&scenario(likelihood), &[Method::EKF], &Models::default(), &|_| {})
-            .unwrap();
+        let r = evaluate(
+            &scenario(likelihood),
+            &[Method::EKF],
+            &Models::default(),
+            &|_| {},
+        )
+        .unwrap();
         r.summary[0].estimation.mean
     };
-    let (gate, huber, t) = (estimation("gate"), estimation("huber"), estimation("student-t"));
+    let (gate, huber, t) = (
+        estimation("gate"),
+        estimation("huber"),
+        estimation("student-t"),
+    );
     assert!(t < 1.0 && huber < 1.0, "student-t {t} m, huber {huber} m");
     assert!(gate > 5.0 * t, "gate {gate} m vs student-t {t} m");
     let pf = Scenario::from_value(serde_json::json!({
@@ -197,7 +206,9 @@ fn a_heavy_tailed_likelihood_beats_the_gate_on_outliers() {
     }))
     .unwrap();
     match Method::PF.check(&pf, &Models::default()) {
-        Err(SimError::InvalidScenario { field, .. }) => assert_eq!(field, "estimators.pf.likelihood"),
+        Err(SimError::InvalidScenario { field, .. }) => {
+            assert_eq!(field, "estimators.pf.likelihood")
+        }
         other => panic!("{other:?}"),
     }
 }

@@ -212,3 +212,74 @@ fn a_heavy_tailed_likelihood_beats_the_gate_on_outliers() {
         other => panic!("{other:?}"),
     }
 }
+
+/// bearing-nav with `[estimators.nh-ekf] bias_std` set learns a constant
+/// bearing bias in closed loop: 0.02 rad, on 20 of Table I's trials, is
+/// estimated to within 0.003 rad 10 s in, and its control error falls to
+/// the unbiased sensor's level (0.695 m without the bias state).
+#[test]
+fn bearing_nav_learns_a_constant_bearing_bias() {
+    use bearing_nav::sim::episode::Episode;
+    use bearing_nav::sim::estimator::TrialEstimator;
+    use bearing_nav::sim::method::{BuiltEstimator, Registry};
+    let truth = 0.02;
+    // `BN_BIAS_TRIALS` and `BN_BIAS_SEED` rerun it at full scale (the
+    // numbers in docs/sensor-faults.md).
+    let env = |name: &str, default: u64| {
+        std::env::var(name)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default)
+    };
+    let s = Scenario::from_value(serde_json::json!({
+        "base": "nonholonomic",
+        "trials": env("BN_BIAS_TRIALS", 20),
+        "seed": env("BN_BIAS_SEED", 0),
+        "sensor": {"bias": truth},
+        "estimators": {"nh-ekf": {"bias_std": 0.05}},
+    }))
+    .unwrap();
+    let method = Registry::builtin().method("bearing-nav").unwrap();
+    let models = Models::default();
+    let (mut worst, mut control, mut at_5s) = (0.0f64, 0.0, 0.0f64);
+    let mut at_10s = Vec::new();
+    for index in 0..s.trials {
+        let mut estimator = method.build_estimator_for(&s, &models, index).unwrap();
+        let mut controller = method.build_controller(&s, &models).unwrap();
+        let mut episode = Episode::new(&s, index);
+        let ten_seconds = (10.0 / s.dt).round() as usize;
+        let mut error_sum = 0.0;
+        while !episode.is_done() {
+            let m = episode.measure();
+            let e = estimator.estimate(&m).unwrap();
+            let k = episode.step();
+            episode.act_on(&m, e, None, &mut controller, &mut ());
+            error_sum += (m.range - s.control.d_star).abs();
+            let BuiltEstimator::Nonholonomic(f) = &estimator else {
+                panic!("bearing-nav runs the nonholonomic EKF");
+            };
+            let (b, _) = f.filter().bias().unwrap();
+            let off = (f64::from(b) - truth).abs();
+            if k == ten_seconds {
+                at_10s.push(off);
+            }
+            if k >= ten_seconds {
+                worst = worst.max(off);
+            } else if k == ten_seconds / 2 {
+                at_5s = at_5s.max(off);
+            }
+        }
+        control += error_sum / s.steps as f64 / s.trials as f64;
+    }
+    at_10s.sort_by(f64::total_cmp);
+    let within = at_10s.iter().filter(|e| **e < 0.003).count();
+    eprintln!(
+        "{} trials: bias error up to {at_5s:.5} rad at 5 s; at 10 s mean {:.5}, median {:.5}, max {:.5}, {within} within 0.003 rad; {worst:.5} rad at worst from 10 s on; control error {control:.4} m",
+        s.trials,
+        at_10s.iter().sum::<f64>() / at_10s.len() as f64,
+        at_10s[at_10s.len() / 2],
+        at_10s[at_10s.len() - 1],
+    );
+    assert!(worst < 0.003, "bias error after 10 s up to {worst} rad");
+    assert!(control < 0.25, "control error {control} m");
+}

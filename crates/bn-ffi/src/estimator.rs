@@ -237,8 +237,6 @@ impl From<&bn_nh_ekf_config> for NonholonomicParams {
             latency_steps: c.latency_steps,
             gate_patience: c.gate_patience,
             likelihood: bn_estimators::filter::BearingLikelihood::Gated,
-            // No bias state through the C ABI yet.
-            bias_std: 0.0,
         }
     }
 }

@@ -114,12 +114,6 @@ pub struct NonholonomicParams {
     /// current estimate's range, then corrected by that bearing (gated as
     /// any other); see [`NonholonomicEkf`]. 0 never overrides the gate.
     pub gate_patience: u32,
-    /// Prior spread (rad) of a constant bias on every bearing, which the
-    /// filter then estimates beside the target (an augmented state: the
-    /// measured angle is `atan2(d_y, d_x) + b`). 0 (the default) leaves the
-    /// bias out, and the filter is the 7-state one bit for bit. See
-    /// [`NonholonomicEkf::bias`].
-    pub bias_std: Real,
 }
 
 impl NonholonomicParams {
@@ -147,7 +141,6 @@ impl NonholonomicParams {
             max_angular_accel: core::f32::consts::FRAC_PI_2,
             latency_steps: 0,
             gate_patience: 10,
-            bias_std: 0.0,
         }
     }
 
@@ -173,12 +166,6 @@ impl NonholonomicParams {
         check_gain("max_yaw_rate", self.max_yaw_rate)?;
         check_gain("max_accel", self.max_accel)?;
         check_gain("max_angular_accel", self.max_angular_accel)?;
-        if !(self.bias_std.is_finite() && self.bias_std >= 0.0) {
-            return Err(EstimatorError::BadGain {
-                name: "bias_std",
-                value: self.bias_std,
-            });
-        }
         if self.latency_steps as usize > NonholonomicEkf::MAX_LATENCY {
             return Err(EstimatorError::BadGain {
                 name: "nh-ekf latency_steps",
@@ -287,28 +274,6 @@ pub struct NonholonomicEkf {
     rejected: u32,
     /// Track re-initialisations so far.
     reinitialisations: u32,
-    /// The bearing bias's estimate (used when `params.bias_std > 0`).
-    bias: BiasState,
-}
-
-/// The bias block of the augmented state: the estimate `b̂`, its
-/// cross-covariance with the 7 target states and its variance.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct BiasState {
-    value: Real,
-    cross: NhState,
-    variance: Real,
-}
-
-impl BiasState {
-    /// The prior: zero, uncorrelated, variance `std²`.
-    fn prior(std: Real) -> Self {
-        Self {
-            value: 0.0,
-            cross: NhState::zeros(),
-            variance: std * std,
-        }
-    }
 }
 
 impl NonholonomicEkf {
@@ -328,23 +293,7 @@ impl NonholonomicEkf {
             steps_seen: 0,
             rejected: 0,
             reinitialisations: 0,
-            bias: BiasState::prior(params.bias_std),
         })
-    }
-
-    /// The estimated bearing bias and its standard deviation (rad), when
-    /// the filter estimates one ([`NonholonomicParams::bias_std`] > 0).
-    ///
-    /// How observable it is: seen from an agent that circles the target at
-    /// radius `d`, bearings turned by `b` are the tangents of a circle of
-    /// radius `d sin b` about the target, so they meet in no one point; a
-    /// still or straight-moving target explains them only with the bias.
-    /// A target that moved on that small circle in step with the agent
-    /// would explain them as well, so the bias is learnt through the motion
-    /// model's prior, as fast as the model rules such a motion out
-    /// (`docs/sensor-faults.md` has the measured convergence).
-    pub fn bias(&self) -> Option<(Real, Real)> {
-        (self.params.bias_std > 0.0).then(|| (self.bias.value, libm::sqrtf(self.bias.variance)))
     }
 
     /// The parameters it was built with.
@@ -427,18 +376,6 @@ impl NonholonomicEkf {
         (self.predict_mean(&self.state), symmetrised(&p))
     }
 
-    /// The bias block predicted over one period: the bias constant, its
-    /// cross-covariance carried by the motion's Jacobian.
-    fn predicted_bias(&self) -> BiasState {
-        if !(self.started && self.params.bias_std > 0.0) {
-            return self.bias;
-        }
-        BiasState {
-            cross: self.jacobian(&self.state) * self.bias.cross,
-            ..self.bias
-        }
-    }
-
     /// The bearing correction of `(x, p)` seen from `agent`, `lag` seconds
     /// late; counts rejections for [`NonholonomicParams::gate_patience`]
     /// and, once they reach it, re-initialises the track on `z` first. The
@@ -447,19 +384,15 @@ impl NonholonomicEkf {
         &mut self,
         x: &mut NhState,
         p: &mut NhMatrix,
-        bias: &mut BiasState,
         z: Real,
         agent: &Vec2,
         lag: Real,
     ) -> Result<(), EstimatorError> {
         let patience = self.params.gate_patience;
         let reinitialise = patience > 0 && self.rejected >= patience;
-        let biased = self.params.bias_std > 0.0;
         if reinitialise {
             let (_, _, r2) = Self::lagged_offset(x, agent, lag)?;
-            let seen = if biased { z - bias.value } else { z };
-            self.reinitialised(x, p, seen, agent, libm::sqrtf(r2));
-            bias.cross = NhState::zeros();
+            self.reinitialised(x, p, z, agent, libm::sqrtf(r2));
         }
         let (dx, dy, r2) = Self::lagged_offset(x, agent, lag)?;
         let mut h = NhRow::zeros();
@@ -467,24 +400,10 @@ impl NonholonomicEkf {
         h[1] = dx / r2;
         h[2] = lag * dy / r2;
         h[3] = -lag * dx / r2;
+        let nu = wrap_angle(z - libm::atan2f(dy, dx));
         let r = self.params.bearing_std * self.params.bearing_std;
         let gate = self.params.innovation_gate;
         let likelihood = self.params.likelihood;
-        if biased {
-            let nu = wrap_angle(z - libm::atan2f(dy, dx) - bias.value);
-            let accepted = Self::update_biased(x, p, bias, &h, nu, r, gate, likelihood)?;
-            self.rejected = if accepted {
-                0
-            } else {
-                self.rejected.saturating_add(1)
-            };
-            if reinitialise {
-                self.rejected = 0;
-                self.reinitialisations = self.reinitialisations.saturating_add(1);
-            }
-            return Ok(());
-        }
-        let nu = wrap_angle(z - libm::atan2f(dy, dx));
         // Behind the gate a rejected bearing counts towards the patience;
         // with a heavy-tailed likelihood, one that the gate would have
         // rejected (it is used, down-weighted).
@@ -520,58 +439,6 @@ impl NonholonomicEkf {
             return Err(EstimatorError::NumericalFailure("estimated range"));
         }
         Ok((dx, dy, r2))
-    }
-
-    /// The correction of the augmented state `[x, b]` (covariance
-    /// `[[P, c], [cᵀ, σ_b²]]`, measurement row `[h, 1]`); whether the
-    /// bearing counted as accepted for the gate patience.
-    #[allow(
-        clippy::too_many_arguments,
-        reason = "the blocks of one augmented update"
-    )]
-    fn update_biased(
-        x: &mut NhState,
-        p: &mut NhMatrix,
-        bias: &mut BiasState,
-        h: &NhRow,
-        nu: Real,
-        r: Real,
-        gate: Real,
-        likelihood: BearingLikelihood,
-    ) -> Result<bool, EstimatorError> {
-        let mut xa = nalgebra::SVector::<Real, 8>::zeros();
-        let mut pa = nalgebra::SMatrix::<Real, 8, 8>::zeros();
-        let mut ha = nalgebra::SMatrix::<Real, 1, 8>::zeros();
-        for i in 0..7 {
-            xa[i] = x[i];
-            ha[i] = h[i];
-            pa[(i, 7)] = bias.cross[i];
-            pa[(7, i)] = bias.cross[i];
-            for j in 0..7 {
-                pa[(i, j)] = p[(i, j)];
-            }
-        }
-        xa[7] = bias.value;
-        ha[7] = 1.0;
-        pa[(7, 7)] = bias.variance;
-        let outside = !likelihood.is_gated() && {
-            let s = (ha * (pa * ha.transpose()))[0] + r;
-            nu * nu > gate * s
-        };
-        let used = robust_update(&mut xa, &mut pa, &ha, nu, r, gate, likelihood)?;
-        for i in 0..7 {
-            x[i] = xa[i];
-            bias.cross[i] = pa[(i, 7)];
-            for j in 0..7 {
-                p[(i, j)] = pa[(i, j)];
-            }
-        }
-        bias.value = xa[7];
-        bias.variance = pa[(7, 7)];
-        if !(bias.value.is_finite() && bias.variance > 0.0 && bias.variance.is_finite()) {
-            return Err(EstimatorError::NumericalFailure("bias covariance"));
-        }
-        Ok(used.is_some() && !outside)
     }
 
     /// Track re-initialisation on bearing `z` seen from `agent`: the
@@ -638,7 +505,6 @@ fn check(x: &NhState, p: &NhMatrix) -> Result<(), EstimatorError> {
 impl Estimator for NonholonomicEkf {
     fn step(&mut self, obs: &Observation) -> Result<Estimate, EstimatorError> {
         let (mut x, mut p) = self.predicted();
-        let mut bias = self.predicted_bias();
         let ring = Self::MAX_LATENCY + 1;
         let mut positions = self.agent_positions;
         positions[self.steps_seen % ring] = obs.agent_position;
@@ -649,14 +515,13 @@ impl Estimator for NonholonomicEkf {
             let origin = positions[(self.steps_seen - n) % ring];
             if is_finite(&origin) {
                 let lag = n as Real * self.params.dt;
-                self.correct(&mut x, &mut p, &mut bias, z, &origin, lag)?;
+                self.correct(&mut x, &mut p, z, &origin, lag)?;
             }
         }
         check(&x, &p)?;
         self.clip(&mut x);
         self.state = x;
         self.covariance = p;
-        self.bias = bias;
         self.started = true;
         self.agent_positions = positions;
         self.steps_seen = self.steps_seen.saturating_add(1);
@@ -671,7 +536,6 @@ impl Estimator for NonholonomicEkf {
         self.steps_seen = 0;
         self.rejected = 0;
         self.reinitialisations = 0;
-        self.bias = BiasState::prior(self.params.bias_std);
     }
 
     fn reinitialisations(&self) -> u32 {
@@ -693,9 +557,6 @@ impl super::recovery::Restart for NonholonomicEkf {
         self.covariance = p.initial_covariance();
         self.started = false;
         self.rejected = 0;
-        // The bias is the sensor's, not the track's: kept, uncorrelated
-        // with the new track.
-        self.bias.cross = NhState::zeros();
     }
 }
 
@@ -707,7 +568,6 @@ impl super::fusion::FusedEstimator for NonholonomicEkf {
     ) -> Result<Estimate, EstimatorError> {
         let before = (self.rejected, self.reinitialisations);
         let (mut x, mut p) = self.predicted();
-        let mut bias = self.predicted_bias();
         if !self.started
             && let Some(at) = super::fusion::triangulate(bearings)
         {
@@ -719,7 +579,7 @@ impl super::fusion::FusedEstimator for NonholonomicEkf {
             else {
                 continue;
             };
-            if let Err(e) = self.correct(&mut x, &mut p, &mut bias, z, &b.agent_position, lag) {
+            if let Err(e) = self.correct(&mut x, &mut p, z, &b.agent_position, lag) {
                 (self.rejected, self.reinitialisations) = before;
                 return Err(e);
             }
@@ -733,7 +593,6 @@ impl super::fusion::FusedEstimator for NonholonomicEkf {
         self.agent_positions[self.steps_seen % ring] = *own_position;
         self.state = x;
         self.covariance = p;
-        self.bias = bias;
         self.started = true;
         self.steps_seen = self.steps_seen.saturating_add(1);
         if !is_finite(own_position) {

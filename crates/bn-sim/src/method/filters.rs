@@ -457,10 +457,6 @@ pub struct NonholonomicTable {
     /// Consecutive gated bearings after which the track is re-initialised
     /// on the next (0: never).
     pub gate_patience: u32,
-    /// Prior spread (rad) of a constant bearing bias the filter then
-    /// estimates (`NonholonomicParams::bias_std`); 0, the default, leaves
-    /// the bias out. Set it when the sensor may be biased.
-    pub bias_std: f64,
     /// See [`FilterParams::recovery`].
     pub recovery: bool,
     /// See [`FilterParams::likelihood`].
@@ -490,7 +486,6 @@ impl Default for NonholonomicTable {
             max_angular_accel: None,
             latency_steps: None,
             gate_patience: p.gate_patience,
-            bias_std: 0.0,
             recovery: true,
             likelihood: LikelihoodName::Gate,
             likelihood_param: None,
@@ -674,7 +669,6 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
             n
         },
         gate_patience: t.gate_patience,
-        bias_std: non_negative("bias_std", t.bias_std)?,
         dt: setup.dt(),
         bearing_std: match t.bearing_std {
             Some(b) => setup.positive("bearing_std", b)?,

@@ -361,11 +361,15 @@ impl<F: Restart> Estimator for Recovering<F> {
             self.last_bearing = b;
         }
         let result = self.filter.step(obs);
+        // The bounds are tested once: a step beyond them has diverged, and
+        // is never returned.
+        let mut beyond = false;
         let diverged = match &result {
             Err(EstimatorError::NumericalFailure(_)) => true,
             Err(_) => false,
             Ok(e) => {
-                self.out_of_bounds(e)
+                beyond = self.out_of_bounds(e);
+                beyond
                     || match bearing {
                         Some(b) => {
                             let miss = self.is_miss(e, &b, &shift);
@@ -378,12 +382,10 @@ impl<F: Restart> Estimator for Recovering<F> {
         if diverged && self.started {
             return self.recover(obs);
         }
-        match result {
-            Ok(e) if self.out_of_bounds(&e) => {
-                Err(EstimatorError::NumericalFailure("diverged estimate"))
-            }
-            other => other,
+        if beyond {
+            return Err(EstimatorError::NumericalFailure("diverged estimate"));
         }
+        result
     }
 
     fn reset(&mut self) {

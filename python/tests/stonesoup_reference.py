@@ -80,8 +80,13 @@ def run_particle(bearing, agent_position, *, dt, accel_psd, bearing_std, initial
                  innovation_gate=None):
     """Stone Soup's bootstrap particle filter (systematic resampling when the
     ESS falls below ``threshold * particles``); returns the weighted means
-    ``[T, 4]`` in bearing-nav's order."""
+    ``[T, 4]`` in bearing-nav's order.
+
+    Stone Soup's particle predictor and systematic resampler draw from
+    NumPy's global random state, so that is seeded with ``seed`` too:
+    without it the reference differs from run to run."""
     rng = np.random.default_rng(seed)
+    np.random.seed(seed)
     transition = CombinedLinearGaussianTransitionModel(
         [ConstantVelocity(accel_psd), ConstantVelocity(accel_psd)]
     )

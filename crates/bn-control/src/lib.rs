@@ -14,6 +14,7 @@
 //! | [`DeghatController`] | `k_r(‖d̂‖ − d*) φ + k_t φ̄` | Deghat 2014 |
 //! | [`SuiController`] | Sui-T-PI (default) or the plain P variant | Sui 2024 |
 //! | [`ExactOrbitController`] | the velocity that puts the agent on the orbit one step ahead | bearing-nav mode |
+//! | [`StandoffController`] | hold `d*` at an angle `θ*` to the target's heading, by pursuit, a weave or an information criterion | stand-off tracking |
 //!
 //! `no_std`, `f32`, no allocation and no panics in [`Controller::control`].
 //!
@@ -40,6 +41,7 @@ pub mod deghat;
 pub mod error;
 pub mod exact;
 pub mod gains;
+pub mod standoff;
 pub mod sui;
 pub mod team;
 pub mod torok;
@@ -49,6 +51,7 @@ pub use deghat::DeghatController;
 pub use error::ControlError;
 pub use exact::{ExactOrbitController, Steering};
 pub use gains::Gains;
+pub use standoff::{InfoSeeking, StandoffController, StandoffGeometry, StandoffLaw, Weave};
 pub use sui::{SuiController, SuiVariant};
 pub use team::OrbitGap;
 pub use torok::TorokController;

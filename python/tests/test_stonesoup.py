@@ -66,7 +66,10 @@ def test_particle_filters_agree_statistically():
     # Plain SIR (no regularisation, as Stone Soup's) on a target it can
     # follow: the circle sweep, a constant-speed turn, 30 trials. Plain SIR
     # with a vague prior diverges in some trials whatever the library, so the
-    # per-trial errors are heavy-tailed: compare their medians.
+    # per-trial errors are heavy-tailed: compare their medians. The
+    # reference is seeded (NumPy's global state too), so the test is
+    # deterministic; over five seed offsets (0, 1000, ..., 4000) its median
+    # ranged 0.150-0.169 m, ours 0.149 m.
     steps = 300
     d = bn_sim.generate("circle", method="ekf", trials=30, steps=steps, seed=3,
                         sensor={"bearing_std": 0.02})

@@ -137,6 +137,7 @@ pub fn render(report: &EvalReport) -> String {
         );
     }
     out += &render_team(report, w);
+    out += &render_standoff(report, w);
     let with_nees: Vec<_> = report
         .summary
         .iter()
@@ -222,6 +223,47 @@ fn render_team(report: &EvalReport, w: usize) -> String {
         s.team.min_separation,
         with_team_interventions(report)
     );
+    out
+}
+
+/// The stand-off section of [`render`] (scenarios with `[standoff]`):
+/// each method's share of steps in the sector, its RMS range and angle
+/// errors and its band violations, over the steps from `settle_s` on.
+fn render_standoff(report: &EvalReport, w: usize) -> String {
+    let Some(spec) = &report.scenario.standoff else {
+        return String::new();
+    };
+    let rows: Vec<_> = report
+        .summary
+        .iter()
+        .filter_map(|m| m.standoff.as_ref().map(|t| (m, t)))
+        .collect();
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "\nStand-off at d* = {} m, θ* = {}°: sector ±{}°, band ±{} m, from {} s on; mean ± std over trials",
+        report.scenario.control.d_star, spec.angle_deg, spec.sector_deg, spec.band, spec.settle_s
+    );
+    let _ = writeln!(
+        out,
+        "  {:<w$} {:>13} {:>12} {:>18} {:>10} {:>18}",
+        "method", "in sector (%)", "outside", "range RMS (m)", "off band", "angle RMS (deg)"
+    );
+    for (m, t) in rows {
+        let _ = writeln!(
+            out,
+            "  {:<w$} {:>13.2} {:>12} {:>18} {:>10} {:>18}",
+            m.method.label(),
+            100.0 * t.sector_kept_pooled,
+            t.sector_violations,
+            pm(&t.range_rms),
+            t.band_violations,
+            pm(&t.angle_rms_deg),
+        );
+    }
     out
 }
 

@@ -114,11 +114,13 @@ impl InfoSeeking {
 }
 
 impl Default for InfoSeeking {
-    /// `H = 10` steps, 5 motions, `q = 2`, σ = 0.01 rad, 80 % of the
-    /// sector.
+    /// `H = 5` steps, 5 motions, `q = 2`, σ = 0.01 rad, 80 % of the
+    /// sector (the best of `H` ∈ {5, 10, 25} × use ∈ {0.6, 0.8, 1} on
+    /// 100 trials at seed 0 that keeps the sector as well as the others;
+    /// see `docs/standoff.md`).
     fn default() -> Self {
         Self {
-            horizon_steps: 10,
+            horizon_steps: 5,
             candidates: 5,
             accel_psd: 2.0,
             bearing_std: 0.01,

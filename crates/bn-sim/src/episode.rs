@@ -107,11 +107,21 @@ impl Member {
                 scenario.noise.input_std,
                 CounterRng::for_agent(scenario.seed, index as u64, Stream::SensorNoise, a),
             ),
-            acc: TrialAccumulator::new(
-                scenario.steps,
-                scenario.metric.last_steps,
-                scenario.track_loss,
-            ),
+            acc: {
+                let acc = TrialAccumulator::new(
+                    scenario.steps,
+                    scenario.metric.last_steps,
+                    scenario.track_loss,
+                );
+                match &scenario.standoff {
+                    None => acc,
+                    Some(s) => acc.with_standoff(crate::standoff::StandoffAccumulator::new(
+                        s,
+                        scenario.control.d_star,
+                        scenario.dt,
+                    )),
+                }
+            },
             last_bearing: Vec2::new(1.0, 0.0),
             faults: SensorFaults::of_agent(scenario, index, a),
             held_bearing: {
@@ -319,6 +329,12 @@ impl<'s> Episode<'s> {
         let error = m.target_position - estimate_position;
         let errors = StepErrors::of(m.range, d_star, error.x, error.y);
         me.acc.push(&errors, m.range, m.target_velocity.norm());
+        me.acc.push_standoff(
+            &me.agent.position,
+            &m.target_position,
+            &m.target_velocity,
+            m.range,
+        );
         if estimate.covariance.is_some()
             && let Some(v) = crate::metrics::nees(estimate, &m.truth)
         {

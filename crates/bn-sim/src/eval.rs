@@ -107,6 +107,52 @@ pub struct MethodSummary {
     /// only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub team: Option<TeamStats>,
+    /// The stand-off metrics over all trials (scenarios with `[standoff]`
+    /// only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub standoff: Option<StandoffStats>,
+}
+
+/// Across-trial statistics of the stand-off metrics (see
+/// [`StandoffSummary`](crate::standoff::StandoffSummary)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StandoffStats {
+    /// The fraction of steps inside the sector, per trial.
+    pub sector_kept: Stats,
+    /// The fraction of steps inside the sector over every trial's
+    /// counted steps (pooled).
+    #[serde(with = "crate::metrics::non_finite_as_null")]
+    pub sector_kept_pooled: f64,
+    /// Steps outside the sector, over all trials.
+    pub sector_violations: u64,
+    /// The RMS range error `|D − d*|` per trial (m).
+    pub range_rms: Stats,
+    /// Steps outside the range band, over all trials.
+    pub band_violations: u64,
+    /// The RMS relative-angle error per trial (degrees).
+    pub angle_rms_deg: Stats,
+}
+
+impl StandoffStats {
+    /// The statistics of `each` (one per trial).
+    pub fn of<'a>(
+        each: impl Iterator<Item = &'a crate::standoff::StandoffSummary> + Clone,
+    ) -> Self {
+        let violations: u64 = each.clone().map(|s| u64::from(s.sector_violations)).sum();
+        let steps: u64 = each.clone().map(|s| u64::from(s.sector_steps)).sum();
+        Self {
+            sector_kept: Stats::of(each.clone().map(|s| s.sector_kept)),
+            sector_kept_pooled: if steps == 0 {
+                f64::NAN
+            } else {
+                1.0 - violations as f64 / steps as f64
+            },
+            sector_violations: violations,
+            range_rms: Stats::of(each.clone().map(|s| s.range_rms)),
+            band_violations: each.clone().map(|s| u64::from(s.band_violations)).sum(),
+            angle_rms_deg: Stats::of(each.map(|s| s.angle_rms_deg)),
+        }
+    }
 }
 
 /// Across-trial statistics of a team's own metrics (see
@@ -429,6 +475,10 @@ pub fn summarise(scenario: Scenario, methods: Vec<Method>, trials: Vec<TrialReco
                 team: {
                     let teams = || results().filter_map(|r| r.team.as_ref());
                     teams().next().is_some().then(|| TeamStats::of(teams()))
+                },
+                standoff: {
+                    let each = || results().filter_map(|r| r.standoff.as_ref());
+                    each().next().is_some().then(|| StandoffStats::of(each()))
                 },
             }
         })

@@ -39,7 +39,7 @@
 //! | layer | modules |
 //! |---|---|
 //! | basics | [`error`], [`input`], [`limits`], [`math`], [`rng`], [`param`] |
-//! | world | [`target`], [`sensor`], [`agent`], [`team`], [`network`], [`scenario`], [`grid`], [`models`] |
+//! | world | [`target`], [`sensor`], [`agent`], [`team`], [`network`], [`standoff`], [`scenario`], [`grid`], [`models`] |
 //! | loop | [`estimator`], [`fusion`], [`truth`], [`metrics`], [`episode`] |
 //! | methods | [`method`] |
 //! | runners | [`batch`], [`lockstep`], [`collect`], [`runner`] |
@@ -93,6 +93,7 @@ pub mod runner;
 pub mod scenario;
 pub mod scenario_dump;
 pub mod sensor;
+pub mod standoff;
 pub mod target;
 pub mod team;
 pub mod truth;

@@ -85,6 +85,10 @@ pub struct TrialSummary {
     /// fields above are then the means over agents of each agent's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub team: Option<TeamSummary>,
+    /// The stand-off metrics (scenarios with `[standoff]`; absent
+    /// otherwise); for a team, the means over agents.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub standoff: Option<crate::standoff::StandoffSummary>,
 }
 
 /// The metrics a team adds to a trial's summary.
@@ -146,6 +150,10 @@ pub fn team_summary(each: &[TrialSummary], team: TeamSummary) -> TrialSummary {
             lost_agents,
             ..team
         }),
+        standoff: {
+            let each: alloc::vec::Vec<_> = each.iter().filter_map(|s| s.standoff).collect();
+            crate::standoff::team_standoff(&each)
+        },
     }
 }
 
@@ -338,6 +346,7 @@ pub struct TrialAccumulator {
     nees_sum: f64,
     nees_steps: usize,
     failed_steps: u32,
+    standoff: Option<crate::standoff::StandoffAccumulator>,
 }
 
 impl TrialAccumulator {
@@ -348,6 +357,31 @@ impl TrialAccumulator {
             nees_sum: 0.0,
             nees_steps: 0,
             failed_steps: 0,
+            standoff: None,
+        }
+    }
+
+    /// The same, accumulating the stand-off metrics too (see
+    /// [`push_standoff`](Self::push_standoff)).
+    pub fn with_standoff(self, standoff: crate::standoff::StandoffAccumulator) -> Self {
+        Self {
+            standoff: Some(standoff),
+            ..self
+        }
+    }
+
+    /// Adds the step's true agent and target positions, target velocity
+    /// and range to the stand-off metrics, if the trial has them.
+    #[inline(always)]
+    pub fn push_standoff(
+        &mut self,
+        agent: &crate::math::Vec2,
+        target: &crate::math::Vec2,
+        target_velocity: &crate::math::Vec2,
+        range: f64,
+    ) {
+        if let Some(s) = &mut self.standoff {
+            s.push(agent, target, target_velocity, range);
         }
     }
 
@@ -380,6 +414,7 @@ impl TrialAccumulator {
         let [mut summary] = self.lane.finish();
         summary.mean_nees = (self.nees_steps > 0).then(|| self.nees_sum / self.nees_steps as f64);
         summary.failed_steps = self.failed_steps;
+        summary.standoff = self.standoff.map(|s| s.finish());
         summary
     }
 }
@@ -502,6 +537,7 @@ impl<const N: usize> LaneAccumulator<N> {
                 failed_steps: self.failed[l],
                 reinitialisations: 0,
                 team: None,
+                standoff: None,
             }
         })
     }

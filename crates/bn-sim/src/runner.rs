@@ -3,7 +3,8 @@
 //! `summarize` share.
 //!
 //! [`summarize_trials`] picks the runner by a documented rule:
-//! - Deghat's own pair without mixing: the lane runner ([`batch`](crate::batch)),
+//! - Deghat's own pair without mixing, with an exact sensor and no
+//!   `[standoff]` metrics: the lane runner ([`batch`](crate::batch)),
 //!   eight trials in lock step, bit-identical to the per-trial runner;
 //! - the built-in LSTM estimator with any controller, without mixing, when
 //!   [`Models::effective_lockstep_batch`] is above 1 (the default): the
@@ -72,8 +73,8 @@ pub fn runner_for(
         return RunnerKind::PerTrial;
     }
     // The built-in entries themselves, not entries that share their names.
-    // The lanes model an exact sensor only.
-    if method.is(Method::DEGHAT) && scenario.sensor.is_perfect() {
+    // The lanes model an exact sensor only, and no stand-off metrics.
+    if method.is(Method::DEGHAT) && scenario.sensor.is_perfect() && scenario.standoff.is_none() {
         return RunnerKind::Lanes;
     }
     let batch = models.effective_lockstep_batch();

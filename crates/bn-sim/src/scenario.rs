@@ -93,6 +93,12 @@ pub struct Scenario {
     /// [`network`](crate::network).
     #[serde(skip_serializing_if = "crate::network::NetworkSpec::is_perfect")]
     pub network: crate::network::NetworkSpec,
+    /// Stand-off tracking's geometry (`[standoff]`; absent by default, and
+    /// left out of the JSON then): the stand-off controllers hold it, and
+    /// a scenario with it reports the stand-off metrics. See
+    /// [`standoff`](crate::standoff).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub standoff: Option<crate::standoff::StandoffSpec>,
     /// Which per-trial average the tables report.
     pub metric: MetricSpec,
     /// Loss-of-track test (spec §5).
@@ -474,6 +480,7 @@ impl Default for Scenario {
             sensor: SensorSpec::default(),
             team: crate::team::TeamSpec::default(),
             network: crate::network::NetworkSpec::default(),
+            standoff: None,
             metric: MetricSpec::default(),
             track_loss: TrackLossSpec::default(),
         }
@@ -708,6 +715,9 @@ impl Scenario {
         self.sensor.validate()?;
         self.team.validate(self.initial.target_position)?;
         self.network.validate()?;
+        if let Some(s) = &self.standoff {
+            s.validate()?;
+        }
         steps_at_most("metric.last_steps", self.metric.last_steps, 1)?;
         positive("track_loss.max_range", self.track_loss.max_range)?;
         steps_at_most(

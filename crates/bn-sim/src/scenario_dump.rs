@@ -58,6 +58,8 @@ struct EveryField<'a> {
     sensor: &'a SensorSpec,
     team: &'a crate::team::TeamSpec,
     network: &'a crate::network::NetworkSpec,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    standoff: &'a Option<crate::standoff::StandoffSpec>,
     metric: &'a MetricSpec,
     track_loss: &'a TrackLossSpec,
 }
@@ -82,6 +84,7 @@ impl<'a> EveryField<'a> {
             sensor,
             team,
             network,
+            standoff,
             metric,
             track_loss,
         } = scenario;
@@ -101,6 +104,7 @@ impl<'a> EveryField<'a> {
             sensor,
             team,
             network,
+            standoff,
             metric,
             track_loss,
         }
@@ -139,6 +143,21 @@ pub fn spelled_out(
         out += &commented(&key_lines(
             [("range", &example.range), ("angle", &example.angle)],
             "initial.agent_polar",
+        )?);
+    }
+    if scenario.standoff.is_none() {
+        out += "\n# Stand-off tracking: the geometry the standoff-* controllers hold (they use\n\
+                # these defaults without the table) and, when set, the stand-off metrics.\n";
+        let d = crate::standoff::StandoffSpec::default();
+        out += "# [standoff]\n";
+        out += &commented(&key_lines(
+            [
+                ("angle_deg", &d.angle_deg),
+                ("sector_deg", &d.sector_deg),
+                ("band", &d.band),
+                ("settle_s", &d.settle_s),
+            ],
+            "standoff",
         )?);
     }
     let tables = registry.param_tables(scenario);

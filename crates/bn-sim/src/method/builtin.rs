@@ -8,6 +8,12 @@
 //! | `[estimators.oracle]` | `hold_steps` | the scenario's `warmup_steps` |
 //! | `[controllers.sui-t-pi]` | `integral_rate` | 50 (each step adds `ê`) |
 //! | `[estimators.ekf]`, `mp-ekf`, `ukf`, `pf`, `plkf`, `bc-plkf`, `imm` | see [`super::filters`] | |
+//! | `[controllers.standoff-weave]` | `amplitude_deg`, `period_s` | 20, 0.5 |
+//! | `[controllers.standoff-info]` | `horizon_steps`, `candidates`, `accel_psd`, `bearing_std`, `sector_use` | 5, 5, 2, the sensor's (0.01 for an exact one), 0.8 |
+//!
+//! The stand-off controllers hold the scenario's `[standoff]` geometry
+//! (its defaults without the table: behind the target, ±30°, ±2 m) at
+//! `[control] d_star`.
 //!
 //! The LSTM takes its weights from [`Models::lstm`](crate::Models::lstm) and
 //! its window length from them; `deghat`, `sui-p` and `torok` have no
@@ -17,7 +23,8 @@
 use alloc::vec;
 
 use bn_control::{
-    DeghatController, ExactOrbitController, Steering, SuiController, SuiVariant, TorokController,
+    DeghatController, ExactOrbitController, InfoSeeking, StandoffController, StandoffLaw, Steering,
+    SuiController, SuiVariant, TorokController, Weave,
 };
 use bn_estimators::{Deghat, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
@@ -233,6 +240,140 @@ fn build_exact_orbit(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     ))
 }
 
+/// `[controllers.standoff-weave]`: the weave's amplitude and period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StandoffWeaveParams {
+    /// Amplitude `A` of the aimed angle's oscillation (degrees, in
+    /// `(0, standoff.sector_deg]`).
+    pub amplitude_deg: f64,
+    /// Period `T` (s, > 0).
+    pub period_s: f64,
+}
+
+impl Default for StandoffWeaveParams {
+    fn default() -> Self {
+        Self {
+            amplitude_deg: 20.0,
+            period_s: 0.5,
+        }
+    }
+}
+
+/// `[controllers.standoff-info]`: the information criterion's settings
+/// (see [`InfoSeeking`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StandoffInfoParams {
+    /// Steps the criterion looks ahead, `1..=50`.
+    pub horizon_steps: u32,
+    /// Angular motions compared: odd, `3..=9`.
+    pub candidates: u32,
+    /// The criterion's target acceleration PSD (m²/s³, > 0).
+    pub accel_psd: f64,
+    /// The criterion's bearing noise (rad, > 0); default: the sensor's
+    /// `bearing_std`, or 0.01 for an exact sensor.
+    pub bearing_std: Option<f64>,
+    /// The fraction of the sector the motions may use, in `(0, 1]`.
+    pub sector_use: f64,
+}
+
+impl Default for StandoffInfoParams {
+    fn default() -> Self {
+        let d = InfoSeeking::default();
+        Self {
+            horizon_steps: d.horizon_steps,
+            candidates: d.candidates,
+            accel_psd: f64::from(d.accel_psd),
+            bearing_std: None,
+            sector_use: f64::from(d.sector_use),
+        }
+    }
+}
+
+fn build_standoff(setup: &Setup<'_>, law: StandoffLaw) -> Result<BuiltController, SimError> {
+    let spec = setup.scenario.standoff.unwrap_or_default();
+    spec.validate()?;
+    Ok(BuiltController::boxed(StandoffController::new(
+        setup.gains(),
+        spec.geometry(),
+        law,
+        setup.dt(),
+    )?))
+}
+
+fn build_standoff_pursuit(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
+    let _: NoParams = setup.documented_params()?;
+    build_standoff(setup, StandoffLaw::Pursuit)
+}
+
+fn build_standoff_weave(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
+    let p: StandoffWeaveParams = setup.documented_params()?;
+    let amplitude = setup.positive("amplitude_deg", p.amplitude_deg)?;
+    let sector = setup.scenario.standoff.unwrap_or_default().sector_deg;
+    if p.amplitude_deg > sector {
+        return Err(crate::error::invalid(
+            format!("{}.amplitude_deg", setup.table_path()),
+            format!(
+                "{} degrees is outside the sector (standoff.sector_deg = {sector})",
+                p.amplitude_deg
+            ),
+        ));
+    }
+    let weave = Weave {
+        amplitude: amplitude.to_radians(),
+        period: setup.positive("period_s", p.period_s)?,
+    };
+    build_standoff(setup, StandoffLaw::Weave(weave))
+}
+
+fn build_standoff_info(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
+    let p: StandoffInfoParams = setup.documented_params()?;
+    let bad = |field: &str, problem: String| {
+        crate::error::invalid(format!("{}.{field}", setup.table_path()), problem)
+    };
+    if !(1..=InfoSeeking::MAX_HORIZON).contains(&p.horizon_steps) {
+        return Err(bad(
+            "horizon_steps",
+            format!(
+                "must be in 1..={}, got {}",
+                InfoSeeking::MAX_HORIZON,
+                p.horizon_steps
+            ),
+        ));
+    }
+    if !(3..=InfoSeeking::MAX_CANDIDATES).contains(&p.candidates) || p.candidates % 2 == 0 {
+        return Err(bad(
+            "candidates",
+            format!(
+                "must be odd, in 3..={}, got {}",
+                InfoSeeking::MAX_CANDIDATES,
+                p.candidates
+            ),
+        ));
+    }
+    if !(p.sector_use > 0.0 && p.sector_use <= 1.0) {
+        return Err(bad(
+            "sector_use",
+            format!("must be in (0, 1], got {}", p.sector_use),
+        ));
+    }
+    let sensor = setup.scenario.sensor.bearing_std;
+    let bearing_std = match p.bearing_std {
+        Some(s) => setup.positive("bearing_std", s)?,
+        None if sensor > 0.0 => sensor as f32,
+        None => 0.01,
+    };
+    let info = InfoSeeking {
+        horizon_steps: p.horizon_steps,
+        candidates: p.candidates,
+        accel_psd: setup.positive("accel_psd", p.accel_psd)?,
+        bearing_std,
+        sector_use: p.sector_use as f32,
+    };
+    build_standoff(setup, StandoffLaw::Info(info))
+}
+
 fn build_truth<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let _: NoParams = setup.documented_params()?;
     Ok(BuiltEstimator::from(Oracle::new(
@@ -360,6 +501,34 @@ pub static EXACT_ORBIT_CONTROLLER: ControllerEntry = ControllerEntry {
     build: build_exact_orbit,
 };
 
+/// Stand-off pursuit: hold `d*` at `θ*` to the target's estimated
+/// heading, the naive baseline.
+pub static STANDOFF_PURSUIT_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "standoff-pursuit",
+    label: "stand-off pursuit",
+    about: "hold d* at the [standoff] angle to the target's heading, without orbiting (the naive baseline)",
+    spacing: false,
+    build: build_standoff_pursuit,
+};
+
+/// Stand-off with a lateral weave inside the sector.
+pub static STANDOFF_WEAVE_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "standoff-weave",
+    label: "stand-off weave",
+    about: "stand-off pursuit of an angle weaving A sin(2 pi t / T) inside the sector",
+    spacing: false,
+    build: build_standoff_weave,
+};
+
+/// Stand-off steering for information.
+pub static STANDOFF_INFO_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "standoff-info",
+    label: "stand-off info",
+    about: "stand-off that picks, each step, the lateral motion inside the sector that minimises the predicted position covariance",
+    spacing: false,
+    build: build_standoff_info,
+};
+
 /// `sui-plain` = Sui's estimator with the plain proportional controller.
 pub static SUI_PLAIN: MethodAlias = MethodAlias {
     name: "sui-plain",
@@ -386,13 +555,16 @@ pub static ESTIMATORS: [&EstimatorEntry; 13] = [
     filters::ALL[7],
 ];
 /// The built-in controllers.
-pub static CONTROLLERS: [&ControllerEntry; 6] = [
+pub static CONTROLLERS: [&ControllerEntry; 9] = [
     &TOROK_CONTROLLER,
     &EXACT_ORBIT_CONTROLLER,
     &TOROK_K0_CONTROLLER,
     &DEGHAT_CONTROLLER,
     &SUI_T_PI_CONTROLLER,
     &SUI_P_CONTROLLER,
+    &STANDOFF_PURSUIT_CONTROLLER,
+    &STANDOFF_WEAVE_CONTROLLER,
+    &STANDOFF_INFO_CONTROLLER,
 ];
 /// `bearing-nav`: the project's own method, the model-matched
 /// nonholonomic EKF with the discretisation-exact orbit law (see

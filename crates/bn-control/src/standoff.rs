@@ -227,7 +227,7 @@ impl StandoffController {
                     return Err(bad("horizon_steps", i.horizon_steps));
                 }
                 if !(3..=InfoSeeking::MAX_CANDIDATES).contains(&i.candidates)
-                    || i.candidates % 2 == 0
+                    || i.candidates.is_multiple_of(2)
                 {
                     return Err(bad("candidates", i.candidates));
                 }

@@ -168,9 +168,11 @@ impl StandoffAccumulator {
         let e = range - self.d_star;
         self.range_squares += e * e;
         self.range_steps += 1;
-        self.band_violations += u32::from(!(e.abs() <= self.band));
+        let in_band = e.abs() <= self.band; // false for NaN
+        self.band_violations += u32::from(!in_band);
         let speed = target_velocity.norm();
-        if !(speed >= HEADING_SPEED) {
+        let heading_known = speed >= HEADING_SPEED; // false for NaN
+        if !heading_known {
             return;
         }
         let q = agent - target;
@@ -178,7 +180,8 @@ impl StandoffAccumulator {
         let off = wrap(theta - self.angle);
         self.angle_squares += off * off;
         self.angle_steps += 1;
-        self.sector_violations += u32::from(!(off.abs() <= self.sector));
+        let inside = off.abs() <= self.sector; // false for NaN
+        self.sector_violations += u32::from(!inside);
     }
 
     /// The trial's metrics (NaN fractions and RMS where the window is

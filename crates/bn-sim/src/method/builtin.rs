@@ -342,7 +342,8 @@ fn build_standoff_info(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
             ),
         ));
     }
-    if !(3..=InfoSeeking::MAX_CANDIDATES).contains(&p.candidates) || p.candidates % 2 == 0 {
+    if !(3..=InfoSeeking::MAX_CANDIDATES).contains(&p.candidates) || p.candidates.is_multiple_of(2)
+    {
         return Err(bad(
             "candidates",
             format!(

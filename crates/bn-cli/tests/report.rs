@@ -37,7 +37,7 @@ fn check(out: &Output, what: &str) {
     );
 }
 
-const FIGURES: [&str; 10] = [
+const FIGURES: [&str; 11] = [
     "fig3-constant-velocity-trajectory",
     "fig4-constant-velocity-sweep",
     "fig5-circle-trajectory",
@@ -48,9 +48,10 @@ const FIGURES: [&str; 10] = [
     "fig10-noise-histogram",
     "fig11-fast-target",
     "fig12-fast-trajectory",
+    "standoff-trajectory",
 ];
 
-const EXPERIMENTS: [&str; 17] = [
+const EXPERIMENTS: [&str; 18] = [
     "fig4-constant-velocity",
     "fig6-circle",
     "table1-nonholonomic",
@@ -68,6 +69,7 @@ const EXPERIMENTS: [&str; 17] = [
     "fig11-fast-constant-velocity",
     "fig11-fast-circle",
     "fig11-fast-nonholonomic",
+    "standoff",
 ];
 
 fn read_json(path: &Path) -> Value {

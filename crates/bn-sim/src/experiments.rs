@@ -159,6 +159,15 @@ pub const FAULT_GRIDS: [FaultGrid; 7] = [
 /// The combined "field" sensor (`configs/eval/faults-field.toml`).
 pub const FAULTS_FIELD: &str = include_str!("../../../configs/eval/faults-field.toml");
 
+/// The stand-off experiment's scenario (`configs/eval/standoff.toml`):
+/// Table I's targets, 0.01 rad of bearing noise, the agent to stay behind.
+pub const STANDOFF: &str = include_str!("../../../configs/eval/standoff.toml");
+
+/// The stand-off experiment's methods: the three stand-off laws on the
+/// nonholonomic EKF, and bearing-nav's orbit beside them.
+pub const STANDOFF_METHODS: &str =
+    "nh-ekf+standoff-pursuit,nh-ekf+standoff-weave,nh-ekf+standoff-info,bearing-nav";
+
 /// The methods of the fault grids: the paper's three, the Bayesian
 /// filters that the field compares, and bearing-nav.
 pub const FAULT_METHODS: &str = "deghat,sui,lstm,ekf,ukf,imm,bearing-nav";
@@ -495,6 +504,22 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
         methods: Method::parse_list(crate::method::DEFAULT_METHODS)?,
         weights: Some(WEIGHTS_MAIN),
     });
+    // Stand-off tracking at Table I's scale.
+    let mut standoff = noise_scenario(STANDOFF)?;
+    standoff.seed = seed;
+    standoff.trials = size.table1_trials;
+    out.push(Experiment {
+        id: "standoff".into(),
+        command: eval_command(
+            "configs/eval/standoff.toml",
+            &standoff,
+            STANDOFF_METHODS,
+            None,
+        ),
+        scenario: standoff,
+        methods: Method::parse_list(STANDOFF_METHODS)?,
+        weights: None,
+    });
     let fault_methods = Method::parse_list(FAULT_METHODS)?;
     for fault in FAULT_GRIDS {
         let mut grid = fault.grid()?;
@@ -532,7 +557,8 @@ fn document(doc: &str) -> Result<Value, SimError> {
     })
 }
 
-/// The trajectory figures (the paper's Figs. 3, 5, 7, 9 and 12).
+/// The trajectory figures (the paper's Figs. 3, 5, 7, 9 and 12, then
+/// stand-off tracking's).
 pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>, SimError> {
     let methods = [Method::DEGHAT, Method::SUI, Method::LSTM, Method::ORACLE];
     let per_method = |scenario: &Scenario, weights: &'static str| {
@@ -589,6 +615,20 @@ pub fn trajectories(seed: u64) -> Result<Vec<TrajectorySpec>, SimError> {
         title: "Fast target: constant velocity v = 24 m/s, k_t = 25, k_r = 4".into(),
         runs: per_method(&fast, WEIGHTS_FAST),
         trial: 14,
+    });
+    // Stand-off: the first 10 s of trial 0, every stand-off law and the orbit.
+    let mut standoff = noise_scenario(STANDOFF)?;
+    standoff.seed = seed;
+    standoff.trials = 1;
+    standoff.steps = 500;
+    out.push(TrajectorySpec {
+        id: "standoff-trajectory".into(),
+        title: format!("Stand-off behind a nonholonomic target, trial 0 (seed {seed}), 10 s"),
+        runs: Method::parse_list(STANDOFF_METHODS)?
+            .into_iter()
+            .map(|m| (m.label().to_string(), standoff.clone(), m, None))
+            .collect(),
+        trial: 0,
     });
     Ok(out)
 }

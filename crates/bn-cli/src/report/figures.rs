@@ -300,20 +300,21 @@ fn with_strip<DB: DrawingBackend>(area: &Area<DB>) -> (Area<DB>, Area<DB>) {
     area.split_vertically(40)
 }
 
-/// Series colours: by method when the runs are distinct methods, else by
-/// position.
+/// Series colours: by method when the runs are distinct methods of
+/// distinct colours, else by position (pairs of one estimator with several
+/// controllers share the estimator's colour).
 fn colors(methods: &[Method]) -> Vec<RGBColor> {
-    let distinct = bn_sim::experiments::distinct(methods);
-    methods
-        .iter()
-        .enumerate()
-        .map(|(i, &m)| {
-            if distinct {
-                method_color(m)
-            } else {
-                PALETTE[i % PALETTE.len()]
-            }
-        })
+    let by_method: Vec<RGBColor> = methods.iter().map(|&m| method_color(m)).collect();
+    let distinct = bn_sim::experiments::distinct(methods)
+        && by_method
+            .iter()
+            .enumerate()
+            .all(|(i, c)| !by_method[..i].contains(c));
+    if distinct {
+        return by_method;
+    }
+    (0..methods.len())
+        .map(|i| PALETTE[i % PALETTE.len()])
         .collect()
 }
 

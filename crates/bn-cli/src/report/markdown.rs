@@ -111,6 +111,7 @@ pub fn render(inputs: &Inputs<'_>) -> String {
     sweeps(&mut out, inputs);
     fast(&mut out, inputs);
     faults(&mut out, inputs);
+    standoff(&mut out, inputs);
     files(&mut out);
     out
 }
@@ -852,6 +853,59 @@ fn faults(out: &mut String, inputs: &Inputs<'_>) {
              (log scale) and the share of trials lost, against each fault's level",
         );
     }
+}
+
+/// Stand-off tracking (the paper's third extension, docs/standoff.md):
+/// each law's estimation, range and sector metrics, and the trajectories.
+fn standoff(out: &mut String, inputs: &Inputs<'_>) {
+    let Some((e, r)) = find(inputs, "standoff") else {
+        return;
+    };
+    let Some(spec) = &r.scenario.standoff else {
+        return;
+    };
+    let _ = writeln!(
+        out,
+        "\n## Stand-off tracking\n\n\
+         The paper's conclusion names \"tracking controllers that maintain a set distance from \
+         the target but do not circumnavigate\". The agent is to stay d* = {} m from the target \
+         at {}° to its heading (behind it), inside a sector of ±{}° and a band of ±{} m, with \
+         {} rad of bearing noise ({} trials × {} steps; the stand-off metrics from {} s on, the \
+         sector over the steps where the target moves at 0.5 m/s or more). Holding a fixed \
+         place behind the target keeps the bearing constant, and the range unobservable; the \
+         weave and the information-seeking law move across the line of sight inside the \
+         sector (docs/standoff.md).\n\n\
+         | Method | Estimation | Range RMS | In sector | Angle RMS (°) | Lost |\n\
+         |---|---|---|---|---|---|",
+        r.scenario.control.d_star,
+        spec.angle_deg,
+        spec.sector_deg,
+        spec.band,
+        r.scenario.sensor.bearing_std,
+        r.scenario.trials,
+        r.scenario.steps,
+        spec.settle_s,
+    );
+    for m in &r.summary {
+        let Some(s) = &m.standoff else { continue };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {:.2} % | {} | {} |",
+            m.method.label(),
+            pm(&m.estimation),
+            pm(&s.range_rms),
+            100.0 * s.sector_kept_pooled,
+            pm(&s.angle_rms_deg),
+            lost(m, r.scenario.trials),
+        );
+    }
+    command(out, e);
+    figure(
+        out,
+        "standoff-trajectory",
+        "Stand-off tracking, the first 10 s of trial 0: the target (black), each law's agent \
+         (thick) and its estimate of the target (thin), and the errors per step",
+    );
 }
 
 fn files(out: &mut String) {

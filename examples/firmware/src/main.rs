@@ -9,8 +9,11 @@
 //! trial recorded on the host (trial 0 of Table I with the embedded model in
 //! the loop, see `build.rs`), and bearing-nav's control law
 //! (`bn_control::ExactOrbitController`, `Gains::PAPER`) turns the
-//! nonholonomic EKF's estimate into a velocity command. Each step prints one
-//! line over semihosting:
+//! nonholonomic EKF's estimate into a velocity command. The
+//! information-seeking stand-off law (`bn_control::StandoffController`,
+//! `StandoffLaw::Info(InfoSeeking::default())`, behind the target) runs on
+//! the same estimate every step, timed only: its command is not printed.
+//! Each step prints one line over semihosting:
 //!
 //! ```text
 //! step lstm_dx lstm_dy lstm_vx lstm_vy sui_dx … deghat_dx deghat_dy ekf_dx … pf_vy nh_ekf_dx … nh_ekf_vy exact_orbit_ux exact_orbit_uy
@@ -25,7 +28,10 @@
 #![no_std]
 #![no_main]
 
-use bn_control::{ControlInput, Controller, ExactOrbitController, Gains};
+use bn_control::{
+    ControlInput, Controller, ExactOrbitController, Gains, InfoSeeking, StandoffController,
+    StandoffGeometry, StandoffLaw,
+};
 use bn_estimators::filter::{
     Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams, ParticleFilter,
     ParticleParams, Plkf, Ukf, UnscentedParams,
@@ -223,6 +229,11 @@ mod mark {
     pub fn exact_orbit() -> u32 {
         core::hint::black_box(13)
     }
+    /// Opens the information-seeking stand-off law's span.
+    #[inline(never)]
+    pub fn standoff_info() -> u32 {
+        core::hint::black_box(14)
+    }
     /// Closes the open span.
     #[inline(never)]
     pub fn end() -> u32 {
@@ -412,9 +423,20 @@ fn main() -> ! {
         Ok(c) => c,
         Err(e) => fail("exact-orbit", &e),
     };
+    // Timed only (no output column): 5 candidate motions × 5 steps of a
+    // 4 × 4 covariance prediction and bearing update a step.
+    let mut standoff_info = match StandoffController::new(
+        Gains::PAPER,
+        StandoffGeometry::behind(),
+        StandoffLaw::Info(InfoSeeking::default()),
+        0.02,
+    ) {
+        Ok(c) => c,
+        Err(e) => fail("standoff-info", &e),
+    };
 
     hprintln!(
-        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, the filters and exact-orbit on {} observations of {}",
+        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, the filters, exact-orbit and standoff-info on {} observations of {}",
         HIDDEN_SIZE,
         HORIZON,
         fixture::WEIGHTS_NAME,
@@ -429,6 +451,7 @@ fn main() -> ! {
     let (mut c_plkf, mut c_bc_plkf) = (Timing::new(), Timing::new());
     let (mut c_imm, mut c_pf) = (Timing::new(), Timing::new());
     let (mut c_nh_ekf, mut c_exact_orbit) = (Timing::new(), Timing::new());
+    let mut c_standoff_info = Timing::new();
     let run_start = DWT::cycle_count();
     for (step, o) in fixture::OBSERVATIONS.iter().enumerate() {
         let obs = Observation {
@@ -463,6 +486,13 @@ fn main() -> ! {
             &mut c_exact_orbit,
             mark::exact_orbit,
         );
+        // `timed_control` keeps the command (`black_box`); it is not printed.
+        let _ = timed_control(
+            &mut standoff_info,
+            &control,
+            &mut c_standoff_info,
+            mark::standoff_info,
+        );
         let mut line = Line::new();
         {
             use core::fmt::Write as _;
@@ -495,6 +525,7 @@ fn main() -> ! {
         ("pf", &c_pf),
         ("nh_ekf", &c_nh_ekf),
         ("exact_orbit", &c_exact_orbit),
+        ("standoff_info", &c_standoff_info),
     ];
     if run_cycles == 0 || c_lstm.cycles.total == 0 {
         hprintln!("# cycles: DWT CYCCNT did not advance on this machine; timing skipped");

@@ -41,6 +41,7 @@ pub mod deghat;
 pub mod error;
 pub mod exact;
 pub mod gains;
+mod information;
 pub mod standoff;
 pub mod sui;
 pub mod team;

@@ -26,11 +26,11 @@
 
 use bn_estimators::Estimate;
 use bn_estimators::math::Vec2;
-use bn_estimators::observation::Covariance;
 
 use crate::controller::{ControlInput, Controller};
 use crate::error::{ControlError, check_positive};
 use crate::gains::Gains;
+use crate::information::{assumed_covariance, horizon_trace, process_noise};
 
 /// Where the agent is to stay, besides the distance `d*` (the gains'
 /// `d_star`): the relative angle `θ*`, the sector `|θ − θ*| ≤ θ_max` and
@@ -325,23 +325,16 @@ impl StandoffController {
             // 0, +1, −1, +2, −2, ...
             let i = if c % 2 == 1 { (c + 1) / 2 } else { -(c / 2) };
             let omega = omega_max * i as f32 / half as f32;
-            let mut p = prior;
             let mut r = range;
             let mut a = alpha;
-            let mut first = a;
-            for j in 0..info.horizon_steps {
+            let mut first = None;
+            let score = horizon_trace(&prior, &q, r2, dt, info.horizon_steps, |_| {
                 r = d_star + (r - d_star) * self.decay;
                 a = (a + omega * dt).clamp(lo, hi);
-                if j == 0 {
-                    first = a;
-                }
-                predict(&mut p, &q, dt);
-                let (s, c) = libm::sincosf(heading + a);
-                // The agent at r (cos, sin) from the target: the bearing's
-                // gradient in the target's position is ⊥ to it, over r.
-                update(&mut p, [-s / r, c / r], r2);
-            }
-            let score = p[(0, 0)] + p[(1, 1)];
+                first.get_or_insert(a);
+                (heading + a, r)
+            });
+            let first = first.unwrap_or(a);
             if score < best.0 {
                 best = (score, first);
             }
@@ -358,75 +351,6 @@ fn wrap(x: f32) -> f32 {
         w + tau
     } else {
         w
-    }
-}
-
-/// Where an estimate has no covariance: an uncertainty of 30 % of the range
-/// along the line of sight, `r σ` across it and 5 m/s on each velocity
-/// component.
-fn assumed_covariance(estimate: &Estimate, range: f32, bearing_std: f32) -> Covariance {
-    let e = if range > 0.0 {
-        estimate.relative_position / range
-    } else {
-        Vec2::new(1.0, 0.0)
-    };
-    let along = (0.3 * range) * (0.3 * range);
-    let across = (range * bearing_std) * (range * bearing_std);
-    let mut p = Covariance::zeros();
-    p[(0, 0)] = along * e.x * e.x + across * e.y * e.y;
-    p[(1, 1)] = along * e.y * e.y + across * e.x * e.x;
-    p[(0, 1)] = (along - across) * e.x * e.y;
-    p[(1, 0)] = p[(0, 1)];
-    p[(2, 2)] = 25.0;
-    p[(3, 3)] = 25.0;
-    p
-}
-
-/// The constant-velocity model's process noise over `dt` for PSD `q`
-/// (state `[p_x, p_y, v_x, v_y]`).
-fn process_noise(q: f32, dt: f32) -> Covariance {
-    let (a, b, c) = (q * dt * dt * dt / 3.0, q * dt * dt / 2.0, q * dt);
-    let mut m = Covariance::zeros();
-    for i in 0..2 {
-        m[(i, i)] = a;
-        m[(i, i + 2)] = b;
-        m[(i + 2, i)] = b;
-        m[(i + 2, i + 2)] = c;
-    }
-    m
-}
-
-/// `P ← F P Fᵀ + Q` for the constant-velocity `F = [I, dt I; 0, I]`.
-fn predict(p: &mut Covariance, q: &Covariance, dt: f32) {
-    // Rows then columns: position rows gain dt × velocity rows.
-    for i in 0..2 {
-        for j in 0..4 {
-            p[(i, j)] += dt * p[(i + 2, j)];
-        }
-    }
-    for j in 0..2 {
-        for i in 0..4 {
-            p[(i, j)] += dt * p[(i, j + 2)];
-        }
-    }
-    *p += q;
-}
-
-/// The Kalman update of `P` by one bearing with position gradient `h`
-/// and noise variance `r2`: `P ← P − (P hᵀ)(h P) / (h P hᵀ + r2)`.
-fn update(p: &mut Covariance, h: [f32; 2], r2: f32) {
-    let mut ph = [0.0f32; 4];
-    for (i, v) in ph.iter_mut().enumerate() {
-        *v = p[(i, 0)] * h[0] + p[(i, 1)] * h[1];
-    }
-    let s = h[0] * ph[0] + h[1] * ph[1] + r2;
-    if !(s > 0.0 && s.is_finite()) {
-        return;
-    }
-    for i in 0..4 {
-        for j in 0..4 {
-            p[(i, j)] -= ph[i] * ph[j] / s;
-        }
     }
 }
 
@@ -463,6 +387,7 @@ impl Controller for StandoffController {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use bn_estimators::observation::Covariance;
 
     const DT: f32 = 0.02;
 

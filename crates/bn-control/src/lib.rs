@@ -14,6 +14,7 @@
 //! | [`DeghatController`] | `k_r(‖d̂‖ − d*) φ + k_t φ̄` | Deghat 2014 |
 //! | [`SuiController`] | Sui-T-PI (default) or the plain P variant | Sui 2024 |
 //! | [`ExactOrbitController`] | the velocity that puts the agent on the orbit one step ahead | bearing-nav mode |
+//! | [`InformativeOrbitController`] | the exact orbit law at the radius in `d* ± δ` that minimises the predicted position covariance | the information-seeking orbit |
 //! | [`StandoffController`] | hold `d*` at an angle `θ*` to the target's heading, by pursuit, a weave or an information criterion | stand-off tracking |
 //!
 //! `no_std`, `f32`, no allocation and no panics in [`Controller::control`].
@@ -42,6 +43,7 @@ pub mod error;
 pub mod exact;
 pub mod gains;
 mod information;
+pub mod informative_orbit;
 pub mod standoff;
 pub mod sui;
 pub mod team;
@@ -52,6 +54,7 @@ pub use deghat::DeghatController;
 pub use error::ControlError;
 pub use exact::{ExactOrbitController, Steering};
 pub use gains::Gains;
+pub use informative_orbit::InformativeOrbitController;
 pub use standoff::{InfoSeeking, StandoffController, StandoffGeometry, StandoffLaw, Weave};
 pub use sui::{SuiController, SuiVariant};
 pub use team::OrbitGap;

@@ -147,3 +147,32 @@ fn bad_settings_name_their_field() {
     .unwrap_err();
     assert!(err.to_string().contains("angle"), "{err}");
 }
+
+#[test]
+fn the_information_seeking_orbit_is_the_inner_edge_of_its_band() {
+    // The criterion (the predicted position covariance after 5 bearings)
+    // always prefers the closest orbit: the estimates are those of the
+    // plain exact orbit at d* − δ, and the range error is δ.
+    let s = scenario(8, 400);
+    let info = eval(&s, "nh-ekf+exact-orbit-info");
+    let mut inner = s.clone();
+    inner.control.d_star -= 1.0;
+    let plain = eval(&inner, "bearing-nav");
+    for (a, b) in info.trials.iter().zip(&plain.trials) {
+        assert_eq!(a.results[0].estimation, b.results[0].estimation);
+    }
+    let control = info.summary[0].control.mean;
+    assert!((control - 1.0).abs() < 0.1, "{control}");
+    let mut bad = s.clone();
+    bad.controllers.insert(
+        "exact-orbit-info".into(),
+        serde_json::json!({ "band": 10.0 }),
+    );
+    let m = Registry::builtin()
+        .method("nh-ekf+exact-orbit-info")
+        .unwrap();
+    assert!(matches!(
+        m.check(&bad, &Models::default()),
+        Err(SimError::InvalidScenario { ref field, .. }) if field == "controllers.exact-orbit-info.band"
+    ));
+}

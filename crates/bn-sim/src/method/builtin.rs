@@ -9,6 +9,7 @@
 //! | `[controllers.sui-t-pi]` | `integral_rate` | 50 (each step adds `ê`) |
 //! | `[estimators.ekf]`, `mp-ekf`, `ukf`, `pf`, `plkf`, `bc-plkf`, `imm` | see [`super::filters`] | |
 //! | `[controllers.standoff-weave]` | `amplitude_deg`, `period_s` | 20, 0.5 |
+//! | `[controllers.exact-orbit-info]` | `band`, `radii`, `horizon_steps`, `accel_psd`, `bearing_std` | 1 m, 5, 5, 2, the sensor's (0.01 for an exact one) |
 //! | `[controllers.standoff-info]` | `horizon_steps`, `candidates`, `accel_psd`, `bearing_std`, `sector_use` | 5, 5, 2, the sensor's (0.01 for an exact one), 0.8 |
 //!
 //! The stand-off controllers hold the scenario's `[standoff]` geometry
@@ -23,8 +24,8 @@
 use alloc::vec;
 
 use bn_control::{
-    DeghatController, ExactOrbitController, InfoSeeking, StandoffController, StandoffLaw, Steering,
-    SuiController, SuiVariant, TorokController, Weave,
+    DeghatController, ExactOrbitController, InfoSeeking, InformativeOrbitController,
+    StandoffController, StandoffLaw, Steering, SuiController, SuiVariant, TorokController, Weave,
 };
 use bn_estimators::{Deghat, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
@@ -359,12 +360,7 @@ fn build_standoff_info(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
             format!("must be in (0, 1], got {}", p.sector_use),
         ));
     }
-    let sensor = setup.scenario.sensor.bearing_std;
-    let bearing_std = match p.bearing_std {
-        Some(s) => setup.positive("bearing_std", s)?,
-        None if sensor > 0.0 => sensor as f32,
-        None => 0.01,
-    };
+    let bearing_std = criterion_bearing_std(setup, p.bearing_std)?;
     let info = InfoSeeking {
         horizon_steps: p.horizon_steps,
         candidates: p.candidates,
@@ -373,6 +369,83 @@ fn build_standoff_info(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
         sector_use: p.sector_use as f32,
     };
     build_standoff(setup, StandoffLaw::Info(info))
+}
+
+/// `[controllers.exact-orbit-info]`: the information-seeking orbit's band
+/// and criterion (see [`InformativeOrbitController`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OrbitInfoParams {
+    /// The band `δ` (m, in `(0, d*)`): radii in `d* ± δ`.
+    pub band: f64,
+    /// Radii compared: odd, `3..=9`.
+    pub radii: u32,
+    /// Steps the criterion looks ahead, `1..=50`.
+    pub horizon_steps: u32,
+    /// The criterion's target acceleration PSD (m²/s³, > 0).
+    pub accel_psd: f64,
+    /// The criterion's bearing noise (rad, > 0); default: the sensor's
+    /// `bearing_std`, or 0.01 for an exact sensor.
+    pub bearing_std: Option<f64>,
+}
+
+impl Default for OrbitInfoParams {
+    fn default() -> Self {
+        Self {
+            band: 1.0,
+            radii: 5,
+            horizon_steps: 5,
+            accel_psd: 2.0,
+            bearing_std: None,
+        }
+    }
+}
+
+/// The criterion's bearing noise: the table's, else the sensor's, else 0.01.
+fn criterion_bearing_std(setup: &Setup<'_>, given: Option<f64>) -> Result<f32, SimError> {
+    let sensor = setup.scenario.sensor.bearing_std;
+    match given {
+        Some(s) => setup.positive("bearing_std", s),
+        None if sensor > 0.0 => Ok(sensor as f32),
+        None => Ok(0.01),
+    }
+}
+
+fn build_exact_orbit_info(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
+    let p: OrbitInfoParams = setup.documented_params()?;
+    let bad = |field: &str, problem: String| {
+        crate::error::invalid(format!("{}.{field}", setup.table_path()), problem)
+    };
+    let d_star = setup.scenario.control.d_star;
+    if !(p.band > 0.0 && p.band < d_star) {
+        return Err(bad(
+            "band",
+            format!("must be in (0, d* = {d_star}), got {}", p.band),
+        ));
+    }
+    if !(3..=bn_control::informative_orbit::MAX_RADII as u32).contains(&p.radii)
+        || p.radii.is_multiple_of(2)
+    {
+        return Err(bad(
+            "radii",
+            format!("must be odd, in 3..=9, got {}", p.radii),
+        ));
+    }
+    if !(1..=50).contains(&p.horizon_steps) {
+        return Err(bad(
+            "horizon_steps",
+            format!("must be in 1..=50, got {}", p.horizon_steps),
+        ));
+    }
+    Ok(BuiltController::boxed(InformativeOrbitController::new(
+        setup.gains(),
+        setup.dt(),
+        p.band as f32,
+        p.radii,
+        p.horizon_steps,
+        setup.positive("accel_psd", p.accel_psd)?,
+        criterion_bearing_std(setup, p.bearing_std)?,
+    )?))
 }
 
 fn build_truth<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
@@ -502,6 +575,16 @@ pub static EXACT_ORBIT_CONTROLLER: ControllerEntry = ControllerEntry {
     build: build_exact_orbit,
 };
 
+/// The information-seeking orbit: the exact orbit law at the radius in
+/// `d* ± δ` that minimises the predicted position covariance.
+pub static EXACT_ORBIT_INFO_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "exact-orbit-info",
+    label: "exact orbit, info radius",
+    about: "the exact orbit law at the radius in d* +- band that minimises the predicted position covariance, chosen each step",
+    spacing: false,
+    build: build_exact_orbit_info,
+};
+
 /// Stand-off pursuit: hold `d*` at `θ*` to the target's estimated
 /// heading, the naive baseline.
 pub static STANDOFF_PURSUIT_CONTROLLER: ControllerEntry = ControllerEntry {
@@ -556,7 +639,7 @@ pub static ESTIMATORS: [&EstimatorEntry; 13] = [
     filters::ALL[7],
 ];
 /// The built-in controllers.
-pub static CONTROLLERS: [&ControllerEntry; 9] = [
+pub static CONTROLLERS: [&ControllerEntry; 10] = [
     &TOROK_CONTROLLER,
     &EXACT_ORBIT_CONTROLLER,
     &TOROK_K0_CONTROLLER,
@@ -566,6 +649,7 @@ pub static CONTROLLERS: [&ControllerEntry; 9] = [
     &STANDOFF_PURSUIT_CONTROLLER,
     &STANDOFF_WEAVE_CONTROLLER,
     &STANDOFF_INFO_CONTROLLER,
+    &EXACT_ORBIT_INFO_CONTROLLER,
 ];
 /// `bearing-nav`: the project's own method, the model-matched
 /// nonholonomic EKF with the discretisation-exact orbit law (see

@@ -31,7 +31,7 @@ use std::path::Path;
 const LAYERS: [&[&str]; 6] = [
     &["error", "input", "limits", "math", "rng", "param"],
     &[
-        "target", "sensor", "agent", "team", "network", "scenario", "grid", "models",
+        "target", "sensor", "agent", "team", "network", "standoff", "scenario", "grid", "models",
     ],
     &["estimator", "fusion", "truth", "metrics", "episode"],
     &["method"],

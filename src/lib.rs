@@ -75,6 +75,8 @@ pub mod documentation {
     pub struct CApi;
     #[doc = include_str!("../docs/teams.md")]
     pub struct Teams;
+    #[doc = include_str!("../docs/standoff.md")]
+    pub struct Standoff;
     #[doc = include_str!("../docs/book/SUMMARY.md")]
     pub struct BookSummary;
 }

@@ -13,6 +13,43 @@ use bn_estimators::Estimate;
 use bn_estimators::math::Vec2;
 use bn_estimators::observation::Covariance;
 
+use crate::error::ControlError;
+
+/// The longest horizon a criterion looks ahead (steps).
+pub(crate) const MAX_HORIZON: u32 = 50;
+/// The most candidates a criterion compares.
+pub(crate) const MAX_CANDIDATES: u32 = 9;
+
+/// Checks a criterion's horizon (`1..=`[`MAX_HORIZON`]) and its candidate
+/// count `count` (odd, `3..=`[`MAX_CANDIDATES`]), naming `count_name`.
+pub(crate) fn check_counts(
+    horizon_steps: u32,
+    count_name: &'static str,
+    count: u32,
+) -> Result<(), ControlError> {
+    let bad = |name, value: u32| ControlError::BadParameter {
+        name,
+        value: value as f32,
+    };
+    if !(1..=MAX_HORIZON).contains(&horizon_steps) {
+        return Err(bad("horizon_steps", horizon_steps));
+    }
+    if !(3..=MAX_CANDIDATES).contains(&count) || count.is_multiple_of(2) {
+        return Err(bad(count_name, count));
+    }
+    Ok(())
+}
+
+/// Candidate `c` of `count` (odd) spread over `[−scale, scale]`, in the
+/// order `0, +1, −1, +2, −2, …` (in steps of `scale / ((count − 1) / 2)`),
+/// so that a tie, kept by the first, keeps the candidate nearest 0.
+pub(crate) fn spread(scale: f32, c: u32, count: u32) -> f32 {
+    let half = (count / 2) as i32;
+    let c = c as i32;
+    let i = if c % 2 == 1 { (c + 1) / 2 } else { -(c / 2) };
+    scale * i as f32 / half as f32
+}
+
 /// Where an estimate has no covariance: an uncertainty of 30 % of the range
 /// along the line of sight, `r σ` across it and 5 m/s on each velocity
 /// component.

@@ -8,10 +8,10 @@ use crate::controller::{ControlInput, Controller};
 use crate::error::{ControlError, check_positive};
 use crate::exact::ExactOrbitController;
 use crate::gains::Gains;
-use crate::information::{assumed_covariance, horizon_trace, process_noise};
+use crate::information::{self, assumed_covariance, horizon_trace, process_noise};
 
 /// The most radii an [`InformativeOrbitController`] compares.
-pub const MAX_RADII: usize = 9;
+pub const MAX_RADII: usize = information::MAX_CANDIDATES as usize;
 
 /// The exact orbit law ([`ExactOrbitController`]) at one of `radii`
 /// radii `d* + δ i / ((radii − 1) / 2)`, `i ∈ [−(radii − 1)/2, (radii − 1)/2]`,
@@ -73,26 +73,15 @@ impl InformativeOrbitController {
                 value: band,
             });
         }
-        let bad = |name, value: u32| ControlError::BadParameter {
-            name,
-            value: value as f32,
-        };
-        if !(3..=MAX_RADII as u32).contains(&radii) || radii.is_multiple_of(2) {
-            return Err(bad("radii", radii));
-        }
-        if !(1..=50).contains(&horizon_steps) {
-            return Err(bad("horizon_steps", horizon_steps));
-        }
+        information::check_counts(horizon_steps, "radii", radii)?;
         let accel_psd = check_positive("accel_psd", accel_psd)?;
         let bearing_std = check_positive("bearing_std", bearing_std)?;
         let base = ExactOrbitController::new(gains, dt)?;
         let mut laws = [base; MAX_RADII];
         let mut offsets = [0.0; MAX_RADII];
-        let half = (radii / 2) as i32;
-        for c in 0..radii as i32 {
-            // 0, +1, −1, +2, −2, ...: ties keep the radius nearest d*.
-            let i = if c % 2 == 1 { (c + 1) / 2 } else { -(c / 2) };
-            let offset = band * i as f32 / half as f32;
+        for c in 0..radii {
+            // Ties keep the radius nearest d*.
+            let offset = information::spread(band, c, radii);
             let at = Gains {
                 d_star: gains.d_star + offset,
                 ..gains

@@ -25,12 +25,12 @@
 //! the direction from the agent to the target: the agent starts "behind").
 
 use bn_estimators::Estimate;
-use bn_estimators::math::Vec2;
+use bn_estimators::math::{Vec2, wrap_angle};
 
 use crate::controller::{ControlInput, Controller};
 use crate::error::{ControlError, check_positive};
 use crate::gains::Gains;
-use crate::information::{assumed_covariance, horizon_trace, process_noise};
+use crate::information::{self, assumed_covariance, horizon_trace, process_noise};
 
 /// Where the agent is to stay, besides the distance `d*` (the gains'
 /// `d_star`): the relative angle `θ*`, the sector `|θ − θ*| ≤ θ_max` and
@@ -108,9 +108,9 @@ pub struct InfoSeeking {
 
 impl InfoSeeking {
     /// The longest horizon.
-    pub const MAX_HORIZON: u32 = 50;
+    pub const MAX_HORIZON: u32 = information::MAX_HORIZON;
     /// The most candidate motions.
-    pub const MAX_CANDIDATES: u32 = 9;
+    pub const MAX_CANDIDATES: u32 = information::MAX_CANDIDATES;
 }
 
 impl Default for InfoSeeking {
@@ -219,18 +219,7 @@ impl StandoffController {
                 }
             }
             StandoffLaw::Info(i) => {
-                let bad = |name, value: u32| ControlError::BadParameter {
-                    name,
-                    value: value as f32,
-                };
-                if !(1..=InfoSeeking::MAX_HORIZON).contains(&i.horizon_steps) {
-                    return Err(bad("horizon_steps", i.horizon_steps));
-                }
-                if !(3..=InfoSeeking::MAX_CANDIDATES).contains(&i.candidates)
-                    || i.candidates.is_multiple_of(2)
-                {
-                    return Err(bad("candidates", i.candidates));
-                }
+                information::check_counts(i.horizon_steps, "candidates", i.candidates)?;
                 check_positive("accel_psd", i.accel_psd)?;
                 check_positive("bearing_std", i.bearing_std)?;
                 check_positive("sector_use", i.sector_use)?;
@@ -279,7 +268,7 @@ impl StandoffController {
     /// relative angle `alpha` now.
     fn aim(&self, step: u32, alpha: f32, range: f32, estimate: &Estimate, heading: f32) -> f32 {
         let g = &self.geometry;
-        let close = |aim: f32| aim + wrap(alpha - aim) * self.decay;
+        let close = |aim: f32| aim + wrap_angle(alpha - aim) * self.decay;
         match self.law {
             StandoffLaw::Pursuit => close(g.angle),
             StandoffLaw::Weave(w) => {
@@ -309,11 +298,10 @@ impl StandoffController {
         let dt = self.dt;
         let omega_max = self.gains.k_t / self.gains.d_star;
         let d_star = self.gains.d_star;
-        let half = (info.candidates / 2) as i32;
         let reach = g.sector * info.sector_use;
         let (lo, hi) = (g.angle - reach, g.angle + reach);
         // The relative angle as an unwrapped offset from θ*.
-        let alpha = g.angle + wrap(alpha - g.angle);
+        let alpha = g.angle + wrap_angle(alpha - g.angle);
         let prior = estimate
             .covariance
             .filter(|p| p.iter().all(|x| x.is_finite()))
@@ -321,10 +309,8 @@ impl StandoffController {
         let q = process_noise(info.accel_psd, dt);
         let r2 = info.bearing_std * info.bearing_std;
         let mut best = (f32::INFINITY, alpha.clamp(lo, hi));
-        for c in 0..info.candidates as i32 {
-            // 0, +1, −1, +2, −2, ...
-            let i = if c % 2 == 1 { (c + 1) / 2 } else { -(c / 2) };
-            let omega = omega_max * i as f32 / half as f32;
+        for c in 0..info.candidates {
+            let omega = information::spread(omega_max, c, info.candidates);
             let mut r = range;
             let mut a = alpha;
             let mut first = None;
@@ -343,17 +329,6 @@ impl StandoffController {
     }
 }
 
-/// `x` wrapped to `(−π, π]`.
-fn wrap(x: f32) -> f32 {
-    let tau = core::f32::consts::TAU;
-    let w = x - tau * libm::floorf((x + core::f32::consts::PI) / tau);
-    if w <= -core::f32::consts::PI {
-        w + tau
-    } else {
-        w
-    }
-}
-
 impl Controller for StandoffController {
     fn control(&mut self, input: &ControlInput) -> Vec2 {
         let e = &input.estimate;
@@ -368,10 +343,10 @@ impl Controller for StandoffController {
         let h = self.update_heading(e, towards);
         let heading = libm::atan2f(h.y, h.x);
         // The agent's relative angle: from the heading to −d̂.
-        let alpha = wrap(libm::atan2f(-towards.y, -towards.x) - heading);
+        let alpha = wrap_angle(libm::atan2f(-towards.y, -towards.x) - heading);
         let aim = self.aim(input.step, alpha, range, e, heading);
         let max_turn = self.gains.k_t * self.dt / range.max(1e-3);
-        let next_angle = alpha + wrap(aim - alpha).clamp(-max_turn, max_turn);
+        let next_angle = alpha + wrap_angle(aim - alpha).clamp(-max_turn, max_turn);
         let d_star = self.gains.d_star;
         let next_range = d_star + (range - d_star) * self.decay;
         let (s, c) = libm::sincosf(heading + next_angle);
@@ -416,9 +391,9 @@ mod tests {
             agent += u * DT;
             target += v * DT;
             let q = agent - target;
-            angle = wrap(libm::atan2f(q.y, q.x));
+            angle = wrap_angle(libm::atan2f(q.y, q.x));
             if k >= settle {
-                worst = worst.max((wrap(angle - core::f32::consts::PI)).abs());
+                worst = worst.max((wrap_angle(angle - core::f32::consts::PI)).abs());
             }
         }
         ((target - agent).norm(), angle, worst)
@@ -430,7 +405,7 @@ mod tests {
         let (range, angle, worst) = run(StandoffLaw::Pursuit, Vec2::new(12.0, 6.0), 300, 100);
         assert!((range - 10.0).abs() < 1e-3, "{range}");
         assert!(
-            (wrap(angle - core::f32::consts::PI)).abs() < 1e-3,
+            (wrap_angle(angle - core::f32::consts::PI)).abs() < 1e-3,
             "{angle}"
         );
         assert!(worst < 1e-2, "{worst}");
@@ -488,15 +463,6 @@ mod tests {
             estimate: Estimate::new(Vec2::zeros(), Vec2::zeros()),
         });
         assert!(u.iter().all(|x| x.is_finite()), "{u:?}");
-    }
-
-    #[test]
-    fn wrap_is_into_minus_pi_to_pi() {
-        let pi = core::f32::consts::PI;
-        assert!((wrap(3.0 * pi) - pi).abs() < 1e-5);
-        assert!((wrap(-0.5) + 0.5).abs() < 1e-6);
-        assert!((wrap(2.0 * pi + 0.25) - 0.25).abs() < 1e-5);
-        assert!(wrap(-pi) > 0.0);
     }
 
     #[test]

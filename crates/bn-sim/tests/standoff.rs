@@ -89,7 +89,16 @@ fn the_metrics_tell_an_orbit_from_a_stand_off() {
     assert!(stand.sector_kept_pooled > 0.9, "{stand:?}");
     // 250 steps of 6 trials are counted (the first 5 s are not), less
     // those of a target slower than 0.5 m/s.
-    assert!(stand.sector_violations <= 6 * 250);
+    let pursuit = report
+        .methods
+        .iter()
+        .position(|m| m.name() == "nh-ekf+standoff-pursuit");
+    let counted: u32 = report
+        .trials
+        .iter()
+        .map(|t| t.results[pursuit.unwrap()].standoff.unwrap().sector_steps)
+        .sum();
+    assert!(counted > 1000 && counted <= 1500, "{counted}");
     // Without `[standoff]` there are no stand-off metrics, and the laws
     // use the default geometry.
     let mut plain = s.clone();

@@ -333,27 +333,7 @@ fn build_standoff_info(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
     let bad = |field: &str, problem: String| {
         crate::error::invalid(format!("{}.{field}", setup.table_path()), problem)
     };
-    if !(1..=InfoSeeking::MAX_HORIZON).contains(&p.horizon_steps) {
-        return Err(bad(
-            "horizon_steps",
-            format!(
-                "must be in 1..={}, got {}",
-                InfoSeeking::MAX_HORIZON,
-                p.horizon_steps
-            ),
-        ));
-    }
-    if !(3..=InfoSeeking::MAX_CANDIDATES).contains(&p.candidates) || p.candidates.is_multiple_of(2)
-    {
-        return Err(bad(
-            "candidates",
-            format!(
-                "must be odd, in 3..={}, got {}",
-                InfoSeeking::MAX_CANDIDATES,
-                p.candidates
-            ),
-        ));
-    }
+    criterion_counts(setup, p.horizon_steps, "candidates", p.candidates)?;
     if !(p.sector_use > 0.0 && p.sector_use <= 1.0) {
         return Err(bad(
             "sector_use",
@@ -401,6 +381,36 @@ impl Default for OrbitInfoParams {
     }
 }
 
+/// Checks an information criterion's `horizon_steps` and its candidate
+/// count (field `count_field`), naming the table's field.
+fn criterion_counts(
+    setup: &Setup<'_>,
+    horizon_steps: u32,
+    count_field: &str,
+    count: u32,
+) -> Result<(), SimError> {
+    let field = |name: &str| format!("{}.{name}", setup.table_path());
+    if !(1..=InfoSeeking::MAX_HORIZON).contains(&horizon_steps) {
+        return Err(crate::error::invalid(
+            field("horizon_steps"),
+            format!(
+                "must be in 1..={}, got {horizon_steps}",
+                InfoSeeking::MAX_HORIZON
+            ),
+        ));
+    }
+    if !(3..=InfoSeeking::MAX_CANDIDATES).contains(&count) || count.is_multiple_of(2) {
+        return Err(crate::error::invalid(
+            field(count_field),
+            format!(
+                "must be odd, in 3..={}, got {count}",
+                InfoSeeking::MAX_CANDIDATES
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The criterion's bearing noise: the table's, else the sensor's, else 0.01.
 fn criterion_bearing_std(setup: &Setup<'_>, given: Option<f64>) -> Result<f32, SimError> {
     let sensor = setup.scenario.sensor.bearing_std;
@@ -423,20 +433,7 @@ fn build_exact_orbit_info(setup: &Setup<'_>) -> Result<BuiltController, SimError
             format!("must be in (0, d* = {d_star}), got {}", p.band),
         ));
     }
-    if !(3..=bn_control::informative_orbit::MAX_RADII as u32).contains(&p.radii)
-        || p.radii.is_multiple_of(2)
-    {
-        return Err(bad(
-            "radii",
-            format!("must be odd, in 3..=9, got {}", p.radii),
-        ));
-    }
-    if !(1..=50).contains(&p.horizon_steps) {
-        return Err(bad(
-            "horizon_steps",
-            format!("must be in 1..=50, got {}", p.horizon_steps),
-        ));
-    }
+    criterion_counts(setup, p.horizon_steps, "radii", p.radii)?;
     Ok(BuiltController::boxed(InformativeOrbitController::new(
         setup.gains(),
         setup.dt(),

@@ -77,6 +77,8 @@ pub mod documentation {
     pub struct Teams;
     #[doc = include_str!("../docs/standoff.md")]
     pub struct Standoff;
+    #[doc = include_str!("../docs/targets.md")]
+    pub struct Targets;
     #[doc = include_str!("../docs/book/SUMMARY.md")]
     pub struct BookSummary;
 }

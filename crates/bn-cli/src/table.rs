@@ -138,6 +138,7 @@ pub fn render(report: &EvalReport) -> String {
     }
     out += &render_team(report, w);
     out += &render_standoff(report, w);
+    out += &render_targets(report, w);
     let with_nees: Vec<_> = report
         .summary
         .iter()
@@ -262,6 +263,52 @@ fn render_standoff(report: &EvalReport, w: usize) -> String {
             pm(&t.range_rms),
             t.band_violations,
             pm(&t.angle_rms_deg),
+        );
+    }
+    out
+}
+
+/// The multi-target section of [`render`] (scenarios with scans): each
+/// method's GOSPA from `settle_s` on, its missed targets and false tracks
+/// per step, and the identity of the designated target.
+fn render_targets(report: &EvalReport, w: usize) -> String {
+    let rows: Vec<_> = report
+        .summary
+        .iter()
+        .filter_map(|m| m.targets.as_ref().map(|t| (m, t)))
+        .collect();
+    if rows.is_empty() {
+        return String::new();
+    }
+    let s = &report.scenario;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "\n{} target(s), detection probability {}, clutter {} per scan: GOSPA (c = {} m, p = {}, α = 2) from {} s on; mean ± std over trials",
+        s.targets.count,
+        s.sensor.detection_probability,
+        s.sensor.clutter_rate,
+        s.targets.gospa_c,
+        s.targets.gospa_p,
+        s.targets.settle_s
+    );
+    let _ = writeln!(
+        out,
+        "  {:<w$} {:>16} {:>16} {:>14} {:>14} {:>12} {:>10}",
+        "method", "GOSPA (m)", "localis. (m)", "missed/step", "false/step", "no switch", "switches"
+    );
+    for (m, t) in rows {
+        let trials = t.gospa.count.max(1);
+        let _ = writeln!(
+            out,
+            "  {:<w$} {:>16} {:>16} {:>14} {:>14} {:>11.1}% {:>10}",
+            m.method.label(),
+            pm(&t.gospa),
+            pm(&t.localisation),
+            pm(&t.missed),
+            pm(&t.false_tracks),
+            100.0 * t.no_switch_trials as f64 / trials as f64,
+            t.switches,
         );
     }
     out

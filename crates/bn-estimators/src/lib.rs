@@ -57,6 +57,9 @@ pub mod lstm;
 pub mod math;
 pub mod observation;
 pub mod sui;
+/// Allocation-free multi-target tracking: [`tracker::assignment`] solves
+/// the optimal (Hungarian) assignment on fixed-capacity cost matrices.
+pub mod tracker;
 
 pub use deghat::Deghat;
 pub use error::EstimatorError;

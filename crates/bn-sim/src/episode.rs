@@ -95,6 +95,8 @@ struct Member {
     /// The last bearing the sensor reported (what the controller holds
     /// through a dropout); at first the direction to `p̂_T(0)`.
     held_bearing: Vec2,
+    /// The scan sensor (several targets, missed detections or clutter).
+    scanner: Option<crate::scan::ScanSensor>,
 }
 
 impl Member {
@@ -113,17 +115,29 @@ impl Member {
                     scenario.metric.last_steps,
                     scenario.track_loss,
                 );
-                match &scenario.standoff {
+                let acc = match &scenario.standoff {
                     None => acc,
                     Some(s) => acc.with_standoff(crate::standoff::StandoffAccumulator::new(
                         s,
                         scenario.control.d_star,
                         scenario.dt,
                     )),
+                };
+                if scenario.has_scans() {
+                    acc.with_targets(crate::tracking_metrics::TargetsAccumulator::new(
+                        crate::gospa::GospaParams {
+                            c: scenario.targets.gospa_c,
+                            p: scenario.targets.gospa_p,
+                        },
+                        scenario.targets.settle_step(scenario.dt),
+                    ))
+                } else {
+                    acc
                 }
             },
             last_bearing: Vec2::new(1.0, 0.0),
             faults: SensorFaults::of_agent(scenario, index, a),
+            scanner: crate::scan::ScanSensor::of_agent(scenario, index, a),
             held_bearing: {
                 let e = crate::math::to_f64(&scenario.initial_estimate()) - start;
                 let n = e.norm();
@@ -162,6 +176,10 @@ struct TeamWorld {
 pub struct Episode<'s> {
     scenario: &'s Scenario,
     target: Target,
+    /// Targets `1..M` (several targets).
+    others: Vec<Target>,
+    /// Each agent's scan of this step (empty without a scan sensor).
+    scans: Vec<bn_estimators::tracker::Scan>,
     /// Agent 0, held inline (the single agent's loop reads it directly).
     first: Member,
     /// Agents `1..N`.
@@ -191,13 +209,55 @@ impl<'s> Episode<'s> {
             acc: TeamAccumulator::new(n, scenario.steps, scenario.metric.last_steps, scenario.dt),
             commands: alloc::vec![Vec2::zeros(); n],
         });
+        let others = (1..scenario.targets.count)
+            .map(|j| {
+                let start = scenario.targets.start(j, target.position(), agent_start);
+                scenario.target.build(
+                    index,
+                    scenario.trials,
+                    start,
+                    scenario.dt,
+                    CounterRng::for_target(scenario.seed, index as u64, Stream::Target, 0, j),
+                )
+            })
+            .collect();
+        let scans = if scenario.has_scans() {
+            alloc::vec![bn_estimators::tracker::Scan::new(Default::default(), Default::default()); n]
+        } else {
+            Vec::new()
+        };
         Self {
             scenario,
             first: member(0),
             rest: (1..n).map(member).collect(),
             target,
+            others,
+            scans,
             team,
             step: 0,
+        }
+    }
+
+    /// Every agent's scan of the current step, in agent order (empty for a
+    /// scenario without a scan sensor: see
+    /// [`Scenario::has_scans`]).
+    pub fn scans(&self) -> &[bn_estimators::tracker::Scan] {
+        &self.scans
+    }
+
+    /// The true positions of every target now, target 0 first.
+    pub fn target_positions(&self, out: &mut Vec<Vec2>) {
+        out.clear();
+        out.push(self.target.position());
+        out.extend(self.others.iter().map(|t| t.position()));
+    }
+
+    /// Advances every target by one step.
+    #[inline(always)]
+    fn advance_targets(&mut self) {
+        self.target.advance();
+        for t in self.others.iter_mut() {
+            t.advance();
         }
     }
 
@@ -257,17 +317,36 @@ impl<'s> Episode<'s> {
     fn measure_agent(&mut self, a: usize) -> Measurement {
         let p_t = self.target.position();
         let v_t = self.target.velocity();
-        let me = self.member(a);
+        let me = if a == 0 {
+            &mut self.first
+        } else {
+            &mut self.rest[a - 1]
+        };
         let d = p_t - me.agent.position;
         let (bx, by, range) = bearing_or_last(d.x, d.y, me.last_bearing.x, me.last_bearing.y);
         let bearing = Vec2::new(bx, by);
         me.last_bearing = bearing;
+        // Target 0's detection (always, without a scan sensor).
+        let detected = match &mut me.scanner {
+            None => true,
+            Some(s) => s.detect(),
+        };
         // The sensor's faults: what the controller and the estimator see.
         let (bearing, measured, velocity) = match &mut me.faults {
-            None => (bearing, bearing, me.agent.last_velocity),
+            None if detected => {
+                if me.scanner.is_some() {
+                    me.held_bearing = bearing;
+                }
+                (bearing, bearing, me.agent.last_velocity)
+            }
+            None => (
+                me.held_bearing,
+                Vec2::new(f64::NAN, f64::NAN),
+                me.agent.last_velocity,
+            ),
             Some(f) => {
                 let velocity = f.velocity(&me.agent.last_velocity);
-                match f.measure(&bearing) {
+                match f.measure(&bearing).filter(|_| detected) {
                     Some(b) => {
                         me.held_bearing = b;
                         (b, b, velocity)
@@ -277,6 +356,19 @@ impl<'s> Episode<'s> {
             }
         };
         let observation = me.sensor.observe(&measured, &velocity, &me.agent.position);
+        if let Some(scanner) = &mut me.scanner {
+            let mut at = [Vec2::zeros(); crate::targets::MAX_TARGETS];
+            for (p, t) in at.iter_mut().zip(self.others.iter()) {
+                *p = t.position();
+            }
+            scanner.scan(
+                &observation,
+                &at[..self.others.len()],
+                &me.agent.position,
+                &velocity,
+                &mut self.scans[a],
+            );
+        }
         Measurement {
             bearing,
             observation,
@@ -311,6 +403,42 @@ impl<'s> Episode<'s> {
                 };
             }
             team.network.exchange(k, &messages[..out.len()]);
+        }
+    }
+
+    /// Adds this step to agent `a`'s multi-target metrics: `tracks` (its
+    /// confirmed tracks; `None` for a single-target estimator, whose one
+    /// track is `estimate`).
+    pub fn push_tracks(
+        &mut self,
+        a: usize,
+        estimate: &Estimate,
+        tracks: Option<&[crate::estimator::TrackView]>,
+    ) {
+        let mut truths = [Vec2::zeros(); crate::targets::MAX_TARGETS];
+        truths[0] = self.target.position();
+        for (p, t) in truths[1..].iter_mut().zip(self.others.iter()) {
+            *p = t.position();
+        }
+        let m = 1 + self.others.len();
+        let me = self.member(a);
+        let own = me.agent.position;
+        let at_estimate = own + to_f64(&estimate.relative_position);
+        match tracks {
+            None => me
+                .acc
+                .push_targets(&truths[..m], &[at_estimate], Some(at_estimate)),
+            Some(views) => {
+                let mut positions = [Vec2::zeros(); bn_estimators::tracker::MAX_TRACKS];
+                let mut n = 0;
+                for (p, v) in positions.iter_mut().zip(views) {
+                    *p = v.position;
+                    n += 1;
+                }
+                let designated = views.iter().find(|v| v.designated).map(|v| v.position);
+                me.acc
+                    .push_targets(&truths[..m], &positions[..n], designated);
+            }
         }
     }
 
@@ -398,7 +526,7 @@ impl<'s> Episode<'s> {
             recorder,
         );
         self.first.agent.step(command, dt);
-        self.target.advance();
+        self.advance_targets();
         self.step += 1;
     }
 
@@ -541,7 +669,7 @@ impl<'s> Episode<'s> {
             self.member(a).agent.step(command, dt);
         }
         self.team = Some(team);
-        self.target.advance();
+        self.advance_targets();
         self.step += 1;
     }
 
@@ -899,7 +1027,8 @@ where
         scenario.initial_estimate(),
         bn_estimators::math::Vec2::zeros(),
     ); MAX_AGENTS];
-    if n == 1 {
+    let scans = scenario.has_scans();
+    if n == 1 && !scans {
         while !episode.is_done() {
             let m = episode.measure();
             let estimate = held_or(
@@ -930,13 +1059,28 @@ where
     let mut results = [Ok(Estimate::UNAVAILABLE); MAX_AGENTS];
     let mut estimates = [Estimate::UNAVAILABLE; MAX_AGENTS];
     let mut controls = [None; MAX_AGENTS];
+    let mut views = Vec::new();
     while !episode.is_done() {
         episode.measure_team(&mut ms[..n]);
         let k = episode.step();
-        estimation.estimate_team(&ms[..n], episode.network(), k, &mut results[..n]);
+        if scans {
+            estimation.estimate_scans(
+                &ms[..n],
+                episode.scans(),
+                episode.network(),
+                k,
+                &mut results[..n],
+            );
+        } else {
+            estimation.estimate_team(&ms[..n], episode.network(), k, &mut results[..n]);
+        }
         for a in 0..n {
             estimates[a] = held_or(&mut episode, a, &ms[a], results[a], &mut held[a]);
             controls[a] = control(&ms[a]);
+            if scans {
+                let tracked = estimation.tracks(a, &mut views);
+                episode.push_tracks(a, &estimates[a], tracked.then_some(&views[..]));
+            }
         }
         episode.act_team(
             &ms[..n],

@@ -39,6 +39,44 @@ pub trait TrialEstimator {
     fn reinitialisations(&self) -> u32 {
         0
     }
+
+    /// The estimate from this step's unlabelled `scan` (scenarios with
+    /// scans, [`Scenario::has_scans`](crate::Scenario::has_scans)). A
+    /// tracker reads the scan; every single-target estimator reads target
+    /// 0's labelled bearing in `m` instead (the default).
+    #[inline]
+    fn estimate_scan(
+        &mut self,
+        m: &Measurement,
+        scan: &bn_estimators::tracker::Scan,
+    ) -> Result<Estimate, EstimatorError> {
+        let _ = scan;
+        self.estimate(m)
+    }
+
+    /// Writes the estimator's confirmed tracks of this step into `out` and
+    /// returns true (a tracker); false for a single-target estimator, whose
+    /// one track is its estimate.
+    #[inline]
+    fn tracks(&self, out: &mut alloc::vec::Vec<TrackView>) -> bool {
+        let _ = out;
+        false
+    }
+}
+
+/// One confirmed track as the metrics and recorders see it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackView {
+    /// The track's identity.
+    pub id: u32,
+    /// Its estimated target position `p̂_T` (world frame).
+    pub position: Vec2,
+    /// Its estimated target velocity.
+    pub velocity: Vec2,
+    /// The covariance of its position (m²), row-major `[xx, xy, yx, yy]`.
+    pub position_covariance: [f64; 4],
+    /// True for the designated track.
+    pub designated: bool,
 }
 
 impl<E: Estimator + ?Sized> TrialEstimator for E {

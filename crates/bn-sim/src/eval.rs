@@ -111,6 +111,48 @@ pub struct MethodSummary {
     /// only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub standoff: Option<StandoffStats>,
+    /// The multi-target metrics over all trials (scenarios with scans
+    /// only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets: Option<TargetsStats>,
+}
+
+/// Across-trial statistics of the multi-target metrics (see
+/// [`TargetsSummary`](crate::tracking_metrics::TargetsSummary)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TargetsStats {
+    /// Each trial's mean GOSPA from `settle_s` on (m).
+    pub gospa: Stats,
+    /// Each trial's localisation part (m).
+    pub localisation: Stats,
+    /// Each trial's mean missed targets per step.
+    pub missed: Stats,
+    /// Each trial's mean false tracks per step.
+    pub false_tracks: Stats,
+    /// Trials without an identity switch of the designated estimate.
+    pub no_switch_trials: usize,
+    /// Identity switches over all trials.
+    pub switches: u64,
+    /// Trials with a step at which the designated estimate was on another
+    /// target than target 0.
+    pub wrong_target_trials: usize,
+}
+
+impl TargetsStats {
+    /// The statistics of `each` (one per trial).
+    pub fn of<'a>(
+        each: impl Iterator<Item = &'a crate::tracking_metrics::TargetsSummary> + Clone,
+    ) -> Self {
+        Self {
+            gospa: Stats::of(each.clone().map(|s| s.gospa)),
+            localisation: Stats::of(each.clone().map(|s| s.localisation)),
+            missed: Stats::of(each.clone().map(|s| s.missed)),
+            false_tracks: Stats::of(each.clone().map(|s| s.false_tracks)),
+            no_switch_trials: each.clone().filter(|s| s.switches == 0).count(),
+            switches: each.clone().map(|s| u64::from(s.switches)).sum(),
+            wrong_target_trials: each.filter(|s| s.wrong_target_steps > 0).count(),
+        }
+    }
 }
 
 /// Across-trial statistics of the stand-off metrics (see
@@ -479,6 +521,10 @@ pub fn summarise(scenario: Scenario, methods: Vec<Method>, trials: Vec<TrialReco
                 standoff: {
                     let each = || results().filter_map(|r| r.standoff.as_ref());
                     each().next().is_some().then(|| StandoffStats::of(each()))
+                },
+                targets: {
+                    let each = || results().filter_map(|r| r.targets.as_ref());
+                    each().next().is_some().then(|| TargetsStats::of(each()))
                 },
             }
         })

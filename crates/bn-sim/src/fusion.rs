@@ -49,6 +49,29 @@ pub trait TeamEstimator {
     fn reinitialisations(&self) -> u32 {
         0
     }
+
+    /// Every agent's estimate from the team's measurements and each
+    /// agent's unlabelled scan (scenarios with scans): trackers read the
+    /// scans, single-target estimators target 0's labelled bearing (the
+    /// default: [`estimate_team`](Self::estimate_team)).
+    fn estimate_scans(
+        &mut self,
+        ms: &[Measurement],
+        scans: &[bn_estimators::tracker::Scan],
+        network: Option<&Network>,
+        k: usize,
+        out: &mut [Result<Estimate, EstimatorError>],
+    ) {
+        let _ = scans;
+        self.estimate_team(ms, network, k, out);
+    }
+
+    /// Agent `agent`'s confirmed tracks into `out` (true), or false when
+    /// its estimator tracks one target (its estimate is its one track).
+    fn tracks(&self, agent: usize, out: &mut Vec<crate::estimator::TrackView>) -> bool {
+        let _ = (agent, out);
+        false
+    }
 }
 
 impl<E: TrialEstimator + ?Sized> TeamEstimator for One<'_, E> {
@@ -69,6 +92,21 @@ impl<E: TrialEstimator + ?Sized> TeamEstimator for One<'_, E> {
 
     fn reinitialisations(&self) -> u32 {
         self.0.reinitialisations()
+    }
+
+    fn estimate_scans(
+        &mut self,
+        ms: &[Measurement],
+        scans: &[bn_estimators::tracker::Scan],
+        _network: Option<&Network>,
+        _k: usize,
+        out: &mut [Result<Estimate, EstimatorError>],
+    ) {
+        out[0] = self.0.estimate_scan(&ms[0], &scans[0]);
+    }
+
+    fn tracks(&self, _agent: usize, out: &mut Vec<crate::estimator::TrackView>) -> bool {
+        self.0.tracks(out)
     }
 }
 
@@ -95,6 +133,23 @@ impl<E: TrialEstimator> TeamEstimator for Each<'_, E> {
             .iter()
             .map(|e| e.reinitialisations())
             .fold(0, u32::saturating_add)
+    }
+
+    fn estimate_scans(
+        &mut self,
+        ms: &[Measurement],
+        scans: &[bn_estimators::tracker::Scan],
+        _network: Option<&Network>,
+        _k: usize,
+        out: &mut [Result<Estimate, EstimatorError>],
+    ) {
+        for (((e, m), s), o) in self.0.iter_mut().zip(ms).zip(scans).zip(out) {
+            *o = e.estimate_scan(m, s);
+        }
+    }
+
+    fn tracks(&self, agent: usize, out: &mut Vec<crate::estimator::TrackView>) -> bool {
+        self.0[agent].tracks(out)
     }
 }
 

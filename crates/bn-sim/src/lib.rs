@@ -39,8 +39,8 @@
 //! | layer | modules |
 //! |---|---|
 //! | basics | [`error`], [`input`], [`limits`], [`math`], [`rng`], [`param`] |
-//! | world | [`target`], [`sensor`], [`agent`], [`team`], [`network`], [`standoff`], [`scenario`], [`grid`], [`models`] |
-//! | loop | [`estimator`], [`fusion`], [`truth`], [`metrics`], [`episode`] |
+//! | world | [`target`], [`sensor`], [`agent`], [`team`], [`targets`], [`scan`], [`network`], [`standoff`], [`scenario`], [`grid`], [`models`] |
+//! | loop | [`estimator`], [`fusion`], [`tracker`], [`truth`], [`tracking_metrics`], [`metrics`], [`gospa`], [`episode`] |
 //! | methods | [`method`] |
 //! | runners | [`batch`], [`lockstep`], [`collect`], [`runner`] |
 //! | outputs | [`eval`], [`record`], `mcap_log` (feature `mcap`), `live` (feature `live`), [`experiments`], [`pcrb`] |
@@ -71,6 +71,7 @@ pub mod estimator;
 pub mod eval;
 pub mod experiments;
 pub mod fusion;
+pub mod gospa;
 pub mod grid;
 pub mod input;
 pub mod limits;
@@ -90,12 +91,16 @@ pub mod record;
 pub mod replay;
 pub mod rng;
 pub mod runner;
+pub mod scan;
 pub mod scenario;
 pub mod scenario_dump;
 pub mod sensor;
 pub mod standoff;
 pub mod target;
+pub mod targets;
 pub mod team;
+pub mod tracker;
+pub mod tracking_metrics;
 pub mod truth;
 
 pub use error::SimError;

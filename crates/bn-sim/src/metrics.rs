@@ -89,6 +89,10 @@ pub struct TrialSummary {
     /// otherwise); for a team, the means over agents.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub standoff: Option<crate::standoff::StandoffSummary>,
+    /// The multi-target metrics (scenarios with scans: several targets,
+    /// missed detections or clutter; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets: Option<crate::tracking_metrics::TargetsSummary>,
 }
 
 /// The metrics a team adds to a trial's summary.
@@ -153,6 +157,10 @@ pub fn team_summary(each: &[TrialSummary], team: TeamSummary) -> TrialSummary {
         standoff: {
             let each: alloc::vec::Vec<_> = each.iter().filter_map(|s| s.standoff).collect();
             crate::standoff::team_standoff(&each)
+        },
+        targets: {
+            let each: alloc::vec::Vec<_> = each.iter().filter_map(|s| s.targets).collect();
+            crate::tracking_metrics::team_targets(&each)
         },
     }
 }
@@ -347,6 +355,7 @@ pub struct TrialAccumulator {
     nees_steps: usize,
     failed_steps: u32,
     standoff: Option<crate::standoff::StandoffAccumulator>,
+    targets: Option<crate::tracking_metrics::TargetsAccumulator>,
 }
 
 impl TrialAccumulator {
@@ -358,6 +367,30 @@ impl TrialAccumulator {
             nees_steps: 0,
             failed_steps: 0,
             standoff: None,
+            targets: None,
+        }
+    }
+
+    /// The same, accumulating the multi-target metrics too (see
+    /// [`push_targets`](Self::push_targets)).
+    pub fn with_targets(self, targets: crate::tracking_metrics::TargetsAccumulator) -> Self {
+        Self {
+            targets: Some(targets),
+            ..self
+        }
+    }
+
+    /// Adds the step's true target positions, the agent's track positions
+    /// and its designated estimate to the multi-target metrics, if the
+    /// trial has them.
+    pub fn push_targets(
+        &mut self,
+        truths: &[crate::math::Vec2],
+        tracks: &[crate::math::Vec2],
+        designated: Option<crate::math::Vec2>,
+    ) {
+        if let Some(t) = &mut self.targets {
+            t.push(truths, tracks, designated);
         }
     }
 
@@ -415,6 +448,7 @@ impl TrialAccumulator {
         summary.mean_nees = (self.nees_steps > 0).then(|| self.nees_sum / self.nees_steps as f64);
         summary.failed_steps = self.failed_steps;
         summary.standoff = self.standoff.map(|s| s.finish());
+        summary.targets = self.targets.as_ref().map(|t| t.finish());
         summary
     }
 }
@@ -538,6 +572,7 @@ impl<const N: usize> LaneAccumulator<N> {
                 reinitialisations: 0,
                 team: None,
                 standoff: None,
+                targets: None,
             }
         })
     }

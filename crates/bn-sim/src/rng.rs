@@ -34,6 +34,15 @@ pub enum Stream {
     Exploration = 11,
     /// A team's message losses (`[network] loss`), one stream per sender.
     NetworkLoss = 12,
+    /// Whether each target is detected in a scan (`[sensor]
+    /// detection_probability`), one stream per agent.
+    Detection = 13,
+    /// False bearings in a scan (`[sensor] clutter_rate`), one stream per
+    /// agent.
+    Clutter = 14,
+    /// The order in which a scan reports its bearings (unlabelled), one
+    /// stream per agent.
+    ScanOrder = 15,
 }
 
 const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -91,6 +100,44 @@ impl CounterRng {
                 mix64(rng.key ^ mix64((agent as u64).wrapping_mul(GOLDEN) ^ 0xD1B5_4A32_D192_ED03));
         }
         rng
+    }
+
+    /// The stream `stream` of target `target` seen by agent `agent`
+    /// (several targets): target 0's is [`for_agent`](Self::for_agent)'s
+    /// (the single target's, unchanged); every other target's key is
+    /// further mixed with its index, so adding a target never shifts
+    /// another's draws.
+    ///
+    /// ```
+    /// use bn_sim::rng::{CounterRng, Stream};
+    /// assert_eq!(CounterRng::for_target(7, 3, Stream::Target, 0, 0), CounterRng::new(7, 3, Stream::Target));
+    /// assert_ne!(CounterRng::for_target(7, 3, Stream::Target, 0, 1), CounterRng::new(7, 3, Stream::Target));
+    /// assert_ne!(CounterRng::for_target(7, 3, Stream::Target, 0, 1), CounterRng::for_agent(7, 3, Stream::Target, 1));
+    /// ```
+    pub fn for_target(seed: u64, trial: u64, stream: Stream, agent: usize, target: usize) -> Self {
+        let mut rng = Self::for_agent(seed, trial, stream, agent);
+        if target > 0 {
+            rng.key = mix64(
+                rng.key ^ mix64((target as u64).wrapping_mul(GOLDEN) ^ 0x8CB9_2BA7_2F3D_8DD7),
+            );
+        }
+        rng
+    }
+
+    /// A Poisson draw with mean `mean` (Knuth's product of uniforms; for
+    /// the small means of clutter), at most `cap`.
+    pub fn poisson(&mut self, mean: f64, cap: usize) -> usize {
+        if mean.is_nan() || mean <= 0.0 {
+            return 0;
+        }
+        let limit = (-mean).exp();
+        let mut product = self.uniform01();
+        let mut n = 0;
+        while product > limit && n < cap {
+            n += 1;
+            product *= self.uniform01();
+        }
+        n
     }
 
     /// The next 64 random bits.

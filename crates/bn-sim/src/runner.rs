@@ -69,12 +69,16 @@ pub fn runner_for(
     models: &Models,
     truth_probability: Option<f64>,
 ) -> RunnerKind {
-    if truth_probability.is_some() || method.runs_as_team(scenario) {
+    if truth_probability.is_some() || method.runs_as_team(scenario) || scenario.has_scans() {
         return RunnerKind::PerTrial;
     }
     // The built-in entries themselves, not entries that share their names.
     // The lanes model an exact sensor only, and no stand-off metrics.
-    if method.is(Method::DEGHAT) && scenario.sensor.is_perfect() && scenario.standoff.is_none() {
+    if method.is(Method::DEGHAT)
+        && scenario.sensor.is_perfect()
+        && scenario.standoff.is_none()
+        && !scenario.has_scans()
+    {
         return RunnerKind::Lanes;
     }
     let batch = models.effective_lockstep_batch();

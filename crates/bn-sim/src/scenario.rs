@@ -93,6 +93,10 @@ pub struct Scenario {
     /// [`network`](crate::network).
     #[serde(skip_serializing_if = "crate::network::NetworkSpec::is_perfect")]
     pub network: crate::network::NetworkSpec,
+    /// The targets (default: one; left out of the JSON then). See
+    /// [`targets`](crate::targets).
+    #[serde(skip_serializing_if = "crate::targets::TargetsSpec::is_single")]
+    pub targets: crate::targets::TargetsSpec,
     /// Stand-off tracking's geometry (`[standoff]`; absent by default, and
     /// left out of the JSON then): the stand-off controllers hold it, and
     /// a scenario with it reports the stand-off metrics. See
@@ -270,6 +274,16 @@ pub struct SensorSpec {
     /// Standard deviation of Gaussian noise on each component of the agent
     /// velocity the estimators are given (m/s).
     pub velocity_std: f64,
+    /// The probability that a target is detected in a scan, in `(0, 1]`
+    /// (default 1). A missed target is absent from the scan; for the
+    /// single-target estimators, which see target 0's bearing by its label,
+    /// a miss of target 0 is a step without a measurement.
+    pub detection_probability: f64,
+    /// The mean number of false bearings (clutter) per scan, Poisson,
+    /// uniform in angle, in `[0, 20]` (default 0). Only the trackers see
+    /// them: the single-target estimators see target 0's bearing by its
+    /// label.
+    pub clutter_rate: f64,
 }
 
 impl Default for SensorSpec {
@@ -282,6 +296,8 @@ impl Default for SensorSpec {
             outlier: 0.0,
             latency_steps: 0,
             velocity_std: 0.0,
+            detection_probability: 1.0,
+            clutter_rate: 0.0,
         }
     }
 }
@@ -290,6 +306,24 @@ impl SensorSpec {
     /// True for the default, perfect sensor.
     pub fn is_perfect(&self) -> bool {
         *self == Self::default()
+    }
+
+    /// True when the bearing itself is perfect (no noise, bias, outliers,
+    /// dropouts, latency or velocity noise), whatever the detection
+    /// probability and clutter.
+    pub fn has_no_faults(&self) -> bool {
+        Self {
+            detection_probability: 1.0,
+            clutter_rate: 0.0,
+            ..*self
+        }
+        .is_perfect()
+    }
+
+    /// True when scans differ from a single labelled bearing: targets
+    /// missed (`detection_probability < 1`) or clutter added.
+    pub fn has_detection_model(&self) -> bool {
+        self.detection_probability < 1.0 || self.clutter_rate > 0.0
     }
 
     pub(crate) fn validate(&self) -> Result<(), SimError> {
@@ -340,6 +374,20 @@ impl SensorSpec {
             v,
             (0.0..=1e3).contains(&v),
             "must be finite, in [0, 1000] m/s",
+        )?;
+        let pd = self.detection_probability;
+        check(
+            "detection_probability",
+            pd,
+            pd > 0.0 && pd <= 1.0,
+            "must be in (0, 1]",
+        )?;
+        let c = self.clutter_rate;
+        check(
+            "clutter_rate",
+            c,
+            (0.0..=20.0).contains(&c),
+            "must be in [0, 20] false bearings per scan",
         )
     }
 }
@@ -480,6 +528,7 @@ impl Default for Scenario {
             sensor: SensorSpec::default(),
             team: crate::team::TeamSpec::default(),
             network: crate::network::NetworkSpec::default(),
+            targets: crate::targets::TargetsSpec::default(),
             standoff: None,
             metric: MetricSpec::default(),
             track_loss: TrackLossSpec::default(),
@@ -714,6 +763,7 @@ impl Scenario {
         }
         self.sensor.validate()?;
         self.team.validate(self.initial.target_position)?;
+        self.targets.validate()?;
         self.network.validate()?;
         if let Some(s) = &self.standoff {
             s.validate()?;
@@ -765,6 +815,13 @@ impl Scenario {
             k_r: self.control.k_r as f32,
             d_star: self.control.d_star as f32,
         }
+    }
+
+    /// True when an agent's sensor reports unlabelled scans rather than
+    /// the single target's bearing: several targets (`[targets] count`),
+    /// missed detections or clutter (see [`scan`](crate::scan)).
+    pub fn has_scans(&self) -> bool {
+        self.targets.count > 1 || self.sensor.has_detection_model()
     }
 
     /// The initial target estimate `p̂_T(0)` in the estimators' `f32`.

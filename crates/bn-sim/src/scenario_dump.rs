@@ -58,6 +58,7 @@ struct EveryField<'a> {
     sensor: &'a SensorSpec,
     team: &'a crate::team::TeamSpec,
     network: &'a crate::network::NetworkSpec,
+    targets: &'a crate::targets::TargetsSpec,
     #[serde(skip_serializing_if = "Option::is_none")]
     standoff: &'a Option<crate::standoff::StandoffSpec>,
     metric: &'a MetricSpec,
@@ -84,6 +85,7 @@ impl<'a> EveryField<'a> {
             sensor,
             team,
             network,
+            targets,
             standoff,
             metric,
             track_loss,
@@ -104,6 +106,7 @@ impl<'a> EveryField<'a> {
             sensor,
             team,
             network,
+            targets,
             standoff,
             metric,
             track_loss,

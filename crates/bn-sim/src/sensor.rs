@@ -79,11 +79,23 @@ impl SensorFaults {
     /// The faults of agent `agent`'s sensor in trial `index` (agent 0's are
     /// [`of`](Self::of)'s), on the agent's own streams.
     pub fn of_agent(scenario: &Scenario, index: usize, agent: usize) -> Option<Self> {
+        Self::of_channel(scenario, index, agent, 0)
+    }
+
+    /// The faults of agent `agent`'s channel to target `target` (several
+    /// targets; target 0's are [`of_agent`](Self::of_agent)'s), on the
+    /// channel's own streams. `None` when the bearing itself is perfect.
+    pub fn of_channel(
+        scenario: &Scenario,
+        index: usize,
+        agent: usize,
+        target: usize,
+    ) -> Option<Self> {
         let spec = scenario.sensor;
-        if spec.is_perfect() {
+        if spec.has_no_faults() {
             return None;
         }
-        let rng = |s| CounterRng::for_agent(scenario.seed, index as u64, s, agent);
+        let rng = |s| CounterRng::for_target(scenario.seed, index as u64, s, agent, target);
         Some(Self {
             spec,
             noise: rng(Stream::BearingNoise),

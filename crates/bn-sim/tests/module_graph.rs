@@ -5,8 +5,8 @@
 //! | layer | modules |
 //! |---|---|
 //! | 0 basics | `error`, `input`, `limits`, `math`, `rng`, `param` |
-//! | 1 world | `target`, `sensor`, `agent`, `team`, `network`, `scenario`, `grid`, `models` |
-//! | 2 loop | `estimator`, `fusion`, `truth`, `metrics`, `episode` |
+//! | 1 world | `target`, `sensor`, `agent`, `team`, `targets`, `scan`, `network`, `scenario`, `grid`, `models` |
+//! | 2 loop | `estimator`, `fusion`, `tracker`, `truth`, `metrics`, `gospa`, `tracking_metrics`, `episode` |
 //! | 3 methods | `method` |
 //! | 4 runners | `batch`, `lockstep`, `collect`, `runner` |
 //! | 5 outputs | `eval`, `record`, `replay`, `mcap_log`, `live`, `experiments`, `pcrb`, `scenario_dump` |
@@ -31,9 +31,19 @@ use std::path::Path;
 const LAYERS: [&[&str]; 6] = [
     &["error", "input", "limits", "math", "rng", "param"],
     &[
-        "target", "sensor", "agent", "team", "network", "standoff", "scenario", "grid", "models",
+        "target", "sensor", "agent", "team", "targets", "scan", "network", "standoff", "scenario",
+        "grid", "models",
     ],
-    &["estimator", "fusion", "truth", "metrics", "episode"],
+    &[
+        "estimator",
+        "fusion",
+        "truth",
+        "metrics",
+        "gospa",
+        "tracker",
+        "tracking_metrics",
+        "episode",
+    ],
     &["method"],
     &["batch", "lockstep", "collect", "runner"],
     &[

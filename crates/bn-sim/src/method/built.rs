@@ -60,6 +60,9 @@ pub enum BuiltEstimator<'a> {
     /// The particle filter (its particles on the heap, one allocation per
     /// trial).
     Particle(Box<Recovering<ParticleFilter<PARTICLES>>>),
+    /// The multi-target tracker (its track table on the heap, one
+    /// allocation per trial).
+    Tracker(Box<crate::tracker::TrackerEstimator>),
     /// Any other estimator.
     Boxed(Box<dyn TrialEstimator + 'a>),
 }
@@ -116,12 +119,26 @@ impl<'a> BuiltEstimator<'a> {
             Self::Imm(e) => controller.visit_with(e, visitor),
             Self::Nonholonomic(e) => controller.visit_with(e, visitor),
             Self::Particle(e) => controller.visit_with(&mut **e, visitor),
+            Self::Tracker(e) => controller.visit_with(&mut **e, visitor),
             Self::Boxed(e) => controller.visit_with(&mut **e, visitor),
         }
     }
 }
 
 impl<'a> BuiltEstimator<'a> {
+    /// True for the multi-target tracker.
+    pub fn is_tracker(&self) -> bool {
+        matches!(self, Self::Tracker(_))
+    }
+
+    /// This estimator as the multi-target tracker; `None` for any other.
+    pub fn into_tracker(self) -> Option<bn_estimators::tracker::Tracker> {
+        match self {
+            Self::Tracker(t) => Some(t.0),
+            _ => None,
+        }
+    }
+
     /// This estimator as a fused filter ([`FusedEstimator`](bn_estimators::filter::FusedEstimator)):
     /// the EKF and the nonholonomic EKF; `None` for any other.
     pub fn into_fused(self) -> Option<crate::fusion::FusedFilter> {
@@ -148,7 +165,28 @@ impl TrialEstimator for BuiltEstimator<'_> {
             Self::Imm(e) => e.estimate(m),
             Self::Nonholonomic(e) => e.estimate(m),
             Self::Particle(e) => e.estimate(m),
+            Self::Tracker(e) => e.estimate(m),
             Self::Boxed(e) => e.estimate(m),
+        }
+    }
+
+    fn estimate_scan(
+        &mut self,
+        m: &Measurement,
+        scan: &bn_estimators::tracker::Scan,
+    ) -> Result<Estimate, EstimatorError> {
+        match self {
+            Self::Tracker(e) => e.estimate_scan(m, scan),
+            Self::Boxed(e) => e.estimate_scan(m, scan),
+            _ => self.estimate(m),
+        }
+    }
+
+    fn tracks(&self, out: &mut Vec<crate::estimator::TrackView>) -> bool {
+        match self {
+            Self::Tracker(e) => e.tracks(out),
+            Self::Boxed(e) => e.tracks(out),
+            _ => false,
         }
     }
 
@@ -162,6 +200,7 @@ impl TrialEstimator for BuiltEstimator<'_> {
             Self::Imm(e) => TrialEstimator::reinitialisations(e),
             Self::Nonholonomic(e) => TrialEstimator::reinitialisations(e),
             Self::Particle(e) => TrialEstimator::reinitialisations(&**e),
+            Self::Tracker(_) => 0,
             Self::Boxed(e) => TrialEstimator::reinitialisations(&**e),
         }
     }

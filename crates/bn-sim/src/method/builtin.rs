@@ -620,7 +620,7 @@ pub static SUI_PLAIN: MethodAlias = MethodAlias {
 };
 
 /// The built-in estimators, in table order.
-pub static ESTIMATORS: [&EstimatorEntry; 13] = [
+pub static ESTIMATORS: [&EstimatorEntry; 14] = [
     &LSTM,
     &DEGHAT,
     &SUI,
@@ -634,6 +634,7 @@ pub static ESTIMATORS: [&EstimatorEntry; 13] = [
     filters::ALL[5],
     filters::ALL[6],
     filters::ALL[7],
+    &super::tracker::GNN_EKF,
 ];
 /// The built-in controllers.
 pub static CONTROLLERS: [&ControllerEntry; 10] = [

@@ -72,6 +72,7 @@ pub mod filters;
 mod pair;
 pub mod registry;
 pub mod team;
+pub mod tracker;
 
 pub use built::{BuiltController, BuiltEstimator, PairVisitor};
 #[cfg(test)]

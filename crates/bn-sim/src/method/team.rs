@@ -104,7 +104,14 @@ pub(crate) fn check_team(
 ) -> Result<(), SimError> {
     if fusion.fuses() {
         let built = (estimator.build)(&super::Setup::for_estimator(scenario, models, estimator))?;
-        fused(built, estimator, name)?;
+        if !built.is_tracker() {
+            fused(built, estimator, name)?;
+        } else if fusion != Fusion::Central {
+            return Err(invalid(
+                format!("method {name}"),
+                "the gnn-ekf tracker runs alone or central (one tracker fed every agent's scan); distributed tracking is not built yet",
+            ));
+        }
         if scenario.sensor.latency_steps > 0 {
             return Err(invalid(
                 "sensor.latency_steps",
@@ -187,6 +194,19 @@ impl<R: StepRecorder + ?Sized> TeamTrial<'_, R> {
                 )
             }
             Fusion::Central => {
+                let built = build(0)?;
+                if built.is_tracker()
+                    && let Some(tracker) = built.into_tracker()
+                {
+                    return drive(
+                        scenario,
+                        index,
+                        &mut crate::tracker::CentralTracker(tracker),
+                        &mut controllers,
+                        control,
+                        recorder,
+                    );
+                }
                 let filter = fused(build(0)?, self.estimator, self.name)?;
                 drive(
                     scenario,

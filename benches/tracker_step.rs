@@ -1,12 +1,13 @@
-//! One multi-target tracker step (`gnn-ekf`): predict every track, then
-//! associate one scan of 5 bearings (3 targets and 2 false ones) with 3
-//! confirmed tracks by global nearest neighbour, correct, and manage the
-//! table; and the same with three agents' scans fed to one tracker.
+//! One multi-target tracker step (`gnn-ekf`, `jpda-ekf`): predict every
+//! track, then associate one scan of 5 bearings (3 targets and 2 false
+//! ones) with 3 confirmed tracks by global nearest neighbour or by JPDA,
+//! correct, and manage the table; and the same with three agents' scans
+//! fed to one tracker.
 //!
 //! `cargo bench --bench tracker_step`
 
 use bearing_nav::estimators::math::Vec2;
-use bearing_nav::estimators::tracker::{Scan, Tracker, TrackerParams};
+use bearing_nav::estimators::tracker::{Association, Scan, Tracker, TrackerParams};
 use core::hint::black_box;
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 
@@ -38,9 +39,10 @@ fn scan(k: usize, a: usize, n: usize) -> Scan {
 
 /// A tracker that has followed the targets for 300 steps with `n` agents
 /// (three confirmed tracks), and the scans of the next step.
-fn settled(n: usize) -> (Tracker, Vec<Scan>) {
+fn settled(n: usize, association: Association) -> (Tracker, Vec<Scan>) {
     let mut tracker = Tracker::new(TrackerParams {
         clutter_rate: 2.0,
+        association,
         ..TrackerParams::new(DT, Vec2::new(5.0, 0.0))
     })
     .expect("valid parameters");
@@ -54,11 +56,17 @@ fn settled(n: usize) -> (Tracker, Vec<Scan>) {
 
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("tracker_step");
-    for (name, n) in [
-        ("3 tracks, 5 bearings", 1),
-        ("3 tracks, 3 agents x 5 bearings", 3),
+    for (name, n, association) in [
+        ("gnn, 3 tracks, 5 bearings", 1, Association::Gnn),
+        ("jpda, 3 tracks, 5 bearings", 1, Association::Jpda),
+        ("gnn, 3 tracks, 3 agents x 5 bearings", 3, Association::Gnn),
+        (
+            "jpda, 3 tracks, 3 agents x 5 bearings",
+            3,
+            Association::Jpda,
+        ),
     ] {
-        let (tracker, scans) = settled(n);
+        let (tracker, scans) = settled(n, association);
         let own = scans[0].agent_position;
         group.bench_function(name, |b| {
             b.iter_batched_ref(

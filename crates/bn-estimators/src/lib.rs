@@ -28,6 +28,7 @@
 //! | [`Deghat`] | `p̂_T` | Deghat, Shames, Anderson, Yu, IEEE TAC 2014 |
 //! | [`Sui`] | `p̂_T`, `v̂_T` | Sui & Deghat 2024 ("unbiased" estimator) |
 //! | [`WindowedLstm`] | last `l` observations | Torok, Deghat, Song (the paper's LSTM) |
+//! | [`tracker::Tracker`] | several targets' tracks, from unlabelled scans | GNN or JPDA over range-parameterised EKFs |
 //!
 //! ```
 //! use bn_estimators::{Deghat, Estimator, Observation, math::Vec2};
@@ -57,8 +58,6 @@ pub mod lstm;
 pub mod math;
 pub mod observation;
 pub mod sui;
-/// Allocation-free multi-target tracking: [`tracker::assignment`] solves
-/// the optimal (Hungarian) assignment on fixed-capacity cost matrices.
 pub mod tracker;
 
 pub use deghat::Deghat;

@@ -8,7 +8,7 @@
 //! `Poisson([sensor] clutter_rate)` false bearings, uniform in angle, are
 //! added, and the scan is shuffled, so that its order says nothing about
 //! which bearing is which. A scan holds at most
-//! [`MAX_SCAN`](bn_estimators::tracker::MAX_SCAN) bearings: clutter beyond
+//! [`MAX_SCAN`] bearings: clutter beyond
 //! that is not drawn.
 //!
 //! Streams (per trial, per agent): [`Stream::Detection`] (one uniform per

@@ -2,7 +2,7 @@
 //! its scans (`alone`), or one tracker fed every agent's scan (`central`).
 //!
 //! Both return the designated track's estimate
-//! ([`Tracker`](bn_estimators::tracker::Tracker)), which any controller
+//! ([`Tracker`]), which any controller
 //! circles, and report the confirmed tracks for the multi-target metrics
 //! ([`tracking_metrics`](crate::tracking_metrics)). In a scenario without
 //! scans the tracker sees the single target's bearing as a scan of one.

@@ -129,28 +129,46 @@ fn scans_are_shuffled_sets_with_the_asked_detections_and_clutter() {
 }
 
 #[test]
-fn the_tracker_circles_the_designated_target_and_tracks_the_other() {
+fn the_trackers_circle_the_designated_target_and_track_the_other() {
     let s = scenario(2, 1, 6, 1000);
-    for index in 0..6 {
-        let (summary, _) = run(&s, "gnn-ekf", index);
-        assert!(!summary.lost, "trial {index}");
-        assert!(summary.control.whole < 0.5, "trial {index}: {summary:?}");
-        let t = summary.targets.unwrap();
-        assert!(t.gospa < 2.0, "trial {index}: {t:?}");
-        assert_eq!(t.switches, 0, "trial {index}");
+    for method in ["gnn-ekf", "jpda-ekf"] {
+        for index in 0..6 {
+            let (summary, _) = run(&s, method, index);
+            assert!(!summary.lost, "{method} trial {index}");
+            assert!(
+                summary.control.whole < 0.5,
+                "{method} trial {index}: {summary:?}"
+            );
+            let t = summary.targets.unwrap();
+            assert!(t.gospa < 2.0, "{method} trial {index}: {t:?}");
+            assert_eq!(t.switches, 0, "{method} trial {index}");
+        }
     }
 }
 
 #[test]
 fn a_team_fed_into_one_tracker_beats_each_agent_alone() {
     let s = scenario(3, 3, 4, 800);
-    let (mut alone, mut central) = (0.0, 0.0);
-    for index in 0..4 {
-        alone += run(&s, "gnn-ekf", index).0.targets.unwrap().gospa;
-        central += run(&s, "central:gnn-ekf", index).0.targets.unwrap().gospa;
+    for tracker in ["gnn-ekf", "jpda-ekf"] {
+        let (mut alone, mut central) = (0.0, 0.0);
+        for index in 0..4 {
+            alone += run(&s, tracker, index).0.targets.unwrap().gospa;
+            central += run(&s, &format!("central:{tracker}"), index)
+                .0
+                .targets
+                .unwrap()
+                .gospa;
+        }
+        assert!(
+            central < alone,
+            "{tracker}: central {central} alone {alone}"
+        );
+        assert!(
+            central / 4.0 < 1.0,
+            "{tracker}: central mean GOSPA {}",
+            central / 4.0
+        );
     }
-    assert!(central < alone, "central {central} alone {alone}");
-    assert!(central / 4.0 < 1.0, "central mean GOSPA {}", central / 4.0);
     let err = Registry::builtin()
         .method("distributed:gnn-ekf")
         .unwrap()

@@ -3,6 +3,19 @@
 use crate::error::{EstimatorError, check_dt};
 use crate::math::{Real, Vec2, is_finite};
 
+/// How a [`Tracker`](super::Tracker) associates a scan's bearings with its
+/// tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Association {
+    /// Global nearest neighbour: the one best assignment
+    /// ([`gnn`](super::gnn)).
+    #[default]
+    Gnn,
+    /// Joint probabilistic data association: every feasible assignment,
+    /// weighed ([`jpda`](super::jpda)).
+    Jpda,
+}
+
 /// The tracker's parameters: its filters' noise, the sensor model it
 /// assumes (detection probability, clutter), the gate, the range bank that
 /// starts a track, and M-of-N track management.
@@ -10,6 +23,8 @@ use crate::math::{Real, Vec2, is_finite};
 pub struct TrackerParams {
     /// Control period (s).
     pub dt: Real,
+    /// How bearings are associated with tracks.
+    pub association: Association,
     /// Every track's acceleration density `q` (m²/s³), as
     /// [`FilterConfig::accel_psd`](crate::filter::FilterConfig::accel_psd).
     pub accel_psd: Real,
@@ -53,6 +68,11 @@ pub struct TrackerParams {
     /// far below its peak (positive; see
     /// [`Track::score`](super::Track::score)).
     pub score_drop: Real,
+    /// Two tracks (one of them confirmed) whose states are within this
+    /// squared Mahalanobis distance of each other are one target: one is
+    /// deleted (13.28 is the 99 % point of χ² with 4 degrees of freedom).
+    /// 0 turns merging off.
+    pub merge_gate: Real,
     /// A track is deleted once the standard deviation of its position,
     /// `√tr P_pos`, exceeds this (m).
     pub max_position_std: Real,
@@ -69,6 +89,7 @@ impl TrackerParams {
     pub const fn new(dt: Real, cue: Vec2) -> Self {
         Self {
             dt,
+            association: Association::Gnn,
             accel_psd: 2.0,
             bearing_std: 0.01,
             detection_probability: 0.9,
@@ -85,6 +106,7 @@ impl TrackerParams {
             confirmed_misses: 50,
             confirm_score: 10.0,
             score_drop: 15.0,
+            merge_gate: 13.28,
             max_position_std: 200.0,
             cue,
             cue_std: 5.0,
@@ -123,6 +145,9 @@ impl TrackerParams {
         }
         if !(1..=super::MAX_COMPONENTS).contains(&self.components) {
             return bad("components", self.components as Real);
+        }
+        if !(self.merge_gate.is_finite() && self.merge_gate >= 0.0) {
+            return bad("merge_gate", self.merge_gate);
         }
         if !self.confirm_score.is_finite() {
             return bad("confirm_score", self.confirm_score);

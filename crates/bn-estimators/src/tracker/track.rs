@@ -297,6 +297,119 @@ impl Track {
         true
     }
 
+    /// The probabilistic data association correction (JPDA's per-track
+    /// update) of the mixture with the bearing angles `zs` from `agent`,
+    /// bearing `j` the track's with probability `betas[j]` and none with
+    /// `missed`: each component takes the `β`-weighted innovation, its
+    /// covariance the PDA's blend of the prior, the corrected one and the
+    /// innovations' spread, and its weight `w_i (β_0 + Σ_j β_j N_ij /
+    /// L_j)` (`N_ij` its likelihood of bearing `j`, `L_j = Σ_i w_i N_ij`).
+    /// Components below `prune` are dropped (the heaviest always stays).
+    /// Returns false, leaving the track as it was, when nothing could be
+    /// corrected.
+    pub(crate) fn correct_pda(
+        &mut self,
+        zs: &[Real],
+        betas: &[Real],
+        missed: Real,
+        agent: &Vec2,
+        r: Real,
+        prune: Real,
+    ) -> bool {
+        let n = zs.len().min(betas.len()).min(super::scan::MAX_SCAN);
+        if n == 0 {
+            return true;
+        }
+        // Each component's innovations and likelihoods, and each bearing's
+        // mixture likelihood.
+        let mut nu = [[0.0; super::scan::MAX_SCAN]; MAX_COMPONENTS];
+        let mut like = [[0.0; super::scan::MAX_SCAN]; MAX_COMPONENTS];
+        let mut mixture = [0.0; super::scan::MAX_SCAN];
+        let mut geometry = [None; MAX_COMPONENTS];
+        for (i, c) in self.components[..self.count].iter().enumerate() {
+            for j in 0..n {
+                let Some((v, s, h)) = innovation_of(c, zs[j], agent, r) else {
+                    break;
+                };
+                nu[i][j] = v;
+                like[i][j] = libm::expf(-0.5 * v * v / s) / libm::sqrtf(core::f32::consts::TAU * s);
+                mixture[j] += c.weight * like[i][j];
+                geometry[i] = Some((s, h));
+            }
+        }
+        let mut next = self.components;
+        let mut total = 0.0;
+        let mut any = false;
+        for (i, c) in next[..self.count].iter_mut().enumerate() {
+            let Some((s, h)) = geometry[i] else {
+                c.weight *= missed;
+                total += c.weight;
+                continue;
+            };
+            // The component's share of each bearing.
+            let mut b = [0.0; super::scan::MAX_SCAN];
+            let mut w = missed * c.weight;
+            for j in 0..n {
+                if mixture[j] > 0.0 {
+                    b[j] = betas[j] * c.weight * like[i][j] / mixture[j];
+                    w += b[j];
+                }
+            }
+            if !(w > 0.0 && w.is_finite()) {
+                c.weight = 0.0;
+                continue;
+            }
+            let b0 = missed * c.weight / w;
+            let mut mean_nu = 0.0;
+            let mut mean_nu2 = 0.0;
+            for j in 0..n {
+                let bj = b[j] / w;
+                mean_nu += bj * nu[i][j];
+                mean_nu2 += bj * nu[i][j] * nu[i][j];
+            }
+            let ph = c.p * h.transpose();
+            let k = ph / s;
+            let x = c.x + k * mean_nu;
+            let a = Matrix::identity() - k * h;
+            let corrected = a * c.p * a.transpose() + k * (r * k.transpose());
+            let spread = (mean_nu2 - mean_nu * mean_nu).max(0.0);
+            let p =
+                symmetrised(&(c.p * b0 + corrected * (1.0 - b0) + k * (spread * k.transpose())));
+            if !(x.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite())) {
+                c.weight = 0.0;
+                continue;
+            }
+            c.x = x;
+            c.p = p;
+            c.weight = w;
+            total += w;
+            any = true;
+        }
+        if !(any && total > 0.0 && total.is_finite()) {
+            return false;
+        }
+        let best = (0..self.count)
+            .max_by(|&a, &b| next[a].weight.total_cmp(&next[b].weight))
+            .unwrap_or(0);
+        let mut kept = 0;
+        let mut sum = 0.0;
+        for i in 0..self.count {
+            let c = next[i];
+            let w = c.weight / total;
+            if w >= prune || i == best {
+                next[kept] = Component { weight: w, ..c };
+                sum += w;
+                kept += 1;
+            }
+        }
+        for c in next[..kept].iter_mut() {
+            c.weight /= sum;
+        }
+        self.components = next;
+        self.count = kept;
+        true
+    }
+
     /// True when the track's state and covariance are finite.
     pub(crate) fn is_finite(&self) -> bool {
         self.components[..self.count]

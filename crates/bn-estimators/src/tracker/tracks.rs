@@ -2,11 +2,11 @@
 //! with one or more scans, its tracks started, confirmed and deleted by
 //! M-of-N, and one of them designated as the target to circle.
 
+use super::MAX_TRACKS;
 use super::gnn::{angle, associate};
-use super::params::TrackerParams;
+use super::params::{Association, TrackerParams};
 use super::scan::Scan;
 use super::track::{RangeBank, Track, TrackStatus};
-use super::{MAX_TARGETS, MAX_TRACKS};
 use crate::error::EstimatorError;
 use crate::estimator::Estimator;
 use crate::filter::{ConstantVelocity, Matrix};
@@ -27,7 +27,9 @@ use crate::observation::{Covariance, Estimate, Observation};
 /// confirmed; tracks that missed too many
 /// steps in a row, whose log-likelihood ratio score fell `score_drop`
 /// below its peak (a track fed by clutter, or starved of bearings), or
-/// whose position spread grew past `max_position_std`, are deleted. The first confirmed track nearest the cue is designated,
+/// whose position spread grew past `max_position_std`, are deleted, and
+/// of two tracks on one target (within `merge_gate` of each other) only
+/// one stays. The first confirmed track nearest the cue is designated,
 /// and its estimate is what [`step_scans`](Self::step_scans) returns; if
 /// it is deleted the confirmed track nearest its last position takes over.
 ///
@@ -59,6 +61,16 @@ pub struct Tracker {
     anchor_velocity: Vec2,
     started: bool,
 }
+
+/// Under JPDA, a bearing that the tracks claim with this total
+/// probability or more starts no track (a lower bar than GNN's "assigned",
+/// so that a target's bearing shared between its track and a clutter
+/// track does not start a duplicate).
+pub const JPDA_CLAIMED: crate::math::Real = 0.2;
+
+/// The largest position spread `√tr P_pos` (m) of a track that may be
+/// merged ([`Tracker`]'s duplicates).
+pub const MERGE_MAX_STD: crate::math::Real = 2.0;
 
 impl Tracker {
     /// An empty tracker with validated `params`.
@@ -159,12 +171,39 @@ impl Tracker {
 
     /// One scan: associate, correct, start tracks on what is left.
     fn take(&mut self, scan: &Scan, hit: &mut [bool; MAX_TRACKS]) {
-        let p = self.params;
-        let r = p.bearing_std * p.bearing_std;
-        let Ok(assoc) = associate(&self.tracks[..self.live], scan, &p) else {
+        let mut used = [false; super::scan::MAX_SCAN];
+        let gated = match self.params.association {
+            Association::Gnn => self.take_gnn(scan, hit, &mut used),
+            Association::Jpda => self.take_jpda(scan, hit, &mut used),
+        };
+        let Some(gated) = gated else {
             return;
         };
-        let mut used = [false; super::scan::MAX_SCAN];
+        let bank = Self::bank_of(&self.params);
+        let agent = scan.agent_position;
+        for (j, bearing) in scan.bearings().iter().enumerate() {
+            if used[j] || gated[j] || self.live == MAX_TRACKS {
+                continue;
+            }
+            let track = Track::start(self.next_id, bearing, &agent, &bank);
+            self.next_id = self.next_id.wrapping_add(1);
+            self.tracks[self.live] = track;
+            hit[self.live] = true;
+            self.live += 1;
+        }
+    }
+
+    /// GNN: each track corrected with its assigned bearing. Returns which
+    /// bearings a confirmed track gates (`None`: the scan is skipped).
+    fn take_gnn(
+        &mut self,
+        scan: &Scan,
+        hit: &mut [bool; MAX_TRACKS],
+        used: &mut [bool; super::scan::MAX_SCAN],
+    ) -> Option<[bool; super::scan::MAX_SCAN]> {
+        let p = self.params;
+        let r = p.bearing_std * p.bearing_std;
+        let assoc = associate(&self.tracks[..self.live], scan, &p).ok()?;
         let agent = scan.agent_position;
         for (i, (track, hit)) in self.tracks[..self.live]
             .iter_mut()
@@ -180,17 +219,60 @@ impl Tracker {
                 }
             }
         }
-        let bank = Self::bank_of(&p);
-        for (j, bearing) in scan.bearings().iter().enumerate() {
-            if used[j] || assoc.gated_by_confirmed[j] || self.live == MAX_TRACKS {
-                continue;
+        Some(assoc.gated_by_confirmed)
+    }
+
+    /// JPDA: each track corrected with every gated bearing, weighed by its
+    /// association probability. A track whose probability of having no
+    /// bearing is below ½ counts as hit; a bearing that is the tracks'
+    /// with a total probability of [`JPDA_CLAIMED`] or more starts none.
+    fn take_jpda(
+        &mut self,
+        scan: &Scan,
+        hit: &mut [bool; MAX_TRACKS],
+        used: &mut [bool; super::scan::MAX_SCAN],
+    ) -> Option<[bool; super::scan::MAX_SCAN]> {
+        let p = self.params;
+        let r = p.bearing_std * p.bearing_std;
+        let m = super::jpda::marginals(&self.tracks[..self.live], scan, &p).ok()?;
+        let agent = scan.agent_position;
+        let mut claimed = [0.0; super::scan::MAX_SCAN];
+        for (i, (track, hit)) in self.tracks[..self.live]
+            .iter_mut()
+            .zip(hit.iter_mut())
+            .enumerate()
+        {
+            track.add_score(m.score[i]);
+            let mut zs = [0.0; super::scan::MAX_SCAN];
+            let mut betas = [0.0; super::scan::MAX_SCAN];
+            let mut n = 0;
+            for (j, b) in scan.bearings().iter().enumerate() {
+                let beta = m.beta[i][j];
+                if beta > 0.0 {
+                    zs[n] = angle(b);
+                    betas[n] = beta;
+                    n += 1;
+                    claimed[j] += beta;
+                }
             }
-            let track = Track::start(self.next_id, bearing, &agent, &bank);
-            self.next_id = self.next_id.wrapping_add(1);
-            self.tracks[self.live] = track;
-            hit[self.live] = true;
-            self.live += 1;
+            if n > 0
+                && track.correct_pda(
+                    &zs[..n],
+                    &betas[..n],
+                    m.missed[i],
+                    &agent,
+                    r,
+                    p.prune_weight,
+                )
+                && m.missed[i] < 0.5
+            {
+                *hit = true;
+            }
         }
+        for (u, c) in used.iter_mut().zip(claimed.iter()) {
+            *u = *c >= JPDA_CLAIMED;
+        }
+        Some(m.gated_by_confirmed)
     }
 
     /// Confirms and deletes by M-of-N and the spread limit, keeping the
@@ -218,6 +300,67 @@ impl Tracker {
                 || (t.status == TrackStatus::Tentative && t.age + 1 >= p.confirm_window);
             if !dead {
                 self.tracks[kept] = t;
+                kept += 1;
+            }
+        }
+        self.live = kept;
+        self.merge();
+    }
+
+    /// Deletes duplicates: of two confirmed tracks, each localised to
+    /// `MERGE_MAX_STD` or better, whose states (position and velocity) are
+    /// within `merge_gate` of each other in Mahalanobis distance,
+    /// `d² = Δxᵀ (P₁ + P₂)⁻¹ Δx`, the designated one stays, else the older.
+    /// Two targets that cross have different velocities and are not merged;
+    /// a track still spread along its bearing (one agent, early on) is
+    /// never merged, since its covariance would let it merge with anything
+    /// on its line.
+    fn merge(&mut self) {
+        let gate = self.params.merge_gate;
+        let n = self.live;
+        let mut states = [(crate::filter::State::zeros(), Matrix::zeros()); MAX_TRACKS];
+        for (s, t) in states.iter_mut().zip(self.tracks[..n].iter()) {
+            *s = t.state();
+        }
+        let mut gone = [false; MAX_TRACKS];
+        for i in 0..n {
+            for j in (i + 1)..n {
+                if gone[i] || gone[j] {
+                    continue;
+                }
+                let (a, b) = (&self.tracks[i], &self.tracks[j]);
+                let localised = |k: usize| {
+                    let p = &states[k].1;
+                    p[(0, 0)] + p[(1, 1)] <= MERGE_MAX_STD * MERGE_MAX_STD
+                };
+                if a.status != TrackStatus::Confirmed
+                    || b.status != TrackStatus::Confirmed
+                    || !localised(i)
+                    || !localised(j)
+                {
+                    continue;
+                }
+                let dx = states[i].0 - states[j].0;
+                let Some(inv) = (states[i].1 + states[j].1).try_inverse() else {
+                    continue;
+                };
+                let d2 = (dx.transpose() * inv * dx)[0];
+                if d2 <= gate {
+                    // Keep the designated one, else the older (i < j: the
+                    // table is in age order).
+                    let keep_j = self.designated == Some(b.id);
+                    if keep_j {
+                        gone[i] = true;
+                    } else {
+                        gone[j] = true;
+                    }
+                }
+            }
+        }
+        let mut kept = 0;
+        for (i, &g) in gone.iter().enumerate().take(n) {
+            if !g {
+                self.tracks[kept] = self.tracks[i];
                 kept += 1;
             }
         }
@@ -281,10 +424,6 @@ impl Tracker {
         self.anchor_velocity = Vec2::zeros();
         self.started = false;
     }
-
-    /// The most targets a scenario may give one tracker: the table keeps
-    /// room for tentative tracks on clutter beside them.
-    pub const MAX_TARGETS: usize = MAX_TARGETS;
 }
 
 impl Estimator for Tracker {
@@ -316,10 +455,17 @@ mod tests {
 
     #[test]
     fn two_static_targets_are_found_and_the_cued_one_designated() {
+        for association in [Association::Gnn, Association::Jpda] {
+            two_static_targets(association);
+        }
+    }
+
+    fn two_static_targets(association: Association) {
         let targets = [Vec2::new(1.0, 0.5), Vec2::new(-15.0, 12.0)];
         let mut params = TrackerParams::new(0.02, Vec2::new(2.0, 0.0));
         params.bearing_std = 0.005;
         params.detection_probability = 1.0;
+        params.association = association;
         let mut tracker = Tracker::new(params).unwrap();
         for k in 0..600 {
             let agent = agent_at(k);
@@ -335,7 +481,12 @@ mod tests {
             tracker.step_scans(&[scan], &agent).unwrap();
         }
         let confirmed: alloc_free::Positions = tracker.confirmed().map(|t| t.position()).collect();
-        assert_eq!(confirmed.len(), 2, "{:?}", confirmed.as_slice());
+        assert_eq!(
+            confirmed.len(),
+            2,
+            "{association:?}: {:?}",
+            confirmed.as_slice()
+        );
         for t in &targets {
             let nearest = confirmed
                 .as_slice()
@@ -355,8 +506,15 @@ mod tests {
 
     #[test]
     fn clutter_alone_seldom_confirms_a_track() {
+        for association in [Association::Gnn, Association::Jpda] {
+            clutter_alone(association);
+        }
+    }
+
+    fn clutter_alone(association: Association) {
         let mut params = TrackerParams::new(0.02, Vec2::new(2.0, 0.0));
         params.clutter_rate = 2.0;
+        params.association = association;
         let mut tracker = Tracker::new(params).unwrap();
         let mut state = 0x2545_f491_4f6c_dd1d_u64;
         let mut uniform = || {

@@ -620,7 +620,7 @@ pub static SUI_PLAIN: MethodAlias = MethodAlias {
 };
 
 /// The built-in estimators, in table order.
-pub static ESTIMATORS: [&EstimatorEntry; 14] = [
+pub static ESTIMATORS: [&EstimatorEntry; 15] = [
     &LSTM,
     &DEGHAT,
     &SUI,
@@ -635,6 +635,7 @@ pub static ESTIMATORS: [&EstimatorEntry; 14] = [
     filters::ALL[6],
     filters::ALL[7],
     &super::tracker::GNN_EKF,
+    &super::tracker::JPDA_EKF,
 ];
 /// The built-in controllers.
 pub static CONTROLLERS: [&ControllerEntry; 10] = [

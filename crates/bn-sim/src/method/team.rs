@@ -109,7 +109,7 @@ pub(crate) fn check_team(
         } else if fusion != Fusion::Central {
             return Err(invalid(
                 format!("method {name}"),
-                "the gnn-ekf tracker runs alone or central (one tracker fed every agent's scan); distributed tracking is not built yet",
+                "a tracker runs alone or central (one tracker fed every agent's scan); distributed tracking is not built yet",
             ));
         }
         if scenario.sensor.latency_steps > 0 {

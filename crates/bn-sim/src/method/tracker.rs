@@ -1,8 +1,9 @@
-//! The registry's multi-target tracker: `gnn-ekf`, global nearest
-//! neighbour over range-parameterised constant-velocity EKFs
-//! ([`Tracker`](bn_estimators::tracker::Tracker)).
+//! The registry's multi-target trackers
+//! ([`Tracker`]) over range-parameterised
+//! constant-velocity EKFs: `gnn-ekf` (global nearest neighbour) and
+//! `jpda-ekf` (joint probabilistic data association).
 //!
-//! Its `[estimators.gnn-ekf]` table:
+//! Their `[estimators.gnn-ekf]` and `[estimators.jpda-ekf]` tables:
 //!
 //! | field | default | meaning |
 //! |---|---|---|
@@ -19,9 +20,10 @@
 //! | `confirm_score` | 10 | the log-likelihood ratio score a tentative track needs to be confirmed |
 //! | `score_drop` | 15 | a track whose log-likelihood ratio score falls this far below its peak is deleted |
 //! | `max_position_std` | 200 m | a track spread wider is deleted |
+//! | `merge_gate` | 13.28 | two tracks closer than this (squared Mahalanobis, position and velocity) are merged; 0: off |
 //! | `cue_std` | 5 m | the spread of the cue `p̂_T(0)` that picks the designated track |
 
-use bn_estimators::tracker::{Tracker, TrackerParams};
+use bn_estimators::tracker::{Association, Tracker, TrackerParams};
 use serde::{Deserialize, Serialize};
 
 use super::built::BuiltEstimator;
@@ -71,6 +73,8 @@ pub struct TrackerTable {
     pub score_drop: f64,
     /// See [`TrackerParams::cue_std`].
     pub cue_std: f64,
+    /// See [`TrackerParams::merge_gate`].
+    pub merge_gate: f64,
 }
 
 impl Default for TrackerTable {
@@ -94,6 +98,7 @@ impl Default for TrackerTable {
             confirm_score: f64::from(p.confirm_score),
             score_drop: f64::from(p.score_drop),
             cue_std: f64::from(p.cue_std),
+            merge_gate: f64::from(p.merge_gate),
         }
     }
 }
@@ -119,6 +124,7 @@ impl TrackerTable {
         }
         let params = TrackerParams {
             dt: setup.dt(),
+            association: Association::Gnn,
             accel_psd: setup.non_negative("accel_psd", self.accel_psd)?,
             bearing_std: setup.positive("bearing_std", bearing_std)?,
             detection_probability: pd as f32,
@@ -139,6 +145,7 @@ impl TrackerTable {
             max_position_std: setup.positive("max_position_std", self.max_position_std)?,
             confirm_score: self.confirm_score as f32,
             score_drop: setup.positive("score_drop", self.score_drop)?,
+            merge_gate: setup.non_negative("merge_gate", self.merge_gate)?,
             cue: setup.initial_estimate(),
             cue_std: setup.positive("cue_std", self.cue_std)?,
         };
@@ -155,12 +162,28 @@ impl TrackerTable {
     }
 }
 
-fn build_gnn_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+/// The tracker of `setup`'s table with `association`.
+fn build_tracker<'a>(
+    setup: &Setup<'a>,
+    association: Association,
+) -> Result<BuiltEstimator<'a>, SimError> {
     let t: TrackerTable = setup.documented_params()?;
-    let tracker = Tracker::new(t.params(setup)?)?;
+    let params = TrackerParams {
+        association,
+        ..t.params(setup)?
+    };
+    let tracker = Tracker::new(params)?;
     Ok(BuiltEstimator::Tracker(alloc::boxed::Box::new(
         TrackerEstimator(tracker),
     )))
+}
+
+fn build_gnn_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    build_tracker(setup, Association::Gnn)
+}
+
+fn build_jpda_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
+    build_tracker(setup, Association::Jpda)
 }
 
 /// Global nearest neighbour multi-target tracking.
@@ -172,4 +195,15 @@ pub static GNN_EKF: EstimatorEntry = EstimatorEntry {
     needs_weights: false,
     controller: "exact-orbit",
     build: build_gnn_ekf,
+};
+
+/// Joint probabilistic data association multi-target tracking.
+pub static JPDA_EKF: EstimatorEntry = EstimatorEntry {
+    name: "jpda-ekf",
+    label: "JPDA tracker (RP-EKF)",
+    about: "multi-target tracker: JPDA, range-parameterised CV EKFs, M-of-N",
+    colour: Rgb(120, 60, 160),
+    needs_weights: false,
+    controller: "exact-orbit",
+    build: build_jpda_ekf,
 };

@@ -273,27 +273,7 @@ impl Track {
             }
             total = self.count as Real;
         }
-        // Normalise, then keep the components of weight `prune` or more
-        // (the heaviest always).
-        let best = (0..self.count)
-            .max_by(|&a, &b| next[a].weight.total_cmp(&next[b].weight))
-            .unwrap_or(0);
-        let mut kept = 0;
-        let mut sum = 0.0;
-        for i in 0..self.count {
-            let c = next[i];
-            let w = c.weight / total;
-            if w >= prune || i == best {
-                next[kept] = Component { weight: w, ..c };
-                sum += w;
-                kept += 1;
-            }
-        }
-        for c in next[..kept].iter_mut() {
-            c.weight /= sum;
-        }
-        self.components = next;
-        self.count = kept;
+        self.keep_normalised(next, total, prune);
         true
     }
 
@@ -388,6 +368,14 @@ impl Track {
         if !(any && total > 0.0 && total.is_finite()) {
             return false;
         }
+        self.keep_normalised(next, total, prune);
+        true
+    }
+
+    /// Takes `next` (weights summing to `total`) as the components:
+    /// normalised, keeping those of weight `prune` or more (the heaviest
+    /// always), renormalised.
+    fn keep_normalised(&mut self, mut next: [Component; MAX_COMPONENTS], total: Real, prune: Real) {
         let best = (0..self.count)
             .max_by(|&a, &b| next[a].weight.total_cmp(&next[b].weight))
             .unwrap_or(0);
@@ -407,7 +395,6 @@ impl Track {
         }
         self.components = next;
         self.count = kept;
-        true
     }
 
     /// True when the track's state and covariance are finite.

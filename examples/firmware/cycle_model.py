@@ -161,6 +161,9 @@ def analyse(lines):
                                  "classes": defaultdict(int)})
     current = None
     previous = None  # the last executed block, to tell a taken branch
+    # The marker whose block ran last: a marker that QEMU translated as two
+    # blocks (one that straddles a page boundary) opens one span, not two.
+    last_mark = None
     for line in lines:
         if line.startswith("Trace "):
             if pending:
@@ -172,10 +175,12 @@ def analyse(lines):
                 name = mark_name(line[line.index("]") + 2:].strip())
                 if name is not None:
                     current = None if name == "end" else name
-                    if current is not None:
+                    if current is not None and name != last_mark:
                         spans[current]["updates"] += 1
+                    last_mark = name
                     previous = None
                     continue
+            last_mark = None
             if current is None:
                 previous = None
                 continue

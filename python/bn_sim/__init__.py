@@ -41,6 +41,7 @@ __all__ = [
     "methods",
     "presets",
     "record_mcap",
+    "record_scans",
     "replay",
     "scenario",
     "summarize",
@@ -522,6 +523,62 @@ def _per_trial(name: str, a: Any, *, angles_ok: bool) -> np.ndarray:
     if arr.ndim != 3 or arr.shape[-1] != 2:
         raise ValueError(f"{name} must be [T, 2] or [N, T, 2], got shape {arr.shape}")
     return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def record_scans(
+    scenario: ScenarioSource,
+    method: str = "gnn-ekf",
+    *,
+    trial: int = 0,
+    steps: Optional[int] = None,
+    seed: Optional[int] = None,
+    weights: Optional[Union[str, "os.PathLike[str]"]] = None,
+    max_bytes: Optional[int] = None,
+    **overrides: Any,
+) -> Dict[str, Any]:
+    """Runs trial ``trial`` of a scenario with scans (several targets,
+    missed detections or clutter: see ``docs/targets.md``) closed loop with
+    ``method``, and returns it scan by scan: what a reference tracker needs
+    to run on identical scans, and what a plot of the tracks needs.
+
+    With ``S`` steps, ``N`` agents, ``M`` targets, ``B`` = 24 bearings and
+    ``K`` = 16 tracks per row (padding ``NaN``, origin ``-2``, track id
+    ``-1``):
+
+    - ``agent_position`` float32 ``[S, N, 2]``: where each scan was taken;
+    - ``scan_bearing`` float32 ``[S, N, B, 2]``: the unit bearings, in the
+      (shuffled) order the tracker got them; ``scan_count`` uint8 ``[S, N]``;
+    - ``scan_origin`` int8 ``[S, N, B]``: each bearing's hidden origin, the
+      target's index or ``-1`` for clutter;
+    - ``target_position`` float64 ``[S, M, 2]``: the truth, target 0 first;
+    - ``track_id`` int64 ``[S, N, K]``, ``track_position`` and
+      ``track_velocity`` float64 ``[S, N, K, 2]``, ``track_covariance``
+      float64 ``[S, N, K, 2, 2]``, ``track_designated`` bool ``[S, N, K]``:
+      the confirmed tracks agent ``a``'s estimator reported after step
+      ``k`` (for ``central:``, every agent reports the one tracker's);
+    - ``summary``: the trial's summary, as ``eval`` reports it (a dict).
+
+    A scenario without scans is refused with ``ValueError`` naming
+    ``[targets]`` and ``[sensor]``."""
+    if not isinstance(method, str):
+        raise TypeError(f"method must be a str, not {type(method).__name__}")
+    if _method_needs_weights(method) and weights is None:
+        raise ValueError(f"method `{method}` needs weights=PATH")
+    over = dict(overrides)
+    if steps is not None:
+        over["steps"] = _count("steps", steps, 1)
+    if seed is not None:
+        over["seed"] = _count("seed", seed, 0)
+    trial = _count("trial", trial, 0)
+    max_bytes = _max_bytes(max_bytes)
+    doc = _resolve(scenario, over)
+    n = json.loads(doc)["trials"]
+    if trial >= n:
+        raise ValueError(f"trial {trial} is not below trials = {n}")
+    arrays, summary = _native.record_scans(doc, method, trial, _weights_path(weights), max_bytes)
+    out: Dict[str, Any] = dict(arrays)
+    out["summary"] = json.loads(summary)
+    return out
 
 
 def replay(

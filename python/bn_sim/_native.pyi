@@ -3,7 +3,7 @@
 Use the wrappers in :mod:`bn_sim`; these are the raw functions they call.
 """
 
-from typing import Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -53,6 +53,15 @@ def record_mcap(
     max_bytes: Optional[int] = None,
 ) -> Dict[str, int]:
     """Records one trial per method as an MCAP file for Foxglove; returns messages per topic."""
+
+def record_scans(
+    scenario: str,
+    method: str,
+    index: int,
+    weights: Optional[str] = None,
+    max_bytes: Optional[int] = None,
+) -> Tuple[Dict[str, npt.NDArray[Any]], str]:
+    """One trial of a scenario with scans, scan by scan: the arrays by name, and the summary as JSON."""
 
 def fields() -> List[Tuple[str, int, int, str]]:
     """The recorded fields: (name, offset, width, doc)."""

@@ -33,6 +33,7 @@ mod lstm;
 mod mcap;
 mod numpy_init;
 mod replay;
+mod scan_record;
 mod scenario;
 mod sizes;
 mod summarize;
@@ -50,6 +51,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(summarize::summarize, m)?)?;
     m.add_function(wrap_pyfunction!(mcap::record_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
+    m.add_function(wrap_pyfunction!(scan_record::record_scans, m)?)?;
     m.add_function(wrap_pyfunction!(catalog::fields, m)?)?;
     m.add_function(wrap_pyfunction!(catalog::presets, m)?)?;
     m.add_function(wrap_pyfunction!(catalog::methods, m)?)?;

@@ -53,10 +53,37 @@ pub struct StepRecord {
     pub truth_used: bool,
 }
 
+/// One agent's scan of one step and what its tracker made of it, for
+/// recorders of scenarios with scans ([`Scenario::has_scans`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ScanRecord<'a> {
+    /// Step index `k`.
+    pub step: u32,
+    /// The agent whose scan it is.
+    pub agent: u32,
+    /// The scan, as the estimator received it (unlabelled, shuffled).
+    pub scan: &'a bn_estimators::tracker::Scan,
+    /// Where each of the scan's bearings came from, in its order: the
+    /// target's index, or [`CLUTTER`](crate::scan::CLUTTER). Truth the
+    /// estimator never sees.
+    pub origins: &'a [i8],
+    /// The agent's estimator's confirmed tracks after this step, or `None`
+    /// for a single-target estimator (whose one track is its estimate).
+    pub tracks: Option<&'a [crate::estimator::TrackView]>,
+    /// The true position of every target at step `k`, target 0 first.
+    pub targets: &'a [Vec2],
+}
+
 /// Receives every step of an episode. `()` records nothing and costs nothing.
 pub trait StepRecorder {
     /// Called once per step, in order.
     fn record(&mut self, step: &StepRecord);
+
+    /// In a scenario with scans, called once per agent per step, in agent
+    /// order, after the step's estimates and before its
+    /// [`record`](Self::record) calls. Ignored by default.
+    #[inline(always)]
+    fn record_scan(&mut self, _scan: &ScanRecord<'_>) {}
 }
 
 impl StepRecorder for () {
@@ -243,6 +270,15 @@ impl<'s> Episode<'s> {
     /// [`Scenario::has_scans`]).
     pub fn scans(&self) -> &[bn_estimators::tracker::Scan] {
         &self.scans
+    }
+
+    /// Where each bearing of agent `a`'s scan of this step came from (see
+    /// [`ScanRecord::origins`]); empty without a scan sensor.
+    pub fn scan_origins(&self, a: usize) -> &[i8] {
+        match &self.member_ref(a).scanner {
+            Some(s) => s.origins(),
+            None => &[],
+        }
     }
 
     /// The true positions of every target now, target 0 first.
@@ -1060,6 +1096,7 @@ where
     let mut estimates = [Estimate::UNAVAILABLE; MAX_AGENTS];
     let mut controls = [None; MAX_AGENTS];
     let mut views = Vec::new();
+    let mut truths = Vec::new();
     while !episode.is_done() {
         episode.measure_team(&mut ms[..n]);
         let k = episode.step();
@@ -1080,6 +1117,17 @@ where
             if scans {
                 let tracked = estimation.tracks(a, &mut views);
                 episode.push_tracks(a, &estimates[a], tracked.then_some(&views[..]));
+                if a == 0 {
+                    episode.target_positions(&mut truths);
+                }
+                recorder.record_scan(&ScanRecord {
+                    step: k as u32,
+                    agent: a as u32,
+                    scan: &episode.scans()[a],
+                    origins: episode.scan_origins(a),
+                    tracks: tracked.then_some(&views[..]),
+                    targets: &truths,
+                });
             }
         }
         episode.act_team(

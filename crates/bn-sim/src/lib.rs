@@ -92,6 +92,7 @@ pub mod replay;
 pub mod rng;
 pub mod runner;
 pub mod scan;
+pub mod scan_record;
 pub mod scenario;
 pub mod scenario_dump;
 pub mod sensor;

@@ -45,7 +45,14 @@ pub struct ScanSensor {
     detection_probability: f64,
     clutter_rate: f64,
     channels: Vec<Channel>,
+    /// Where each bearing of the last scan came from, in the scan's order:
+    /// the target's index, or [`CLUTTER`].
+    origins: [i8; MAX_SCAN],
+    len: usize,
 }
+
+/// The origin [`ScanSensor::origins`] gives a false bearing.
+pub const CLUTTER: i8 = -1;
 
 impl ScanSensor {
     /// Agent `agent`'s scan sensor in trial `index`, or `None` for a
@@ -78,7 +85,17 @@ impl ScanSensor {
             detection_probability: scenario.sensor.detection_probability,
             clutter_rate: scenario.sensor.clutter_rate,
             channels,
+            origins: [CLUTTER; MAX_SCAN],
+            len: 0,
         })
+    }
+
+    /// Where each bearing of the last [`scan`](Self::scan) came from, in
+    /// the scan's (shuffled) order: the target's index (`0..count`), or
+    /// [`CLUTTER`]. The truth a tracker never sees, for scoring its
+    /// association and for exports ([`record_scans`](crate::scan_record::record_scans)).
+    pub fn origins(&self) -> &[i8] {
+        &self.origins[..self.len]
     }
 
     /// Whether the next target in order is detected this step (one draw).
@@ -100,8 +117,12 @@ impl ScanSensor {
         out: &mut Scan,
     ) {
         out.clear(observation.agent_position, observation.agent_velocity);
-        out.push(observation.bearing);
-        for (channel, target) in self.channels.iter_mut().zip(others) {
+        let mut n = 0;
+        if out.push(observation.bearing) {
+            self.origins[n] = 0;
+            n += 1;
+        }
+        for (j, (channel, target)) in self.channels.iter_mut().zip(others).enumerate() {
             let d = target - agent;
             let (bx, by, _) =
                 bearing_or_last(d.x, d.y, channel.last_bearing.x, channel.last_bearing.y);
@@ -117,21 +138,27 @@ impl ScanSensor {
                 agent_velocity,
                 agent,
             );
-            if detected {
-                out.push(seen.bearing);
+            if detected && out.push(seen.bearing) {
+                self.origins[n] = (j + 1) as i8;
+                n += 1;
             }
         }
         let room = MAX_SCAN - out.len();
         let false_bearings = self.clutter.poisson(self.clutter_rate, room);
         for _ in 0..false_bearings {
             let a = core::f64::consts::TAU * self.clutter.uniform01();
-            out.push(to_f32(&Vec2::new(a.cos(), a.sin())));
+            if out.push(to_f32(&Vec2::new(a.cos(), a.sin()))) {
+                self.origins[n] = CLUTTER;
+                n += 1;
+            }
         }
+        self.len = n;
         // Fisher–Yates: the order carries no label.
         let bearings = out.bearings_mut();
         for i in (1..bearings.len()).rev() {
             let j = ((self.order.uniform01() * (i + 1) as f64) as usize).min(i);
             bearings.swap(i, j);
+            self.origins.swap(i, j);
         }
     }
 }

@@ -9,7 +9,7 @@
 //! | 2 loop | `estimator`, `fusion`, `tracker`, `truth`, `metrics`, `gospa`, `tracking_metrics`, `episode` |
 //! | 3 methods | `method` |
 //! | 4 runners | `batch`, `lockstep`, `collect`, `runner` |
-//! | 5 outputs | `eval`, `record`, `replay`, `mcap_log`, `live`, `experiments`, `pcrb`, `scenario_dump` |
+//! | 5 outputs | `eval`, `record`, `scan_record`, `replay`, `mcap_log`, `live`, `experiments`, `pcrb`, `scenario_dump` |
 //!
 //! `live` (feature `live`) serves what `mcap_log` records, with its
 //! message builders: an output beside it, importing across its layer.
@@ -49,6 +49,7 @@ const LAYERS: [&[&str]; 6] = [
     &[
         "eval",
         "record",
+        "scan_record",
         "replay",
         "mcap_log",
         "live",

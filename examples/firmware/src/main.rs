@@ -13,6 +13,12 @@
 //! information-seeking stand-off law (`bn_control::StandoffController`,
 //! `StandoffLaw::Info(InfoSeeking::default())`, behind the target) runs on
 //! the same estimate every step, timed only: its command is not printed.
+//! The multi-target trackers (`bn_estimators::tracker::Tracker`, default
+//! `TrackerParams` with GNN and with JPDA association) are timed only too:
+//! each step they take one scan of a synthetic three-target scene
+//! generated on the device (`scene.rs`: three targets' bearings and two
+//! clutter bearings), after [`SCENE_WARM_UP`] untimed steps, and print
+//! nothing but their timings and the number of tracks they held.
 //! Each step prints one line over semihosting:
 //!
 //! ```text
@@ -38,7 +44,8 @@ use bn_estimators::filter::{
 };
 use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization, PartialWindows};
 use bn_estimators::math::Vec2;
-use bn_estimators::{Deghat, Estimate, Estimator, Observation, Sui, WindowedLstm};
+use bn_estimators::tracker::{Association, Scan, Tracker, TrackerParams};
+use bn_estimators::{Deghat, Estimate, Estimator, EstimatorError, Observation, Sui, WindowedLstm};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m::peripheral::{DWT, SYST};
 use cortex_m_rt::{ExceptionFrame, entry, exception};
@@ -52,6 +59,8 @@ mod fixture {
 }
 
 use fixture::{HIDDEN_SIZE, HORIZON};
+
+mod scene;
 
 /// Peak stack use, from cortex-m-rt's `paint-stack` feature: at reset the
 /// whole stack region (`_stack_end` .. `_stack_start`, here all RAM above
@@ -234,6 +243,16 @@ mod mark {
     pub fn standoff_info() -> u32 {
         core::hint::black_box(14)
     }
+    /// Opens the GNN tracker's span (`gnn-ekf`).
+    #[inline(never)]
+    pub fn gnn_ekf() -> u32 {
+        core::hint::black_box(15)
+    }
+    /// Opens the JPDA tracker's span (`jpda-ekf`).
+    #[inline(never)]
+    pub fn jpda_ekf() -> u32 {
+        core::hint::black_box(16)
+    }
     /// Closes the open span.
     #[inline(never)]
     pub fn end() -> u32 {
@@ -277,6 +296,75 @@ fn timed_control<C: Controller>(
     timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
     core::hint::black_box(mark::end());
     u
+}
+
+/// [`timed`] for a multi-target tracker: one step on `scan` (its agent's
+/// position is the own position).
+fn timed_tracker(
+    tracker: &mut Tracker,
+    scan: &Scan,
+    timing: &mut Timing,
+    begin: fn() -> u32,
+) -> Result<Estimate, EstimatorError> {
+    core::hint::black_box(begin());
+    let (start, tick) = (DWT::cycle_count(), SYST::get_current());
+    let scans = core::hint::black_box(core::slice::from_ref(scan));
+    let e = core::hint::black_box(tracker.step_scans(scans, &scan.agent_position));
+    let (end, tock) = (DWT::cycle_count(), SYST::get_current());
+    timing.cycles.add(end.wrapping_sub(start));
+    timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
+    core::hint::black_box(mark::end());
+    e
+}
+
+/// Untimed steps of the trackers' scene before the timed ones (2 s): the
+/// three targets' tracks are confirmed from the third step on (checked on
+/// the host; the firmware prints how many tracks each tracker held over its
+/// timed steps), and their banks pruned from 6 range components to 4.
+const SCENE_WARM_UP: u32 = 100;
+
+/// The confirmed and live (tentative and confirmed) tracks a tracker held
+/// after its timed steps.
+struct TrackCounts {
+    confirmed: (usize, usize),
+    live: (usize, usize),
+    live_total: usize,
+    steps: usize,
+}
+
+impl TrackCounts {
+    const fn new() -> Self {
+        Self {
+            confirmed: (usize::MAX, 0),
+            live: (usize::MAX, 0),
+            live_total: 0,
+            steps: 0,
+        }
+    }
+
+    fn add(&mut self, tracker: &Tracker) {
+        let (c, l) = (tracker.confirmed().count(), tracker.tracks().len());
+        self.confirmed = (self.confirmed.0.min(c), self.confirmed.1.max(c));
+        self.live = (self.live.0.min(l), self.live.1.max(l));
+        self.live_total += l;
+        self.steps += 1;
+    }
+
+    fn print(&self, name: &str) {
+        if self.steps > 0 {
+            hprintln!(
+                "# tracks {} steps={} confirmed_min={} confirmed_max={} live_min={} live_max={} live_mean={}.{:02}",
+                name,
+                self.steps,
+                self.confirmed.0,
+                self.confirmed.1,
+                self.live.0,
+                self.live.1,
+                self.live_total / self.steps,
+                self.live_total % self.steps * 100 / self.steps
+            );
+        }
+    }
 }
 
 /// Particles of the particle filter (as `bn-sim`'s `pf` method).
@@ -434,14 +522,40 @@ fn main() -> ! {
         Ok(c) => c,
         Err(e) => fail("standoff-info", &e),
     };
+    // Timed only (no output column): the trackers on the synthetic scene,
+    // default parameters but the association.
+    let tracker_params = |association| TrackerParams {
+        association,
+        ..TrackerParams::new(0.02, scene::CUE)
+    };
+    let mut gnn_ekf = match Tracker::new(tracker_params(Association::Gnn)) {
+        Ok(t) => t,
+        Err(e) => fail("gnn-ekf", &e),
+    };
+    let mut jpda_ekf = match Tracker::new(tracker_params(Association::Jpda)) {
+        Ok(t) => t,
+        Err(e) => fail("jpda-ekf", &e),
+    };
+    let mut scene = scene::Scene::new(0.02);
+    while scene.step() < SCENE_WARM_UP {
+        let scan = scene.scan();
+        for (tracker, name) in [(&mut gnn_ekf, "gnn-ekf"), (&mut jpda_ekf, "jpda-ekf")] {
+            if let Err(e) = tracker.step_scans(&[scan], &scan.agent_position) {
+                fail(name, &e);
+            }
+        }
+    }
 
     hprintln!(
-        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, the filters, exact-orbit and standoff-info on {} observations of {}",
+        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, the filters, exact-orbit and standoff-info on {} observations of {}; gnn-ekf and jpda-ekf on a {}-target scene, {} bearings a scan, after {} steps",
         HIDDEN_SIZE,
         HORIZON,
         fixture::WEIGHTS_NAME,
         fixture::OBSERVATIONS.len(),
-        fixture::TRIAL_NAME
+        fixture::TRIAL_NAME,
+        scene::TARGETS,
+        scene::BEARINGS,
+        SCENE_WARM_UP
     );
     hprintln!("# lstm_flops_per_update {}", flops);
     hprintln!("# step{}", COLUMNS);
@@ -452,6 +566,8 @@ fn main() -> ! {
     let (mut c_imm, mut c_pf) = (Timing::new(), Timing::new());
     let (mut c_nh_ekf, mut c_exact_orbit) = (Timing::new(), Timing::new());
     let mut c_standoff_info = Timing::new();
+    let (mut c_gnn_ekf, mut c_jpda_ekf) = (Timing::new(), Timing::new());
+    let (mut n_gnn_ekf, mut n_jpda_ekf) = (TrackCounts::new(), TrackCounts::new());
     let run_start = DWT::cycle_count();
     for (step, o) in fixture::OBSERVATIONS.iter().enumerate() {
         let obs = Observation {
@@ -493,6 +609,16 @@ fn main() -> ! {
             &mut c_standoff_info,
             mark::standoff_info,
         );
+        // The trackers: one scan of the scene a step, timed only.
+        let scan = scene.scan();
+        if let Err(e) = timed_tracker(&mut gnn_ekf, &scan, &mut c_gnn_ekf, mark::gnn_ekf) {
+            fail("gnn-ekf", &e);
+        }
+        n_gnn_ekf.add(&gnn_ekf);
+        if let Err(e) = timed_tracker(&mut jpda_ekf, &scan, &mut c_jpda_ekf, mark::jpda_ekf) {
+            fail("jpda-ekf", &e);
+        }
+        n_jpda_ekf.add(&jpda_ekf);
         let mut line = Line::new();
         {
             use core::fmt::Write as _;
@@ -526,6 +652,8 @@ fn main() -> ! {
         ("nh_ekf", &c_nh_ekf),
         ("exact_orbit", &c_exact_orbit),
         ("standoff_info", &c_standoff_info),
+        ("gnn_ekf", &c_gnn_ekf),
+        ("jpda_ekf", &c_jpda_ekf),
     ];
     if run_cycles == 0 || c_lstm.cycles.total == 0 {
         hprintln!("# cycles: DWT CYCCNT did not advance on this machine; timing skipped");
@@ -552,6 +680,8 @@ fn main() -> ! {
             t.ticks.print("systick", name);
         }
     }
+    n_gnn_ekf.print("gnn_ekf");
+    n_jpda_ekf.print("jpda_ekf");
     hprintln!(
         "# stack peak_bytes={} (lstm buffer {} bytes)",
         stack::peak_bytes(),

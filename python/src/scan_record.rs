@@ -15,8 +15,8 @@ use crate::sizes::limit;
 
 /// Runs trial `index` of `scenario` (a JSON document) with `method` and
 /// returns its arrays by name (see `bn_sim::scan_record`) and its summary
-/// as a JSON document. The arrays (`steps × agents × 3.1 kB`) must fit in
-/// `max_bytes`.
+/// as a JSON document. The arrays (`steps × agents × 1393 + steps ×
+/// targets × 16` bytes) must fit in `max_bytes`.
 #[pyfunction]
 #[pyo3(signature = (scenario, method, index, weights=None, max_bytes=None))]
 pub(crate) fn record_scans<'py>(

@@ -5,7 +5,7 @@
 //!
 //! | topic | schema (encoding) | content |
 //! |---|---|---|
-//! | `/scene` | `foxglove.SceneUpdate` (protobuf) | the target and the desired orbit (radius `d*` around it); per method the agent, its measured bearing (an arrow from the agent) and its estimate of the target |
+//! | `/scene` | `foxglove.SceneUpdate` (protobuf) | the target and the desired orbit (radius `d*` around it); per method the agent, its measured bearing (an arrow from the agent) and its estimate of the target; with several targets or clutter also the other targets, and per method its scan (every bearing, clutter in grey) and its confirmed tracks (id, 2σ covariance ellipse; the designated one larger) |
 //! | `/errors/<method>` | `bn.StepErrors` (JSON) | `control`, `estimation` (m) and `range` per step, for the Plot panel |
 //! | `/truth` | `bn.Truth` (JSON) | target position and velocity per step |
 //! | `/observations/<method>` | `bn.Observation` (JSON) | what the method's estimator saw: the bearing, the agent velocity `u(k−1)` and position, per step (read back by [`read_observations`] for `bn-cli replay`) |
@@ -40,7 +40,7 @@ use std::io::{Seek, Write};
 use foxglove::Encode;
 use foxglove::schemas::{
     ArrowPrimitive, Color, KeyValuePair, LinePrimitive, Point3, Pose, Quaternion, SceneEntity,
-    SceneUpdate, SpherePrimitive, Timestamp, Vector3, line_primitive,
+    SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp, Vector3, line_primitive,
 };
 use serde_json::{Value, json};
 
@@ -361,6 +361,21 @@ pub fn step_messages(
             a: 1.0,
         },
     ));
+    if let Some(frame) = runs.iter().find_map(|r| r.scans.get(k)) {
+        for p in frame.targets().iter().skip(1) {
+            target.spheres.push(sphere(
+                p.x,
+                p.y,
+                1.2,
+                Color {
+                    r: 0.85,
+                    g: 0.45,
+                    b: 0.1,
+                    a: 1.0,
+                },
+            ));
+        }
+    }
     let mut entities = vec![target];
     let mut errors = Vec::with_capacity(runs.len());
     let mut observations = Vec::with_capacity(runs.len());
@@ -405,6 +420,12 @@ pub fn step_messages(
             Color { a: 0.5, ..c },
         ));
         entities.push(estimate);
+        if let Some(frame) = run.scans.get(k) {
+            entities.push(scan_entity(&name, &label, time, frame, d_star, c));
+            if frame.tracker {
+                entities.push(tracks_entity(&name, &label, time, frame, c));
+            }
+        }
         let range = (s.target_position - s.agent_position).norm();
         errors.push(json!({"step": k, "control": s.errors.control,
                            "estimation": s.errors.estimation, "range": range}));
@@ -426,6 +447,120 @@ pub fn step_messages(
         observations,
         truth,
     })
+}
+
+/// `{name}/scan`: every bearing of the agent's scan as an arrow from the
+/// agent, a target's detection in the method's colour, clutter in grey.
+fn scan_entity(
+    name: &str,
+    label: &str,
+    time: Timestamp,
+    frame: &crate::record::ScanFrame,
+    d_star: f64,
+    c: Color,
+) -> SceneEntity {
+    let mut e = entity(
+        &alloc::format!("{name}/scan"),
+        time,
+        &alloc::format!("{label} scan: detections, clutter in grey"),
+    );
+    let (ax, ay) = (
+        f64::from(frame.scan.agent_position.x),
+        f64::from(frame.scan.agent_position.y),
+    );
+    let grey = Color {
+        r: 0.55,
+        g: 0.55,
+        b: 0.55,
+        a: 0.6,
+    };
+    for (b, &o) in frame.scan.bearings().iter().zip(frame.origins()) {
+        let color = if o == crate::scan::CLUTTER {
+            grey
+        } else {
+            Color { a: 0.45, ..c }
+        };
+        e.arrows.push(bearing_arrow(
+            ax,
+            ay,
+            f64::from(b.x),
+            f64::from(b.y),
+            1.5 * d_star,
+            color,
+        ));
+    }
+    e
+}
+
+/// `{name}/tracks`: every confirmed track as a sphere with its id and the
+/// 2σ ellipse of its position covariance; the designated one larger.
+fn tracks_entity(
+    name: &str,
+    label: &str,
+    time: Timestamp,
+    frame: &crate::record::ScanFrame,
+    c: Color,
+) -> SceneEntity {
+    let mut e = entity(
+        &alloc::format!("{name}/tracks"),
+        time,
+        &alloc::format!("{label} confirmed tracks (2σ ellipses)"),
+    );
+    for t in frame.tracks() {
+        let (x, y) = (t.position.x, t.position.y);
+        let size = if t.designated { 1.0 } else { 0.6 };
+        e.spheres.push(sphere(x, y, size, Color { a: 0.8, ..c }));
+        e.lines.push(ellipse(x, y, &t.position_covariance, 2.0, c));
+        e.texts.push(TextPrimitive {
+            pose: Some(pose(x + 0.8, y + 0.8, 0.0)),
+            billboard: true,
+            font_size: 14.0,
+            scale_invariant: true,
+            color: Some(c),
+            text: if t.designated {
+                alloc::format!("#{} (designated)", t.id)
+            } else {
+                alloc::format!("#{}", t.id)
+            },
+        });
+    }
+    e
+}
+
+/// The `sigmas`-σ ellipse of a 2 × 2 covariance (row-major) about `(x,
+/// y)`, as a closed line strip; a point for a covariance that is not
+/// positive semi-definite.
+fn ellipse(x: f64, y: f64, cov: &[f64; 4], sigmas: f64, color: Color) -> LinePrimitive {
+    let (a, b, d) = (cov[0], 0.5 * (cov[1] + cov[2]), cov[3]);
+    // Eigen-decomposition of [[a, b], [b, d]].
+    let mean = 0.5 * (a + d);
+    let half = (0.25 * (a - d) * (a - d) + b * b).sqrt();
+    let (l1, l2) = ((mean + half).max(0.0), (mean - half).max(0.0));
+    let angle = 0.5 * (2.0 * b).atan2(a - d);
+    let (r1, r2) = (sigmas * l1.sqrt(), sigmas * l2.sqrt());
+    let (ca, sa) = (angle.cos(), angle.sin());
+    let finite = r1.is_finite() && r2.is_finite() && angle.is_finite();
+    let points = (0..=32)
+        .map(|i| {
+            let t = core::f64::consts::TAU * f64::from(i) / 32.0;
+            let (u, v) = if finite {
+                (r1 * t.cos(), r2 * t.sin())
+            } else {
+                (0.0, 0.0)
+            };
+            point(x + ca * u - sa * v, y + sa * u + ca * v)
+        })
+        .collect();
+    LinePrimitive {
+        r#type: line_primitive::Type::LineStrip as i32,
+        pose: Some(pose(0.0, 0.0, 0.0)),
+        thickness: 1.5,
+        scale_invariant: true,
+        points,
+        color: Some(Color { a: 0.8, ..color }),
+        colors: Vec::new(),
+        indices: Vec::new(),
+    }
 }
 
 /// Writes `runs` (the same trial, one run per method, as from

@@ -27,8 +27,9 @@ use bn_estimators::lstm::{ModelConfig, ObservationWindow};
 use bn_estimators::{Estimate, Observation};
 
 use crate::collect::Windows;
-use crate::episode::{StepRecord, StepRecorder};
+use crate::episode::{ScanRecord, StepRecord, StepRecorder};
 use crate::error::{SimError, invalid};
+use crate::estimator::TrackView;
 use crate::limits::{product, try_vec, try_with_capacity};
 use crate::math::Vec2;
 use crate::method::Method;
@@ -36,6 +37,7 @@ use crate::metrics::TrialSummary;
 use crate::models::Models;
 pub use crate::runner::summarize_trials;
 use crate::scenario::Scenario;
+use bn_estimators::tracker::{MAX_SCAN, MAX_TRACKS, Scan};
 
 /// One named column group of a recorded row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -304,7 +306,9 @@ pub fn recording_what(trials: usize, steps: usize) -> String {
 /// The bytes that [`record_methods`] holds for `methods` methods of one
 /// trial of `steps` steps: `methods × steps × size_of::<StepRecord>()`
 /// (what an MCAP recording is written from, in `bn-cli simulate` and the
-/// wheel's `record_mcap`). `None` when that overflows `u64`.
+/// wheel's `record_mcap`). `None` when that overflows `u64`. A scenario
+/// with scans also keeps a [`ScanFrame`] per step and method, allocated
+/// fallibly.
 pub fn method_runs_bytes(methods: usize, steps: usize) -> Option<u64> {
     product(&[methods, steps, core::mem::size_of::<StepRecord>()])
 }
@@ -365,9 +369,97 @@ pub struct MethodRun {
     pub method: Method,
     /// Every step, in order.
     pub steps: Vec<StepRecord>,
+    /// In a scenario with scans, the scan and tracks of every step, in
+    /// order (empty otherwise).
+    pub scans: Vec<ScanFrame>,
 }
 
-/// Runs trial `index` of `scenario` once per method, recording every step.
+/// The agent's scan and its estimator's confirmed tracks at one step, as a
+/// recording keeps them (fixed size: the scan, [`MAX_TRACKS`] tracks and
+/// [`MAX_TARGETS`](crate::targets::MAX_TARGETS) targets).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanFrame {
+    /// The scan, as the estimator received it.
+    pub scan: Scan,
+    origins: [i8; MAX_SCAN],
+    tracks: [TrackView; MAX_TRACKS],
+    track_count: usize,
+    /// True when the estimator reports tracks (a tracker), false for a
+    /// single-target estimator.
+    pub tracker: bool,
+    targets: [Vec2; crate::targets::MAX_TARGETS],
+    target_count: usize,
+}
+
+impl ScanFrame {
+    /// The frame of one [`ScanRecord`].
+    pub fn of(record: &ScanRecord<'_>) -> Self {
+        let blank = TrackView {
+            id: 0,
+            position: Vec2::zeros(),
+            velocity: Vec2::zeros(),
+            position_covariance: [0.0; 4],
+            designated: false,
+        };
+        let mut frame = Self {
+            scan: *record.scan,
+            origins: [crate::scan::CLUTTER; MAX_SCAN],
+            tracks: [blank; MAX_TRACKS],
+            track_count: 0,
+            tracker: record.tracks.is_some(),
+            targets: [Vec2::zeros(); crate::targets::MAX_TARGETS],
+            target_count: 0,
+        };
+        for (o, &r) in frame.origins.iter_mut().zip(record.origins) {
+            *o = r;
+        }
+        for (t, r) in frame.tracks.iter_mut().zip(record.tracks.unwrap_or(&[])) {
+            *t = *r;
+            frame.track_count += 1;
+        }
+        for (t, r) in frame.targets.iter_mut().zip(record.targets) {
+            *t = *r;
+            frame.target_count += 1;
+        }
+        frame
+    }
+
+    /// Where each bearing of the scan came from: the target's index, or
+    /// [`CLUTTER`](crate::scan::CLUTTER).
+    pub fn origins(&self) -> &[i8] {
+        &self.origins[..self.scan.len()]
+    }
+
+    /// The confirmed tracks after the step (empty for a single-target
+    /// estimator).
+    pub fn tracks(&self) -> &[TrackView] {
+        &self.tracks[..self.track_count]
+    }
+
+    /// Every target's true position at the step, target 0 first.
+    pub fn targets(&self) -> &[Vec2] {
+        &self.targets[..self.target_count]
+    }
+}
+
+/// What [`record_methods`] keeps of one run.
+struct StepsAndScans {
+    steps: Vec<StepRecord>,
+    scans: Vec<ScanFrame>,
+}
+
+impl StepRecorder for StepsAndScans {
+    fn record(&mut self, step: &StepRecord) {
+        self.steps.push(*step);
+    }
+
+    fn record_scan(&mut self, scan: &ScanRecord<'_>) {
+        self.scans.push(ScanFrame::of(scan));
+    }
+}
+
+/// Runs trial `index` of `scenario` once per method, recording every step
+/// (and, in a scenario with scans, every scan with the tracks).
 pub fn record_methods(
     scenario: &Scenario,
     methods: &[Method],
@@ -385,15 +477,25 @@ pub fn record_methods(
             alloc::format!("{index} is not below trials = {}", scenario.trials),
         ));
     }
+    let scans = if scenario.has_scans() {
+        scenario.steps
+    } else {
+        0
+    };
     methods
         .iter()
         .map(|&method| {
-            let mut steps = try_with_capacity(
-                scenario.steps,
-                &alloc::format!("the recording of {} steps of `{method}`", scenario.steps),
-            )?;
-            method.run_trial(scenario, models, index, &mut steps)?;
-            Ok(MethodRun { method, steps })
+            let what = alloc::format!("the recording of {} steps of `{method}`", scenario.steps);
+            let mut run = StepsAndScans {
+                steps: try_with_capacity(scenario.steps, &what)?,
+                scans: try_with_capacity(scans, &what)?,
+            };
+            method.run_trial(scenario, models, index, &mut run)?;
+            Ok(MethodRun {
+                method,
+                steps: run.steps,
+                scans: run.scans,
+            })
         })
         .collect()
 }

@@ -298,6 +298,20 @@ mod tests {
             .run_trial(&s, &Models::default(), 1, &mut ())
             .unwrap();
         assert!(recording.summary.targets.unwrap().gospa.is_finite());
+        // The size the limits check is that of what is built.
+        let bytes = |n: usize, size: usize| (n * size) as u64;
+        let built = bytes(rec.agent_position.len(), 4)
+            + bytes(rec.scan_bearing.len(), 4)
+            + bytes(rec.scan_count.len(), 1)
+            + bytes(rec.scan_origin.len(), 1)
+            + bytes(rec.target_position.len(), 8)
+            + bytes(rec.track_id.len(), 8)
+            + bytes(rec.track_position.len(), 8)
+            + bytes(rec.track_velocity.len(), 8)
+            + bytes(rec.track_covariance.len(), 8)
+            + bytes(rec.track_designated.len(), 1);
+        assert_eq!(scan_recording_bytes(rec.steps, 1, 3), Some(built));
+        assert_eq!(scan_recording_bytes(usize::MAX, 2, 1), None);
         assert_eq!(recording.summary, eval);
         // The tracker's tracks are recorded: one is designated by the end.
         let last = (rec.steps - 1) * MAX_TRACKS;

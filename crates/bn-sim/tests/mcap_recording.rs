@@ -231,3 +231,64 @@ fn read_observations_gets_the_step_period_back() {
     let dt = run.dt.unwrap();
     assert!((dt - scenario.dt).abs() < 1e-12, "{dt}");
 }
+
+/// With several targets and clutter, `/scene` also shows the other
+/// targets, every bearing of each method's scan (clutter in grey) and a
+/// tracker's confirmed tracks with their ids and ellipses; the file stays
+/// valid against its schemas.
+#[test]
+fn several_targets_show_scans_and_tracks() {
+    let mut scenario = Scenario::preset("nonholonomic").unwrap();
+    scenario.steps = 80;
+    scenario.targets.count = 2;
+    scenario.sensor.clutter_rate = 1.5;
+    scenario.noise.input_std = 0.01;
+    let methods = Registry::builtin().methods("gnn-ekf,bearing-nav").unwrap();
+    let runs = record_methods(&scenario, &methods, &Models::default(), 3).unwrap();
+    assert!(runs.iter().all(|r| r.scans.len() == scenario.steps));
+    let mut out = Cursor::new(Vec::new());
+    write_mcap(&mut out, &runs, scenario.control.d_star, scenario.dt).unwrap();
+    let bytes = out.into_inner();
+    let mut scenes = 0;
+    let mut tracked = 0;
+    check(&bytes, |topic, _, body| {
+        let Body::Proto(scene) = body else { return };
+        assert_eq!(topic, "/scene");
+        let k = scenes;
+        scenes += 1;
+        let entities = list(scene, "entities");
+        let by_id = |id: &str| {
+            entities
+                .iter()
+                .find(|e| field(e, "id").as_str() == Some(id))
+                .cloned()
+        };
+        // Both targets.
+        assert_eq!(list(&by_id("target").unwrap(), "spheres").len(), 2);
+        for run in &runs {
+            let name = run.method.name();
+            let frame = &run.scans[k];
+            let scan = by_id(&format!("{name}/scan")).unwrap();
+            assert_eq!(list(&scan, "arrows").len(), frame.scan.len(), "step {k}");
+            let tracks = by_id(&format!("{name}/tracks"));
+            if name == "gnn-ekf" {
+                let tracks = tracks.unwrap();
+                let n = frame.tracks().len();
+                assert_eq!(list(&tracks, "spheres").len(), n);
+                assert_eq!(list(&tracks, "lines").len(), n);
+                let texts = list(&tracks, "texts");
+                for (t, v) in texts.iter().zip(frame.tracks()) {
+                    let text = field(t, "text").as_str().unwrap().to_string();
+                    assert!(text.starts_with(&format!("#{}", v.id)), "{text}");
+                }
+                tracked += usize::from(n > 0);
+            } else {
+                // A single-target estimator has no tracks to draw.
+                assert!(tracks.is_none());
+            }
+        }
+    })
+    .unwrap();
+    assert_eq!(scenes, scenario.steps);
+    assert!(tracked > scenario.steps / 2, "tracks in {tracked} steps");
+}

@@ -303,17 +303,26 @@ def summarize(
     ``estimation_last`` (means over the whole trial and over the scenario's
     last ``metric.last_steps`` steps), ``mean_target_speed``; ``lost``,
     ``lost_at_step`` and ``indices``. Much faster than recording every step.
-    The arguments are :func:`generate`'s; the output is ``trials × 57``
-    bytes."""
+
+    A scenario with several targets, missed detections or clutter adds
+    ``gospa``, ``gospa_localisation``, ``missed_targets``, ``false_tracks``
+    (means per step after ``[targets] settle_s``), ``identity_switches`` and
+    ``wrong_target_steps`` (docs/targets.md); one with ``[standoff]`` adds
+    ``range_rms``, ``sector_kept``, ``angle_rms_deg``, ``sector_violations``
+    and ``band_violations`` (docs/standoff.md). The arguments are
+    :func:`generate`'s; the output is ``trials × 57`` bytes, plus 8 per
+    added column and trial."""
     doc, chosen, path, truth_probability, threads, max_bytes = _prepare(
         "summarize", scenario, method, trials, steps, seed, indices, weights, truth_probability,
         threads, max_bytes, overrides,
     )
-    columns, lost, lost_at = _native.summarize(
+    columns, lost, lost_at, extra = _native.summarize(
         doc, method, chosen, path, truth_probability, threads, max_bytes
     )
     names = ("control_whole", "control_last", "estimation_whole", "estimation_last", "mean_target_speed")
-    return _with_trials(dict(zip(names, columns)), lost, lost_at, chosen)
+    out = dict(zip(names, columns))
+    out.update(extra)
+    return _with_trials(out, lost, lost_at, chosen)
 
 
 def _with_trials(out, lost, lost_at, chosen):

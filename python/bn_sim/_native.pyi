@@ -40,9 +40,12 @@ def summarize(
     threads: int = 0,
     max_bytes: Optional[int] = None,
 ) -> Tuple[
-    List[npt.NDArray[np.float64]], npt.NDArray[np.bool_], npt.NDArray[np.int64]
+    List[npt.NDArray[np.float64]],
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.int64],
+    List[Tuple[str, npt.NDArray[np.float64]]],
 ]:
-    """Per-trial summaries only: [control_whole, control_last, estimation_whole, estimation_last, mean_target_speed], lost, lost_at_step."""
+    """Per-trial summaries only: [control_whole, control_last, estimation_whole, estimation_last, mean_target_speed], lost, lost_at_step, and the scenario's own columns by name (several targets, stand-off)."""
 
 def record_mcap(
     scenario: str,

@@ -384,3 +384,26 @@ def test_summarize_runs_a_team_and_generate_refuses_one_by_name():
         bn_sim.summarize(
             "nonholonomic", "bearing-nav", trials=2, steps=20, team=team, network={"topology": "none"}
         )
+
+
+def test_summarize_adds_the_scenarios_own_columns():
+    # Several targets: the GOSPA columns are eval's, trial by trial.
+    kw = dict(trials=3, steps=200, targets={"count": 2, "settle_s": 1.0},
+              sensor={"clutter_rate": 1.0, "bearing_std": 0.01})
+    s = bn_sim.summarize("nonholonomic", "gnn-ekf", **kw)
+    for name in ("gospa", "gospa_localisation", "missed_targets", "false_tracks",
+                 "identity_switches", "wrong_target_steps"):
+        assert s[name].shape == (3,) and s[name].dtype == np.float64, name
+    rec = bn_sim.record_scans("nonholonomic", "gnn-ekf", trial=1, **kw)
+    assert s["gospa"][1] == rec["summary"]["targets"]["gospa"]
+    assert s["identity_switches"][1] == rec["summary"]["targets"]["switches"]
+    assert "range_rms" not in s
+    # Stand-off: its range and sector columns.
+    config = pathlib.Path(__file__).resolve().parents[2] / "configs" / "eval" / "standoff.toml"
+    st = bn_sim.summarize(config, "nh-ekf+standoff-pursuit", trials=2, steps=400)
+    for name in ("range_rms", "sector_kept", "angle_rms_deg", "sector_violations", "band_violations"):
+        assert st[name].shape == (2,) and np.isfinite(st[name]).all(), name
+    assert ((st["sector_kept"] >= 0) & (st["sector_kept"] <= 1)).all()
+    assert "gospa" not in st
+    # A plain scenario has only the five columns.
+    assert "gospa" not in bn_sim.summarize("circle", "deghat", trials=1, steps=50)

@@ -270,7 +270,9 @@ fn render_standoff(report: &EvalReport, w: usize) -> String {
 
 /// The multi-target section of [`render`] (scenarios with scans): each
 /// method's GOSPA from `settle_s` on, its missed targets and false tracks
-/// per step, and the identity of the designated target.
+/// per step, the identity of the designated target, and the clearance
+/// `min_i ‖p_A − p_i‖ − d*` to the true targets (its mean, its smallest
+/// value per trial and the share of steps below 0).
 fn render_targets(report: &EvalReport, w: usize) -> String {
     let rows: Vec<_> = report
         .summary
@@ -284,24 +286,34 @@ fn render_targets(report: &EvalReport, w: usize) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "\n{} target(s), detection probability {}, clutter {} per scan: GOSPA (c = {} m, p = {}, α = 2) from {} s on; mean ± std over trials",
+        "\n{} target(s), detection probability {}, clutter {} per scan: GOSPA (c = {} m, p = {}, α = 2) and clearance (min_i |p_A - p_i| - d*, d* = {} m) from {} s on; mean ± std over trials",
         s.targets.count,
         s.sensor.detection_probability,
         s.sensor.clutter_rate,
         s.targets.gospa_c,
         s.targets.gospa_p,
+        s.control.d_star,
         s.targets.settle_s
     );
     let _ = writeln!(
         out,
-        "  {:<w$} {:>16} {:>16} {:>14} {:>14} {:>12} {:>10}",
-        "method", "GOSPA (m)", "localis. (m)", "missed/step", "false/step", "no switch", "switches"
+        "  {:<w$} {:>16} {:>16} {:>14} {:>14} {:>12} {:>10} {:>16} {:>16} {:>10}",
+        "method",
+        "GOSPA (m)",
+        "localis. (m)",
+        "missed/step",
+        "false/step",
+        "no switch",
+        "switches",
+        "clearance (m)",
+        "min clear. (m)",
+        "clear. < 0"
     );
     for (m, t) in rows {
         let trials = t.gospa.count.max(1);
         let _ = writeln!(
             out,
-            "  {:<w$} {:>16} {:>16} {:>14} {:>14} {:>11.1}% {:>10}",
+            "  {:<w$} {:>16} {:>16} {:>14} {:>14} {:>11.1}% {:>10} {:>16} {:>16} {:>9.2}%",
             m.method.label(),
             pm(&t.gospa),
             pm(&t.localisation),
@@ -309,6 +321,9 @@ fn render_targets(report: &EvalReport, w: usize) -> String {
             pm(&t.false_tracks),
             100.0 * t.no_switch_trials as f64 / trials as f64,
             t.switches,
+            pm(&t.clearance),
+            pm(&t.min_clearance),
+            100.0 * t.clearance_violation.mean,
         );
     }
     out

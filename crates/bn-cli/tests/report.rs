@@ -51,7 +51,7 @@ const FIGURES: [&str; 11] = [
     "standoff-trajectory",
 ];
 
-const EXPERIMENTS: [&str; 18] = [
+const EXPERIMENTS: [&str; 20] = [
     "fig4-constant-velocity",
     "fig6-circle",
     "table1-nonholonomic",
@@ -70,6 +70,8 @@ const EXPERIMENTS: [&str; 18] = [
     "fig11-fast-circle",
     "fig11-fast-nonholonomic",
     "standoff",
+    "targets-2",
+    "targets-3-team",
 ];
 
 fn read_json(path: &Path) -> Value {

@@ -17,6 +17,16 @@ pub struct ControlInput {
     pub estimate: Estimate,
 }
 
+/// A confirmed track as a controller sees it: where it is from the agent
+/// and how fast it moves (scenarios with several targets, `docs/targets.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrackInput {
+    /// The track's position relative to the agent, `p̂_i − p_A` (m).
+    pub relative_position: Vec2,
+    /// The track's estimated velocity (m/s).
+    pub velocity: Vec2,
+}
+
 /// A circumnavigation controller: bearing and estimate in, velocity out.
 ///
 /// Implementations never allocate and never panic in
@@ -33,6 +43,19 @@ pub trait Controller {
     fn control_in_team(&mut self, input: &ControlInput, gap: &OrbitGap) -> Vec2 {
         let _ = gap;
         self.control(input)
+    }
+
+    /// Tells the controller the agent's confirmed tracks of this step (at
+    /// most [`MAX_TRACKS`](bn_estimators::tracker::MAX_TRACKS)), before
+    /// [`control`](Self::control) of the same step. Called only in
+    /// scenarios with scans (several targets, missed detections or
+    /// clutter); an estimator without tracks gives an empty slice. A law
+    /// about one target ignores them (the default); the enclosing law
+    /// ([`EncloseController`](crate::EncloseController)) circles their
+    /// centroid.
+    #[inline]
+    fn observe_tracks(&mut self, tracks: &[TrackInput]) {
+        let _ = tracks;
     }
 
     /// Returns the controller to its initial state (clears integrators).

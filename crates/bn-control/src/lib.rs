@@ -2,7 +2,8 @@
 //!
 //! Circumnavigation controllers: each turns the bearing `φ(k)` and an
 //! [`Estimate`](bn_estimators::Estimate) into the agent's velocity command `u(k)`. Controllers see only
-//! bearings and estimates, never the simulator's truth.
+//! bearings and estimates (and, with several targets, the confirmed tracks
+//! through [`Controller::observe_tracks`]), never the simulator's truth.
 //!
 //! "spec §N" in this crate's documentation means section §N of
 //! `docs/spec.md` in the bearing-nav repository, the specification the
@@ -15,6 +16,7 @@
 //! | [`SuiController`] | Sui-T-PI (default) or the plain P variant | Sui 2024 |
 //! | [`ExactOrbitController`] | the velocity that puts the agent on the orbit one step ahead | bearing-nav mode |
 //! | [`InformativeOrbitController`] | the exact orbit law at the radius in `d* ± δ` that minimises the predicted position covariance | the information-seeking orbit |
+//! | [`EncloseController`] | the exact orbit law about the confirmed tracks' centroid, at `R = max_i ‖p̂_i − c‖ + d*` | enclosing a group of targets |
 //! | [`StandoffController`] | hold `d*` at an angle `θ*` to the target's heading, by pursuit, a weave or an information criterion | stand-off tracking |
 //!
 //! `no_std`, `f32`, no allocation and no panics in [`Controller::control`].
@@ -39,6 +41,7 @@ extern crate std;
 
 pub mod controller;
 pub mod deghat;
+pub mod enclose;
 pub mod error;
 pub mod exact;
 pub mod gains;
@@ -49,8 +52,9 @@ pub mod sui;
 pub mod team;
 pub mod torok;
 
-pub use controller::{ControlInput, Controller};
+pub use controller::{ControlInput, Controller, TrackInput};
 pub use deghat::DeghatController;
+pub use enclose::{EncloseController, Group};
 pub use error::ControlError;
 pub use exact::{ExactOrbitController, Steering};
 pub use gains::Gains;

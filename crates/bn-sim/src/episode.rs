@@ -19,6 +19,7 @@ use crate::target::Target;
 use crate::team::MAX_AGENTS;
 use alloc::vec::Vec;
 use bn_control::OrbitGap;
+use bn_estimators::tracker::MAX_TRACKS;
 
 /// Everything that happened in one step, for recorders.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,13 +152,16 @@ impl Member {
                     )),
                 };
                 if scenario.has_scans() {
-                    acc.with_targets(crate::tracking_metrics::TargetsAccumulator::new(
-                        crate::gospa::GospaParams {
-                            c: scenario.targets.gospa_c,
-                            p: scenario.targets.gospa_p,
-                        },
-                        scenario.targets.settle_step(scenario.dt),
-                    ))
+                    acc.with_targets(
+                        crate::tracking_metrics::TargetsAccumulator::new(
+                            crate::gospa::GospaParams {
+                                c: scenario.targets.gospa_c,
+                                p: scenario.targets.gospa_p,
+                            },
+                            scenario.targets.settle_step(scenario.dt),
+                        )
+                        .with_clearance(scenario.control.d_star),
+                    )
                 } else {
                     acc
                 }
@@ -463,7 +467,7 @@ impl<'s> Episode<'s> {
         match tracks {
             None => me
                 .acc
-                .push_targets(&truths[..m], &[at_estimate], Some(at_estimate)),
+                .push_targets(own, &truths[..m], &[at_estimate], Some(at_estimate)),
             Some(views) => {
                 let mut positions = [Vec2::zeros(); bn_estimators::tracker::MAX_TRACKS];
                 let mut n = 0;
@@ -473,7 +477,7 @@ impl<'s> Episode<'s> {
                 }
                 let designated = views.iter().find(|v| v.designated).map(|v| v.position);
                 me.acc
-                    .push_targets(&truths[..m], &positions[..n], designated);
+                    .push_targets(own, &truths[..m], &positions[..n], designated);
             }
         }
     }
@@ -1117,6 +1121,20 @@ where
             if scans {
                 let tracked = estimation.tracks(a, &mut views);
                 episode.push_tracks(a, &estimates[a], tracked.then_some(&views[..]));
+                // The controller sees the confirmed tracks, from where the
+                // agent is (none for a single-target estimator); a law
+                // about one target ignores them.
+                let own = to_f64(&ms[a].observation.agent_position);
+                let mut inputs = [bn_control::TrackInput::default(); MAX_TRACKS];
+                let mut seen = 0;
+                for (i, v) in inputs.iter_mut().zip(views.iter().filter(|_| tracked)) {
+                    *i = bn_control::TrackInput {
+                        relative_position: to_f32(&(v.position - own)),
+                        velocity: to_f32(&v.velocity),
+                    };
+                    seen += 1;
+                }
+                controllers.agent(a).observe_tracks(&inputs[..seen]);
                 if a == 0 {
                     episode.target_positions(&mut truths);
                 }

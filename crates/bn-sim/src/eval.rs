@@ -136,6 +136,16 @@ pub struct TargetsStats {
     /// Trials with a step at which the designated estimate was on another
     /// target than target 0.
     pub wrong_target_trials: usize,
+    /// Each trial's mean clearance `min_i ‖p_A − p_i‖ − d*` to the true
+    /// targets from `settle_s` on (m).
+    #[serde(default = "Stats::empty")]
+    pub clearance: Stats,
+    /// Each trial's smallest clearance (m).
+    #[serde(default = "Stats::empty")]
+    pub min_clearance: Stats,
+    /// Each trial's fraction of steps with a negative clearance.
+    #[serde(default = "Stats::empty")]
+    pub clearance_violation: Stats,
 }
 
 impl TargetsStats {
@@ -150,7 +160,10 @@ impl TargetsStats {
             false_tracks: Stats::of(each.clone().map(|s| s.false_tracks)),
             no_switch_trials: each.clone().filter(|s| s.switches == 0).count(),
             switches: each.clone().map(|s| u64::from(s.switches)).sum(),
-            wrong_target_trials: each.filter(|s| s.wrong_target_steps > 0).count(),
+            wrong_target_trials: each.clone().filter(|s| s.wrong_target_steps > 0).count(),
+            clearance: Stats::of(each.clone().map(|s| s.clearance)),
+            min_clearance: Stats::of(each.clone().map(|s| s.min_clearance)),
+            clearance_violation: Stats::of(each.map(|s| s.clearance_violation)),
         }
     }
 }

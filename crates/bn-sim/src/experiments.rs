@@ -168,6 +168,23 @@ pub const STANDOFF: &str = include_str!("../../../configs/eval/standoff.toml");
 pub const STANDOFF_METHODS: &str =
     "nh-ekf+standoff-pursuit,nh-ekf+standoff-weave,nh-ekf+standoff-info,bearing-nav";
 
+/// The several-targets experiments (docs/targets.md): their ids, configs
+/// and methods, each at Table II's trial count (500).
+pub const TARGETS: [(&str, &str, &str, &str); 2] = [
+    (
+        "targets-2",
+        "configs/eval/targets-2.toml",
+        include_str!("../../../configs/eval/targets-2.toml"),
+        "gnn-ekf,jpda-ekf,bearing-nav",
+    ),
+    (
+        "targets-3-team",
+        "configs/eval/targets-3-team.toml",
+        include_str!("../../../configs/eval/targets-3-team.toml"),
+        "gnn-ekf,central:gnn-ekf,central:jpda-ekf",
+    ),
+];
+
 /// The methods of the fault grids: the paper's three, the Bayesian
 /// filters that the field compares, and bearing-nav.
 pub const FAULT_METHODS: &str = "deghat,sui,lstm,ekf,ukf,imm,bearing-nav";
@@ -520,6 +537,19 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
         methods: Method::parse_list(STANDOFF_METHODS)?,
         weights: None,
     });
+    // Several targets, at Table II's trial count.
+    for (id, file, doc, methods) in TARGETS {
+        let mut scenario = noise_scenario(doc)?;
+        scenario.seed = seed;
+        scenario.trials = size.table2_trials;
+        out.push(Experiment {
+            id: id.into(),
+            command: eval_command(file, &scenario, methods, None),
+            scenario,
+            methods: Method::parse_list(methods)?,
+            weights: None,
+        });
+    }
     let fault_methods = Method::parse_list(FAULT_METHODS)?;
     for fault in FAULT_GRIDS {
         let mut grid = fault.grid()?;

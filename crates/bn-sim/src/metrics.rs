@@ -383,14 +383,18 @@ impl TrialAccumulator {
     /// Adds the step's true target positions, the agent's track positions
     /// and its designated estimate to the multi-target metrics, if the
     /// trial has them.
+    ///
+    /// `agent` is the agent's position, for the clearance to the true
+    /// targets.
     pub fn push_targets(
         &mut self,
+        agent: crate::math::Vec2,
         truths: &[crate::math::Vec2],
         tracks: &[crate::math::Vec2],
         designated: Option<crate::math::Vec2>,
     ) {
         if let Some(t) = &mut self.targets {
-            t.push(truths, tracks, designated);
+            t.push_at(agent, truths, tracks, designated);
         }
     }
 
@@ -629,6 +633,11 @@ pub struct Stats {
 }
 
 impl Stats {
+    /// The statistics of no values (NaN mean and spread, count 0).
+    pub fn empty() -> Self {
+        Self::of(core::iter::empty())
+    }
+
     /// Statistics of `values`, summed in order (so the result is
     /// deterministic).
     pub fn of(values: impl IntoIterator<Item = f64> + Clone) -> Self {

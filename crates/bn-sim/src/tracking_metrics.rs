@@ -12,6 +12,13 @@
 //!   switch); a switch is a change from one target's label to another's.
 //!   Target 0 is the designated target, so the steps labelled with
 //!   another target are counted too.
+//! * **Clearance** (the enclosing metric of issue 32): at every step from
+//!   `settle_s` on, the smallest distance from the agent to any *true*
+//!   target minus `d*` (`[control] d_star`), `min_i ‖p_A − p_i‖ − d*`;
+//!   its mean, its smallest value and the fraction of those steps where it
+//!   is negative. It is measured for every method; a law that encloses the
+//!   group keeps it at or above 0, one that circles target 0 at `d*` sits
+//!   near 0 with the other targets free to come closer.
 
 use serde::{Deserialize, Serialize};
 
@@ -39,6 +46,21 @@ pub struct TargetsSummary {
     /// Steps at which the designated estimate was nearest another target
     /// than target 0 (within `c`).
     pub wrong_target_steps: u32,
+    /// Mean over the steps from `settle_s` on of the clearance
+    /// `min_i ‖p_A − p_i‖ − d*` to the true targets (m).
+    #[serde(default = "nan", with = "crate::metrics::non_finite_as_null")]
+    pub clearance: f64,
+    /// The smallest clearance of those steps (m).
+    #[serde(default = "nan", with = "crate::metrics::non_finite_as_null")]
+    pub min_clearance: f64,
+    /// The fraction of those steps whose clearance is negative (a target
+    /// closer than `d*`).
+    #[serde(default = "nan", with = "crate::metrics::non_finite_as_null")]
+    pub clearance_violation: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// Accumulates [`TargetsSummary`] step by step.
@@ -55,6 +77,11 @@ pub struct TargetsAccumulator {
     label: Option<usize>,
     switches: u32,
     wrong: u32,
+    d_star: f64,
+    clearance: f64,
+    min_clearance: f64,
+    violations: usize,
+    clearance_steps: usize,
 }
 
 impl TargetsAccumulator {
@@ -72,7 +99,44 @@ impl TargetsAccumulator {
             label: None,
             switches: 0,
             wrong: 0,
+            d_star: f64::NAN,
+            clearance: 0.0,
+            min_clearance: f64::INFINITY,
+            violations: 0,
+            clearance_steps: 0,
         }
+    }
+
+    /// The same, measuring the clearance against `d_star` (see
+    /// [`push_at`](Self::push_at)).
+    pub fn with_clearance(self, d_star: f64) -> Self {
+        Self { d_star, ..self }
+    }
+
+    /// [`push`](Self::push), with the agent's position `agent` for the
+    /// clearance `min_i ‖p_A − p_i‖ − d*` (counted from the settle step,
+    /// once [`with_clearance`](Self::with_clearance) set `d*`).
+    pub fn push_at(
+        &mut self,
+        agent: Vec2,
+        truths: &[Vec2],
+        tracks: &[Vec2],
+        designated: Option<Vec2>,
+    ) {
+        if self.step >= self.settle_step && self.d_star.is_finite() {
+            let nearest = truths
+                .iter()
+                .map(|t| (t - agent).norm())
+                .fold(f64::INFINITY, f64::min);
+            let c = nearest - self.d_star;
+            if c.is_finite() {
+                self.clearance += c;
+                self.min_clearance = self.min_clearance.min(c);
+                self.violations += usize::from(c < 0.0);
+                self.clearance_steps += 1;
+            }
+        }
+        self.push(truths, tracks, designated);
     }
 
     /// Adds one step: the true positions (target 0 first), the track
@@ -127,12 +191,27 @@ impl TargetsAccumulator {
             false_tracks: mean(self.false_tracks),
             switches: self.switches,
             wrong_target_steps: self.wrong,
+            clearance: self.clearance_mean(self.clearance),
+            min_clearance: if self.clearance_steps == 0 {
+                f64::NAN
+            } else {
+                self.min_clearance
+            },
+            clearance_violation: self.clearance_mean(self.violations as f64),
+        }
+    }
+
+    fn clearance_mean(&self, v: f64) -> f64 {
+        if self.clearance_steps == 0 {
+            f64::NAN
+        } else {
+            v / self.clearance_steps as f64
         }
     }
 }
 
 /// A team's summary: the mean over agents of each agent's means, the
-/// switches and wrong steps summed.
+/// switches and wrong steps summed, the smallest clearance of any agent.
 pub fn team_targets(each: &[TargetsSummary]) -> Option<TargetsSummary> {
     if each.is_empty() {
         return None;
@@ -149,6 +228,12 @@ pub fn team_targets(each: &[TargetsSummary]) -> Option<TargetsSummary> {
             .iter()
             .map(|s| s.wrong_target_steps)
             .fold(0, u32::saturating_add),
+        clearance: mean(&|s| s.clearance),
+        min_clearance: each
+            .iter()
+            .map(|s| s.min_clearance)
+            .fold(f64::NAN, f64::min),
+        clearance_violation: mean(&|s| s.clearance_violation),
     })
 }
 
@@ -180,6 +265,25 @@ mod tests {
         let s = a.finish();
         assert_eq!(s.switches, 1);
         assert!(s.wrong_target_steps > 0 && s.wrong_target_steps < 20);
+    }
+
+    #[test]
+    fn clearance_is_the_nearest_true_target_less_d_star_from_the_settle_step() {
+        let mut a =
+            TargetsAccumulator::new(GospaParams { c: 10.0, p: 2.0 }, 1).with_clearance(10.0);
+        let truths = [Vec2::new(12.0, 0.0), Vec2::new(0.0, 9.0)];
+        // Step 0 is before the settle step: not counted.
+        a.push_at(Vec2::new(0.0, 100.0), &truths, &[], None);
+        // Nearest 9 m (clearance −1), then 12 m from target 0 and 11 m
+        // from target 1 (clearance 1).
+        a.push_at(Vec2::zeros(), &truths, &[], None);
+        a.push_at(Vec2::new(0.0, -2.0), &truths, &[], None);
+        let s = a.finish();
+        assert!((s.clearance - 0.0).abs() < 1e-12, "{s:?}");
+        assert!((s.min_clearance + 1.0).abs() < 1e-12);
+        assert_eq!(s.clearance_violation, 0.5);
+        // Without a d*, no clearance.
+        assert!(acc().finish().clearance.is_nan());
     }
 
     #[test]

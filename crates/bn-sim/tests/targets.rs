@@ -244,3 +244,52 @@ fn a_trial_is_the_same_alone_or_in_an_evaluation() {
         );
     }
 }
+
+#[test]
+fn enclosing_the_group_keeps_every_target_at_least_d_star_away() {
+    // Three targets, three agents on one tracker, and one agent alone:
+    // after settling, no true target comes much inside d* of an agent,
+    // while circling target 0 at d* lets the others come closer.
+    for (agents, method) in [(3, "central:gnn-ekf+enclose"), (1, "gnn-ekf+enclose")] {
+        let s = scenario(3, agents, 3, 400);
+        let (mut enclosed, mut circled) = (0.0, 0.0);
+        for index in 0..3 {
+            let t = run(&s, method, index).0.targets.unwrap();
+            assert!(t.min_clearance > -1.0, "{method} trial {index}: {t:?}");
+            assert!(
+                t.clearance_violation < 0.05,
+                "{method} trial {index}: {t:?}"
+            );
+            enclosed += t.clearance;
+            let base = method.trim_end_matches("+enclose");
+            circled += run(&s, base, index).0.targets.unwrap().clearance;
+        }
+        assert!(enclosed > circled + 3.0, "{method}: {enclosed} {circled}");
+    }
+}
+
+#[test]
+fn the_enclose_controller_is_registered_and_checks_its_table() {
+    let registry = Registry::builtin();
+    let m = registry.method("central:gnn-ekf+enclose").unwrap();
+    assert_eq!(m.controller().name, "enclose");
+    let mut s = scenario(3, 3, 1, 10);
+    m.check(&s, &Models::default()).unwrap();
+    s.controllers.insert(
+        "enclose".into(),
+        serde_json::json!({ "k_t": 30.0, "clearance": 12.0 }),
+    );
+    m.check(&s, &Models::default()).unwrap();
+    for (field, value) in [("k_t", -1.0), ("k_r", 0.0), ("clearance", -2.0)] {
+        let mut s = s.clone();
+        s.controllers
+            .insert("enclose".into(), serde_json::json!({ field: value }));
+        let err = m.check(&s, &Models::default()).unwrap_err();
+        assert_eq!(field_of(err), format!("controllers.enclose.{field}"));
+    }
+    let mut s = s.clone();
+    s.controllers
+        .insert("enclose".into(), serde_json::json!({ "radius": 3.0 }));
+    let err = m.check(&s, &Models::default()).unwrap_err();
+    assert!(err.to_string().contains("radius"), "{err}");
+}

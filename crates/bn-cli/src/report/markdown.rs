@@ -112,6 +112,7 @@ pub fn render(inputs: &Inputs<'_>) -> String {
     fast(&mut out, inputs);
     faults(&mut out, inputs);
     standoff(&mut out, inputs);
+    targets(&mut out, inputs);
     files(&mut out);
     out
 }
@@ -906,6 +907,58 @@ fn standoff(out: &mut String, inputs: &Inputs<'_>) {
         "Stand-off tracking, the first 10 s of trial 0: the target (black), each law's agent \
          (thick) and its estimate of the target (thin), and the errors per step",
     );
+}
+
+/// Several targets (the paper's second extension, docs/targets.md): each
+/// tracker's control error, losses, GOSPA and identity.
+fn targets(out: &mut String, inputs: &Inputs<'_>) {
+    let runs = runs_with(inputs, "targets-");
+    let Some((_, first)) = runs.first() else {
+        return;
+    };
+    let s = &first.scenario;
+    let _ = writeln!(
+        out,
+        "\n## Several targets\n\n\
+         The paper's conclusion names \"multi-target cases\". Each agent's sensor reports an \
+         unlabelled, shuffled scan: each target's bearing with probability P_D, and Poisson \
+         clutter, uniform in angle ({} rad of noise). The trackers start each track as a bank \
+         of filters along its first bearing, associate by global nearest neighbour (`gnn-ekf`) \
+         or JPDA (`jpda-ekf`), and the controller circles the designated track (target 0's). \
+         GOSPA (c = {} m, p = {}, α = 2) is the mean from {} s on; \"no switch\" is the share \
+         of trials whose designated track never changed target (docs/targets.md).",
+        s.sensor.bearing_std, s.targets.gospa_c, s.targets.gospa_p, s.targets.settle_s,
+    );
+    for (e, r) in runs {
+        let sc = &r.scenario;
+        let _ = writeln!(
+            out,
+            "\n**{} targets, {} agent(s), P_D {}, clutter {} per scan** ({} trials × {} steps)\n\n\
+             | Method | Control | Lost | GOSPA | False tracks / step | No switch |\n\
+             |---|---|---|---|---|---|",
+            sc.targets.count,
+            sc.team.agents.max(1),
+            sc.sensor.detection_probability,
+            sc.sensor.clutter_rate,
+            sc.trials,
+            sc.steps,
+        );
+        for m in &r.summary {
+            let Some(t) = &m.targets else { continue };
+            let trials = t.gospa.count.max(1);
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {} | {:.3} | {:.1} % |",
+                m.method.label(),
+                pm(&m.control),
+                lost(m, sc.trials),
+                pm(&t.gospa),
+                t.false_tracks.mean,
+                100.0 * t.no_switch_trials as f64 / trials as f64,
+            );
+        }
+        command(out, e);
+    }
 }
 
 fn files(out: &mut String) {

@@ -373,6 +373,16 @@ impl Controller for BuiltController {
         }
     }
 
+    fn observe_tracks(&mut self, tracks: &[bn_control::TrackInput]) {
+        match self {
+            Self::Deghat(c) => c.observe_tracks(tracks),
+            Self::Sui(c) => c.observe_tracks(tracks),
+            Self::Torok(c) => c.observe_tracks(tracks),
+            Self::ExactOrbit(c) => c.observe_tracks(tracks),
+            Self::Boxed(c) => c.observe_tracks(tracks),
+        }
+    }
+
     fn reset(&mut self) {
         match self {
             Self::Deghat(c) => c.reset(),

@@ -10,6 +10,7 @@
 //! | `[estimators.ekf]`, `mp-ekf`, `ukf`, `pf`, `plkf`, `bc-plkf`, `imm` | see [`super::filters`] | |
 //! | `[controllers.standoff-weave]` | `amplitude_deg`, `period_s` | 20, 0.5 |
 //! | `[controllers.exact-orbit-info]` | `band`, `radii`, `horizon_steps`, `accel_psd`, `bearing_std` | 1 m, 5, 5, 2, the sensor's (0.01 for an exact one) |
+//! | `[controllers.enclose]` | `k_t`, `k_r`, `clearance` | the scenario's `[control]` `k_t`, `k_r` and `d_star` |
 //! | `[controllers.standoff-info]` | `horizon_steps`, `candidates`, `accel_psd`, `bearing_std`, `sector_use` | 5, 5, 2, the sensor's (0.01 for an exact one), 0.8 |
 //!
 //! The stand-off controllers hold the scenario's `[standoff]` geometry
@@ -24,8 +25,9 @@
 use alloc::vec;
 
 use bn_control::{
-    DeghatController, ExactOrbitController, InfoSeeking, InformativeOrbitController,
-    StandoffController, StandoffLaw, Steering, SuiController, SuiVariant, TorokController, Weave,
+    DeghatController, EncloseController, ExactOrbitController, InfoSeeking,
+    InformativeOrbitController, StandoffController, StandoffLaw, Steering, SuiController,
+    SuiVariant, TorokController, Weave,
 };
 use bn_estimators::{Deghat, Sui, WindowedLstm};
 use serde::{Deserialize, Serialize};
@@ -445,6 +447,40 @@ fn build_exact_orbit_info(setup: &Setup<'_>) -> Result<BuiltController, SimError
     )?))
 }
 
+/// `[controllers.enclose]`: the enclosing law's gains and clearance (see
+/// [`EncloseController`]); each defaults to the scenario's `[control]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct EncloseParams {
+    /// The tangential gain `k_t` (m/s, > 0): the speed about the centroid.
+    /// Default: `[control] k_t`.
+    pub k_t: Option<f64>,
+    /// The radial gain `k_r` (1/s, > 0). Default: `[control] k_r`.
+    pub k_r: Option<f64>,
+    /// The clearance `d*` (m, > 0) every track keeps from the agent: the
+    /// orbit's radius is `max_i ‖p̂_i − c‖ + clearance`. Default:
+    /// `[control] d_star`.
+    pub clearance: Option<f64>,
+}
+
+fn build_enclose(setup: &Setup<'_>) -> Result<BuiltController, SimError> {
+    let p: EncloseParams = setup.documented_params()?;
+    let g = setup.gains();
+    let or = |field: &str, given: Option<f64>, default: f32| match given {
+        Some(v) => setup.positive(field, v),
+        None => Ok(default),
+    };
+    let gains = bn_control::Gains {
+        k_t: or("k_t", p.k_t, g.k_t)?,
+        k_r: or("k_r", p.k_r, g.k_r)?,
+        d_star: or("clearance", p.clearance, g.d_star)?,
+    };
+    Ok(BuiltController::boxed(EncloseController::new(
+        gains,
+        setup.dt(),
+    )?))
+}
+
 fn build_truth<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
     let _: NoParams = setup.documented_params()?;
     Ok(BuiltEstimator::from(Oracle::new(
@@ -582,6 +618,16 @@ pub static EXACT_ORBIT_INFO_CONTROLLER: ControllerEntry = ControllerEntry {
     build: build_exact_orbit_info,
 };
 
+/// Enclosing the group: the exact orbit law about the confirmed tracks'
+/// centroid at a radius that keeps every track at least `d*` away.
+pub static ENCLOSE_CONTROLLER: ControllerEntry = ControllerEntry {
+    name: "enclose",
+    label: "enclose ctrl",
+    about: "the exact orbit law about the confirmed tracks' centroid, at R = max_i |p_i - c| + d* (every track at least d* away); without tracks, about the estimate at d*",
+    spacing: false,
+    build: build_enclose,
+};
+
 /// Stand-off pursuit: hold `d*` at `θ*` to the target's estimated
 /// heading, the naive baseline.
 pub static STANDOFF_PURSUIT_CONTROLLER: ControllerEntry = ControllerEntry {
@@ -638,7 +684,7 @@ pub static ESTIMATORS: [&EstimatorEntry; 15] = [
     &super::tracker::JPDA_EKF,
 ];
 /// The built-in controllers.
-pub static CONTROLLERS: [&ControllerEntry; 10] = [
+pub static CONTROLLERS: [&ControllerEntry; 11] = [
     &TOROK_CONTROLLER,
     &EXACT_ORBIT_CONTROLLER,
     &TOROK_K0_CONTROLLER,
@@ -649,6 +695,7 @@ pub static CONTROLLERS: [&ControllerEntry; 10] = [
     &STANDOFF_WEAVE_CONTROLLER,
     &STANDOFF_INFO_CONTROLLER,
     &EXACT_ORBIT_INFO_CONTROLLER,
+    &ENCLOSE_CONTROLLER,
 ];
 /// `bearing-nav`: the project's own method, the model-matched
 /// nonholonomic EKF with the discretisation-exact orbit law (see

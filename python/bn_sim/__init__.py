@@ -390,6 +390,29 @@ def _weights_path(weights: Any) -> Optional[str]:
     return _regular_file(weights, "weights file")
 
 
+def _one_trial(methods, weights, scenario, trial, steps, seed, max_bytes, overrides):
+    """Checks the arguments of a call that runs one trial of ``methods``
+    (:func:`record_mcap`, :func:`record_scans`); returns the scenario
+    document, the trial index and the size limit."""
+    for m in methods:
+        if not isinstance(m, str):
+            raise TypeError(f"method must be a str, not {type(m).__name__}")
+        if _method_needs_weights(m) and weights is None:
+            raise ValueError(f"method `{m}` needs weights=PATH")
+    over = dict(overrides)
+    if steps is not None:
+        over["steps"] = _count("steps", steps, 1)
+    if seed is not None:
+        over["seed"] = _count("seed", seed, 0)
+    trial = _count("trial", trial, 0)
+    max_bytes = _max_bytes(max_bytes)
+    doc = _resolve(scenario, over)
+    n = json.loads(doc)["trials"]
+    if trial >= n:
+        raise ValueError(f"trial {trial} is not below trials = {n}")
+    return doc, trial, max_bytes
+
+
 def record_mcap(
     path: Union[str, "os.PathLike[str]"],
     scenario: ScenarioSource = "nonholonomic",
@@ -416,22 +439,9 @@ def record_mcap(
     if isinstance(methods, str):
         methods = [methods]
     names = list(methods)
-    for m in names:
-        if not isinstance(m, str):
-            raise TypeError(f"method must be a str, not {type(m).__name__}")
-        if _method_needs_weights(m) and weights is None:
-            raise ValueError(f"method `{m}` needs weights=PATH")
-    over = dict(overrides)
-    if steps is not None:
-        over["steps"] = _count("steps", steps, 1)
-    if seed is not None:
-        over["seed"] = _count("seed", seed, 0)
-    trial = _count("trial", trial, 0)
-    max_bytes = _max_bytes(max_bytes)
-    doc = _resolve(scenario, over)
-    n = json.loads(doc)["trials"]
-    if trial >= n:
-        raise ValueError(f"trial {trial} is not below trials = {n}")
+    doc, trial, max_bytes = _one_trial(
+        names, weights, scenario, trial, steps, seed, max_bytes, overrides
+    )
     if isinstance(path, os.PathLike):
         path = os.fspath(path)
     if not isinstance(path, str):
@@ -569,21 +579,9 @@ def record_scans(
 
     A scenario without scans is refused with ``ValueError`` naming
     ``[targets]`` and ``[sensor]``."""
-    if not isinstance(method, str):
-        raise TypeError(f"method must be a str, not {type(method).__name__}")
-    if _method_needs_weights(method) and weights is None:
-        raise ValueError(f"method `{method}` needs weights=PATH")
-    over = dict(overrides)
-    if steps is not None:
-        over["steps"] = _count("steps", steps, 1)
-    if seed is not None:
-        over["seed"] = _count("seed", seed, 0)
-    trial = _count("trial", trial, 0)
-    max_bytes = _max_bytes(max_bytes)
-    doc = _resolve(scenario, over)
-    n = json.loads(doc)["trials"]
-    if trial >= n:
-        raise ValueError(f"trial {trial} is not below trials = {n}")
+    doc, trial, max_bytes = _one_trial(
+        [method], weights, scenario, trial, steps, seed, max_bytes, overrides
+    )
     arrays, summary = _native.record_scans(doc, method, trial, _weights_path(weights), max_bytes)
     out: Dict[str, Any] = dict(arrays)
     out["summary"] = json.loads(summary)

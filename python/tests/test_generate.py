@@ -407,3 +407,18 @@ def test_summarize_adds_the_scenarios_own_columns():
     assert "gospa" not in st
     # A plain scenario has only the five columns.
     assert "gospa" not in bn_sim.summarize("circle", "deghat", trials=1, steps=50)
+
+
+def test_record_scans_refuses_bad_requests_by_name():
+    with pytest.raises(ValueError, match=r"\[targets\] count"):
+        bn_sim.record_scans("nonholonomic", "gnn-ekf", steps=20)
+    kw = dict(steps=20, targets={"count": 2})
+    with pytest.raises(ValueError, match="trial 7 is not below trials = 3"):
+        bn_sim.record_scans("nonholonomic", "gnn-ekf", trial=7, trials=3, **kw)
+    with pytest.raises(ValueError, match="max_bytes|limit"):
+        bn_sim.record_scans("nonholonomic", "gnn-ekf", max_bytes=1000, **kw)
+    with pytest.raises(TypeError, match="method must be a str"):
+        bn_sim.record_scans("nonholonomic", 3, **kw)
+    rec = bn_sim.record_scans("nonholonomic", "bearing-nav", **kw)
+    # A single-target estimator reports no tracks.
+    assert (rec["track_id"] == -1).all() and rec["summary"]["targets"] is not None

@@ -37,7 +37,7 @@ fn check(out: &Output, what: &str) {
     );
 }
 
-const FIGURES: [&str; 11] = [
+const FIGURES: [&str; 12] = [
     "fig3-constant-velocity-trajectory",
     "fig4-constant-velocity-sweep",
     "fig5-circle-trajectory",
@@ -49,9 +49,10 @@ const FIGURES: [&str; 11] = [
     "fig11-fast-target",
     "fig12-fast-trajectory",
     "standoff-trajectory",
+    "targets-gospa",
 ];
 
-const EXPERIMENTS: [&str; 20] = [
+const EXPERIMENTS: [&str; 23] = [
     "fig4-constant-velocity",
     "fig6-circle",
     "table1-nonholonomic",
@@ -72,6 +73,9 @@ const EXPERIMENTS: [&str; 20] = [
     "standoff",
     "targets-2",
     "targets-3-team",
+    "targets-3-team-clutter0",
+    "targets-3-team-clutter5",
+    "targets-3-team-pd07",
 ];
 
 fn read_json(path: &Path) -> Value {

@@ -169,8 +169,10 @@ pub const STANDOFF_METHODS: &str =
     "nh-ekf+standoff-pursuit,nh-ekf+standoff-weave,nh-ekf+standoff-info,bearing-nav";
 
 /// The several-targets experiments (docs/targets.md): their ids, configs
-/// and methods, each at Table II's trial count (500).
-pub const TARGETS: [(&str, &str, &str, &str); 2] = [
+/// and methods, each at Table II's trial count (500). The three-agent case
+/// is also run without clutter, with 5 false bearings per scan and with
+/// P_D 0.7, for the report's GOSPA curves.
+pub const TARGETS: [(&str, &str, &str, &str); 5] = [
     (
         "targets-2",
         "configs/eval/targets-2.toml",
@@ -181,9 +183,31 @@ pub const TARGETS: [(&str, &str, &str, &str); 2] = [
         "targets-3-team",
         "configs/eval/targets-3-team.toml",
         include_str!("../../../configs/eval/targets-3-team.toml"),
-        "gnn-ekf,central:gnn-ekf,central:jpda-ekf",
+        TARGETS_TEAM_METHODS,
+    ),
+    (
+        "targets-3-team-clutter0",
+        "configs/eval/targets-3-team-clutter0.toml",
+        include_str!("../../../configs/eval/targets-3-team-clutter0.toml"),
+        TARGETS_TEAM_METHODS,
+    ),
+    (
+        "targets-3-team-clutter5",
+        "configs/eval/targets-3-team-clutter5.toml",
+        include_str!("../../../configs/eval/targets-3-team-clutter5.toml"),
+        TARGETS_TEAM_METHODS,
+    ),
+    (
+        "targets-3-team-pd07",
+        "configs/eval/targets-3-team-pd07.toml",
+        include_str!("../../../configs/eval/targets-3-team-pd07.toml"),
+        TARGETS_TEAM_METHODS,
     ),
 ];
+
+/// The methods of the three-agent several-targets experiments: each agent
+/// alone, and one tracker fed every scan, by GNN and by JPDA.
+pub const TARGETS_TEAM_METHODS: &str = "gnn-ekf,central:gnn-ekf,central:jpda-ekf";
 
 /// The methods of the fault grids: the paper's three, the Bayesian
 /// filters that the field compares, and bearing-nav.

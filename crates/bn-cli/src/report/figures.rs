@@ -77,7 +77,9 @@ pub enum Figure<'a> {
     /// [`fast`].
     Fast(&'a [(&'a str, &'a EvalReport)]),
     /// [`faults`].
-    Faults(&'a [FaultCurves<'a>]),
+    Faults(&'a [GridCurves<'a>]),
+    /// [`targets`].
+    Targets(&'a [GridCurves<'a>]),
     /// [`histograms`].
     Histograms {
         /// Title prefix.
@@ -96,6 +98,7 @@ impl Figure<'_> {
             Self::Sweep { report, title } => sweep(area, report, title),
             Self::Fast(reports) => fast(area, reports),
             Self::Faults(grids) => faults(area, grids),
+            Self::Targets(grids) => targets(area, grids),
             Self::Histograms {
                 title,
                 control,
@@ -615,9 +618,10 @@ pub fn fast<DB: DrawingBackend>(area: &Area<DB>, reports: &[(&str, &EvalReport)]
     Ok(())
 }
 
-/// One sensor-fault grid's runs, for [`faults`].
-pub struct FaultCurves<'a> {
-    /// The row's title (the fault).
+/// One stepped field's runs (a sensor-fault grid, or a several-targets
+/// sweep), for [`faults`] and [`targets`].
+pub struct GridCurves<'a> {
+    /// The row's title (the fault, or the case).
     pub title: String,
     /// The x axis: the stepped field.
     pub parameter: String,
@@ -628,7 +632,7 @@ pub struct FaultCurves<'a> {
 /// Sensor faults, one row per fault grid: against the fault's level, each
 /// method's control and estimation error over the trials it kept (log
 /// scale; [`EvalReport::tracked`]) and its loss rate.
-pub fn faults<DB: DrawingBackend>(area: &Area<DB>, grids: &[FaultCurves<'_>]) -> Result<()> {
+pub fn faults<DB: DrawingBackend>(area: &Area<DB>, grids: &[GridCurves<'_>]) -> Result<()> {
     let (strip, body) = with_strip(area);
     let Some(methods) = grids
         .first()
@@ -677,6 +681,61 @@ pub fn faults<DB: DrawingBackend>(area: &Area<DB>, grids: &[FaultCurves<'_>]) ->
                     .get(m)
                     .map_or(f64::NAN, |s| 100.0 * s.lost_fraction)
             }),
+        )?;
+    }
+    Ok(())
+}
+
+/// Several targets: each tracker's mean GOSPA against each grid's stepped
+/// field (the clutter rate, the detection probability), one panel a grid.
+pub fn targets<DB: DrawingBackend>(area: &Area<DB>, grids: &[GridCurves<'_>]) -> Result<()> {
+    let (strip, body) = with_strip(area);
+    let Some(methods) = grids
+        .first()
+        .and_then(|g| g.points.first())
+        .map(|(_, r)| r.methods.clone())
+    else {
+        return Ok(());
+    };
+    // `gnn-ekf` and `central:gnn-ekf` share the estimator's colour.
+    let palette = colors(&methods);
+    let entries: Vec<(String, ShapeStyle)> = methods
+        .iter()
+        .zip(&palette)
+        .map(|(m, c)| (m.label().to_string(), c.stroke_width(3)))
+        .collect();
+    legend_strip(&strip, &entries, None)?;
+    let panels = body.split_evenly((1, grids.len().max(1)));
+    for (grid, panel) in grids.iter().zip(&panels) {
+        let series: Vec<Series> = methods
+            .iter()
+            .zip(&palette)
+            .enumerate()
+            .map(|(m, (&method, &color))| Series {
+                label: method.label().to_string(),
+                color,
+                points: grid
+                    .points
+                    .iter()
+                    .map(|(x, r)| {
+                        let gospa = r
+                            .summary
+                            .get(m)
+                            .and_then(|s| s.targets.as_ref())
+                            .map_or(f64::NAN, |t| t.gospa.mean);
+                        (*x, gospa)
+                    })
+                    .collect(),
+                markers: true,
+                lost: Vec::new(),
+            })
+            .collect();
+        log_chart(
+            panel,
+            &format!("{}: mean GOSPA", grid.title),
+            &grid.parameter,
+            "GOSPA (m, log scale)",
+            &series,
         )?;
     }
     Ok(())

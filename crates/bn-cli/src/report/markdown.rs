@@ -959,6 +959,12 @@ fn targets(out: &mut String, inputs: &Inputs<'_>) {
         }
         command(out, e);
     }
+    figure(
+        out,
+        "targets-gospa",
+        "Several targets, three agents: each tracker's mean GOSPA against the clutter rate \
+         (P_D 0.9) and against the detection probability (clutter 2)",
+    );
 }
 
 fn files(out: &mut String) {

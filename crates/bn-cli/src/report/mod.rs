@@ -85,7 +85,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::Value;
 
 use bn_sim::experiments::{Experiment, Size, Trajectory, TrajectorySpec};
-use figures::{FaultCurves, Figure, Histogram, method_color, palette};
+use figures::{Figure, GridCurves, Histogram, method_color, palette};
 use manifest::{Entry, Manifest};
 use publish::{Existing, Target};
 
@@ -557,14 +557,14 @@ fn per_trial(
 
 /// The fault grids' runs, in [`bn_sim::experiments::FAULT_GRIDS`] order,
 /// each point's value read back from its scenario's stepped field.
-fn fault_curves(runs: &[(Experiment, EvalReport)]) -> Result<Vec<FaultCurves<'_>>> {
+fn fault_curves(runs: &[(Experiment, EvalReport)]) -> Result<Vec<GridCurves<'_>>> {
     let mut grids = Vec::new();
     for fault in bn_sim::experiments::FAULT_GRIDS {
         let grid = fault.grid()?;
         let points = (0..grid.len())
             .map(|i| Ok((grid.value(i), report(runs, &fault.point_id(i))?)))
             .collect::<Result<Vec<_>>>()?;
-        grids.push(FaultCurves {
+        grids.push(GridCurves {
             title: fault.title.to_string(),
             parameter: grid.spec.parameter,
             points,
@@ -604,6 +604,27 @@ fn draw_figures(
         &dir.join("faults-grid"),
         (1500, 40 + 300 * grids.len() as u32),
     )?;
+
+    let targets = [
+        GridCurves {
+            title: "3 targets, 3 agents, P_D 0.9".into(),
+            parameter: "sensor.clutter_rate (false bearings per scan)".into(),
+            points: vec![
+                (0.0, report(runs, "targets-3-team-clutter0")?),
+                (2.0, report(runs, "targets-3-team")?),
+                (5.0, report(runs, "targets-3-team-clutter5")?),
+            ],
+        },
+        GridCurves {
+            title: "3 targets, 3 agents, clutter 2".into(),
+            parameter: "sensor.detection_probability".into(),
+            points: vec![
+                (0.7, report(runs, "targets-3-team-pd07")?),
+                (0.9, report(runs, "targets-3-team")?),
+            ],
+        },
+    ];
+    Figure::Targets(&targets).write(&dir.join("targets-gospa"), (1500, 560))?;
 
     let t1 = report(runs, "table1-nonholonomic")?;
     let (control, estimation): (Vec<_>, Vec<_>) = t1

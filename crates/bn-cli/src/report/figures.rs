@@ -629,16 +629,19 @@ pub struct GridCurves<'a> {
     pub points: Vec<(f64, &'a EvalReport)>,
 }
 
+impl GridCurves<'_> {
+    /// The methods of the grid's runs (its first run's), if it has any.
+    fn methods(&self) -> Option<Vec<Method>> {
+        self.points.first().map(|(_, r)| r.methods.clone())
+    }
+}
+
 /// Sensor faults, one row per fault grid: against the fault's level, each
 /// method's control and estimation error over the trials it kept (log
 /// scale; [`EvalReport::tracked`]) and its loss rate.
 pub fn faults<DB: DrawingBackend>(area: &Area<DB>, grids: &[GridCurves<'_>]) -> Result<()> {
     let (strip, body) = with_strip(area);
-    let Some(methods) = grids
-        .first()
-        .and_then(|g| g.points.first())
-        .map(|(_, r)| r.methods.clone())
-    else {
+    let Some(methods) = grids.first().and_then(GridCurves::methods) else {
         return Ok(());
     };
     method_strip(&strip, &methods)?;
@@ -690,11 +693,7 @@ pub fn faults<DB: DrawingBackend>(area: &Area<DB>, grids: &[GridCurves<'_>]) -> 
 /// field (the clutter rate, the detection probability), one panel a grid.
 pub fn targets<DB: DrawingBackend>(area: &Area<DB>, grids: &[GridCurves<'_>]) -> Result<()> {
     let (strip, body) = with_strip(area);
-    let Some(methods) = grids
-        .first()
-        .and_then(|g| g.points.first())
-        .map(|(_, r)| r.methods.clone())
-    else {
+    let Some(methods) = grids.first().and_then(GridCurves::methods) else {
         return Ok(());
     };
     // `gnn-ekf` and `central:gnn-ekf` share the estimator's colour.

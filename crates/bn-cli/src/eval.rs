@@ -59,7 +59,8 @@ pub struct EvalArgs {
     pub max_bytes: u64,
     /// Also compute the posterior Cramér–Rao bound (PCRB) of target position along
     /// each method's own path, for the nonholonomic EKF's Gaussian surrogate model
-    /// (docs/pcrb.md), and print it after the table beside each method's RMS error
+    /// (on a white-noise-acceleration target, for that target's own model; docs/pcrb.md),
+    /// and print it after the table beside each method's RMS error
     /// (with --json, as the report's "pcrb" field). Its bearing noise σ is the
     /// scenario's `[sensor] bearing_std` where that is above 0, else the 0.01 rad the
     /// filters assume (the bound of an exact sensor would be 0). Runs every trial
@@ -439,9 +440,14 @@ fn render_pcrb(pcrb: &PcrbReport) -> String {
     let source = pcrb
         .bearing_std_source
         .map_or("as given", bn_sim::pcrb::NoiseSource::describe);
+    let model = if pcrb.model == bn_sim::pcrb::WNA_MODEL {
+        "the target's own model (white-noise acceleration, the CV EKF's)"
+    } else {
+        "the nonholonomic EKF's surrogate model"
+    };
     let _ = writeln!(
         out,
-        "\nPCRB of position (σ = {} rad: {source}; the nonholonomic EKF's surrogate model; \
+        "\nPCRB of position (σ = {} rad: {source}; {model}; \
          along each method's own path; m):",
         pcrb.bearing_std
     );
@@ -482,10 +488,16 @@ fn render_pcrb(pcrb: &PcrbReport) -> String {
          J_k each trial's own information along its path; pooled PCRB: the same from the \
          information averaged over trials (the Monte Carlo PCRB proper, lower); RMS error: the \
          mean over steps of sqrt(mean over trials of the squared position error) (the table's \
-         estimation error is a mean of Euclidean errors, not an RMS). Floors for the EKF's \
-         Gaussian surrogate (random-walk inputs), not strict bounds for the simulated target: \
-         see docs/pcrb.md.",
-        pcrb.trials
+         estimation error is a mean of Euclidean errors, not an RMS). {}",
+        pcrb.trials,
+        if pcrb.model == bn_sim::pcrb::WNA_MODEL {
+            "The target moves exactly as the bound's model says, so the pooled PCRB bounds any \
+             estimator's MSE, up to the prior (the target starts at a fixed point; the bound's \
+             prior spreads it): see docs/pcrb.md."
+        } else {
+            "Floors for the EKF's Gaussian surrogate (random-walk inputs), not strict bounds for \
+             the simulated target: see docs/pcrb.md."
+        }
     );
     out
 }

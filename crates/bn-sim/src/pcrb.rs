@@ -71,7 +71,7 @@ use alloc::format;
 use alloc::string::String;
 use alloc::vec::Vec;
 
-use bn_estimators::filter::{NhState, NonholonomicEkf, NonholonomicParams};
+use bn_estimators::filter::{FilterConfig, NhState, NonholonomicEkf, NonholonomicParams};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -94,11 +94,21 @@ pub type Matrix7 = SMatrix<f64, 7, 7>;
 /// The estimator table whose model the bound uses.
 pub const MODEL: &str = "nh-ekf";
 
+/// The estimator whose model is a white-noise-acceleration target's own
+/// (the CV EKF), where the scenario's target is one.
+pub const WNA_MODEL: &str = "ekf";
+
 /// The Gaussian surrogate model of [`NonholonomicEkf`]: its Jacobian, its
 /// process noise `Q` and its prior covariance `P0`, in `f64`.
 #[derive(Debug, Clone)]
 pub struct Surrogate {
     ekf: NonholonomicEkf,
+    /// A constant `F` where the model is linear (the white-noise-
+    /// acceleration target's own model); `None`: the filter's Jacobian.
+    linear: Option<Matrix7>,
+    /// The estimator whose model this is ([`MODEL`], or
+    /// [`WNA_MODEL`] for the white-noise-acceleration target).
+    model: &'static str,
     process_noise: Matrix7,
     /// `Q⁻¹`, where `Q` is positive definite (every density above 0).
     process_information: Option<Matrix7>,
@@ -141,6 +151,8 @@ impl Surrogate {
         let variances = State7::from_iterator(spreads.iter().map(|s| s * s));
         Ok(Self {
             ekf,
+            linear: None,
+            model: MODEL,
             process_information: spd_inverse(&process_noise),
             process_noise,
             prior: Matrix7::from_diagonal(&variances),
@@ -151,8 +163,76 @@ impl Surrogate {
     /// The surrogate of the nonholonomic EKF with its default parameters
     /// at the scenario's `dt` (`NonholonomicParams::new(dt, p̂_T(0))`; a
     /// scenario's `[estimators.nh-ekf]` table does not change it).
+    ///
+    /// On a white-noise-acceleration target the bound is that target's own
+    /// model instead ([`Surrogate::white_noise_acceleration`]).
     pub fn for_scenario(scenario: &Scenario) -> Result<Self, SimError> {
-        Self::new(surrogate_params(scenario))
+        match &scenario.target {
+            TargetSpec::WhiteNoiseAcceleration(w) => Self::white_noise_acceleration(
+                scenario.dt,
+                w.accel_psd,
+                f64::from(FilterConfig::DEFAULT_POSITION_STD),
+                w.velocity_std,
+            ),
+            _ => Self::new(surrogate_params(scenario)),
+        }
+    }
+
+    /// The exact model of a white-noise-acceleration target (density `q`,
+    /// m²/s³), the CV EKF's: `F` the constant-velocity step on `[p, v]`,
+    /// `Q` its nearly-constant-velocity block, and the prior spreads
+    /// `position_std` and `velocity_std`. It is embedded in the
+    /// surrogate's seven states with `ω`, `a` and `α` decoupled (identity
+    /// steps, unit prior, `Q = dt`, never measured), so the position
+    /// block of `J⁻¹` is the four-state model's bound exactly.
+    pub fn white_noise_acceleration(
+        dt: f64,
+        q: f64,
+        position_std: f64,
+        velocity_std: f64,
+    ) -> Result<Self, SimError> {
+        let spread = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(v * v)
+            } else {
+                Err(invalid(
+                    format!("pcrb.{field}"),
+                    format!("the bound needs a prior spread above 0, got {v}"),
+                ))
+            }
+        };
+        let (pos, vel) = (
+            spread("position_std", position_std)?,
+            spread("velocity_std (target.velocity_std)", velocity_std)?,
+        );
+        let mut surrogate = Self::new(NonholonomicParams::new(dt as f32, Default::default()))?;
+        let (q3, q2, q1) = (q * dt * dt * dt / 3.0, q * dt * dt / 2.0, q * dt);
+        let mut process_noise = Matrix7::zeros();
+        let mut f = Matrix7::identity();
+        for i in 0..2 {
+            process_noise[(i, i)] = q3;
+            process_noise[(i, i + 2)] = q2;
+            process_noise[(i + 2, i)] = q2;
+            process_noise[(i + 2, i + 2)] = q1;
+            f[(i, i + 2)] = dt;
+        }
+        for i in 4..7 {
+            process_noise[(i, i)] = dt;
+        }
+        let variances = State7::from_column_slice(&[pos, pos, vel, vel, 1.0, 1.0, 1.0]);
+        surrogate.linear = Some(f);
+        surrogate.model = WNA_MODEL;
+        surrogate.process_information = spd_inverse(&process_noise);
+        surrogate.process_noise = process_noise;
+        surrogate.prior = Matrix7::from_diagonal(&variances);
+        surrogate.prior_information = Matrix7::from_diagonal(&variances.map(|v| 1.0 / v));
+        Ok(surrogate)
+    }
+
+    /// The estimator whose model gives the bound: [`MODEL`], or
+    /// [`WNA_MODEL`] on a white-noise-acceleration target.
+    pub fn model(&self) -> &'static str {
+        self.model
     }
 
     /// The filter parameters it was built from.
@@ -180,6 +260,9 @@ impl Surrogate {
     /// filter's own `jacobian` (in `f32`, as the filter computes it),
     /// widened to `f64`.
     pub fn jacobian(&self, x: &State7) -> Matrix7 {
+        if let Some(f) = self.linear {
+            return f;
+        }
         let x32: NhState = x.map(|v| v as f32);
         self.ekf.jacobian(&x32).map(f64::from)
     }
@@ -588,7 +671,8 @@ impl PcrbRow {
 /// The bound for every method of a scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PcrbReport {
-    /// The estimator whose surrogate model gives the bound ([`MODEL`]).
+    /// The estimator whose model gives the bound: [`MODEL`], or
+    /// [`WNA_MODEL`] on a white-noise-acceleration target (its own model).
     pub model: String,
     /// The bearing noise `σ` (rad).
     pub bearing_std: f64,
@@ -757,7 +841,7 @@ pub fn pcrb(
         })
         .collect::<Result<Vec<_>, SimError>>()?;
     Ok(PcrbReport {
-        model: MODEL.into(),
+        model: model.model().into(),
         bearing_std,
         bearing_std_source: None,
         trials,
@@ -802,6 +886,51 @@ mod tests {
                 r.position_bound()
             })
             .collect()
+    }
+
+    #[test]
+    fn the_white_noise_model_is_the_four_state_kalman_covariance() {
+        // The embedded model's position bound is the 4-state CV Kalman
+        // filter's covariance, computed here on its own, for a target
+        // moving at 2 m/s along x, watched from the circle.
+        let (dt, q, sigma) = (0.02, 1.5, 0.01);
+        let model = Surrogate::white_noise_acceleration(dt, q, 5.0, 4.0).unwrap();
+        assert_eq!(model.model(), WNA_MODEL);
+        let mut r = Recursion::new(&model, sigma).unwrap();
+        type M4 = SMatrix<f64, 4, 4>;
+        let mut f = M4::identity();
+        f[(0, 2)] = dt;
+        f[(1, 3)] = dt;
+        let mut qm = M4::zeros();
+        for i in 0..2 {
+            qm[(i, i)] = q * dt * dt * dt / 3.0;
+            qm[(i, i + 2)] = q * dt * dt / 2.0;
+            qm[(i + 2, i)] = q * dt * dt / 2.0;
+            qm[(i + 2, i + 2)] = q * dt;
+        }
+        let mut p = M4::from_diagonal(&SVector::<f64, 4>::new(25.0, 25.0, 16.0, 16.0));
+        for k in 0..400 {
+            let t = k as f64 * dt;
+            if k > 0 {
+                r.predict(&model.jacobian(&State7::zeros())).unwrap();
+                p = f * p * f.transpose() + qm;
+            }
+            let d = Vec2::new(2.0 * t, 0.0) - circling(t);
+            r.measure(&d).unwrap();
+            let r2 = d.norm_squared();
+            let h = SMatrix::<f64, 1, 4>::new(-d.y / r2, d.x / r2, 0.0, 0.0);
+            let s_inv = 1.0 / (h * p * h.transpose())[(0, 0)].mul_add(1.0, sigma * sigma);
+            p -= p * h.transpose() * h * p * s_inv;
+            let want = p[(0, 0)] + p[(1, 1)];
+            let got = r.position_trace();
+            assert!(
+                (got - want).abs() <= 1e-6 * want,
+                "step {k}: {got} vs {want}"
+            );
+        }
+        // Bad prior spreads are errors naming the field.
+        let e = Surrogate::white_noise_acceleration(dt, q, 0.0, 4.0).unwrap_err();
+        assert!(e.to_string().contains("position_std"), "{e}");
     }
 
     #[test]

@@ -291,3 +291,28 @@ fn the_team_pcrb_counts_every_agents_bearings() {
     assert!(three < 0.7 * one, "one agent {one}, three {three}");
     assert!(three > 0.0 && error.is_finite());
 }
+
+#[test]
+fn on_a_white_noise_target_the_central_filter_meets_its_models_bound() {
+    // The target moves exactly as the CV EKF's model says, so the
+    // centralised, model-matched filter's RMS error sits on the team PCRB
+    // (it is 1.000 at 1000 trials × 1000 steps: docs/teams.md), while each
+    // agent alone is far above it.
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/eval/team-3-wna.toml");
+    let mut s = Scenario::parse_file(&path).unwrap();
+    s.trials = 12;
+    s.steps = 300;
+    let methods = Registry::builtin()
+        .methods("central:ekf+exact-orbit,ekf+exact-orbit")
+        .unwrap();
+    let r = bn_sim::pcrb::pcrb(&s, &methods, &Models::default(), 0.01, &|_| {}).unwrap();
+    assert_eq!(r.model, bn_sim::pcrb::WNA_MODEL);
+    let (central, alone) = (&r.methods[0], &r.methods[1]);
+    let ratio = central.pooled_ratio(bn_sim::scenario::Average::Whole);
+    assert!((0.85..1.15).contains(&ratio), "central: {central:?}");
+    assert!(
+        alone.pooled_ratio(bn_sim::scenario::Average::Whole) > 2.0,
+        "alone: {alone:?}"
+    );
+}

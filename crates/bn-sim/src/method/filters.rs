@@ -645,6 +645,16 @@ fn build_nh_ekf<'a>(setup: &Setup<'a>) -> Result<BuiltEstimator<'a>, SimError> {
             let (r, w) = (r0.abs().max(r1.abs()), w0.abs().max(w1.abs()));
             [r * w, w, 0.0, 0.0]
         }
+        // White acceleration has no bounds: 5σ of the speed at the end
+        // (the initial spread plus `q T`), a yaw rate of π/s, and 5σ of
+        // one step's mean acceleration `sqrt(q / dt)`.
+        crate::target::TargetSpec::WhiteNoiseAcceleration(w) => {
+            let (_, hi) = w.speed.bounds();
+            let horizon = setup.scenario.steps as f64 * setup.scenario.dt;
+            let spread = (w.velocity_std * w.velocity_std + w.accel_psd * horizon).sqrt();
+            let accel = 5.0 * (w.accel_psd / setup.scenario.dt).sqrt();
+            [hi.abs() + 5.0 * spread, core::f64::consts::PI, accel, 0.0]
+        }
     };
     // A zero limit (a target that never turns, say) is kept just above 0.
     let limit = |name: &str, value: Option<f64>, default: f64| match value {

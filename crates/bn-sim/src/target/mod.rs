@@ -8,12 +8,14 @@ mod circle;
 mod constant_velocity;
 mod lanes;
 mod nonholonomic;
+mod white_noise_acceleration;
 
 pub use circle::{Circle, CircleSpec};
 pub use constant_velocity::{ConstantVelocity, ConstantVelocitySpec};
 pub(crate) use lanes::TargetLanes;
 pub(crate) use nonholonomic::NonholonomicLanes;
 pub use nonholonomic::{Nonholonomic, NonholonomicSpec};
+pub use white_noise_acceleration::{WhiteNoiseAcceleration, WhiteNoiseAccelerationSpec};
 
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +33,9 @@ pub enum TargetSpec {
     Circle(CircleSpec),
     /// Double-integrator unicycle with inputs redrawn periodically (spec §4c).
     Nonholonomic(NonholonomicSpec),
+    /// Nearly constant velocity driven by white acceleration noise, the CV
+    /// filters' own model, sampled exactly.
+    WhiteNoiseAcceleration(WhiteNoiseAccelerationSpec),
 }
 
 impl TargetSpec {
@@ -40,6 +45,7 @@ impl TargetSpec {
             Self::ConstantVelocity(_) => "constant-velocity",
             Self::Circle(_) => "circle",
             Self::Nonholonomic(_) => "nonholonomic",
+            Self::WhiteNoiseAcceleration(_) => "white-noise-acceleration",
         }
     }
 
@@ -52,6 +58,7 @@ impl TargetSpec {
             Self::Circle(s) if s.omega.is_sweep() => ("omega (rad/s)", &s.omega),
             Self::Circle(s) => ("radius (m)", &s.radius),
             Self::Nonholonomic(s) => ("initial speed (m/s)", &s.initial_speed),
+            Self::WhiteNoiseAcceleration(s) => ("initial speed (m/s)", &s.speed),
         };
         param
             .is_sweep()
@@ -64,6 +71,7 @@ impl TargetSpec {
             Self::ConstantVelocity(s) => s.validate(),
             Self::Circle(s) => s.validate(),
             Self::Nonholonomic(s) => s.validate(),
+            Self::WhiteNoiseAcceleration(s) => s.validate(),
         }
     }
 
@@ -83,6 +91,9 @@ impl TargetSpec {
             }
             Self::Circle(s) => Target::Circle(s.build(index, trials, start, dt, rng)),
             Self::Nonholonomic(s) => Target::Nonholonomic(s.build(index, trials, start, dt, rng)),
+            Self::WhiteNoiseAcceleration(s) => {
+                Target::WhiteNoiseAcceleration(s.build(index, trials, start, dt, rng))
+            }
         }
     }
 }
@@ -96,6 +107,8 @@ pub enum Target {
     Circle(Circle),
     /// See [`Nonholonomic`].
     Nonholonomic(Nonholonomic),
+    /// See [`WhiteNoiseAcceleration`].
+    WhiteNoiseAcceleration(WhiteNoiseAcceleration),
 }
 
 impl Target {
@@ -106,6 +119,7 @@ impl Target {
             Self::ConstantVelocity(t) => t.position(),
             Self::Circle(t) => t.position(),
             Self::Nonholonomic(t) => t.position(),
+            Self::WhiteNoiseAcceleration(t) => t.position(),
         }
     }
 
@@ -116,6 +130,7 @@ impl Target {
             Self::ConstantVelocity(t) => t.velocity(),
             Self::Circle(t) => t.velocity(),
             Self::Nonholonomic(t) => t.velocity(),
+            Self::WhiteNoiseAcceleration(t) => t.velocity(),
         }
     }
 
@@ -126,6 +141,7 @@ impl Target {
             Self::ConstantVelocity(t) => t.advance(),
             Self::Circle(t) => t.advance(),
             Self::Nonholonomic(t) => t.advance(),
+            Self::WhiteNoiseAcceleration(t) => t.advance(),
         }
     }
 }

@@ -137,6 +137,7 @@ fn bench_team(c: &mut Criterion) {
         (3, "bearing-nav"),
         (3, "central:bearing-nav"),
         (3, "distributed:bearing-nav"),
+        (3, "ci:bearing-nav"),
     ] {
         let mut scenario = Scenario::preset("nonholonomic").expect("preset exists");
         scenario.trials = 64;

@@ -305,13 +305,52 @@ pub const CSV_COLUMNS: [&str; 10] = [
     "mean_target_speed",
 ];
 
+/// The columns a team's CSV adds after [`CSV_COLUMNS`]: the trial's
+/// [`TeamSummary`](crate::metrics::TeamSummary) (spacing in degrees, the
+/// time to reach 1° in seconds, the closest distance in metres).
+pub const TEAM_CSV_COLUMNS: [&str; 8] = [
+    "agents",
+    "spacing_whole_deg",
+    "spacing_last_deg",
+    "spacing_reached_s",
+    "min_distance",
+    "separation_violations",
+    "separation_interventions",
+    "lost_agents",
+];
+
+/// The header of a CSV with or without [`TEAM_CSV_COLUMNS`].
+fn csv_header(team: bool) -> String {
+    let mut header = CSV_COLUMNS.join(",");
+    if team {
+        header.push(',');
+        header.push_str(&TEAM_CSV_COLUMNS.join(","));
+    }
+    header
+}
+
 impl EvalReport {
+    /// True when some trial's result has team metrics (a team of two or
+    /// more agents).
+    pub fn has_team(&self) -> bool {
+        self.trials
+            .iter()
+            .any(|t| t.results.iter().any(|r| r.team.is_some()))
+    }
+
     /// One CSV row per (trial, method) with the columns [`CSV_COLUMNS`]
-    /// (a header first). Missing values (no sweep, not lost) are empty; a
+    /// (a header first), and for a team [`TEAM_CSV_COLUMNS`] after them.
+    /// Missing values (no sweep, not lost, 1° never reached) are empty; a
     /// non-finite mean is written as `NaN` or `inf`.
     pub fn to_csv(&self) -> Result<String, SimError> {
+        self.csv(self.has_team())
+    }
+
+    /// [`to_csv`](Self::to_csv), with the team columns or not (empty where
+    /// a row has no team).
+    fn csv(&self, team: bool) -> Result<String, SimError> {
         use core::fmt::Write;
-        let mut out = CSV_COLUMNS.join(",");
+        let mut out = csv_header(team);
         out.push('\n');
         for trial in &self.trials {
             if trial.results.len() != self.methods.len() {
@@ -340,6 +379,31 @@ impl EvalReport {
                     r.lost_at_step.map(|k| k.to_string()).unwrap_or_default(),
                     r.mean_target_speed,
                 );
+                if team {
+                    out.pop();
+                    match &r.team {
+                        Some(t) => {
+                            let _ = writeln!(
+                                out,
+                                ",{},{},{},{},{},{},{},{}",
+                                t.agents,
+                                t.spacing_deg.whole,
+                                t.spacing_deg.last,
+                                t.spacing_reached_s
+                                    .map(|v| v.to_string())
+                                    .unwrap_or_default(),
+                                t.min_distance,
+                                t.separation_violations,
+                                t.separation_interventions,
+                                t.lost_agents,
+                            );
+                        }
+                        None => {
+                            out.push_str(&",".repeat(TEAM_CSV_COLUMNS.len()));
+                            out.push('\n');
+                        }
+                    }
+                }
             }
         }
         Ok(out)
@@ -453,10 +517,13 @@ pub struct GridReport {
 impl GridReport {
     /// [`EvalReport::to_csv`] of every point, one header, with a first
     /// column `grid_value` (the stepped field's value of the row).
+    /// Team columns ([`TEAM_CSV_COLUMNS`]) come after them where any point
+    /// is a team (empty for the points that are not).
     pub fn to_csv(&self) -> Result<String, SimError> {
-        let mut out = format!("grid_value,{}\n", CSV_COLUMNS.join(","));
+        let team = self.points.iter().any(EvalReport::has_team);
+        let mut out = format!("grid_value,{}\n", csv_header(team));
         for (value, point) in self.grid.values.iter().zip(&self.points) {
-            let csv = point.to_csv()?;
+            let csv = point.csv(team)?;
             for row in csv.lines().skip(1) {
                 out.push_str(&format!("{value},{row}\n"));
             }

@@ -6,6 +6,7 @@
 //! | `alone` | its own bearings, with its own estimator (any of the registry) | [`Each`] (a team of one: [`One`]) |
 //! | `central` | every agent's bearing of every step, in one shared filter: the bound for a perfect network | [`Central`] |
 //! | `distributed` | its own bearing and the neighbours' as they arrive over the network, late ones taken at their own step by re-filtering, in its own filter | [`Distributed`] |
+//! | `ci` | its own bearings in its own filter, fused with the neighbours' estimates (mean and covariance) as they arrive, by covariance intersection | [`Intersecting`] |
 //!
 //! A fused filter ([`FusedEstimator`]: the CV EKF and the nonholonomic EKF)
 //! corrects with the bearings of a step in agent order, so with a perfect
@@ -16,7 +17,7 @@
 use alloc::vec::Vec;
 
 use bn_control::Controller;
-use bn_estimators::filter::{FusedEstimator, TeamBearing};
+use bn_estimators::filter::{EstimateFusion, FusedEstimator, TeamBearing};
 use bn_estimators::{Estimate, EstimatorError};
 
 use crate::estimator::{Measurement, TrialEstimator};
@@ -187,6 +188,49 @@ impl FusedFilter {
             Self::Nonholonomic(f) => f.estimate_from(position),
         }
     }
+
+    /// The posterior as the `ci` rule sends it ([`EstimateFusion::shared`]).
+    pub fn shared(&self) -> SharedEstimate {
+        match self {
+            Self::Ekf(f) => SharedEstimate::Ekf(f.shared()),
+            Self::Nonholonomic(f) => SharedEstimate::Nonholonomic(f.shared()),
+        }
+    }
+
+    /// Fuses a neighbour's estimate of `lag_steps` ago by covariance
+    /// intersection ([`EstimateFusion::fuse_shared`]); the weight `ω` of
+    /// this filter's own estimate. Another filter's kind is an error.
+    pub fn fuse_shared(
+        &mut self,
+        other: &SharedEstimate,
+        lag_steps: u32,
+    ) -> Result<bn_estimators::math::Real, EstimatorError> {
+        match (self, other) {
+            (Self::Ekf(f), SharedEstimate::Ekf(e)) => f.fuse_shared(e, lag_steps),
+            (Self::Nonholonomic(f), SharedEstimate::Nonholonomic(e)) => f.fuse_shared(e, lag_steps),
+            _ => Err(EstimatorError::NumericalFailure(
+                "shared estimate of another filter kind",
+            )),
+        }
+    }
+}
+
+/// A filter's posterior as the `ci` rule shares it: mean and covariance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "a few per agent and trial, in a ring allocated once"
+)]
+pub enum SharedEstimate {
+    /// The CV EKF's `[p, v]` and its covariance.
+    Ekf((bn_estimators::filter::State, bn_estimators::filter::Matrix)),
+    /// The nonholonomic EKF's seven states and their covariance.
+    Nonholonomic(
+        (
+            bn_estimators::filter::NhState,
+            bn_estimators::filter::NhMatrix,
+        ),
+    ),
 }
 
 /// The `central` rule: one filter fed every agent's bearing at every step.
@@ -315,6 +359,90 @@ impl TeamEstimator for Distributed {
                 }
             }
             *o = result;
+        }
+    }
+}
+
+/// The `ci` rule: each agent's own filter on its own bearings, fused with
+/// every neighbour's estimate (mean and covariance) that reached it by
+/// covariance intersection ([`intersect`](bn_estimators::filter::intersection::intersect)).
+///
+/// At step `k` every agent first takes its own bearing; the posteriors
+/// after that step are what the agents send (kept in a ring of the last
+/// `L + 1` steps, `L` the network's latency). Then each agent fuses, in
+/// agent order, the estimate of every neighbour whose message of step
+/// `k − L` reached it, predicted `L` steps forward by its own motion model.
+/// Covariance intersection is consistent whatever the unknown correlation
+/// between two agents' errors (their earlier exchanges, the common target),
+/// so an agent may fuse the same neighbour again and again without growing
+/// overconfident; it is not the centralised filter's optimum.
+pub struct Intersecting {
+    filters: Vec<FusedFilter>,
+    /// `sent[(k % (L + 1)) · N + a]`: agent `a`'s posterior after its own
+    /// bearing of step `k`.
+    sent: Vec<SharedEstimate>,
+    latency: u32,
+}
+
+impl Intersecting {
+    /// The rule over the agents' `filters` for a network latency of
+    /// `latency` steps (every buffer is allocated here, none in a step).
+    pub fn new(filters: Vec<FusedFilter>, latency: u32) -> Self {
+        let blank = filters
+            .first()
+            .map(FusedFilter::shared)
+            .into_iter()
+            .cycle()
+            .take(filters.len() * (latency as usize + 1))
+            .collect();
+        Self {
+            filters,
+            sent: blank,
+            latency,
+        }
+    }
+}
+
+impl TeamEstimator for Intersecting {
+    fn estimate_one(&mut self, m: &Measurement) -> Result<Estimate, EstimatorError> {
+        self.filters[0].step_fused(&[own_bearing(m)], &m.observation.agent_position)
+    }
+
+    fn estimate_team(
+        &mut self,
+        ms: &[Measurement],
+        network: Option<&Network>,
+        k: usize,
+        out: &mut [Result<Estimate, EstimatorError>],
+    ) {
+        let n = ms.len();
+        let ring = self.latency as usize + 1;
+        for (a, ((filter, m), o)) in self
+            .filters
+            .iter_mut()
+            .zip(ms)
+            .zip(out.iter_mut())
+            .enumerate()
+        {
+            *o = filter.step_fused(&[own_bearing(m)], &m.observation.agent_position);
+            self.sent[(k % ring) * n + a] = filter.shared();
+        }
+        let Some(net) = network else { return };
+        let Some(from) = k.checked_sub(self.latency as usize) else {
+            return;
+        };
+        for (a, (filter, o)) in self.filters.iter_mut().zip(out.iter_mut()).enumerate() {
+            if o.is_err() {
+                continue;
+            }
+            for j in (0..n).filter(|&j| j != a) {
+                if net.arrived(k, j, a).is_some() {
+                    // A failed intersection leaves the filter as it was:
+                    // the neighbour's estimate is skipped.
+                    let _ = filter.fuse_shared(&self.sent[(from % ring) * n + j], self.latency);
+                }
+            }
+            *o = Ok(filter.estimate_from(&ms[a].observation.agent_position));
         }
     }
 }

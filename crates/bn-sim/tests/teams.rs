@@ -45,7 +45,14 @@ fn a_team_of_one_is_the_single_agent() {
     let single = scenario(1, 3, 300);
     let mut explicit = single.clone();
     explicit.team.positions = vec![single.initial.agent_position];
-    for method in ["bearing-nav", "deghat", "ekf", "central:bearing-nav", "sui"] {
+    for method in [
+        "bearing-nav",
+        "deghat",
+        "ekf",
+        "central:bearing-nav",
+        "ci:bearing-nav",
+        "sui",
+    ] {
         for index in 0..3 {
             let (a, ra) = run(&single, method, index);
             let (b, rb) = run(&explicit, method, index);
@@ -182,6 +189,47 @@ fn the_classical_ring_law_and_the_slots_differ_from_the_single_laws() {
 }
 
 #[test]
+fn shared_estimates_fuse_consistently_and_beat_each_alone() {
+    // The `ci` rule: each agent filters its own bearings and fuses its
+    // neighbours' estimates by covariance intersection.
+    let mut s = scenario(3, 3, 400);
+    s.sensor.bearing_std = 0.01;
+    let mean = |method: &str, s: &Scenario| {
+        (0..3)
+            .map(|i| run(s, method, i).0.estimation.last)
+            .sum::<f64>()
+            / 3.0
+    };
+    let (ci, alone) = (mean("ci:bearing-nav", &s), mean("bearing-nav", &s));
+    assert!(ci < 0.6 * alone, "ci {ci}, each alone {alone}");
+    // It differs from sharing bearings, on the same network.
+    let (a, _) = run(&s, "ci:bearing-nav", 0);
+    let (b, _) = run(&s, "distributed:bearing-nav", 0);
+    assert_ne!(a, b);
+    // Late and lossy: still tracks, nothing lost.
+    s.network.loss = 0.3;
+    s.network.latency_steps = 2;
+    let (lossy, _) = run(&s, "ci:ekf+exact-orbit", 1);
+    assert!(!lossy.lost && lossy.estimation.last < 1.0, "{lossy:?}");
+    // Without a network there is nothing to fuse: an error naming it.
+    s.network.topology = Topology::None;
+    let ci = Registry::builtin().method("ci:bearing-nav").unwrap();
+    assert_eq!(
+        field_of(ci.check(&s, &Models::default()).unwrap_err()),
+        "network.topology"
+    );
+    // Only the fused filters share estimates.
+    let ukf = Registry::builtin().method("ci:ukf").unwrap();
+    assert_eq!(
+        field_of(
+            ukf.check(&scenario(3, 1, 10), &Models::default())
+                .unwrap_err()
+        ),
+        "method ci:ukf"
+    );
+}
+
+#[test]
 fn bad_teams_are_errors_that_name_the_field() {
     let registry = Registry::builtin();
     let models = Models::default();
@@ -237,6 +285,8 @@ fn team_methods_have_names_that_round_trip() {
         "central:bearing-nav",
         "distributed:ekf+exact-orbit",
         "central:nh-ekf",
+        "ci:bearing-nav",
+        "ci:ekf+exact-orbit",
     ] {
         let m = registry.method(name).unwrap();
         assert_eq!(registry.method(&m.name()).unwrap(), m, "{name}");
@@ -315,4 +365,41 @@ fn on_a_white_noise_target_the_central_filter_meets_its_models_bound() {
         alone.pooled_ratio(bn_sim::scenario::Average::Whole) > 2.0,
         "alone: {alone:?}"
     );
+}
+
+#[test]
+fn a_teams_csv_has_the_team_columns() {
+    let methods = Registry::builtin()
+        .methods("bearing-nav,central:bearing-nav")
+        .unwrap();
+    let models = Models::default();
+    let team = bn_sim::eval::evaluate(&scenario(3, 2, 120), &methods, &models, &|_| {}).unwrap();
+    let csv = team.to_csv().unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let columns = bn_sim::eval::CSV_COLUMNS.len() + bn_sim::eval::TEAM_CSV_COLUMNS.len();
+    assert_eq!(header.len(), columns);
+    assert_eq!(header[bn_sim::eval::CSV_COLUMNS.len()], "agents");
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 4);
+    for (row, (trial, method)) in rows.iter().zip([(0, 0), (0, 1), (1, 0), (1, 1)]) {
+        assert_eq!(row.len(), columns, "{row:?}");
+        let summary = &team.trials[trial].results[method];
+        let t = summary.team.as_ref().unwrap();
+        let at = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
+        assert_eq!(at("agents"), "3");
+        assert_eq!(at("min_distance").parse::<f64>().unwrap(), t.min_distance);
+        assert_eq!(
+            at("spacing_last_deg").parse::<f64>().unwrap(),
+            t.spacing_deg.last
+        );
+        assert_eq!(
+            at("separation_violations").parse::<u32>().unwrap(),
+            t.separation_violations
+        );
+    }
+    // A single agent's CSV keeps its columns.
+    let one = bn_sim::eval::evaluate(&scenario(1, 2, 120), &methods, &models, &|_| {}).unwrap();
+    let header = one.to_csv().unwrap().lines().next().unwrap().to_string();
+    assert_eq!(header, bn_sim::eval::CSV_COLUMNS.join(","));
 }

@@ -283,6 +283,34 @@ impl super::fusion::FusedEstimator for Ekf {
     }
 }
 
+impl super::intersection::EstimateFusion for Ekf {
+    type Shared = (State, Matrix);
+
+    fn shared(&self) -> (State, Matrix) {
+        (self.state, self.covariance)
+    }
+
+    fn fuse_shared(
+        &mut self,
+        other: &(State, Matrix),
+        lag_steps: u32,
+    ) -> Result<Real, EstimatorError> {
+        let (mut x, mut p) = *other;
+        for _ in 0..lag_steps.min(Self::MAX_LATENCY as u32 + 1) {
+            (x, p) = (
+                self.model.predict_mean(&x),
+                self.model.predict_covariance(&p, &self.process_noise),
+            );
+        }
+        let fused = super::intersection::intersect(&self.state, &self.covariance, &x, &p)?;
+        check_state(&fused.mean)?;
+        check_covariance(&fused.covariance, "fused covariance")?;
+        self.state = fused.mean;
+        self.covariance = fused.covariance;
+        Ok(fused.weight)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -490,6 +490,34 @@ impl NonholonomicEkf {
     }
 }
 
+impl super::intersection::EstimateFusion for NonholonomicEkf {
+    type Shared = (NhState, NhMatrix);
+
+    fn shared(&self) -> (NhState, NhMatrix) {
+        (self.state, self.covariance)
+    }
+
+    fn fuse_shared(
+        &mut self,
+        other: &(NhState, NhMatrix),
+        lag_steps: u32,
+    ) -> Result<Real, EstimatorError> {
+        let (mut x, mut p) = *other;
+        for _ in 0..lag_steps.min(Self::MAX_LATENCY as u32 + 1) {
+            let f = self.jacobian(&x);
+            p = symmetrised(&(f * p * f.transpose() + self.process_noise));
+            x = self.predict_mean(&x);
+        }
+        let fused = super::intersection::intersect(&self.state, &self.covariance, &x, &p)?;
+        let mut mean = fused.mean;
+        check(&mean, &fused.covariance)?;
+        self.clip(&mut mean);
+        self.state = mean;
+        self.covariance = fused.covariance;
+        Ok(fused.weight)
+    }
+}
+
 /// Checks the covariance's diagonal and the state (a cheap test of a
 /// usable covariance: a failed update shows first on the diagonal).
 fn check(x: &NhState, p: &NhMatrix) -> Result<(), EstimatorError> {

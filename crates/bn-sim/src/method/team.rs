@@ -17,7 +17,7 @@ use super::built::{BuiltController, BuiltEstimator};
 use super::entry::{ControllerEntry, EstimatorEntry};
 use crate::episode::{Measurement, StepRecorder, drive};
 use crate::error::{SimError, invalid};
-use crate::fusion::{Central, Distributed, Each, FusedFilter, Refiltering};
+use crate::fusion::{Central, Distributed, Each, FusedFilter, Intersecting, Refiltering};
 use crate::metrics::TrialSummary;
 use crate::models::Models;
 use crate::scenario::Scenario;
@@ -34,11 +34,14 @@ pub enum Fusion {
     /// Each agent's filter fed its own bearing and its neighbours' as they
     /// arrive over `[network]`.
     Distributed,
+    /// Each agent's filter on its own bearings, fused with its neighbours'
+    /// estimates as they arrive over `[network]` (covariance intersection).
+    Ci,
 }
 
 impl Fusion {
     /// Every rule, in table order.
-    pub const ALL: [Self; 3] = [Self::Alone, Self::Central, Self::Distributed];
+    pub const ALL: [Self; 4] = [Self::Alone, Self::Central, Self::Distributed, Self::Ci];
 
     /// The rule's name, the prefix of `FUSION:METHOD`.
     pub fn name(self) -> &'static str {
@@ -46,6 +49,7 @@ impl Fusion {
             Self::Alone => "alone",
             Self::Central => "central",
             Self::Distributed => "distributed",
+            Self::Ci => "ci",
         }
     }
 
@@ -59,6 +63,9 @@ impl Fusion {
             Self::Distributed => {
                 "each agent's filter fed its neighbours' bearings as they arrive, late ones re-filtered at their own step (ekf, nh-ekf)"
             }
+            Self::Ci => {
+                "each agent's filter on its own bearings, fused with its neighbours' estimates as they arrive by covariance intersection (ekf, nh-ekf)"
+            }
         }
     }
 
@@ -69,9 +76,22 @@ impl Fusion {
             .find(|f| f.name().eq_ignore_ascii_case(name.trim()))
     }
 
-    /// True for the rules that fuse bearings in one filter step.
+    /// True for the rules that need a fused filter (every rule but
+    /// `alone`).
     pub fn fuses(self) -> bool {
         self != Self::Alone
+    }
+
+    /// True for the rules that fuse several agents' bearings in one filter
+    /// step (`central`, `distributed`): their tracks start triangulated,
+    /// so their filters take the team's bearing floor.
+    pub fn fuses_bearings(self) -> bool {
+        matches!(self, Self::Central | Self::Distributed)
+    }
+
+    /// True for the rules that need messages from the other agents.
+    pub fn needs_network(self) -> bool {
+        matches!(self, Self::Distributed | Self::Ci)
     }
 }
 
@@ -86,7 +106,7 @@ fn fused(
         invalid(
             format!("method {method}"),
             format!(
-                "the {} estimator cannot fuse a team's bearings; central and distributed fusion take ekf or nh-ekf",
+                "the {} estimator cannot fuse a team's bearings or estimates; central, distributed and ci fusion take ekf or nh-ekf",
                 estimator.name
             ),
         )
@@ -125,9 +145,9 @@ pub(crate) fn check_team(
     }
     let team = &scenario.team;
     let silent = scenario.network.topology == crate::network::Topology::None;
-    if team.is_team() && silent && (controller.spacing || fusion == Fusion::Distributed) {
-        let why = if fusion == Fusion::Distributed {
-            "distributed fusion needs the neighbours' bearings".into()
+    if team.is_team() && silent && (controller.spacing || fusion.needs_network()) {
+        let why = if fusion.needs_network() {
+            format!("{} fusion needs the neighbours' messages", fusion.name())
         } else {
             format!(
                 "the {} law's spacing rule needs the position of the agent ahead",
@@ -168,7 +188,7 @@ impl<R: StepRecorder + ?Sized> TeamTrial<'_, R> {
                 &super::Setup::for_estimator(scenario, models, self.estimator)
                     .with_trial(self.index)
                     .with_agent(a)
-                    .with_fused(self.fusion.fuses()),
+                    .with_fused(self.fusion.fuses_bearings()),
             )
         };
         let mut controllers: Vec<BuiltController> = (0..n)
@@ -231,6 +251,19 @@ impl<R: StepRecorder + ?Sized> TeamTrial<'_, R> {
                     scenario,
                     index,
                     &mut Distributed(filters),
+                    &mut controllers,
+                    control,
+                    recorder,
+                )
+            }
+            Fusion::Ci => {
+                let filters: Vec<FusedFilter> = (0..n)
+                    .map(|a| fused(build(a)?, self.estimator, self.name))
+                    .collect::<Result<_, SimError>>()?;
+                drive(
+                    scenario,
+                    index,
+                    &mut Intersecting::new(filters, scenario.network.latency_steps),
                     &mut controllers,
                     control,
                     recorder,

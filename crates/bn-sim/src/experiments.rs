@@ -106,15 +106,21 @@ pub struct FaultGrid {
 impl FaultGrid {
     /// The grid as written in its file.
     pub fn grid(&self) -> Result<Grid, SimError> {
-        Grid::from_value(document(self.document)?)?.ok_or_else(|| SimError::Document {
-            message: format!("configs/eval/faults-{}.toml has no [grid] table", self.name),
-        })
+        embedded_grid(self.document, &format!("faults-{}", self.name))
     }
 
     /// The id of point `index` in the report's plan.
     pub fn point_id(&self, index: usize) -> String {
         format!("faults-{}-{index:02}", self.name)
     }
+}
+
+/// An embedded grid document (`configs/eval/STEM.toml`), parsed and its
+/// points checked.
+fn embedded_grid(doc: &str, stem: &str) -> Result<Grid, SimError> {
+    Grid::from_value(document(doc)?)?.ok_or_else(|| SimError::Document {
+        message: format!("configs/eval/{stem}.toml has no [grid] table"),
+    })
 }
 
 /// The sensor-fault grids, one fault stepped at a time.
@@ -208,6 +214,64 @@ pub const TARGETS: [(&str, &str, &str, &str); 5] = [
 /// The methods of the three-agent several-targets experiments: each agent
 /// alone, and one tracker fed every scan, by GNN and by JPDA.
 pub const TARGETS_TEAM_METHODS: &str = "gnn-ekf,central:gnn-ekf,central:jpda-ekf";
+
+/// One sweep of the report's teams section (`configs/eval/teams-NAME.toml`,
+/// docs/teams.md).
+#[derive(Debug, Clone, Copy)]
+pub struct TeamGrid {
+    /// File-name part and id prefix (`teams-NAME-II`).
+    pub name: &'static str,
+    /// What the sweep holds fixed, for a table or figure.
+    pub title: &'static str,
+    /// The grid's scenario document (TOML).
+    pub document: &'static str,
+}
+
+impl TeamGrid {
+    /// The grid as written in its file.
+    pub fn grid(&self) -> Result<Grid, SimError> {
+        embedded_grid(self.document, &format!("teams-{}", self.name))
+    }
+
+    /// The id of point `index` in the report's plan.
+    pub fn point_id(&self, index: usize) -> String {
+        format!("teams-{}-{index:02}", self.name)
+    }
+}
+
+/// The team sweeps, each at Table I's trial count: the team's size on a
+/// perfect network, then the message loss with no latency and with 2
+/// steps of it (three agents); all with 0.01 rad of bearing noise.
+pub const TEAM_GRIDS: [TeamGrid; 3] = [
+    TeamGrid {
+        name: "agents",
+        title: "0.01 rad, perfect network",
+        document: include_str!("../../../configs/eval/teams-agents.toml"),
+    },
+    TeamGrid {
+        name: "loss",
+        title: "3 agents, 0.01 rad, no latency",
+        document: include_str!("../../../configs/eval/teams-loss.toml"),
+    },
+    TeamGrid {
+        name: "loss-latency2",
+        title: "3 agents, 0.01 rad, 2 steps of latency",
+        document: include_str!("../../../configs/eval/teams-loss-latency2.toml"),
+    },
+];
+
+/// The teams section's exact-bearings case: its id, config and document
+/// (three agents, a perfect network; `configs/eval/team-3.toml`).
+pub const TEAM_EXACT: (&str, &str, &str) = (
+    "teams-exact",
+    "configs/eval/team-3.toml",
+    include_str!("../../../configs/eval/team-3.toml"),
+);
+
+/// The methods of the teams section: the classical system (Deghat's
+/// observer with the ring law), bearing-nav on each agent alone, and
+/// bearing-nav fed every agent's bearings, centrally and per agent.
+pub const TEAM_METHODS: &str = "deghat,bearing-nav,central:bearing-nav,distributed:bearing-nav";
 
 /// The methods of the fault grids: the paper's three, the Bayesian
 /// filters that the field compares, and bearing-nav.
@@ -573,6 +637,36 @@ pub fn experiments(size: Size, seed: u64) -> Result<Vec<Experiment>, SimError> {
             methods: Method::parse_list(methods)?,
             weights: None,
         });
+    }
+    // Teams, at Table I's trial count: three agents with exact bearings,
+    // then each sweep's points.
+    let team_methods = Method::parse_list(TEAM_METHODS)?;
+    let (id, file, doc) = TEAM_EXACT;
+    let mut exact = noise_scenario(doc)?;
+    exact.seed = seed;
+    exact.trials = size.table1_trials;
+    out.push(Experiment {
+        id: id.into(),
+        command: eval_command(file, &exact, TEAM_METHODS, None),
+        scenario: exact,
+        methods: team_methods.clone(),
+        weights: None,
+    });
+    for sweep in TEAM_GRIDS {
+        let mut grid = sweep.grid()?;
+        grid.base.trials = size.table1_trials;
+        grid.base.seed = seed;
+        let file = format!("configs/eval/teams-{}.toml", sweep.name);
+        let command = eval_command(&file, &grid.base, TEAM_METHODS, None);
+        for (index, scenario) in grid.points()?.into_iter().enumerate() {
+            out.push(Experiment {
+                id: sweep.point_id(index),
+                command: command.clone(),
+                scenario,
+                methods: team_methods.clone(),
+                weights: None,
+            });
+        }
     }
     let fault_methods = Method::parse_list(FAULT_METHODS)?;
     for fault in FAULT_GRIDS {

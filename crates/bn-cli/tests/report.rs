@@ -37,7 +37,7 @@ fn check(out: &Output, what: &str) {
     );
 }
 
-const FIGURES: [&str; 12] = [
+const FIGURES: [&str; 13] = [
     "fig3-constant-velocity-trajectory",
     "fig4-constant-velocity-sweep",
     "fig5-circle-trajectory",
@@ -50,9 +50,10 @@ const FIGURES: [&str; 12] = [
     "fig12-fast-trajectory",
     "standoff-trajectory",
     "targets-gospa",
+    "teams",
 ];
 
-const EXPERIMENTS: [&str; 23] = [
+const EXPERIMENTS: [&str; 35] = [
     "fig4-constant-velocity",
     "fig6-circle",
     "table1-nonholonomic",
@@ -76,6 +77,18 @@ const EXPERIMENTS: [&str; 23] = [
     "targets-3-team-clutter0",
     "targets-3-team-clutter5",
     "targets-3-team-pd07",
+    "teams-exact",
+    "teams-agents-00",
+    "teams-agents-01",
+    "teams-agents-02",
+    "teams-agents-03",
+    "teams-agents-04",
+    "teams-loss-00",
+    "teams-loss-01",
+    "teams-loss-02",
+    "teams-loss-latency2-00",
+    "teams-loss-latency2-01",
+    "teams-loss-latency2-02",
 ];
 
 fn read_json(path: &Path) -> Value {
@@ -143,6 +156,17 @@ fn quick_report_writes_every_file_with_eval_numbers() {
         assert_eq!(v["scenario"]["trials"], 25, "{id}");
         assert_eq!(v["scenario"]["steps"], 500, "{id}");
     }
+    // The teams section: Table I's trial count, the sweeps' last points,
+    // and a team's metrics where there is a team (N = 1 has none).
+    let n6 = read_json(&out.join("data/teams-agents-04.json"));
+    assert_eq!(n6["scenario"]["trials"], 50, "quick teams have 50 trials");
+    assert_eq!(n6["scenario"]["team"]["agents"], 6);
+    assert!(n6["summary"][3]["team"]["spacing_last_deg"]["mean"].is_number());
+    let n1 = read_json(&out.join("data/teams-agents-00.json"));
+    assert!(n1["summary"][0].get("team").is_none(), "one agent, no team");
+    let lossy = read_json(&out.join("data/teams-loss-latency2-02.json"));
+    assert_eq!(lossy["scenario"]["network"]["loss"], 0.3);
+    assert_eq!(lossy["scenario"]["network"]["latency_steps"], 2);
     let sigma3 = read_json(&out.join("data/table2-sigma03.json"));
     assert_eq!(sigma3["scenario"]["noise"]["input_std"], 0.3);
 
@@ -205,6 +229,7 @@ fn quick_report_writes_every_file_with_eval_numbers() {
     for needle in [
         "## Table I",
         "## Table II",
+        "## Teams",
         "2.406 ± 1.440",
         "0.819 ± 0.236",
         "1.414 ± 0.341",

@@ -80,6 +80,15 @@ pub enum Figure<'a> {
     Faults(&'a [GridCurves<'a>]),
     /// [`targets`].
     Targets(&'a [GridCurves<'a>]),
+    /// [`teams`].
+    Teams {
+        /// The team-size sweep.
+        agents: &'a GridCurves<'a>,
+        /// The message-loss sweeps, one per latency.
+        loss: &'a [GridCurves<'a>],
+        /// What the loss sweeps hold fixed (their row's title).
+        loss_title: &'a str,
+    },
     /// [`histograms`].
     Histograms {
         /// Title prefix.
@@ -99,6 +108,11 @@ impl Figure<'_> {
             Self::Fast(reports) => fast(area, reports),
             Self::Faults(grids) => faults(area, grids),
             Self::Targets(grids) => targets(area, grids),
+            Self::Teams {
+                agents,
+                loss,
+                loss_title,
+            } => teams(area, agents, loss, loss_title),
             Self::Histograms {
                 title,
                 control,
@@ -138,6 +152,8 @@ pub struct Series {
     pub markers: bool,
     /// Per point (or empty): a lost trial, marked with a cross.
     pub lost: Vec<bool>,
+    /// Draw the line dashed (a second set of curves in the same colours).
+    pub dashed: bool,
 }
 
 fn padded(lo: f64, hi: f64, log: bool) -> (f64, f64) {
@@ -215,9 +231,15 @@ pub fn log_chart<DB: DrawingBackend>(
                 .draw_series(pts.iter().map(|p| Circle::new(*p, 3, s.color.filled())))
                 .map_err(draw_err)?;
         }
-        chart
-            .draw_series(LineSeries::new(pts, s.color.stroke_width(2)))
-            .map_err(draw_err)?;
+        if s.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 10, 6, s.color.stroke_width(2)))
+                .map_err(draw_err)?;
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts, s.color.stroke_width(2)))
+                .map_err(draw_err)?;
+        }
         let crosses: Vec<(f64, f64)> = s
             .points
             .iter()
@@ -507,6 +529,7 @@ pub fn trajectory<DB: DrawingBackend>(area: &Area<DB>, t: &Trajectory) -> Result
                         .collect(),
                     markers: false,
                     lost: Vec::new(),
+                    dashed: false,
                 }
             })
             .collect();
@@ -581,6 +604,7 @@ fn method_series(
                 })
                 .collect(),
             markers: true,
+            dashed: false,
         })
         .collect()
 }
@@ -657,6 +681,7 @@ pub fn faults<DB: DrawingBackend>(area: &Area<DB>, grids: &[GridCurves<'_>]) -> 
                     points: grid.points.iter().map(|(x, r)| (*x, value(r, m))).collect(),
                     markers: true,
                     lost: Vec::new(),
+                    dashed: false,
                 })
                 .collect()
         };
@@ -727,6 +752,7 @@ pub fn targets<DB: DrawingBackend>(area: &Area<DB>, grids: &[GridCurves<'_>]) ->
                     .collect(),
                 markers: true,
                 lost: Vec::new(),
+                dashed: false,
             })
             .collect();
         log_chart(
@@ -735,6 +761,100 @@ pub fn targets<DB: DrawingBackend>(area: &Area<DB>, grids: &[GridCurves<'_>]) ->
             &grid.parameter,
             "GOSPA (m, log scale)",
             &series,
+        )?;
+    }
+    Ok(())
+}
+
+/// Teams: against the team's size (top row) and against the message
+/// loss (bottom row, one line per method and latency: solid without it,
+/// dashed with it), each method's control and estimation error over the
+/// trials it kept (log scale; [`EvalReport::tracked`]) and its spacing
+/// error over the last steps (the gaps' RMS deviation from the rule's,
+/// mean over all trials; none for one agent). `loss` holds the latencies'
+/// grids (each titled by its latency), the first solid, the rest dashed;
+/// `loss_title` is what that row holds fixed.
+pub fn teams<DB: DrawingBackend>(
+    area: &Area<DB>,
+    agents: &GridCurves<'_>,
+    loss: &[GridCurves<'_>],
+    loss_title: &str,
+) -> Result<()> {
+    let (strip, body) = with_strip(area);
+    let Some(methods) = agents.methods() else {
+        return Ok(());
+    };
+    // `bearing-nav` and its fused forms share the estimator's colour.
+    let palette = colors(&methods);
+    let entries: Vec<(String, ShapeStyle)> = methods
+        .iter()
+        .zip(&palette)
+        .map(|(m, c)| (m.label().to_string(), c.stroke_width(3)))
+        .collect();
+    let note = loss
+        .get(1)
+        .map(|g| format!("bottom row: solid {}, dashed {}", loss[0].title, g.title));
+    legend_strip(&strip, &entries, note.as_deref())?;
+    let series = |grids: &[&GridCurves<'_>], value: &dyn Fn(&EvalReport, usize) -> f64| {
+        grids
+            .iter()
+            .enumerate()
+            .flat_map(|(g, grid)| {
+                methods
+                    .iter()
+                    .zip(&palette)
+                    .enumerate()
+                    .map(move |(m, (&method, &color))| Series {
+                        label: method.label().to_string(),
+                        color,
+                        points: grid.points.iter().map(|(x, r)| (*x, value(r, m))).collect(),
+                        markers: true,
+                        lost: Vec::new(),
+                        dashed: g > 0,
+                    })
+            })
+            .collect::<Vec<Series>>()
+    };
+    let spacing = |r: &EvalReport, m: usize| {
+        r.summary
+            .get(m)
+            .and_then(|s| s.team.as_ref())
+            .map_or(f64::NAN, |t| t.spacing_last_deg.mean)
+    };
+    let panels = body.split_evenly((2, 3));
+    let rows: [(&str, &str, Vec<&GridCurves<'_>>); 2] = [
+        (&agents.title, &agents.parameter, vec![agents]),
+        (
+            loss_title,
+            loss.first().map_or("", |g| g.parameter.as_str()),
+            loss.iter().collect(),
+        ),
+    ];
+    for (row, (title, parameter, grids)) in rows.iter().enumerate() {
+        if grids.is_empty() {
+            continue;
+        }
+        let panel = |c: usize| &panels[row * 3 + c];
+        log_chart(
+            panel(0),
+            &format!("{title}: control error"),
+            parameter,
+            "m, kept tracks (log scale)",
+            &series(grids, &|r, m| r.tracked(m).0.mean),
+        )?;
+        log_chart(
+            panel(1),
+            &format!("{title}: estimation error"),
+            parameter,
+            "m, kept tracks (log scale)",
+            &series(grids, &|r, m| r.tracked(m).1.mean),
+        )?;
+        log_chart(
+            panel(2),
+            &format!("{title}: spacing error"),
+            parameter,
+            "gap RMS deviation (°, log scale)",
+            &series(grids, &spacing),
         )?;
     }
     Ok(())
@@ -840,6 +960,7 @@ pub fn histograms<DB: DrawingBackend>(
                 points,
                 markers: false,
                 lost: Vec::new(),
+                dashed: false,
             });
         }
         let mut chart = ChartBuilder::on(panel)

@@ -113,6 +113,7 @@ pub fn render(inputs: &Inputs<'_>) -> String {
     faults(&mut out, inputs);
     standoff(&mut out, inputs);
     targets(&mut out, inputs);
+    teams(&mut out, inputs);
     files(&mut out);
     out
 }
@@ -964,6 +965,111 @@ fn targets(out: &mut String, inputs: &Inputs<'_>) {
         "targets-gospa",
         "Several targets, three agents: each tracker's mean GOSPA against the clutter rate \
          (P_D 0.9) and against the detection probability (clutter 2)",
+    );
+}
+
+/// One table row per (value, method) of team runs: whole-trial control
+/// and estimation errors over all trials, losses, and the team's spacing
+/// (last steps), closest approach and separation violations. `value`
+/// names each run's row (the stepped fields).
+fn team_table(
+    out: &mut String,
+    heading: &str,
+    runs: &[&(Experiment, EvalReport)],
+    value: &dyn Fn(&EvalReport) -> String,
+) {
+    let _ = writeln!(
+        out,
+        "\n| {heading} | Method | Control | Estimation | Lost | Spacing (°) | Min distance (m) | Violations |\n\
+         |---|---|---|---|---|---|---|---|"
+    );
+    for (_, r) in runs {
+        for m in &r.summary {
+            let (spacing, distance, violations) = m.team.as_ref().map_or_else(
+                || ("-".to_string(), "-".to_string(), "-".to_string()),
+                |t| {
+                    (
+                        pm(&t.spacing_last_deg),
+                        format!("{:.2}", t.min_distance),
+                        t.separation_violations.to_string(),
+                    )
+                },
+            );
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {} | {} | {spacing} | {distance} | {violations} |",
+                value(r),
+                m.method.label(),
+                pm(&m.control),
+                pm(&m.estimation),
+                lost(m, r.scenario.trials),
+            );
+        }
+    }
+}
+
+/// Teams (docs/teams.md): the exact-bearings case, then each sweep's
+/// table (the team's size; the message loss per latency), and the curves.
+fn teams(out: &mut String, inputs: &Inputs<'_>) {
+    let (exact_id, _, _) = bn_sim::experiments::TEAM_EXACT;
+    let Some(exact) = find(inputs, exact_id) else {
+        return;
+    };
+    let sc = &exact.1.scenario;
+    let _ = writeln!(
+        out,
+        "\n## Teams\n\n\
+         N agents around Table I's targets ({} trials × {} steps), each with its own bearing \
+         sensor, share their bearings over a network that may lose messages and deliver them \
+         late, and spread around the target ({} spacing: 90° for two agents, 2π/N from three; \
+         a minimum separation of {} m). \"Deghat 2014\" is the classical system (Deghat's \
+         observer with the ring law on each agent); `bearing-nav` runs on each agent alone; \
+         `central:` fuses every agent's bearing in one filter (which ignores the network: \
+         the perfect-network bound; the spacing law still hears the others over it) and \
+         `distributed:` in a filter per agent, from what reached it (docs/teams.md). One \
+         agent (N = 1) is the single agent, without team metrics. Control and estimation \
+         are whole-trial means over all trials, averaged over the agents; a trial is lost \
+         when any agent is. Spacing is the RMS deviation of each agent's gap to the agent \
+         ahead from the rule's gap over the last {} steps, mean ± std over trials; min \
+         distance the closest two agents came in any trial; violations the (step, pair)s \
+         closer than the minimum separation. The team starts clustered.",
+        sc.trials,
+        sc.steps,
+        sc.team.spacing.name(),
+        sc.team.min_separation,
+        sc.metric.last_steps,
+    );
+    let _ = writeln!(out, "\n### Three agents, exact bearings, a perfect network");
+    team_table(out, "N", &[exact], &|r| r.scenario.team.agents.to_string());
+    command(out, &exact.0);
+    for sweep in bn_sim::experiments::TEAM_GRIDS {
+        let Ok(grid) = sweep.grid() else { continue };
+        let points: Vec<&(Experiment, EvalReport)> = (0..grid.len())
+            .filter_map(|i| find(inputs, &sweep.point_id(i)))
+            .collect();
+        let Some((e0, _)) = points.first() else {
+            continue;
+        };
+        let _ = writeln!(out, "\n### {} (`{}`)", sweep.title, grid.spec.parameter);
+        let (heading, value): (&str, &dyn Fn(&EvalReport) -> String) =
+            if grid.spec.parameter == "team.agents" {
+                ("N", &|r| r.scenario.team.agents.to_string())
+            } else {
+                ("Loss", &|r| {
+                    format!("{:.0} %", 100.0 * r.scenario.network.loss)
+                })
+            };
+        team_table(out, heading, &points, value);
+        command(out, e0);
+    }
+    figure(
+        out,
+        "teams",
+        "Teams, 0.01 rad of bearing noise: control and estimation error over the kept tracks \
+         and the spacing error (log scales), against the team's size on a perfect network \
+         (top) and against the share of messages lost, three agents, without latency \
+         (solid) and with 2 steps of it (dashed). Central and distributed fusion coincide \
+         on a perfect network",
     );
 }
 

@@ -573,6 +573,25 @@ fn fault_curves(runs: &[(Experiment, EvalReport)]) -> Result<Vec<GridCurves<'_>>
     Ok(grids)
 }
 
+/// The team sweeps' runs, in [`bn_sim::experiments::TEAM_GRIDS`] order
+/// (the team-size sweep, then the message loss per latency), each titled
+/// by what it holds fixed.
+fn team_curves(runs: &[(Experiment, EvalReport)]) -> Result<Vec<GridCurves<'_>>> {
+    let mut grids = Vec::new();
+    for sweep in bn_sim::experiments::TEAM_GRIDS {
+        let grid = sweep.grid()?;
+        let points = (0..grid.len())
+            .map(|i| Ok((grid.value(i), report(runs, &sweep.point_id(i))?)))
+            .collect::<Result<Vec<_>>>()?;
+        grids.push(GridCurves {
+            title: sweep.title.to_string(),
+            parameter: grid.spec.parameter,
+            points,
+        });
+    }
+    Ok(grids)
+}
+
 fn draw_figures(
     stage: &Path,
     runs: &[(Experiment, EvalReport)],
@@ -625,6 +644,29 @@ fn draw_figures(
         },
     ];
     Figure::Targets(&targets).write(&dir.join("targets-gospa"), (1500, 560))?;
+
+    let mut teams = team_curves(runs)?.into_iter();
+    let agents = teams.next().context("no team-size sweep")?;
+    let agents = GridCurves {
+        parameter: "team.agents (N)".into(),
+        ..agents
+    };
+    // The loss sweeps' lines are told apart by their latency.
+    let loss: Vec<GridCurves> = teams
+        .map(|g| GridCurves {
+            title: g.points.first().map_or_else(String::new, |(_, r)| {
+                format!("latency {} steps", r.scenario.network.latency_steps)
+            }),
+            parameter: "network.loss (share of messages lost)".into(),
+            ..g
+        })
+        .collect();
+    Figure::Teams {
+        agents: &agents,
+        loss: &loss,
+        loss_title: "3 agents, 0.01 rad",
+    }
+    .write(&dir.join("teams"), (1800, 860))?;
 
     let t1 = report(runs, "table1-nonholonomic")?;
     let (control, estimation): (Vec<_>, Vec<_>) = t1

@@ -376,6 +376,7 @@ fn scenario_unchecked() -> impl Strategy<Value = (&'static str, Scenario)> {
                     TargetSpec::ConstantVelocity(t) => (t.speed, t.heading) = (a, c),
                     TargetSpec::Circle(t) => (t.omega, t.phase) = (b, c),
                     TargetSpec::Nonholonomic(t) => (t.initial_speed, t.initial_yaw_rate) = (a, b),
+                    TargetSpec::WhiteNoiseAcceleration(t) => (t.speed, t.heading) = (a, c),
                 }
                 s.estimators.insert(
                     "ekf".into(),

@@ -13,6 +13,9 @@
 //! information-seeking stand-off law (`bn_control::StandoffController`,
 //! `StandoffLaw::Info(InfoSeeking::default())`, behind the target) runs on
 //! the same estimate every step, timed only: its command is not printed.
+//! One agent's distributed CV EKF in a team of three
+//! (`FusedEstimator::step_fused` with its own bearing and two team-mates'
+//! of the synthetic scene's target 0) is timed only as well.
 //! The multi-target trackers (`bn_estimators::tracker::Tracker`, default
 //! `TrackerParams` with GNN and with JPDA association) are timed only too:
 //! each step they take one scan of a synthetic three-target scene
@@ -39,8 +42,8 @@ use bn_control::{
     StandoffGeometry, StandoffLaw,
 };
 use bn_estimators::filter::{
-    Ekf, FilterConfig, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams, ParticleFilter,
-    ParticleParams, Plkf, Ukf, UnscentedParams,
+    Ekf, FilterConfig, FusedEstimator, Imm, ImmParams, MpEkf, NonholonomicEkf, NonholonomicParams,
+    ParticleFilter, ParticleParams, Plkf, TeamBearing, Ukf, UnscentedParams,
 };
 use bn_estimators::lstm::{Frame, LstmModel, ModelConfig, Normalization, PartialWindows};
 use bn_estimators::math::Vec2;
@@ -253,6 +256,12 @@ mod mark {
     pub fn jpda_ekf() -> u32 {
         core::hint::black_box(16)
     }
+    /// Opens the distributed CV EKF's span (one agent of a team of three:
+    /// its own bearing and two team-mates').
+    #[inline(never)]
+    pub fn ekf_team3() -> u32 {
+        core::hint::black_box(17)
+    }
     /// Closes the open span.
     #[inline(never)]
     pub fn end() -> u32 {
@@ -310,6 +319,27 @@ fn timed_tracker(
     let (start, tick) = (DWT::cycle_count(), SYST::get_current());
     let scans = core::hint::black_box(core::slice::from_ref(scan));
     let e = core::hint::black_box(tracker.step_scans(scans, &scan.agent_position));
+    let (end, tock) = (DWT::cycle_count(), SYST::get_current());
+    timing.cycles.add(end.wrapping_sub(start));
+    timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
+    core::hint::black_box(mark::end());
+    e
+}
+
+/// [`timed`] for a team's fused filter: one step on `bearings` (its own
+/// first), seen from `own`.
+fn timed_fused<F: FusedEstimator>(
+    filter: &mut F,
+    bearings: &[TeamBearing],
+    own: &Vec2,
+    timing: &mut Timing,
+    begin: fn() -> u32,
+) -> Result<Estimate, EstimatorError> {
+    core::hint::black_box(begin());
+    let (start, tick) = (DWT::cycle_count(), SYST::get_current());
+    let e = core::hint::black_box(
+        filter.step_fused(core::hint::black_box(bearings), core::hint::black_box(own)),
+    );
     let (end, tock) = (DWT::cycle_count(), SYST::get_current());
     timing.cycles.add(end.wrapping_sub(start));
     timing.ticks.add(tick.wrapping_sub(tock) & SYSTICK_RELOAD);
@@ -536,8 +566,21 @@ fn main() -> ! {
         Ok(t) => t,
         Err(e) => fail("jpda-ekf", &e),
     };
+    // Timed only (no output column): one agent's distributed CV EKF in a
+    // team of three on the scene's target 0, its own bearing and two
+    // team-mates' each step (`distributed:ekf` on a perfect network). A
+    // second nonholonomic EKF here would change how the compiler lays out
+    // the first one's code, which the C firmware's check compares with.
+    let mut ekf_team3 = match Ekf::new(FilterConfig::new(0.02, scene::CUE)) {
+        Ok(e) => e,
+        Err(e) => fail("ekf team", &e),
+    };
     let mut scene = scene::Scene::new(0.02);
     while scene.step() < SCENE_WARM_UP {
+        let team = scene.team_bearings();
+        if let Err(e) = ekf_team3.step_fused(&team, &team[0].agent_position) {
+            fail("ekf team", &e);
+        }
         let scan = scene.scan();
         for (tracker, name) in [(&mut gnn_ekf, "gnn-ekf"), (&mut jpda_ekf, "jpda-ekf")] {
             if let Err(e) = tracker.step_scans(&[scan], &scan.agent_position) {
@@ -547,7 +590,7 @@ fn main() -> ! {
     }
 
     hprintln!(
-        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, the filters, exact-orbit and standoff-info on {} observations of {}; gnn-ekf and jpda-ekf on a {}-target scene, {} bearings a scan, after {} steps",
+        "# bn-firmware: LSTM H={} l={} ({}), Sui, Deghat, the filters, exact-orbit and standoff-info on {} observations of {}; a team of three's distributed ekf, gnn-ekf and jpda-ekf on a {}-target scene, {} bearings a scan, after {} steps",
         HIDDEN_SIZE,
         HORIZON,
         fixture::WEIGHTS_NAME,
@@ -565,7 +608,7 @@ fn main() -> ! {
     let (mut c_plkf, mut c_bc_plkf) = (Timing::new(), Timing::new());
     let (mut c_imm, mut c_pf) = (Timing::new(), Timing::new());
     let (mut c_nh_ekf, mut c_exact_orbit) = (Timing::new(), Timing::new());
-    let mut c_standoff_info = Timing::new();
+    let (mut c_standoff_info, mut c_ekf_team3) = (Timing::new(), Timing::new());
     let (mut c_gnn_ekf, mut c_jpda_ekf) = (Timing::new(), Timing::new());
     let (mut n_gnn_ekf, mut n_jpda_ekf) = (TrackCounts::new(), TrackCounts::new());
     let run_start = DWT::cycle_count();
@@ -609,7 +652,17 @@ fn main() -> ! {
             &mut c_standoff_info,
             mark::standoff_info,
         );
-        // The trackers: one scan of the scene a step, timed only.
+        // The distributed filter and the trackers: the scene, timed only.
+        let team = scene.team_bearings();
+        if let Err(e) = timed_fused(
+            &mut ekf_team3,
+            &team,
+            &team[0].agent_position,
+            &mut c_ekf_team3,
+            mark::ekf_team3,
+        ) {
+            fail("ekf team", &e);
+        }
         let scan = scene.scan();
         if let Err(e) = timed_tracker(&mut gnn_ekf, &scan, &mut c_gnn_ekf, mark::gnn_ekf) {
             fail("gnn-ekf", &e);
@@ -652,6 +705,7 @@ fn main() -> ! {
         ("nh_ekf", &c_nh_ekf),
         ("exact_orbit", &c_exact_orbit),
         ("standoff_info", &c_standoff_info),
+        ("ekf_team3", &c_ekf_team3),
         ("gnn_ekf", &c_gnn_ekf),
         ("jpda_ekf", &c_jpda_ekf),
     ];

@@ -7,9 +7,12 @@
 //! every step one scan: the three targets' exact unit bearings, then two
 //! clutter bearings at pseudo-random angles (xorshift32, fixed seed,
 //! uniform in angle by rejection in the unit disk). No missed detections.
+//! For the distributed filter, target 0's bearings from the agent and two
+//! team-mates on its orbit 120° either side ([`Scene::team_bearings`]).
 //! Plain `core` and `bn_estimators` only, so the same file runs on the
 //! host with `std`.
 
+use bn_estimators::filter::TeamBearing;
 use bn_estimators::math::Vec2;
 use bn_estimators::tracker::Scan;
 
@@ -105,6 +108,22 @@ impl Scene {
                 return v / v.norm();
             }
         }
+    }
+
+    /// Target 0's exact bearings at the current step from the agent and
+    /// from two team-mates on its orbit 120° either side of it, in that
+    /// order (a team of three's bearings, as a distributed agent fuses
+    /// them). Call before [`scan`](Self::scan), which steps on.
+    pub fn team_bearings(&self) -> [TeamBearing; 3] {
+        let target = self.target(0);
+        let offset = self.agent() - target;
+        let (c, s) = (-0.5f32, 0.866_025_4f32);
+        let mates = [
+            offset,
+            Vec2::new(c * offset.x - s * offset.y, s * offset.x + c * offset.y),
+            Vec2::new(c * offset.x + s * offset.y, -s * offset.x + c * offset.y),
+        ];
+        mates.map(|o| TeamBearing::new(-o / o.norm(), target + o, 0))
     }
 
     /// The current step's scan (the three targets' bearings, then

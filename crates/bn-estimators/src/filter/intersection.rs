@@ -14,10 +14,20 @@
 //! ```
 //!
 //! is consistent for every `ω ∈ [0, 1]` and every correlation: if `P_a` and
-//! `P_b` bound their errors, `P` bounds the fused one. [`intersect`] takes
-//! the `ω` that minimises `tr P` (the usual choice) by a golden-section
-//! search of [`SEARCH_STEPS`] steps, with no heap, so the fusion runs on
-//! the vehicle. A team's `ci` rule runs it on each agent's own filter with
+//! `P_b` bound their errors, `P` bounds the fused one. The weight is that
+//! of the *improved fast covariance intersection* (Fränken & Hüpper, 2005),
+//!
+//! ```text
+//! ω = (det(P_a⁻¹ + P_b⁻¹) − det P_b⁻¹ + det P_a⁻¹) / (2 det(P_a⁻¹ + P_b⁻¹))
+//! ```
+//!
+//! a closed form close to the weight that minimises `det P`. The
+//! determinant, unlike the trace, does not depend on the units of the
+//! state (the nonholonomic EKF's holds metres, metres per second, radians
+//! per second and more). [`intersect`] computes it from log-determinants
+//! (an `f32` determinant of an information matrix overflows) with four
+//! Cholesky factorisations in all and no heap, so the fusion runs on the
+//! vehicle. A team's `ci` rule runs it on each agent's own filter with
 //! every neighbour's estimate that reaches it ([`EstimateFusion`]).
 //!
 //! ```
@@ -28,7 +38,7 @@
 //! let (xa, pa) = (Vector2::new(0.0, 0.0), Matrix2::new(0.1, 0.0, 0.0, 4.0));
 //! let (xb, pb) = (Vector2::new(0.2, 1.0), Matrix2::new(4.0, 0.0, 0.0, 0.1));
 //! let fused = intersect(&xa, &pa, &xb, &pb)?;
-//! assert!((fused.weight - 0.5).abs() < 1e-3);
+//! assert!((fused.weight - 0.5).abs() < 1e-6); // symmetric: equal weights
 //! assert!(fused.covariance.trace() < pa.trace() && fused.covariance.trace() < pb.trace());
 //! # Ok::<(), bn_estimators::EstimatorError>(())
 //! ```
@@ -37,10 +47,6 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::EstimatorError;
 use crate::math::Real;
-
-/// Steps of the golden-section search for `ω` (each shrinks the interval
-/// by 0.618: `ω` to within 0.618²⁰ ≈ 7·10⁻⁵ of the minimiser).
-pub const SEARCH_STEPS: usize = 20;
 
 /// The fused estimate of [`intersect`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,24 +59,39 @@ pub struct Intersection<const N: usize> {
     pub weight: Real,
 }
 
-/// The inverse of a symmetric positive definite matrix (Cholesky), or an
-/// error naming `what`.
+/// The inverse of a symmetric positive definite matrix and the log of its
+/// determinant (Cholesky), or an error naming `what`.
 fn spd_inverse<const N: usize>(
     m: &SMatrix<Real, N, N>,
     what: &'static str,
-) -> Result<SMatrix<Real, N, N>, EstimatorError> {
-    let inverse = nalgebra::linalg::Cholesky::new(*m)
-        .ok_or(EstimatorError::NumericalFailure(what))?
-        .inverse();
-    if inverse.iter().all(|v| v.is_finite()) {
-        Ok(inverse)
+) -> Result<(SMatrix<Real, N, N>, Real), EstimatorError> {
+    let chol = nalgebra::linalg::Cholesky::new(*m).ok_or(EstimatorError::NumericalFailure(what))?;
+    let log_det = log_det_of(&chol);
+    let inverse = chol.inverse();
+    if log_det.is_finite() && inverse.iter().all(|v| v.is_finite()) {
+        Ok((inverse, log_det))
     } else {
         Err(EstimatorError::NumericalFailure(what))
     }
 }
 
+/// `log det` of the factorised matrix: `2 Σ log L_ii`.
+fn log_det_of<const N: usize>(chol: &nalgebra::linalg::Cholesky<Real, nalgebra::Const<N>>) -> Real {
+    let l = chol.l_dirty();
+    2.0 * (0..N).map(|i| libm::logf(l[(i, i)])).sum::<Real>()
+}
+
+/// The weight `ω` of the improved fast covariance intersection from the
+/// log-determinants of `P_a`, `P_b` and of `P_a⁻¹ + P_b⁻¹`.
+fn fast_weight(log_det_pa: Real, log_det_pb: Real, log_det_sum: Real) -> Real {
+    // det P_a⁻¹ / det(P_a⁻¹ + P_b⁻¹) and the same for b, each in [0, 1].
+    let ra = libm::expf(-log_det_pa - log_det_sum);
+    let rb = libm::expf(-log_det_pb - log_det_sum);
+    (0.5 + 0.5 * (ra - rb)).clamp(0.0, 1.0)
+}
+
 /// The covariance intersection of `(x_a, P_a)` and `(x_b, P_b)` with the
-/// trace-minimising weight (see the module docs). Both covariances must be
+/// improved fast weight (see the module docs). Both covariances must be
 /// symmetric positive definite and both means finite; otherwise the error
 /// names the one that is not, and nothing is fused.
 pub fn intersect<const N: usize>(
@@ -82,30 +103,12 @@ pub fn intersect<const N: usize>(
     if !xa.iter().chain(xb.iter()).all(|v| v.is_finite()) {
         return Err(EstimatorError::NumericalFailure("shared estimate mean"));
     }
-    let ia = spd_inverse(pa, "own covariance")?;
-    let ib = spd_inverse(pb, "shared covariance")?;
-    let fused_covariance = |w: Real| spd_inverse(&(ia * w + ib * (1.0 - w)), "fused covariance");
-    let cost = |w: Real| fused_covariance(w).map_or(Real::INFINITY, |p| p.trace());
-    // Golden-section search on [0, 1]; tr P(ω) is convex in ω.
-    let ratio: Real = 0.618_034;
-    let (mut lo, mut hi) = (0.0 as Real, 1.0 as Real);
-    let (mut c, mut d) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-    let (mut fc, mut fd) = (cost(c), cost(d));
-    for _ in 0..SEARCH_STEPS {
-        if fc < fd {
-            hi = d;
-            (d, fd) = (c, fc);
-            c = hi - ratio * (hi - lo);
-            fc = cost(c);
-        } else {
-            lo = c;
-            (c, fc) = (d, fd);
-            d = lo + ratio * (hi - lo);
-            fd = cost(d);
-        }
-    }
-    let weight = 0.5 * (lo + hi);
-    let p = fused_covariance(weight)?;
+    let (ia, log_det_pa) = spd_inverse(pa, "own covariance")?;
+    let (ib, log_det_pb) = spd_inverse(pb, "shared covariance")?;
+    let sum = nalgebra::linalg::Cholesky::new(ia + ib)
+        .ok_or(EstimatorError::NumericalFailure("summed information"))?;
+    let weight = fast_weight(log_det_pa, log_det_pb, log_det_of(&sum));
+    let (p, _) = spd_inverse(&(ia * weight + ib * (1.0 - weight)), "fused covariance")?;
     let p = (p + p.transpose()) * 0.5;
     let mean = p * (ia * xa * weight + ib * xb * (1.0 - weight));
     if !mean.iter().all(|v| v.is_finite()) {
@@ -141,28 +144,51 @@ mod tests {
     use nalgebra::{Matrix2, Vector2};
 
     #[test]
-    fn the_weight_minimises_the_trace_and_the_result_is_consistent() {
+    fn the_weight_is_the_improved_fast_one_and_the_result_is_consistent() {
         let (xa, pa) = (Vector2::new(1.0, 0.0), Matrix2::new(1.0, 0.3, 0.3, 2.0));
         let (xb, pb) = (Vector2::new(0.0, 1.0), Matrix2::new(3.0, -0.5, -0.5, 0.5));
         let f = intersect(&xa, &pa, &xb, &pb).unwrap();
         let ia = pa.try_inverse().unwrap();
         let ib = pb.try_inverse().unwrap();
-        let trace = |w: Real| (ia * w + ib * (1.0 - w)).try_inverse().unwrap().trace();
-        // No weight on a fine grid does better.
-        for i in 0..=1000 {
-            let w = i as Real / 1000.0;
-            assert!(f.covariance.trace() <= trace(w) + 1e-5, "ω {w}");
-        }
-        // Consistency for every correlation: P − P_a-part is PSD in the
-        // information sense, P⁻¹ ≤ P_a⁻¹ + P_b⁻¹ (never more confident
-        // than independent fusion would be).
-        let independent = ia + ib;
-        let gap = independent - f.covariance.try_inverse().unwrap();
+        // Fränken & Hüpper's formula with plain determinants.
+        let (da, db, ds) = (ia.determinant(), ib.determinant(), (ia + ib).determinant());
+        let want = (ds - db + da) / (2.0 * ds);
+        assert!((f.weight - want).abs() < 1e-5, "{} vs {want}", f.weight);
+        // It is close to the weight that minimises det P: within 2 % of
+        // the best determinant on a fine grid.
+        let det = |w: Real| {
+            (ia * w + ib * (1.0 - w))
+                .try_inverse()
+                .unwrap()
+                .determinant()
+        };
+        let best = (0..=1000)
+            .map(|i| det(i as Real / 1000.0))
+            .fold(Real::INFINITY, Real::min);
+        assert!(
+            f.covariance.determinant() <= 1.02 * best,
+            "{}",
+            f.covariance
+        );
+        // Consistency whatever the correlation: never more confident than
+        // independent fusion, P⁻¹ ≤ P_a⁻¹ + P_b⁻¹.
+        let gap = ia + ib - f.covariance.try_inverse().unwrap();
         assert!(
             gap.symmetric_eigenvalues().iter().all(|&e| e >= -1e-4),
             "{gap}"
         );
         assert!((0.0..=1.0).contains(&f.weight));
+    }
+
+    #[test]
+    fn large_information_does_not_overflow() {
+        // Information of 1e8 per axis in 7 dimensions: det = 1e56, beyond f32.
+        let x = SVector::<Real, 7>::zeros();
+        let pa = SMatrix::<Real, 7, 7>::identity() * 1e-8;
+        let pb = SMatrix::<Real, 7, 7>::identity() * 2e-8;
+        let f = intersect(&x, &pa, &x, &pb).unwrap();
+        assert!(f.weight > 0.5 && f.weight <= 1.0, "{}", f.weight);
+        assert!(f.covariance.iter().all(|v| v.is_finite()));
     }
 
     #[test]

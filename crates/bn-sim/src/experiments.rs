@@ -92,26 +92,36 @@ pub const LEARNED_NOISE_LEVELS: [NoiseLevel; 2] = [
     ),
 ];
 
-/// One sensor-fault grid of the report (`configs/eval/faults-NAME.toml`).
+/// One swept grid of the report (`configs/eval/FAMILY-NAME.toml`): a
+/// sensor-fault grid ([`FAULT_GRIDS`]) or a team sweep ([`TEAM_GRIDS`]).
 #[derive(Debug, Clone, Copy)]
-pub struct FaultGrid {
-    /// File-name part and id prefix (`faults-NAME-II`).
+pub struct ReportGrid {
+    /// The family, the file name's first part (`faults`, `teams`).
+    pub family: &'static str,
+    /// File-name part and id suffix (`FAMILY-NAME-II`).
     pub name: &'static str,
-    /// What the fault is, for a table or figure.
+    /// What the grid steps or holds fixed, for a table or figure.
     pub title: &'static str,
     /// The grid's scenario document (TOML).
     pub document: &'static str,
 }
 
-impl FaultGrid {
+/// A sensor-fault grid of the report (`configs/eval/faults-NAME.toml`).
+pub type FaultGrid = ReportGrid;
+
+/// A sweep of the report's teams section (`configs/eval/teams-NAME.toml`,
+/// docs/teams.md).
+pub type TeamGrid = ReportGrid;
+
+impl ReportGrid {
     /// The grid as written in its file.
     pub fn grid(&self) -> Result<Grid, SimError> {
-        embedded_grid(self.document, &format!("faults-{}", self.name))
+        embedded_grid(self.document, &format!("{}-{}", self.family, self.name))
     }
 
     /// The id of point `index` in the report's plan.
     pub fn point_id(&self, index: usize) -> String {
-        format!("faults-{}-{index:02}", self.name)
+        format!("{}-{}-{index:02}", self.family, self.name)
     }
 }
 
@@ -125,37 +135,44 @@ fn embedded_grid(doc: &str, stem: &str) -> Result<Grid, SimError> {
 
 /// The sensor-fault grids, one fault stepped at a time.
 pub const FAULT_GRIDS: [FaultGrid; 7] = [
-    FaultGrid {
+    ReportGrid {
+        family: "faults",
         name: "noise",
         title: "Bearing noise",
         document: include_str!("../../../configs/eval/faults-noise.toml"),
     },
-    FaultGrid {
+    ReportGrid {
+        family: "faults",
         name: "dropout",
         title: "Dropouts (bursts of 5)",
         document: include_str!("../../../configs/eval/faults-dropout.toml"),
     },
-    FaultGrid {
+    ReportGrid {
+        family: "faults",
         name: "burst",
         title: "Burst length (10 % dropped)",
         document: include_str!("../../../configs/eval/faults-burst.toml"),
     },
-    FaultGrid {
+    ReportGrid {
+        family: "faults",
         name: "outlier",
         title: "Outliers",
         document: include_str!("../../../configs/eval/faults-outlier.toml"),
     },
-    FaultGrid {
+    ReportGrid {
+        family: "faults",
         name: "latency",
         title: "Latency",
         document: include_str!("../../../configs/eval/faults-latency.toml"),
     },
-    FaultGrid {
+    ReportGrid {
+        family: "faults",
         name: "bias",
         title: "Bearing bias",
         document: include_str!("../../../configs/eval/faults-bias.toml"),
     },
-    FaultGrid {
+    ReportGrid {
+        family: "faults",
         name: "velocity",
         title: "Agent-velocity noise",
         document: include_str!("../../../configs/eval/faults-velocity.toml"),
@@ -215,45 +232,24 @@ pub const TARGETS: [(&str, &str, &str, &str); 5] = [
 /// alone, and one tracker fed every scan, by GNN and by JPDA.
 pub const TARGETS_TEAM_METHODS: &str = "gnn-ekf,central:gnn-ekf,central:jpda-ekf";
 
-/// One sweep of the report's teams section (`configs/eval/teams-NAME.toml`,
-/// docs/teams.md).
-#[derive(Debug, Clone, Copy)]
-pub struct TeamGrid {
-    /// File-name part and id prefix (`teams-NAME-II`).
-    pub name: &'static str,
-    /// What the sweep holds fixed, for a table or figure.
-    pub title: &'static str,
-    /// The grid's scenario document (TOML).
-    pub document: &'static str,
-}
-
-impl TeamGrid {
-    /// The grid as written in its file.
-    pub fn grid(&self) -> Result<Grid, SimError> {
-        embedded_grid(self.document, &format!("teams-{}", self.name))
-    }
-
-    /// The id of point `index` in the report's plan.
-    pub fn point_id(&self, index: usize) -> String {
-        format!("teams-{}-{index:02}", self.name)
-    }
-}
-
 /// The team sweeps, each at Table I's trial count: the team's size on a
 /// perfect network, then the message loss with no latency and with 2
 /// steps of it (three agents); all with 0.01 rad of bearing noise.
 pub const TEAM_GRIDS: [TeamGrid; 3] = [
-    TeamGrid {
+    ReportGrid {
+        family: "teams",
         name: "agents",
         title: "0.01 rad, perfect network",
         document: include_str!("../../../configs/eval/teams-agents.toml"),
     },
-    TeamGrid {
+    ReportGrid {
+        family: "teams",
         name: "loss",
         title: "3 agents, 0.01 rad, no latency",
         document: include_str!("../../../configs/eval/teams-loss.toml"),
     },
-    TeamGrid {
+    ReportGrid {
+        family: "teams",
         name: "loss-latency2",
         title: "3 agents, 0.01 rad, 2 steps of latency",
         document: include_str!("../../../configs/eval/teams-loss-latency2.toml"),

@@ -388,16 +388,13 @@ impl Intersecting {
     /// The rule over the agents' `filters` for a network latency of
     /// `latency` steps (every buffer is allocated here, none in a step).
     pub fn new(filters: Vec<FusedFilter>, latency: u32) -> Self {
-        let blank = filters
+        let slots = filters.len() * (latency as usize + 1);
+        let sent = filters
             .first()
-            .map(FusedFilter::shared)
-            .into_iter()
-            .cycle()
-            .take(filters.len() * (latency as usize + 1))
-            .collect();
+            .map_or_else(Vec::new, |f| alloc::vec![f.shared(); slots]);
         Self {
             filters,
-            sent: blank,
+            sent,
             latency,
         }
     }
